@@ -1,0 +1,89 @@
+"""Settings of the grid world, checked once, before any compiled code runs."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def check_probability(value: object, field: str) -> float:
+    """Return ``value`` as a float in [0, 1], or raise ``ValueError`` naming ``field``."""
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise ValueError(f"{field} must be a number in [0, 1], got {value!r}")
+    v = float(value)
+    if not math.isfinite(v) or v < 0.0 or v > 1.0:
+        raise ValueError(f"{field} must be a number in [0, 1], got {v!r}")
+    return v
+
+
+def check_int(value: object, field: str, minimum: int) -> int:
+    """Return ``value`` as an int ``>= minimum``, or raise ``ValueError`` naming ``field``."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        raise ValueError(f"{field} must be an integer >= {minimum}, got {value!r}")
+    v = int(value)
+    if v < minimum:
+        raise ValueError(f"{field} must be an integer >= {minimum}, got {v}")
+    return v
+
+
+def check_finite(value: object, field: str) -> float:
+    """Return ``value`` as a finite float, or raise ``ValueError`` naming ``field``."""
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise ValueError(f"{field} must be a finite number, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise ValueError(f"{field} must be a finite number, got {v!r}")
+    return v
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    """The predator-prize world's parameters (thesis Chapter 3, sections 1 and 3).
+
+    Structural settings (``size``) fix array shapes; the rest are per-trial values.
+    Constructing one validates every field and raises ``ValueError`` naming the field.
+    """
+
+    size: int = 9
+    """Side m of the m x m grid (>= 3). Thesis: 9."""
+    p_prize: float = 0.2
+    """Probability that a free cell of a random map holds a prize. Thesis: 0.2."""
+    p_obstacle: float = 0.2
+    """Probability that a free cell of a random map holds an obstacle. Thesis: 0 .. 0.5."""
+    p_chase: float = 1.0
+    """Probability that the predator chases rather than moves at random. Thesis: 0.5 .. 1."""
+    max_steps: int = 1000
+    """Steps after which a trial ends as a failure (truncated). Thesis: 1000."""
+    r_prize: float = 10.0
+    """Reward for collecting a prize. Thesis: +10."""
+    r_obstacle: float = -10.0
+    """Reward for every step that ends on an obstacle. Thesis: -10."""
+    r_predator: float = -100.0
+    """Reward for being captured. Thesis: -100."""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "size", check_int(self.size, "size", 3))
+        for name in ("p_prize", "p_obstacle", "p_chase"):
+            object.__setattr__(self, name, check_probability(getattr(self, name), name))
+        if self.p_prize + self.p_obstacle > 1.0 + 1e-12:
+            raise ValueError(
+                f"p_prize + p_obstacle must be at most 1, got {self.p_prize} + {self.p_obstacle}"
+            )
+        object.__setattr__(self, "max_steps", check_int(self.max_steps, "max_steps", 1))
+        for name in ("r_prize", "r_obstacle", "r_predator"):
+            object.__setattr__(self, name, check_finite(getattr(self, name), name))
+
+    @property
+    def rewards(self) -> np.ndarray:
+        """``float64[3]``: ``[r_prize, r_obstacle, r_predator]`` as the rules take them."""
+        return np.array([self.r_prize, self.r_obstacle, self.r_predator], dtype=np.float64)
+
+    def require_random_maps(self) -> None:
+        """Raise unless random maps can be drawn (they need ``p_prize > 0``)."""
+        if self.p_prize <= 0.0:
+            raise ValueError(
+                "p_prize must be > 0 to draw random maps (a map with no prize is redrawn); "
+                "pass a layout instead"
+            )

@@ -1,0 +1,150 @@
+"""The one random-number generator of modarb's compiled core, and its tie-breaking helpers.
+
+Every random draw of the grid world, the trainers, the arbitrators and the rollout engine
+comes from a SplitMix64 generator whose whole state is one ``uint64`` held in a
+``uint64[1]`` array. The generator is a plain function of that state, so the Gymnasium env
+(stepping one trial from Python) and the batched engine (stepping many trials in compiled
+code) make exactly the same draws for the same seed.
+
+Streams
+-------
+A trial seed ``s`` (an integer in ``[0, 2**63)``) gives independent streams through
+:func:`stream_state`: stream :data:`STREAM_WORLD` drives the map and the predator, stream
+:data:`STREAM_AGENT` drives the arbitrator. Keeping them apart means the predator's draws
+do not depend on how many draws an arbitrator makes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_M1 = np.uint64(0xBF58476D1CE4E5B9)
+_M2 = np.uint64(0x94D049BB133111EB)
+_S30 = np.uint64(30)
+_S27 = np.uint64(27)
+_S31 = np.uint64(31)
+_S11 = np.uint64(11)
+_INV53 = 1.0 / 9007199254740992.0  # 2**-53
+
+STREAM_WORLD = 0
+"""Stream of a trial seed that draws the random map and the predator's moves."""
+STREAM_AGENT = 1
+"""Stream of a trial seed that draws the arbitrator's choices (softmax, ties)."""
+STREAM_TRAIN = 2
+"""Stream of a training seed used by the module trainers."""
+
+MAX_SEED = 2**63 - 1
+"""Largest accepted seed."""
+
+
+@njit(cache=True, inline="always")
+def mix64(z: np.uint64) -> np.uint64:
+    """SplitMix64's finaliser: a bijective mixing of 64 bits."""
+    z = (z ^ (z >> _S30)) * _M1
+    z = (z ^ (z >> _S27)) * _M2
+    return z ^ (z >> _S31)
+
+
+@njit(cache=True)
+def stream_state(seed: int, stream: int) -> np.uint64:
+    """The initial generator state of stream ``stream`` of seed ``seed``."""
+    return mix64(np.uint64(seed) + mix64(np.uint64(stream) * GOLDEN + GOLDEN))
+
+
+@njit(cache=True, inline="always")
+def next_u64(rng: np.ndarray) -> np.uint64:
+    """Advance ``rng`` (``uint64[1]``) and return 64 random bits."""
+    z = rng[0] + GOLDEN
+    rng[0] = z
+    return mix64(z)
+
+
+@njit(cache=True, inline="always")
+def uniform(rng: np.ndarray) -> float:
+    """A float uniform on ``[0, 1)`` with 53 random bits."""
+    return float(next_u64(rng) >> _S11) * _INV53
+
+
+@njit(cache=True, inline="always")
+def randint(rng: np.ndarray, n: int) -> int:
+    """An integer uniform on ``0 .. n-1`` (``n >= 1``)."""
+    k = int(uniform(rng) * n)
+    return k if k < n else n - 1
+
+
+@njit(cache=True)
+def argmax_random_tie(values: np.ndarray, rng: np.ndarray) -> int:
+    """Index of the largest entry of ``values``; ties broken uniformly at random.
+
+    A draw is made only when two or more entries share the maximum, so a decision with a
+    unique best entry consumes no randomness. This is modarb's one tie-breaking rule: the
+    predator, the trainers' greedy choices and every arbitrator use it.
+    """
+    n = values.shape[0]
+    best = values[0]
+    count = 1
+    for i in range(1, n):
+        v = values[i]
+        if v > best:
+            best = v
+            count = 1
+        elif v == best:
+            count += 1
+    if count == 1:
+        for i in range(n):
+            if values[i] == best:
+                return i
+    k = randint(rng, count)
+    for i in range(n):
+        if values[i] == best:
+            if k == 0:
+                return i
+            k -= 1
+    return n - 1  # unreachable
+
+
+@njit(cache=True)
+def sample_softmax(values: np.ndarray, tau: float, rng: np.ndarray) -> int:
+    """Draw index ``i`` with probability ``exp(values[i]/tau) / sum_j exp(values[j]/tau)``.
+
+    Computed stably (the maximum is subtracted first); one uniform draw per call.
+    """
+    n = values.shape[0]
+    mx = values[0]
+    for i in range(1, n):
+        if values[i] > mx:
+            mx = values[i]
+    total = 0.0
+    w = np.empty(n)
+    for i in range(n):
+        w[i] = np.exp((values[i] - mx) / tau)
+        total += w[i]
+    u = uniform(rng) * total
+    acc = 0.0
+    for i in range(n):
+        acc += w[i]
+        if u < acc:
+            return i
+    # Rounding can leave u == total; the last action with positive weight takes it.
+    for i in range(n - 1, -1, -1):
+        if w[i] > 0.0:
+            return i
+    return n - 1
+
+
+def new_rng(seed: int, stream: int) -> np.ndarray:
+    """A fresh ``uint64[1]`` generator for ``(seed, stream)``, checked from Python."""
+    check_seed(seed)
+    return np.array([stream_state(seed, stream)], dtype=np.uint64)
+
+
+def check_seed(seed: object, field: str = "seed") -> int:
+    """Return ``seed`` as an int, or raise ``ValueError`` naming ``field``."""
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
+        raise ValueError(f"{field} must be an integer in [0, 2**63 - 1], got {seed!r}")
+    s = int(seed)
+    if s < 0 or s > MAX_SEED:
+        raise ValueError(f"{field} must be an integer in [0, 2**63 - 1], got {s}")
+    return s

@@ -1,0 +1,248 @@
+"""Gymnasium adapters over the grid world's rules: ``modarb/PredatorPrize-v0`` and its
+multi-objective twin ``modarb/PredatorPrize-MO-v0``.
+
+The env holds one trial's arrays and calls :func:`modarb.domain.rules.step`; it contains no
+rule of its own.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from modarb.domain.config import WorldConfig, check_probability
+from modarb.domain.layout import parse_layout, render_text
+from modarb.domain.render import render_rgb
+from modarb.domain.rng import MAX_SEED, STREAM_WORLD, check_seed, new_rng
+from modarb.domain.rules import (
+    AC,
+    AR,
+    C_OBSTACLE,
+    C_PREDATOR,
+    C_PRIZE,
+    F_CAPTURED,
+    F_COLLECTED,
+    F_DONE,
+    F_ON_OBSTACLE,
+    F_SUCCESS,
+    F_TRUNCATED,
+    LEFT,
+    N_ACTIONS,
+    N_STATE,
+    PC,
+    PR,
+    STEPS,
+    random_map,
+    step,
+)
+
+PLANE_AGENT, PLANE_PREDATOR, PLANE_PRIZE, PLANE_OBSTACLE = 0, 1, 2, 3
+N_PLANES = 4
+
+
+class PredatorPrizeEnv(gym.Env[np.ndarray, np.int64]):
+    """The predator-prize grid world of thesis Chapter 3, section 1.
+
+    An agent collects prizes on an m x m grid while a predator chases it; obstacles cost a
+    penalty every step the agent stands on one.
+
+    Action Space
+        ``Discrete(4)``: 0 Up, 1 Down, 2 Left, 3 Right. A move off the grid stays put.
+
+    Observation Space
+        ``Box(0, 1, (4, m, m), uint8)``: planes agent, predator, prizes, obstacles.
+
+    Reward
+        ``r_prize`` (+10) per prize collected, ``r_obstacle`` (-10) for every step that ends
+        on an obstacle, ``r_predator`` (-100) on capture. ``info["reward_components"]`` splits
+        each step's reward into ``[prize, obstacle, predator]``.
+
+    Episode End
+        Terminated on capture (failure) or when the last prize is collected (success);
+        truncated after ``max_steps`` steps (failure).
+
+    Starting State
+        ``reset(seed=s)`` draws a random map from seed ``s`` exactly as the rollout engine
+        does for trial seed ``s``: agent at the centre, predator at ``(0, 0)``, each other cell
+        a prize with probability ``p_prize``, else an obstacle with probability
+        ``p_obstacle``. ``reset(options={"layout": TEXT})`` places a fixed map instead;
+        ``options`` may also set ``p_obstacle`` and ``p_chase`` for that episode.
+
+    Example
+        >>> import gymnasium as gym, modarb
+        >>> env = gym.make("modarb/PredatorPrize-v0", size=5)
+        >>> obs, info = env.reset(seed=0)
+        >>> obs.shape, obs.dtype.name
+        ((4, 5, 5), 'uint8')
+    """
+
+    metadata = {"render_modes": ["ansi", "rgb_array"], "render_fps": 4}
+
+    def __init__(self, size: int = 9, p_prize: float = 0.2, p_obstacle: float = 0.2,
+                 p_chase: float = 1.0, max_steps: int = 1000, r_prize: float = 10.0,
+                 r_obstacle: float = -10.0, r_predator: float = -100.0,
+                 render_mode: str | None = None) -> None:
+        self.config = WorldConfig(size=size, p_prize=p_prize, p_obstacle=p_obstacle,
+                                  p_chase=p_chase, max_steps=max_steps, r_prize=r_prize,
+                                  r_obstacle=r_obstacle, r_predator=r_predator)
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode must be None, 'ansi' or 'rgb_array', got {render_mode!r}"
+            )
+        self.render_mode = render_mode
+        m = self.config.size
+        self.size = m
+        self.action_space = spaces.Discrete(N_ACTIONS)
+        self.observation_space = spaces.Box(0, 1, shape=(N_PLANES, m, m), dtype=np.uint8)
+        self._rewards = self.config.rewards
+        self._state = np.zeros(N_STATE, dtype=np.int64)
+        self._prize = np.zeros((m, m), dtype=np.uint8)
+        self._obstacle = np.zeros((m, m), dtype=np.uint8)
+        self._components = np.zeros(3, dtype=np.float64)
+        self._rng: np.ndarray | None = None
+        self._p_chase = self.config.p_chase
+        self._n_prizes = 0
+        self._collected = 0
+        self._obstacle_hits = 0
+        self._captured = False
+        self._success = False
+        self._done = True
+
+    # -- Gymnasium API -------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None,
+              options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        options = dict(options or {})
+        unknown = set(options) - {"layout", "p_obstacle", "p_chase"}
+        if unknown:
+            raise ValueError(
+                f"reset options may hold 'layout', 'p_obstacle', 'p_chase'; got {sorted(unknown)}"
+            )
+        p_obstacle = self.config.p_obstacle
+        if "p_obstacle" in options:
+            p_obstacle = check_probability(options["p_obstacle"], "p_obstacle")
+            if self.config.p_prize + p_obstacle > 1.0 + 1e-12:
+                raise ValueError("p_prize + p_obstacle must be at most 1")
+        self._p_chase = self.config.p_chase
+        if "p_chase" in options:
+            self._p_chase = check_probability(options["p_chase"], "p_chase")
+        if seed is not None:
+            self._rng = new_rng(check_seed(seed), STREAM_WORLD)
+        elif self._rng is None:
+            drawn = int(self.np_random.integers(0, MAX_SEED, dtype=np.int64))
+            self._rng = new_rng(drawn, STREAM_WORLD)
+        layout = options.get("layout")
+        if layout is not None:
+            start = parse_layout(layout, size=self.size)
+            self._state, self._prize, self._obstacle = start.arrays()
+        else:
+            self.config.require_random_maps()
+            random_map(self.size, self.config.p_prize, p_obstacle, self._rng, self._state,
+                       self._prize, self._obstacle)
+        self._n_prizes = int(self._state[LEFT])
+        self._collected = 0
+        self._obstacle_hits = 0
+        self._captured = False
+        self._success = False
+        self._done = False
+        self._components[:] = 0.0
+        return self._observation(), self._info()
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        if self._done:
+            raise RuntimeError("step() called on a finished episode; call reset() first")
+        if not self.action_space.contains(action):
+            raise ValueError(f"action must be an integer in 0..3 (Up, Down, Left, Right), "
+                             f"got {action!r}")
+        assert self._rng is not None
+        flags = step(self._state, self._prize, self._obstacle, int(action), self._p_chase,
+                     self.config.max_steps, self._rewards, self._rng, self._components)
+        if flags & F_COLLECTED:
+            self._collected += 1
+        if flags & F_ON_OBSTACLE:
+            self._obstacle_hits += 1
+        self._captured = bool(flags & F_CAPTURED)
+        self._success = bool(flags & F_SUCCESS)
+        self._done = bool(flags & F_DONE)
+        terminated = self._captured or self._success
+        truncated = bool(flags & F_TRUNCATED)
+        reward = float(self._components.sum())
+        return self._observation(), reward, terminated, truncated, self._info()
+
+    def render(self) -> Any:
+        if self.render_mode == "ansi":
+            return render_text(self._state, self._prize, self._obstacle) + "\n"
+        if self.render_mode == "rgb_array":
+            return render_rgb(self._state, self._prize, self._obstacle)
+        return None
+
+    # -- views -----------------------------------------------------------------------------
+    @property
+    def trial_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Read-only views of the current ``(state, prize, obstacle)`` arrays."""
+        views = []
+        for a in (self._state, self._prize, self._obstacle):
+            v = a.view()
+            v.flags.writeable = False
+            views.append(v)
+        return views[0], views[1], views[2]
+
+    def _observation(self) -> np.ndarray:
+        m = self.size
+        obs = np.zeros((N_PLANES, m, m), dtype=np.uint8)
+        obs[PLANE_AGENT, self._state[AR], self._state[AC]] = 1
+        obs[PLANE_PREDATOR, self._state[PR], self._state[PC]] = 1
+        obs[PLANE_PRIZE] = self._prize
+        obs[PLANE_OBSTACLE] = self._obstacle
+        return obs
+
+    def _info(self) -> dict[str, Any]:
+        return {
+            "reward_components": self._components.copy(),
+            "collected": self._collected,
+            "n_prizes": self._n_prizes,
+            "obstacle_hits": self._obstacle_hits,
+            "captured": self._captured,
+            "success": self._success,
+            "steps": int(self._state[STEPS]),
+        }
+
+
+class PredatorPrizeMOEnv(PredatorPrizeEnv):
+    """Multi-objective twin of :class:`PredatorPrizeEnv` in MO-Gymnasium's convention.
+
+    ``step`` returns the reward as a ``float32[3]`` vector ``[prize, obstacle, predator]``
+    and the env exposes ``reward_space``; the scalar env's reward is this vector's sum.
+    """
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        r = self.config.rewards
+        low = np.minimum(r, 0.0).astype(np.float32)
+        high = np.maximum(r, 0.0).astype(np.float32)
+        self.reward_space = spaces.Box(low=low, high=high, shape=(3,), dtype=np.float32)
+        self.reward_dim = 3
+
+    def step(self, action: Any) -> tuple[np.ndarray, Any, bool, bool, dict[str, Any]]:
+        obs, _, terminated, truncated, info = super().step(action)
+        vec = np.asarray(info["reward_components"], dtype=np.float32)
+        return obs, vec, terminated, truncated, info
+
+
+ENV_ID = "modarb/PredatorPrize-v0"
+MO_ENV_ID = "modarb/PredatorPrize-MO-v0"
+
+
+def register_envs() -> None:
+    """Register both env ids with Gymnasium (idempotent)."""
+    if ENV_ID not in gym.registry:
+        gym.register(id=ENV_ID, entry_point="modarb.env:PredatorPrizeEnv")
+    if MO_ENV_ID not in gym.registry:
+        gym.register(id=MO_ENV_ID, entry_point="modarb.env:PredatorPrizeMOEnv")
+
+
+__all__ = ["C_OBSTACLE", "C_PREDATOR", "C_PRIZE", "PredatorPrizeEnv", "PredatorPrizeMOEnv",
+           "register_envs"]
