@@ -102,6 +102,7 @@ class PredatorPrizeEnv(gym.Env[np.ndarray, np.int64]):
         self._prize = np.zeros((m, m), dtype=np.uint8)
         self._obstacle = np.zeros((m, m), dtype=np.uint8)
         self._components = np.zeros(3, dtype=np.float64)
+        self._scratch = np.zeros(4, dtype=np.float64)
         self._rng: np.ndarray | None = None
         self._p_chase = self.config.p_chase
         self._n_prizes = 0
@@ -114,6 +115,8 @@ class PredatorPrizeEnv(gym.Env[np.ndarray, np.int64]):
     # -- Gymnasium API -------------------------------------------------------------------
     def reset(self, *, seed: int | None = None,
               options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        if seed is not None:
+            seed = check_seed(seed)  # a ValueError, before Gymnasium's own seed check
         super().reset(seed=seed)
         options = dict(options or {})
         unknown = set(options) - {"layout", "p_obstacle", "p_chase"}
@@ -159,7 +162,8 @@ class PredatorPrizeEnv(gym.Env[np.ndarray, np.int64]):
                              f"got {action!r}")
         assert self._rng is not None
         flags = step(self._state, self._prize, self._obstacle, int(action), self._p_chase,
-                     self.config.max_steps, self._rewards, self._rng, self._components)
+                     self.config.max_steps, self._rewards, self._rng, self._components,
+                     self._scratch)
         if flags & F_COLLECTED:
             self._collected += 1
         if flags & F_ON_OBSTACLE:
@@ -241,7 +245,10 @@ def register_envs() -> None:
     if ENV_ID not in gym.registry:
         gym.register(id=ENV_ID, entry_point="modarb.env:PredatorPrizeEnv")
     if MO_ENV_ID not in gym.registry:
-        gym.register(id=MO_ENV_ID, entry_point="modarb.env:PredatorPrizeMOEnv")
+        # Gymnasium's passive checker requires a scalar reward; MO-Gymnasium's make()
+        # disables it for the same reason.
+        gym.register(id=MO_ENV_ID, entry_point="modarb.env:PredatorPrizeMOEnv",
+                     disable_env_checker=True)
 
 
 __all__ = ["C_OBSTACLE", "C_PREDATOR", "C_PRIZE", "PredatorPrizeEnv", "PredatorPrizeMOEnv",

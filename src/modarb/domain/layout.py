@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from modarb.domain.config import WorldConfig
 from modarb.domain.rng import STREAM_WORLD, new_rng
 from modarb.domain.rules import AC, AR, LEFT, N_STATE, PC, PR, STEPS, random_map
 
@@ -114,7 +115,12 @@ def parse_layout(text: str, size: int | None = None) -> Map:
 
 
 def draw_map(size: int, p_prize: float, p_obstacle: float, seed: int) -> Map:
-    """The random map of trial seed ``seed`` (stream ``STREAM_WORLD``), as the engine draws it."""
+    """The random map of trial seed ``seed`` (stream ``STREAM_WORLD``), as the engine draws it.
+
+    Raises ``ValueError`` naming the field for a bad size, probability or seed (``p_prize``
+    must be > 0: a map with no prize is redrawn, so 0 would never return).
+    """
+    WorldConfig(size=size, p_prize=p_prize, p_obstacle=p_obstacle).require_random_maps()
     rng = new_rng(seed, STREAM_WORLD)
     state = np.zeros(N_STATE, dtype=np.int64)
     prize = np.zeros((size, size), dtype=np.uint8)

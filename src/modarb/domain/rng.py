@@ -74,7 +74,7 @@ def randint(rng: np.ndarray, n: int) -> int:
     return k if k < n else n - 1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def argmax_random_tie(values: np.ndarray, rng: np.ndarray) -> int:
     """Index of the largest entry of ``values``; ties broken uniformly at random.
 
@@ -84,20 +84,20 @@ def argmax_random_tie(values: np.ndarray, rng: np.ndarray) -> int:
     """
     n = values.shape[0]
     best = values[0]
+    first = 0
     count = 1
     for i in range(1, n):
         v = values[i]
         if v > best:
             best = v
+            first = i
             count = 1
         elif v == best:
             count += 1
     if count == 1:
-        for i in range(n):
-            if values[i] == best:
-                return i
+        return first
     k = randint(rng, count)
-    for i in range(n):
+    for i in range(first, n):
         if values[i] == best:
             if k == 0:
                 return i
@@ -110,6 +110,7 @@ def sample_softmax(values: np.ndarray, tau: float, rng: np.ndarray) -> int:
     """Draw index ``i`` with probability ``exp(values[i]/tau) / sum_j exp(values[j]/tau)``.
 
     Computed stably (the maximum is subtracted first); one uniform draw per call.
+    ``values`` is overwritten with the unnormalised weights (no allocation on the hot path).
     """
     n = values.shape[0]
     mx = values[0]
@@ -117,19 +118,20 @@ def sample_softmax(values: np.ndarray, tau: float, rng: np.ndarray) -> int:
         if values[i] > mx:
             mx = values[i]
     total = 0.0
-    w = np.empty(n)
     for i in range(n):
-        w[i] = np.exp((values[i] - mx) / tau)
-        total += w[i]
+        x = values[i]
+        e = 1.0 if x == mx else np.exp((x - mx) / tau)
+        values[i] = e
+        total += e
     u = uniform(rng) * total
     acc = 0.0
     for i in range(n):
-        acc += w[i]
+        acc += values[i]
         if u < acc:
             return i
-    # Rounding can leave u == total; the last action with positive weight takes it.
+    # Rounding can leave u == total; the last index with positive weight takes it.
     for i in range(n - 1, -1, -1):
-        if w[i] > 0.0:
+        if values[i] > 0.0:
             return i
     return n - 1
 

@@ -77,23 +77,23 @@ def move(r: int, c: int, a: int, m: int) -> tuple[int, int]:
     return nr, nc
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def predator_action(pr: int, pc: int, ar: int, ac: int, m: int, p_chase: float,
-                    rng: np.ndarray) -> int:
+                    rng: np.ndarray, scratch: np.ndarray) -> int:
     """The predator's action (thesis Chapter 3, section 1, p_chase).
 
     With probability ``p_chase`` the predator takes an action whose resulting cell
     minimises the Manhattan distance to the agent's cell *before* the move, ties broken
     uniformly at random; otherwise a uniformly random action. It ignores prizes and
     obstacles. Draw order: one uniform for the chase decision, then (for a chase with tied
-    best actions, or for a random move) one more draw.
+    best actions, or for a random move) one more draw. ``scratch`` is a ``float64[4]``
+    work array (the hot path allocates nothing).
     """
     if uniform(rng) < p_chase:
-        neg = np.empty(N_ACTIONS)
         for a in range(N_ACTIONS):
             nr, nc = move(pr, pc, a, m)
-            neg[a] = -float(abs(nr - ar) + abs(nc - ac))
-        return argmax_random_tie(neg, rng)
+            scratch[a] = -float(abs(nr - ar) + abs(nc - ac))
+        return argmax_random_tie(scratch, rng)
     return randint(rng, N_ACTIONS)
 
 
@@ -106,10 +106,10 @@ def is_capture(ar0: int, ac0: int, ar1: int, ac1: int,
     return ar1 == pr0 and ac1 == pc0 and pr1 == ar0 and pc1 == ac0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def step(state: np.ndarray, prize: np.ndarray, obstacle: np.ndarray, action: int,
          p_chase: float, max_steps: int, rewards: np.ndarray, rng: np.ndarray,
-         components: np.ndarray) -> int:
+         components: np.ndarray, scratch: np.ndarray) -> int:
     """Play one step of the trial in place and return its outcome flags.
 
     Agent and predator move simultaneously. Then: capture (same cell or swap) pays
@@ -119,14 +119,15 @@ def step(state: np.ndarray, prize: np.ndarray, obstacle: np.ndarray, action: int
     count reaches ``max_steps`` and the trial has not ended, it is truncated.
 
     ``components`` (``float64[3]``) receives this step's reward split into
-    ``[prize, obstacle, predator]``; the step's reward is their sum.
+    ``[prize, obstacle, predator]``; the step's reward is their sum. ``scratch`` is a
+    ``float64[4]`` work array for the predator's choice.
     """
     m = prize.shape[0]
     ar0 = state[AR]
     ac0 = state[AC]
     pr0 = state[PR]
     pc0 = state[PC]
-    pa = predator_action(pr0, pc0, ar0, ac0, m, p_chase, rng)
+    pa = predator_action(pr0, pc0, ar0, ac0, m, p_chase, rng, scratch)
     ar1, ac1 = move(ar0, ac0, action, m)
     pr1, pc1 = move(pr0, pc0, pa, m)
     state[AR] = ar1

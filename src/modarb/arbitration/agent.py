@@ -1,0 +1,168 @@
+"""A modular agent for the Gymnasium env: one module instance per object, one arbitrator."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from modarb.arbitration import check_tau, get_arbitrator
+from modarb.domain.rng import MAX_SEED, STREAM_AGENT, new_rng
+from modarb.domain.rules import ACTION_NAMES
+from modarb.modules.artifact import ModuleSet
+from modarb.modules.relstate import index_lut
+
+PLANE_INDEX = {"prize": 2, "obstacle": 3, "predator": 1}
+INSTANCE_ORDER = ("obstacle", "predator", "prize")
+"""Canonical order of instances: obstacles, predators, prizes; row-major within a plane."""
+
+
+@dataclass(frozen=True)
+class InstanceAdvice:
+    """What one module instance argued at one decision."""
+
+    cls: str
+    position: tuple[int, int]
+    offset: tuple[int, int]
+    q: np.ndarray
+    weight: float
+    greedy: tuple[int, ...]
+
+
+@dataclass(frozen=True)
+class Explanation:
+    """A per-decision trace: every instance's advice, the totals and the chosen action."""
+
+    arbitrator: str
+    tau: float
+    agent: tuple[int, int]
+    instances: tuple[InstanceAdvice, ...]
+    totals: np.ndarray
+    totals_label: str
+    action: int
+    reason: str
+
+    def format(self) -> str:
+        """Human-readable table of the trace."""
+        names = ACTION_NAMES
+        lines = [f"decision at agent {self.agent} by {self.arbitrator} (tau={self.tau:g})",
+                 f"  {'class':<10} {'pos':>8} {'offset':>9} "
+                 + " ".join(f"{n:>8}" for n in names) + f" {'weight':>8}  greedy"]
+        for inst in self.instances:
+            greedy = "/".join(names[a] for a in inst.greedy)
+            lines.append(f"  {inst.cls:<10} {str(inst.position):>8} {str(inst.offset):>9} "
+                         + " ".join(f"{v:8.2f}" for v in inst.q) + f" {inst.weight:8.2f}  "
+                         + greedy)
+        lines.append(f"  {self.totals_label:<29} "
+                     + " ".join(f"{v:8.2f}" for v in self.totals))
+        lines.append(f"  -> {names[self.action]}: {self.reason}")
+        return "\n".join(lines)
+
+
+class ModularAgent:
+    """Acts in ``modarb/PredatorPrize-v0`` from its observation with trained modules.
+
+    Every object on a class's observation plane is an instance of that class; its state is
+    its position minus the agent's. ``arbitrator`` names one of
+    :data:`modarb.arbitration.ARBITRATORS`; ``tau`` is its temperature (``None``: the
+    arbitrator's default; 0 = greedy). The agent's random draws come from stream
+    ``STREAM_AGENT`` of ``seed``: with ``env.reset(seed=s)`` and ``ModularAgent(..., seed=s)``
+    the episode is exactly the rollout engine's trial ``s``.
+
+    Example
+        >>> import gymnasium as gym, modarb
+        >>> modules = modarb.train_modules(size=5, episodes=2)
+        >>> agent = modarb.ModularAgent(modules, arbitrator="voting", seed=0)
+        >>> env = gym.make("modarb/PredatorPrize-v0", size=5)
+        >>> obs, _ = env.reset(seed=0)
+        >>> agent.act(obs) in range(4)
+        True
+    """
+
+    def __init__(self, modules: ModuleSet, arbitrator: str = "combination",
+                 seed: int | None = None, tau: float | None = None,
+                 size_policy: str = "clip") -> None:
+        if not isinstance(modules, ModuleSet):
+            raise ValueError(f"modules must be a ModuleSet (from train_modules or load_modules), "
+                             f"got {type(modules).__name__}")
+        self.modules = modules
+        self.arbitrator = get_arbitrator(arbitrator)
+        self.tau = self.arbitrator.default_tau if tau is None else check_tau(tau)
+        self.size_policy = size_policy
+        index_lut(modules.size, modules.size, size_policy)  # validates the policy
+        self._luts: dict[int, np.ndarray] = {}
+        self.reset(seed)
+
+    def reset(self, seed: int | None = None) -> None:
+        """Restart the agent's generator from ``seed`` (``None``: a fresh random seed)."""
+        if seed is None:
+            seed = int(np.random.default_rng().integers(0, MAX_SEED))
+        self.seed = seed
+        self._rng = new_rng(seed, STREAM_AGENT)
+
+    def _lut(self, m: int) -> np.ndarray:
+        if m not in self._luts:
+            self._luts[m] = index_lut(m, self.modules.size, self.size_policy)
+        return self._luts[m]
+
+    def _instances(self, obs: np.ndarray):
+        obs = np.asarray(obs)
+        if obs.ndim != 3 or obs.shape[0] != 4 or obs.shape[1] != obs.shape[2]:
+            raise ValueError(f"obs must have shape (4, m, m), got {obs.shape}")
+        m = obs.shape[1]
+        agent = np.argwhere(obs[0])
+        if len(agent) != 1:
+            raise ValueError("obs must hold exactly one agent in plane 0")
+        ar, ac = (int(v) for v in agent[0])
+        lut = self._lut(m)
+        meta, qs, ws = [], [], []
+        for plane in INSTANCE_ORDER:
+            cells = np.argwhere(obs[PLANE_INDEX[plane]])
+            for cls in self.modules.on_plane(plane):
+                table, weight = self.modules.tables[cls.name], self.modules.weights[cls.name]
+                for r, c in cells:
+                    dr, dc = int(r) - ar, int(c) - ac
+                    row = lut[dr + m - 1, dc + m - 1]
+                    meta.append((cls.name, (int(r), int(c)), (dr, dc)))
+                    qs.append(table[row])
+                    ws.append(weight[row])
+        q = np.array(qs, dtype=np.float64).reshape(-1, 4)
+        w = np.array(ws, dtype=np.float64)
+        return (ar, ac), meta, q, w
+
+    def act(self, obs: np.ndarray) -> int:
+        """The action for observation ``obs`` (advances the agent's generator)."""
+        _, _, q, w = self._instances(obs)
+        return int(self.arbitrator.impl.choose(q, w, len(w), self.tau, self._rng))
+
+    def explain(self, obs: np.ndarray) -> Explanation:
+        """The trace of the decision :meth:`act` would make now (the generator is not
+        advanced: the next ``act(obs)`` returns ``explanation.action``)."""
+        agent, meta, q, w = self._instances(obs)
+        action = int(self.arbitrator.impl.choose(q, w, len(w), self.tau, self._rng.copy()))
+        advice = []
+        for (cls, pos, off), qrow, weight in zip(meta, q, w, strict=True):
+            greedy = tuple(int(a) for a in np.flatnonzero(qrow == qrow.max()))
+            advice.append(InstanceAdvice(cls, pos, off, qrow.copy(), float(weight), greedy))
+        name = self.arbitrator.name
+        if name == "combination":
+            totals, label = q.sum(axis=0) if len(q) else np.zeros(4), "sum of Q (Q_global)"
+            mode = "greedy on Q_global" if self.tau == 0 else f"softmax on Q_global/{self.tau:g}"
+            reason = f"{mode}; drawn {ACTION_NAMES[action]}"
+        elif name == "selection":
+            top = int(np.argmax(w)) if len(w) else 0
+            totals, label = np.zeros(4), "weight of winner per action"
+            winners = [i for i in range(len(w)) if w[i] == w.max()]
+            for i in winners:
+                totals[list(advice[i].greedy)] = w[i]
+            reason = (f"highest weight {w[top]:.3f} held by "
+                      + ", ".join(f"{advice[i].cls} at {advice[i].position}" for i in winners))
+        else:
+            totals, label = np.zeros(4), "weighted votes"
+            for inst in advice:
+                if inst.weight > 0:
+                    for a in inst.greedy:
+                        totals[a] += inst.weight / len(inst.greedy)
+            reason = ("most weighted votes (a voter with tied best actions votes for one "
+                      "at random; shown split)")
+        return Explanation(name, self.tau, agent, tuple(advice), totals, label, action, reason)

@@ -1,0 +1,343 @@
+"""The batched rollout engine: many trials under one arbitrator, in compiled code.
+
+Trial ``t`` is a pure function of its seed and settings: its map and predator draw from
+stream ``STREAM_WORLD`` of ``seeds[t]``, its arbitrator from ``STREAM_AGENT``. Trials run in
+parallel over the cores (numba ``prange``); since no trial shares state or randomness with
+another, results are identical for any thread count and any split into chunks, and each
+trial is step for step the episode that ``modarb/PredatorPrize-v0`` plays with
+:class:`~modarb.arbitration.agent.ModularAgent` for the same seed.
+
+The static obstacles' share of each decision is computed once per map and agent cell, on
+the agent's first visit to the cell (see each arbitrator's ``prepare``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+from numba import njit, prange
+
+from modarb.arbitration import check_tau, combination, get_arbitrator, selection, voting
+from modarb.domain.config import WorldConfig, check_probability
+from modarb.domain.rng import STREAM_AGENT, STREAM_WORLD, check_seed, stream_state
+from modarb.domain.rules import (
+    AC,
+    AR,
+    F_CAPTURED,
+    F_COLLECTED,
+    F_DONE,
+    F_ON_OBSTACLE,
+    F_SUCCESS,
+    F_TRUNCATED,
+    N_STATE,
+    PC,
+    PR,
+    random_map,
+    step,
+)
+from modarb.modules.artifact import ModuleSet
+from modarb.modules.relstate import index_lut
+
+# Integer columns of the raw output.
+I_N_PRIZES, I_N_OBSTACLES, I_SUCCESS, I_CAPTURED, I_TRUNCATED, I_STEPS, I_COLLECTED, I_HITS = (
+    range(8))
+N_INT = 8
+# Float columns.
+F_CUM_REWARD, F_PERC = 0, 1
+N_FLOAT = 2
+# Columns of a recorded trajectory: action, then positions after the step.
+REC_ACTION, REC_AR, REC_AC, REC_PR, REC_PC = range(5)
+
+
+@njit(cache=True, inline="always")
+def _prepare(kind: int, q_obs, w_obs, obs_rows, field, slot) -> int:
+    if kind == 0:
+        return combination.prepare(q_obs, w_obs, obs_rows, field, slot)
+    if kind == 1:
+        return selection.prepare(q_obs, w_obs, obs_rows, field, slot)
+    return voting.prepare(q_obs, w_obs, obs_rows, field, slot)
+
+
+@njit(cache=True, inline="always")
+def _decide(kind: int, field, slot, count, q_obs, w_obs, q_pred, w_pred, pred_row, q_prize,
+            w_prize, prize_rows, n_prize, tau, rng, buf) -> int:
+    if kind == 0:
+        return combination.decide(field, slot, count, q_obs, w_obs, q_pred, w_pred, pred_row,
+                                  q_prize, w_prize, prize_rows, n_prize, tau, rng, buf)
+    if kind == 1:
+        return selection.decide(field, slot, count, q_obs, w_obs, q_pred, w_pred, pred_row,
+                                q_prize, w_prize, prize_rows, n_prize, tau, rng, buf)
+    return voting.decide(field, slot, count, q_obs, w_obs, q_pred, w_pred, pred_row, q_prize,
+                         w_prize, prize_rows, n_prize, tau, rng, buf)
+
+
+@njit(cache=True)
+def run_trial(kind: int, seed: int, p_obstacle: float, p_chase: float, m: int, p_prize: float,
+              max_steps: int, rewards: np.ndarray, tau: float, lut: np.ndarray,
+              q_obs: np.ndarray, w_obs: np.ndarray, q_pred: np.ndarray, w_pred: np.ndarray,
+              q_prize: np.ndarray, w_prize: np.ndarray, out_i: np.ndarray, out_f: np.ndarray,
+              rec: np.ndarray, record: bool) -> None:
+    """Play one trial; write its metrics to ``out_i`` (int64[N_INT]), ``out_f`` (float64[2]).
+
+    With ``record``, ``rec[k]`` receives step k's action and the positions after it.
+    """
+    wrng = np.empty(1, dtype=np.uint64)
+    wrng[0] = stream_state(seed, STREAM_WORLD)
+    arng = np.empty(1, dtype=np.uint64)
+    arng[0] = stream_state(seed, STREAM_AGENT)
+    state = np.zeros(N_STATE, dtype=np.int64)
+    prize = np.zeros((m, m), dtype=np.uint8)
+    obstacle = np.zeros((m, m), dtype=np.uint8)
+    random_map(m, p_prize, p_obstacle, wrng, state, prize, obstacle)
+
+    cells = m * m
+    n_obs = 0
+    n_prize = 0
+    for r in range(m):
+        for c in range(m):
+            n_obs += obstacle[r, c]
+            n_prize += prize[r, c]
+    obs_r = np.empty(n_obs, dtype=np.int64)
+    obs_c = np.empty(n_obs, dtype=np.int64)
+    prize_r = np.empty(n_prize, dtype=np.int64)
+    prize_c = np.empty(n_prize, dtype=np.int64)
+    j = 0
+    k = 0
+    for r in range(m):
+        for c in range(m):
+            if obstacle[r, c]:
+                obs_r[j] = r
+                obs_c[j] = c
+                j += 1
+            if prize[r, c]:
+                prize_r[k] = r
+                prize_c[k] = c
+                k += 1
+    n_prizes0 = n_prize
+    field = np.empty((cells, 4))
+    slots = np.empty((cells, max(n_obs, 1)), dtype=np.int64)
+    counts = np.full(cells, -1, dtype=np.int64)
+    obs_rows = np.empty(n_obs, dtype=np.int64)
+    prize_rows = np.empty(max(n_prize, 1), dtype=np.int64)
+    buf = np.zeros(4)
+    comp = np.zeros(3)
+    off = m - 1
+
+    cum = 0.0
+    collected = 0
+    hits = 0
+    flags = 0
+    while True:
+        ar = state[AR]
+        ac = state[AC]
+        cell = ar * m + ac
+        if counts[cell] < 0:
+            for jj in range(n_obs):
+                obs_rows[jj] = lut[obs_r[jj] - ar + off, obs_c[jj] - ac + off]
+            counts[cell] = _prepare(kind, q_obs, w_obs, obs_rows, field[cell], slots[cell])
+        pred_row = lut[state[PR] - ar + off, state[PC] - ac + off]
+        for i in range(n_prize):
+            prize_rows[i] = lut[prize_r[i] - ar + off, prize_c[i] - ac + off]
+        a = _decide(kind, field[cell], slots[cell], counts[cell], q_obs, w_obs, q_pred, w_pred,
+                    pred_row, q_prize, w_prize, prize_rows, n_prize, tau, arng, buf)
+        flags = step(state, prize, obstacle, a, p_chase, max_steps, rewards, wrng, comp, buf)
+        cum += comp[0] + comp[1] + comp[2]
+        if record:
+            t = state[5] - 1
+            rec[t, REC_ACTION] = a
+            rec[t, REC_AR] = state[AR]
+            rec[t, REC_AC] = state[AC]
+            rec[t, REC_PR] = state[PR]
+            rec[t, REC_PC] = state[PC]
+        if flags & F_COLLECTED:
+            collected += 1
+            # Remove the collected prize, keeping row-major order.
+            nar = state[AR]
+            nac = state[AC]
+            w = 0
+            for i in range(n_prize):
+                if prize_r[i] != nar or prize_c[i] != nac:
+                    prize_r[w] = prize_r[i]
+                    prize_c[w] = prize_c[i]
+                    w += 1
+            n_prize = w
+        if flags & F_ON_OBSTACLE:
+            hits += 1
+        if flags & F_DONE:
+            break
+    out_i[I_N_PRIZES] = n_prizes0
+    out_i[I_N_OBSTACLES] = n_obs
+    out_i[I_SUCCESS] = 1 if flags & F_SUCCESS else 0
+    out_i[I_CAPTURED] = 1 if flags & F_CAPTURED else 0
+    out_i[I_TRUNCATED] = 1 if flags & F_TRUNCATED else 0
+    out_i[I_STEPS] = state[5]
+    out_i[I_COLLECTED] = collected
+    out_i[I_HITS] = hits
+    out_f[F_CUM_REWARD] = cum
+    out_f[F_PERC] = 100.0 * collected / n_prizes0
+
+
+@njit(cache=True, parallel=True)
+def _run_many(kind, seeds, p_obstacle, p_chase, m, p_prize, max_steps, rewards, tau, lut,
+              q_obs, w_obs, q_pred, w_pred, q_prize, w_prize, out_i, out_f):
+    rec = np.zeros((1, 5), dtype=np.int64)
+    for t in prange(seeds.shape[0]):
+        run_trial(kind, seeds[t], p_obstacle[t], p_chase[t], m, p_prize, max_steps, rewards,
+                  tau, lut, q_obs, w_obs, q_pred, w_pred, q_prize, w_prize, out_i[t], out_f[t],
+                  rec, False)
+
+
+@dataclass(frozen=True)
+class TrialResults:
+    """Per-trial metrics, one array per column (thesis Chapter 3, section 1)."""
+
+    seed: np.ndarray  # int64
+    p_obstacle: np.ndarray  # float64
+    p_chase: np.ndarray  # float64
+    n_prizes: np.ndarray  # int64
+    n_obstacles: np.ndarray  # int64
+    success: np.ndarray  # bool
+    captured: np.ndarray  # bool
+    truncated: np.ndarray  # bool
+    steps: np.ndarray  # int64
+    cum_reward: np.ndarray  # float64
+    collected: np.ndarray  # int64
+    perc_collected: np.ndarray  # float64, percent of the map's prizes
+    obstacle_hits: np.ndarray  # int64
+
+    def __len__(self) -> int:
+        return int(self.seed.shape[0])
+
+    def columns(self) -> dict[str, np.ndarray]:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+    @property
+    def total_steps(self) -> int:
+        return int(self.steps.sum())
+
+
+@dataclass(frozen=True)
+class EnginePlan:
+    """Everything the compiled engine needs, checked once in Python."""
+
+    kind: int
+    tau: float
+    world: WorldConfig
+    lut: np.ndarray
+    q_obs: np.ndarray
+    w_obs: np.ndarray
+    q_pred: np.ndarray
+    w_pred: np.ndarray
+    q_prize: np.ndarray
+    w_prize: np.ndarray
+
+
+def plan(modules: ModuleSet, arbitrator: str, world: WorldConfig | None = None,
+         tau: float | None = None, size_policy: str = "clip") -> EnginePlan:
+    """Check the arbitrator, the modules and the world, and gather the engine's arrays.
+
+    The engine plays the thesis world: exactly one module class per observation plane
+    (prize, obstacle, predator), all four actions.
+    """
+    if not isinstance(modules, ModuleSet):
+        raise ValueError(f"modules must be a ModuleSet, got {type(modules).__name__}")
+    arb = get_arbitrator(arbitrator)
+    tau = arb.default_tau if tau is None else check_tau(tau)
+    world = world or WorldConfig()
+    world.require_random_maps()
+    per_plane = {}
+    for plane in ("prize", "obstacle", "predator"):
+        classes = modules.on_plane(plane)
+        if len(classes) != 1:
+            raise ValueError(f"the rollout engine needs exactly one module class on plane "
+                             f"{plane!r}, the modules have {[c.name for c in classes]}; "
+                             f"use ModularAgent for other sets")
+        per_plane[plane] = classes[0].name
+    lut = index_lut(world.size, modules.size, size_policy)
+    t, w = modules.tables, modules.weights
+    return EnginePlan(arb.kind, tau, world, lut,
+                      t[per_plane["obstacle"]], w[per_plane["obstacle"]],
+                      t[per_plane["predator"]], w[per_plane["predator"]],
+                      t[per_plane["prize"]], w[per_plane["prize"]])
+
+
+def _settings(seeds, p_obstacle, p_chase, world: WorldConfig):
+    seeds = np.asarray(seeds)
+    if seeds.ndim != 1 or not np.issubdtype(seeds.dtype, np.integer):
+        raise ValueError("seeds must be a 1-D array of integers")
+    if len(seeds) and (seeds.min() < 0):
+        raise ValueError("seeds must be integers in [0, 2**63 - 1]")
+    seeds = seeds.astype(np.int64)
+    n = len(seeds)
+
+    def column(value, name, default):
+        if value is None:
+            value = default
+        arr = np.asarray(value, dtype=np.float64)
+        if arr.ndim == 0:
+            arr = np.full(n, float(arr))
+        if arr.shape != (n,):
+            raise ValueError(f"{name} must be a number or one value per seed")
+        bad = ~((arr >= 0.0) & (arr <= 1.0))
+        if bad.any():
+            check_probability(float(arr[bad][0]), name)
+        return np.ascontiguousarray(arr)
+
+    p_obstacle = column(p_obstacle, "p_obstacle", world.p_obstacle)
+    p_chase = column(p_chase, "p_chase", world.p_chase)
+    if n and (world.p_prize + p_obstacle.max() > 1.0 + 1e-12):
+        raise ValueError("p_prize + p_obstacle must be at most 1")
+    return seeds, p_obstacle, p_chase
+
+
+def run_trials(modules: ModuleSet, arbitrator: str, seeds, p_obstacle=None, p_chase=None,
+               world: WorldConfig | None = None, tau: float | None = None,
+               size_policy: str = "clip") -> TrialResults:
+    """Run one trial per seed under ``arbitrator``; returns the per-trial metrics.
+
+    ``p_obstacle`` and ``p_chase`` are numbers or one value per seed (default: ``world``'s).
+    ``world`` fixes size, p_prize, max_steps and the rewards. All checks happen here,
+    before compiled code runs.
+    """
+    p = plan(modules, arbitrator, world, tau, size_policy)
+    seeds, p_obstacle, p_chase = _settings(seeds, p_obstacle, p_chase, p.world)
+    return execute(p, seeds, p_obstacle, p_chase)
+
+
+def execute(p: EnginePlan, seeds: np.ndarray, p_obstacle: np.ndarray,
+            p_chase: np.ndarray) -> TrialResults:
+    """Run checked settings under a checked plan (see :func:`run_trials`)."""
+    n = len(seeds)
+    out_i = np.zeros((n, N_INT), dtype=np.int64)
+    out_f = np.zeros((n, N_FLOAT), dtype=np.float64)
+    w = p.world
+    if n:
+        _run_many(p.kind, seeds, p_obstacle, p_chase, w.size, w.p_prize, w.max_steps,
+                  w.rewards, p.tau, p.lut, p.q_obs, p.w_obs, p.q_pred, p.w_pred, p.q_prize,
+                  p.w_prize, out_i, out_f)
+    return TrialResults(
+        seed=seeds.copy(), p_obstacle=p_obstacle.copy(), p_chase=p_chase.copy(),
+        n_prizes=out_i[:, I_N_PRIZES].copy(), n_obstacles=out_i[:, I_N_OBSTACLES].copy(),
+        success=out_i[:, I_SUCCESS].astype(bool), captured=out_i[:, I_CAPTURED].astype(bool),
+        truncated=out_i[:, I_TRUNCATED].astype(bool), steps=out_i[:, I_STEPS].copy(),
+        cum_reward=out_f[:, F_CUM_REWARD].copy(), collected=out_i[:, I_COLLECTED].copy(),
+        perc_collected=out_f[:, F_PERC].copy(), obstacle_hits=out_i[:, I_HITS].copy())
+
+
+def record_trial(modules: ModuleSet, arbitrator: str, seed: int, p_obstacle: float | None = None,
+                 p_chase: float | None = None, world: WorldConfig | None = None,
+                 tau: float | None = None, size_policy: str = "clip") -> np.ndarray:
+    """The trajectory of one engine trial: ``int64[steps, 5]`` rows of
+    (action, agent row, agent col, predator row, predator col) after each step."""
+    p = plan(modules, arbitrator, world, tau, size_policy)
+    check_seed(seed)
+    seeds, po, pc = _settings([seed], p_obstacle, p_chase, p.world)
+    w = p.world
+    rec = np.zeros((w.max_steps, 5), dtype=np.int64)
+    out_i = np.zeros(N_INT, dtype=np.int64)
+    out_f = np.zeros(N_FLOAT)
+    run_trial(p.kind, int(seeds[0]), float(po[0]), float(pc[0]), w.size, w.p_prize,
+              w.max_steps, w.rewards, p.tau, p.lut, p.q_obs, p.w_obs, p.q_pred, p.w_pred,
+              p.q_prize, p.w_prize, out_i, out_f, rec, True)
+    return rec[: out_i[I_STEPS]].copy()

@@ -1,0 +1,210 @@
+"""Trained module sets and their files.
+
+A modules file is a NumPy ``.npz`` archive holding only numeric arrays: one Q table per
+class (``q/<name>``, ``float64[(2M-1)**2, 4]``) and ``meta``, a ``uint8`` array with UTF-8 JSON
+metadata (format version, class definitions, training options, seed, modarb version and a
+SHA-256 checksum). It is read with ``allow_pickle=False``: loading never runs code from the
+file. Any missing, truncated, tampered or mismatched file gives a :class:`ModulesFileError`
+with a one-line message.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from modarb._version import __version__
+from modarb.domain.rules import N_ACTIONS
+from modarb.modules.classes import PLANES, ModuleClass
+from modarb.modules.relstate import n_states
+from modarb.modules.training import TrainConfig
+
+FORMAT = "modarb-modules"
+FORMAT_VERSION = 1
+
+
+class ModulesFileError(ValueError):
+    """A modules file that cannot be used; the message is one line naming the problem."""
+
+
+def q_weights(q: np.ndarray) -> np.ndarray:
+    """Per-state module weight: the population standard deviation of the four Q-values.
+
+    Thesis Chapter 4, section 2: a flat Q row (an indifferent instance) weighs little.
+    """
+    return np.ascontiguousarray(q.std(axis=1, ddof=0))
+
+
+@dataclass(frozen=True)
+class ModuleSet:
+    """Trained module classes: each class's Q table and its precomputed weights."""
+
+    classes: tuple[ModuleClass, ...]
+    tables: dict[str, np.ndarray]
+    config: TrainConfig
+    train_seconds: dict[str, float] = field(default_factory=dict)
+    weights: dict[str, np.ndarray] = field(init=False)
+
+    def __post_init__(self) -> None:
+        names = [c.name for c in self.classes]
+        if len(set(names)) != len(names):
+            raise ValueError(f"module class names must be unique, got {names}")
+        expected = (n_states(self.config.size), N_ACTIONS)
+        tables = {}
+        for c in self.classes:
+            if c.name not in self.tables:
+                raise ValueError(f"no Q table for module class {c.name!r}")
+            t = np.ascontiguousarray(self.tables[c.name], dtype=np.float64)
+            if t.shape != expected:
+                raise ValueError(f"Q table of {c.name!r} has shape {t.shape}, expected "
+                                 f"{expected} for size {self.config.size}")
+            if not np.isfinite(t).all():
+                raise ValueError(f"Q table of {c.name!r} holds non-finite values")
+            t.flags.writeable = False
+            tables[c.name] = t
+        object.__setattr__(self, "tables", tables)
+        ws = {}
+        for name, t in tables.items():
+            w = q_weights(t)
+            w.flags.writeable = False
+            ws[name] = w
+        object.__setattr__(self, "weights", ws)
+
+    @property
+    def size(self) -> int:
+        """Side of the world the tables were trained on."""
+        return self.config.size
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(c.name for c in self.classes)
+
+    def by_name(self, name: str) -> ModuleClass:
+        for c in self.classes:
+            if c.name == name:
+                return c
+        raise KeyError(f"no module class {name!r}; have {list(self.names)}")
+
+    def on_plane(self, plane: str) -> tuple[ModuleClass, ...]:
+        """Classes whose instances are the objects of observation ``plane``."""
+        return tuple(c for c in self.classes if c.plane == plane)
+
+    def replace(self, other: ModuleSet, name: str, replaces: str) -> ModuleSet:
+        """A copy where class ``replaces`` gives way to class ``name`` of ``other``."""
+        if other.size != self.size:
+            raise ValueError(f"cannot combine modules trained at size {other.size} and "
+                             f"{self.size}")
+        new = other.by_name(name)
+        classes = tuple(new if c.name == replaces else c for c in self.classes)
+        tables = {c.name: (other.tables[name] if c.name == name else self.tables[c.name])
+                  for c in classes}
+        return ModuleSet(classes=classes, tables=tables, config=self.config,
+                         train_seconds=dict(self.train_seconds))
+
+    def metadata(self) -> dict[str, Any]:
+        return {
+            "format": FORMAT,
+            "format_version": FORMAT_VERSION,
+            "modarb_version": __version__,
+            "classes": [c.to_dict() for c in self.classes],
+            "size": self.size,
+            "train": self.config.to_dict(),
+            "train_seconds": self.train_seconds,
+        }
+
+    @property
+    def checksum(self) -> str:
+        """SHA-256 over the tables (in class order) and the metadata."""
+        return _checksum(self.metadata(), self.tables, self.names)
+
+    def save(self, path: str | os.PathLike[str]) -> Path:
+        """Write the set to ``path`` atomically (a temporary file, then a rename)."""
+        path = Path(path)
+        meta = self.metadata()
+        meta["checksum"] = self.checksum
+        arrays = {f"q/{n}": self.tables[n] for n in self.names}
+        arrays["meta"] = np.frombuffer(json.dumps(meta, sort_keys=True).encode(), dtype=np.uint8)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                np.savez(fh, **arrays)
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+        return path
+
+
+def _checksum(meta: dict[str, Any], tables: dict[str, np.ndarray], names: tuple[str, ...]) -> str:
+    h = hashlib.sha256()
+    body = {k: v for k, v in meta.items() if k not in ("checksum", "train_seconds")}
+    h.update(json.dumps(body, sort_keys=True).encode())
+    for n in names:
+        h.update(n.encode())
+        h.update(np.ascontiguousarray(tables[n], dtype="<f8").tobytes())
+    return h.hexdigest()
+
+
+def load_modules(path: str | os.PathLike[str]) -> ModuleSet:
+    """Read a modules file written by :meth:`ModuleSet.save` (never unpickles anything)."""
+    p = Path(path)
+    where = f"modules file {str(p)!r}"
+    if not p.exists():
+        raise ModulesFileError(f"{where} does not exist")
+    if not p.is_file():
+        raise ModulesFileError(f"{where} is not a file")
+    try:
+        with np.load(p, allow_pickle=False) as npz:
+            files = set(npz.files)
+            if "meta" not in files:
+                raise ModulesFileError(f"{where} is not a modarb modules file (no metadata)")
+            raw = npz["meta"]
+            if raw.dtype != np.uint8 or raw.ndim != 1:
+                raise ModulesFileError(f"{where} has malformed metadata")
+            meta = json.loads(raw.tobytes().decode())
+            arrays = {k: npz[k] for k in files if k.startswith("q/")}
+    except ModulesFileError:
+        raise
+    except (zipfile.BadZipFile, EOFError, OSError) as exc:
+        raise ModulesFileError(f"{where} is truncated or not an .npz archive ({exc})") from None
+    except ValueError as exc:
+        if "allow_pickle" in str(exc) or "pickle" in str(exc).lower():
+            raise ModulesFileError(
+                f"{where} contains a pickled object array; modarb never unpickles files"
+            ) from None
+        raise ModulesFileError(f"{where} is not a readable modules file ({exc})") from None
+    except (UnicodeDecodeError, json.JSONDecodeError):
+        raise ModulesFileError(f"{where} has metadata that is not JSON") from None
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+        raise ModulesFileError(f"{where} is not a modarb modules file")
+    version = meta.get("format_version")
+    if version != FORMAT_VERSION:
+        raise ModulesFileError(f"{where} has format version {version!r}; this modarb reads "
+                               f"version {FORMAT_VERSION}")
+    try:
+        classes = tuple(ModuleClass.from_dict(d) for d in meta["classes"])
+        config = TrainConfig(**meta["train"])
+        tables = {c.name: arrays[f"q/{c.name}"] for c in classes}
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ModulesFileError(f"{where} has inconsistent metadata ({exc})") from None
+    for name, t in tables.items():
+        if t.dtype != np.float64:
+            raise ModulesFileError(f"{where}: table {name!r} has dtype {t.dtype}, expected float64")
+    names = tuple(c.name for c in classes)
+    if _checksum(meta, tables, names) != meta.get("checksum"):
+        raise ModulesFileError(f"{where} fails its checksum: the tables or metadata were "
+                               f"changed after it was written")
+    try:
+        return ModuleSet(classes=classes, tables=tables, config=config,
+                         train_seconds=dict(meta.get("train_seconds", {})))
+    except ValueError as exc:
+        raise ModulesFileError(f"{where}: {exc}") from None

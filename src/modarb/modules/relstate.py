@@ -1,0 +1,54 @@
+"""Relative states of module instances: ``s = object_position - agent_position``.
+
+A module class trained on an M x M world has ``(2M-1)**2`` states, the offsets
+``(dr, dc)`` in ``{-(M-1) .. M-1}**2``, stored row-major: index
+``(dr + M - 1) * (2M - 1) + (dc + M - 1)``. This module is the one place that maps an offset
+to a table row.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+SIZE_POLICIES = ("clip", "strict")
+
+
+def n_states(trained_size: int) -> int:
+    """Number of relative states of a table trained on a ``trained_size`` world."""
+    return (2 * trained_size - 1) ** 2
+
+
+@njit(cache=True, inline="always")
+def state_index(dr: int, dc: int, trained_size: int) -> int:
+    """Row of offset ``(dr, dc)`` in a table trained at ``trained_size`` (no clipping)."""
+    return (dr + trained_size - 1) * (2 * trained_size - 1) + (dc + trained_size - 1)
+
+
+def offset_of(index: int, trained_size: int) -> tuple[int, int]:
+    """The offset ``(dr, dc)`` stored at row ``index``."""
+    w = 2 * trained_size - 1
+    return index // w - (trained_size - 1), index % w - (trained_size - 1)
+
+
+def index_lut(world_size: int, trained_size: int, policy: str = "clip") -> np.ndarray:
+    """``int64[2m-1, 2m-1]``: table row of every offset of an ``m = world_size`` world.
+
+    Entry ``[dr + m - 1, dc + m - 1]`` is the row for offset ``(dr, dc)``. When the world is
+    larger than the trained one, ``policy="clip"`` clips each coordinate of the offset to the
+    trained range ``[-(M-1), M-1]`` (a far object is treated as the farthest object the table
+    knows); ``policy="strict"`` refuses with ``ValueError``.
+    """
+    if policy not in SIZE_POLICIES:
+        raise ValueError(f"size_policy must be one of {SIZE_POLICIES}, got {policy!r}")
+    m, big_m = int(world_size), int(trained_size)
+    if m > big_m and policy == "strict":
+        raise ValueError(
+            f"modules were trained on a {big_m} x {big_m} world and cannot be used on "
+            f"{m} x {m} with size_policy='strict'; use size_policy='clip' or train at size {m}"
+        )
+    d = np.arange(-(m - 1), m, dtype=np.int64)
+    dc = np.clip(d, -(big_m - 1), big_m - 1)
+    rows = (dc[:, None] + big_m - 1) * (2 * big_m - 1)
+    cols = dc[None, :] + big_m - 1
+    return np.ascontiguousarray(rows + cols)

@@ -1,0 +1,166 @@
+"""SARSA(lambda) training: trained modules behave as their MDPs say."""
+
+import os
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+from modarb.domain.rules import ACTION_DC, ACTION_DR, move
+from modarb.modules import (
+    OBSTACLE,
+    PREDATOR,
+    PRIZE,
+    ModuleClass,
+    TrainConfig,
+    train_class,
+    train_modules,
+)
+from modarb.modules.relstate import index_lut, n_states, offset_of, state_index
+
+
+def test_relative_state_indexing_round_trips():
+    for m in (3, 9):
+        seen = set()
+        for dr in range(-(m - 1), m):
+            for dc in range(-(m - 1), m):
+                i = state_index(dr, dc, m)
+                assert offset_of(i, m) == (dr, dc)
+                seen.add(i)
+        assert seen == set(range(n_states(m)))
+
+
+def test_index_lut_clips_larger_worlds_and_strict_refuses():
+    lut = index_lut(15, 9, "clip")
+    assert lut.shape == (29, 29)
+    # Offset (-14, 14) of the 15-world is clipped to (-8, 8) of the 9-table.
+    assert lut[0, 28] == state_index(-8, 8, 9)
+    assert lut[14, 14] == state_index(0, 0, 9)
+    assert index_lut(5, 9)[4, 4] == state_index(0, 0, 9)
+    with pytest.raises(ValueError, match="size_policy='strict'"):
+        index_lut(15, 9, "strict")
+    with pytest.raises(ValueError, match="size_policy must be one of"):
+        index_lut(9, 9, "wrap")
+
+
+def test_prize_module_greedily_closes_the_distance(modules9):
+    q = modules9.tables["prize"]
+    m = modules9.size
+    bad = []
+    for dr in range(-(m - 1), m):
+        for dc in range(-(m - 1), m):
+            if dr == 0 and dc == 0:
+                continue
+            row = q[state_index(dr, dc, m)]
+            best = np.flatnonzero(row == row.max())
+            for a in best:
+                # The offset after action a: the agent moves by (DR, DC), the prize stays.
+                ndr, ndc = dr - ACTION_DR[a], dc - ACTION_DC[a]
+                if abs(ndr) + abs(ndc) >= abs(dr) + abs(dc):
+                    bad.append((dr, dc, int(a)))
+    assert bad == []
+
+
+def test_obstacle_module_matches_its_one_step_expectation(modules9):
+    """gamma = 0: Q(s, a) = -10 * P(a lands on the obstacle | s), which is 1 for the move onto
+    an adjacent obstacle, 0 for moves that cannot land on it."""
+    q = modules9.tables["obstacle"]
+    m = modules9.size
+    for dr in range(-(m - 1), m):
+        for dc in range(-(m - 1), m):
+            if (dr, dc) == (0, 0):
+                continue  # standing on it: landing depends on walls, checked below
+            row = q[state_index(dr, dc, m)]
+            for a in range(4):
+                lands = (dr, dc) == (ACTION_DR[a], ACTION_DC[a])
+                expected = -10.0 if lands else 0.0
+                assert row[a] == pytest.approx(expected, abs=1e-9), (dr, dc, a, row)
+    # On the obstacle, an action keeps the agent there only at a wall, which the relative
+    # state cannot see: Q is -10 times the chance of being at that wall among the visits
+    # to (0, 0), a probability strictly between 0 and 1.
+    row = q[state_index(0, 0, m)]
+    assert np.all(row < 0) and np.all(row > -10)
+
+
+def test_predator_module_never_steps_toward_an_adjacent_predator(modules9):
+    q = modules9.tables["predator"]
+    m = modules9.size
+    for a_toward in range(4):
+        dr, dc = int(ACTION_DR[a_toward]), int(ACTION_DC[a_toward])
+        row = q[state_index(dr, dc, m)]
+        best = set(np.flatnonzero(row == row.max()).tolist())
+        assert a_toward not in best, (dr, dc, row)
+        assert row[a_toward] == pytest.approx(-100.0)
+
+
+def test_same_seed_same_tables_and_seed_matters():
+    a = train_modules(size=4, episodes=3, seed=7)
+    b = train_modules(size=4, episodes=3, seed=7)
+    c = train_modules(size=4, episodes=3, seed=8)
+    for name in a.names:
+        np.testing.assert_array_equal(a.tables[name], b.tables[name])
+    assert any(not np.array_equal(a.tables[n], c.tables[n]) for n in a.names)
+    assert a.checksum == b.checksum != c.checksum
+
+
+def test_weights_are_population_std(modules5):
+    for name in modules5.names:
+        np.testing.assert_allclose(modules5.weights[name],
+                                   np.std(modules5.tables[name], axis=1, ddof=0))
+
+
+def test_schedules_and_options_change_training():
+    base = TrainConfig(size=4, episodes=3)
+    per = TrainConfig(size=4, episodes=3, schedule="per-placement")
+    assert not np.array_equal(train_class(PRIZE, base), train_class(PRIZE, per))
+
+
+@pytest.mark.parametrize("kwargs, field", [
+    (dict(episodes=0), "episodes"), (dict(lam=1.5), "lam"), (dict(size=1), "size"),
+    (dict(schedule="sometimes"), "schedule"), (dict(max_episode_steps=0), "max_episode_steps"),
+    (dict(seed=-1), "seed"),
+])
+def test_bad_training_options_name_the_field(kwargs, field):
+    with pytest.raises(ValueError, match=field):
+        TrainConfig(**kwargs)
+
+
+@pytest.mark.parametrize("kwargs, field", [
+    (dict(gamma=1.0), "gamma"), (dict(plane="wall"), "plane"), (dict(contact="touch"), "contact"),
+    (dict(motion="fly"), "motion"), (dict(name="a b"), "name"),
+])
+def test_bad_module_class_names_the_field(kwargs, field):
+    spec = dict(name="x", reward=1.0, gamma=0.5) | kwargs
+    with pytest.raises(ValueError, match=field):
+        ModuleClass(**spec)
+
+
+def test_compiled_trainer_equals_pure_python():
+    """The same trainer code run with NUMBA_DISABLE_JIT=1 gives the same tables."""
+    code = textwrap.dedent("""
+        import sys, numpy as np
+        from modarb.modules import train_modules
+        ms = train_modules(size=3, episodes=2, max_episode_steps=8, seed=3)
+        np.savez(sys.argv[1], **{n: ms.tables[n] for n in ms.names})
+    """)
+    out = {}
+    for jit in ("0", "1"):
+        path = os.path.join(os.environ.get("TMPDIR", "/tmp"), f"modarb-jit{jit}-{os.getpid()}.npz")
+        env = dict(os.environ, NUMBA_DISABLE_JIT=jit)
+        subprocess.run([sys.executable, "-W", "ignore::RuntimeWarning", "-c", code, path],
+                       check=True, env=env)
+        with np.load(path) as z:
+            out[jit] = {k: z[k] for k in z.files}
+        os.unlink(path)
+    assert out["0"].keys() == out["1"].keys()
+    for k in out["0"]:
+        np.testing.assert_array_equal(out["0"][k], out["1"][k])
+
+
+def test_moves_used_by_trainer_are_the_domain_moves():
+    # The trainer imports the rules; a sanity check that the relative-state arithmetic
+    # agrees with them: moving Right from (0, 0) changes the offset of an object at (0, 2).
+    nr, nc = move(0, 0, 3, 5)
+    assert (0 - nr, 2 - nc) == (0, 1)
