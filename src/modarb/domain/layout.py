@@ -78,7 +78,7 @@ def parse_layout(text: str, size: int | None = None) -> Map:
         raise ValueError(f"layout must be a string of text rows, got {type(text).__name__}")
     rows = [line.strip() for line in text.strip().splitlines() if line.strip()]
     if not rows:
-        raise ValueError("layout is empty: give m rows of m characters from '.A X*#'")
+        raise ValueError("layout is empty: give m rows of m characters, each one of . A X * #")
     m = len(rows)
     for i, row in enumerate(rows):
         if len(row) != m:

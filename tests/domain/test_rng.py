@@ -1,0 +1,94 @@
+"""The core generator: streams, uniform draws and the one tie-breaking argmax."""
+
+import numpy as np
+import pytest
+
+from modarb.domain.rng import (
+    MAX_SEED,
+    STREAM_AGENT,
+    STREAM_TRAIN,
+    STREAM_WORLD,
+    argmax_random_tie,
+    check_seed,
+    new_rng,
+    randint,
+    sample_softmax,
+    stream_state,
+    uniform,
+)
+
+N = 40_000
+
+
+def six_se(p: float, n: int = N) -> float:
+    """Six standard errors of a frequency with probability ``p`` over ``n`` draws."""
+    return 6.0 * (p * (1.0 - p) / n) ** 0.5
+
+
+def test_new_rng_is_a_pure_function_of_seed_and_stream():
+    a, b = new_rng(7, STREAM_WORLD), new_rng(7, STREAM_WORLD)
+    assert a.dtype == np.uint64 and a.shape == (1,)
+    assert [uniform(a) for _ in range(20)] == [uniform(b) for _ in range(20)]
+
+
+def test_streams_and_seeds_start_apart():
+    starts = {int(stream_state(s, k)) for s in range(50) for k in range(3)}
+    assert len(starts) == 150
+    assert len({STREAM_WORLD, STREAM_AGENT, STREAM_TRAIN}) == 3
+
+
+def test_uniform_is_in_unit_interval_with_mean_one_half():
+    rng = new_rng(1, STREAM_WORLD)
+    u = np.array([uniform(rng) for _ in range(N)])
+    assert u.min() >= 0.0 and u.max() < 1.0
+    assert abs(u.mean() - 0.5) < 6.0 * (1.0 / 12.0 / N) ** 0.5
+
+
+def test_randint_covers_its_range_uniformly():
+    rng = new_rng(2, STREAM_WORLD)
+    k = np.array([randint(rng, 5) for _ in range(N)])
+    assert k.min() == 0 and k.max() == 4
+    freq = np.bincount(k, minlength=5) / N
+    assert np.all(np.abs(freq - 0.2) < six_se(0.2))
+
+
+def test_argmax_with_a_unique_best_consumes_no_randomness():
+    rng = new_rng(3, STREAM_WORLD)
+    before = rng.copy()
+    assert argmax_random_tie(np.array([1.0, 5.0, 2.0, -1.0]), rng) == 1
+    assert rng[0] == before[0]
+
+
+def test_argmax_breaks_ties_uniformly_among_the_best_only():
+    rng = new_rng(4, STREAM_WORLD)
+    values = np.array([3.0, 1.0, 3.0, 3.0])
+    picks = np.array([argmax_random_tie(values, rng) for _ in range(N)])
+    freq = np.bincount(picks, minlength=4) / N
+    assert freq[1] == 0.0
+    assert np.all(np.abs(freq[[0, 2, 3]] - 1.0 / 3.0) < six_se(1.0 / 3.0))
+
+
+def test_sample_softmax_matches_its_probabilities():
+    rng = new_rng(5, STREAM_AGENT)
+    values = np.array([1.0, 0.0, -1.0, 1.0])
+    tau = 0.7
+    p = np.exp(values / tau) / np.exp(values / tau).sum()
+    # sample_softmax overwrites its argument, so each draw gets a fresh copy.
+    picks = np.array([sample_softmax(values.copy(), tau, rng) for _ in range(N)])
+    freq = np.bincount(picks, minlength=4) / N
+    for i in range(4):
+        assert abs(freq[i] - p[i]) < six_se(p[i])
+
+
+@pytest.mark.parametrize("bad", [-1, MAX_SEED + 1, 1.5, "3", True, None])
+def test_bad_seeds_raise_naming_the_field(bad):
+    with pytest.raises(ValueError, match="seed"):
+        check_seed(bad)
+    with pytest.raises(ValueError, match="seed"):
+        new_rng(bad, STREAM_WORLD)
+
+
+def test_extreme_seeds_are_accepted():
+    assert check_seed(0) == 0
+    assert check_seed(np.int64(MAX_SEED)) == MAX_SEED
+    new_rng(MAX_SEED, STREAM_WORLD)
