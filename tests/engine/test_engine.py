@@ -1,0 +1,145 @@
+"""The rollout engine: the same trials as the env with ModularAgent, whatever the threads."""
+
+import os
+import subprocess
+import sys
+import textwrap
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from modarb.arbitration.agent import ModularAgent
+from modarb.domain.config import WorldConfig
+from modarb.engine import record_trial, run_trials
+
+
+def play_env(modules, arbitrator, seed, world):
+    env = gym.make("modarb/PredatorPrize-v0", size=world.size, p_obstacle=world.p_obstacle,
+                   p_chase=world.p_chase, max_steps=world.max_steps).unwrapped
+    obs, info = env.reset(seed=seed)
+    agent = ModularAgent(modules, arbitrator=arbitrator, seed=seed)
+    traj, cum = [], 0.0
+    while True:
+        a = agent.act(obs)
+        obs, r, term, trunc, info = env.step(a)
+        cum += r
+        st = env.trial_arrays[0]
+        traj.append((a, st[0], st[1], st[2], st[3]))
+        if term or trunc:
+            return np.array(traj), cum, info, term, trunc
+
+
+@pytest.mark.parametrize("arbitrator", ["combination", "selection", "voting"])
+def test_engine_trials_equal_env_episodes(modules9, arbitrator):
+    world = WorldConfig(p_obstacle=0.3, p_chase=0.8, max_steps=150)
+    seeds = np.arange(300)
+    res = run_trials(modules9, arbitrator, seeds, world=world)
+    for s in seeds:
+        traj, cum, info, term, trunc = play_env(modules9, arbitrator, int(s), world)
+        np.testing.assert_array_equal(traj, record_trial(modules9, arbitrator, int(s),
+                                                         world=world))
+        assert res.cum_reward[s] == cum
+        assert res.steps[s] == info["steps"]
+        assert res.collected[s] == info["collected"]
+        assert res.n_prizes[s] == info["n_prizes"]
+        assert res.obstacle_hits[s] == info["obstacle_hits"]
+        assert res.success[s] == info["success"]
+        assert res.captured[s] == info["captured"]
+        assert res.truncated[s] == trunc
+        assert res.perc_collected[s] == pytest.approx(100 * info["collected"] / info["n_prizes"])
+
+
+def test_greedy_combination_and_softmax_voting_also_match(modules9):
+    world = WorldConfig(p_obstacle=0.2, p_chase=0.6, max_steps=100)
+    for arb, tau in (("combination", 0.0), ("voting", 1.0)):
+        for s in range(40):
+            rec = record_trial(modules9, arb, s, world=world, tau=tau)
+            env = gym.make("modarb/PredatorPrize-v0", p_obstacle=0.2, p_chase=0.6,
+                           max_steps=100).unwrapped
+            obs, _ = env.reset(seed=s)
+            agent = ModularAgent(modules9, arbitrator=arb, seed=s, tau=tau)
+            for row in rec:
+                a = agent.act(obs)
+                assert a == row[0]
+                obs, *_ = env.step(a)
+
+
+def test_chunking_and_per_trial_settings_do_not_change_results(modules9):
+    seeds = np.arange(500, 900)
+    po = np.linspace(0, 0.5, len(seeds))
+    pc = np.linspace(0.5, 1.0, len(seeds))
+    whole = run_trials(modules9, "voting", seeds, po, pc)
+    parts = [run_trials(modules9, "voting", seeds[i:i + 37], po[i:i + 37], pc[i:i + 37])
+             for i in range(0, len(seeds), 37)]
+    for name, col in whole.columns().items():
+        np.testing.assert_array_equal(col, np.concatenate([p.columns()[name] for p in parts]))
+    # A trial alone gives the same as inside a batch.
+    one = run_trials(modules9, "voting", seeds[123:124], po[123:124], pc[123:124])
+    assert one.cum_reward[0] == whole.cum_reward[123]
+
+
+def test_thread_count_does_not_change_results(tmp_path):
+    code = textwrap.dedent("""
+        import sys, numpy as np, numba
+        from modarb.modules import train_modules
+        from modarb.engine import run_trials
+        numba.set_num_threads(int(sys.argv[2]))
+        ms = train_modules(size=9, episodes=3)
+        out = {}
+        for arb in ("combination", "selection", "voting"):
+            r = run_trials(ms, arb, np.arange(400), np.linspace(0, .5, 400), 0.75)
+            out[arb + "_cum"] = r.cum_reward
+            out[arb + "_steps"] = r.steps
+        np.savez(sys.argv[1], **out)
+    """)
+    results = []
+    for threads in (1, 2):
+        path = tmp_path / f"t{threads}.npz"
+        subprocess.run([sys.executable, "-c", code, str(path), str(threads)], check=True,
+                       env=dict(os.environ))
+        with np.load(path) as z:
+            results.append({k: z[k] for k in z.files})
+    for k in results[0]:
+        np.testing.assert_array_equal(results[0][k], results[1][k])
+
+
+def test_results_have_sensible_metrics(modules9):
+    res = run_trials(modules9, "combination", np.arange(300), 0.0, 0.5)
+    assert len(res) == 300
+    assert res.success.mean() > 0.5
+    assert np.all(res.success | res.captured | res.truncated)
+    assert not np.any(res.success & res.captured)
+    assert np.all(res.collected[res.success] == res.n_prizes[res.success])
+    assert np.all(res.obstacle_hits == 0)  # p_obstacle = 0
+    assert res.seed.dtype == np.int64 and res.success.dtype == bool
+
+
+def test_bad_settings_are_refused_before_compiled_code(modules9, modules5):
+    with pytest.raises(ValueError, match="arbitrator must be one of"):
+        run_trials(modules9, "dictator", [0])
+    with pytest.raises(ValueError, match="p_obstacle"):
+        run_trials(modules9, "voting", [0, 1], p_obstacle=[0.1, 1.5])
+    with pytest.raises(ValueError, match="p_chase"):
+        run_trials(modules9, "voting", [0], p_chase=-0.1)
+    with pytest.raises(ValueError, match="p_prize \\+ p_obstacle"):
+        run_trials(modules9, "voting", [0], p_obstacle=0.9)
+    with pytest.raises(ValueError, match="one value per seed"):
+        run_trials(modules9, "voting", [0, 1, 2], p_obstacle=[0.1, 0.2])
+    with pytest.raises(ValueError, match="seeds"):
+        run_trials(modules9, "voting", [-1])
+    with pytest.raises(ValueError, match="seeds"):
+        run_trials(modules9, "voting", [0.5])
+    with pytest.raises(ValueError, match="strict"):
+        run_trials(modules5, "voting", [0], size_policy="strict")
+    with pytest.raises(ValueError, match="tau"):
+        run_trials(modules9, "voting", [0], tau=-2)
+    with pytest.raises(ValueError, match="modules must be a ModuleSet"):
+        run_trials(None, "voting", [0])
+    with pytest.raises(ValueError, match="p_prize must be > 0"):
+        run_trials(modules9, "voting", [0], world=WorldConfig(p_prize=0.0))
+
+
+def test_modules_trained_small_run_on_a_larger_world(modules5):
+    res = run_trials(modules5, "combination", np.arange(20), world=WorldConfig(size=15))
+    assert len(res) == 20 and res.n_prizes.min() >= 1
