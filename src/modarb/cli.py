@@ -137,6 +137,296 @@ def play(
                f"{info['collected']}/{info['n_prizes']}, obstacle hits {info['obstacle_hits']}")
 
 
+@app.command()
+def train(
+    out: Annotated[Path, typer.Option("--out", help="Modules file to write (.npz).")] = Path(
+        "modules.npz"),
+    size: Annotated[int, typer.Option("--size", help="Side m of the training world.")] = 9,
+    seed: Annotated[int, typer.Option("--seed", help="Root seed of training.")] = 0,
+    episodes: Annotated[int, typer.Option("--episodes",
+                                          help="Episodes per (agent, object) placement.")] = 10,
+    lam: Annotated[float, typer.Option("--lambda", help="Trace decay lambda.")] = 0.8,
+    max_episode_steps: Annotated[int, typer.Option("--max-episode-steps",
+                                                   help="Step cap of a training episode.")] = 40,
+    schedule: Annotated[str, typer.Option(
+        "--schedule", help="Annealing counter: 'global' or 'per-placement'.")] = "global",
+) -> None:
+    """Train the prize, obstacle and predator module classes with SARSA(lambda)."""
+    from modarb.modules import TrainConfig, train_modules
+
+    try:
+        config = TrainConfig(size=size, episodes=episodes, lam=lam,
+                             max_episode_steps=max_episode_steps, schedule=schedule, seed=seed)
+    except ValueError as exc:
+        _fail(str(exc))
+    _check_writable(out)
+    typer.echo(f"training 3 module classes on a {size} x {size} world, {episodes} episodes "
+               f"per placement ({size ** 4} placements), lambda {lam:g}", err=True)
+
+    def report(name: str, seconds: float) -> None:
+        typer.echo(f"  {name:<9} trained in {seconds:6.2f} s", err=True)
+
+    modules = train_modules(config=config, on_class=report)
+    path = modules.save(out)
+    typer.echo(f"wrote {path} (checksum {modules.checksum[:12]})")
+
+
+@app.command("plot-qvalues")
+def plot_qvalues(
+    modules: Annotated[Path, typer.Argument(help="Modules file from 'modarb train'.")],
+    out: Annotated[Path, typer.Option("--out", help="PNG file to write.")] = Path(
+        "qvalues.png"),
+) -> None:
+    """Draw each class's greedy action, weight and Q-values by relative position."""
+    from modarb.analysis.qvalues import plot_qvalues as draw
+    from modarb.modules import load_modules
+
+    try:
+        ms = load_modules(modules)
+    except ValueError as exc:
+        _fail(str(exc))
+    _check_writable(out)
+    typer.echo(f"wrote {draw(ms, out)}")
+
+
+@app.command()
+def bench(
+    json_out: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+    modules: Annotated[Path | None, typer.Option(
+        "--modules", help="Modules file (default: train the defaults first).")] = None,
+    repeats: Annotated[int, typer.Option("--repeats", help="Timed runs per figure.")] = 3,
+    maps: Annotated[int, typer.Option("--maps", help="Maps per setting.")] = 300,
+) -> None:
+    """Measure the engine: agent-steps/s per arbitrator, the full thesis experiment, and the
+    cost per step against the number of objects."""
+    import json
+
+    from modarb.engine.bench import run_benchmark
+    from modarb.modules import load_modules, train_modules
+
+    try:
+        ms = load_modules(modules) if modules is not None else train_modules()
+        if repeats < 1 or maps < 1:
+            raise ValueError("--repeats and --maps must be >= 1")
+    except ValueError as exc:
+        _fail(str(exc))
+
+    def say(msg: str) -> None:
+        if not json_out:
+            typer.echo(msg)
+        else:
+            typer.echo(msg, err=True)
+
+    result = run_benchmark(ms, repeats=repeats, maps=maps, log=say)
+    if json_out:
+        typer.echo(json.dumps(result, indent=2))
+
+
+def _check_writable(path: Path) -> None:
+    """Fail (exit 2) unless ``path`` can be created or replaced."""
+    import os
+
+    parent = path.parent if str(path.parent) else Path(".")
+    if path.is_dir():
+        _fail(f"{path} is a folder, expected a file name")
+    if parent.exists() and not os.access(parent, os.W_OK):
+        _fail(f"cannot write to {parent}: permission denied")
+    if not parent.exists():
+        try:
+            parent.mkdir(parents=True)
+        except OSError as exc:
+            _fail(f"cannot create {parent}: {exc.strerror}")
+
+
+# --- analysis commands ---
+@app.command()
+def reproduce(
+    out: Annotated[Path, typer.Option(
+        "--out", help="Folder for modules.npz and the run folder run/ (an existing one is "
+                      "reused or resumed).")] = Path("runs/reproduce"),
+    maps: Annotated[int, typer.Option(
+        "--maps", help="Random maps per (p_obstacle, p_chase) setting (thesis: 300).")] = 300,
+    workers: Annotated[int | None, typer.Option(
+        "--workers", help="Local worker processes of the sweep [default: 1; the engine "
+                          "already uses every core].")] = None,
+    seed: Annotated[int, typer.Option("--seed", help="Root seed of the sweep's maps.")] = 0,
+    p_obstacle: Annotated[str | None, typer.Option(
+        "--p-obstacle", hidden=True, help="Override the p_obstacle grid (for tests).")] = None,
+    p_chase: Annotated[str | None, typer.Option(
+        "--p-chase", hidden=True, help="Override the p_chase grid (for tests).")] = None,
+) -> None:
+    """Reproduce the thesis end to end: modules, sweep, summary, figures and report.
+
+    Trains the modules with the default options (or reuses OUT/modules.npz when it matches),
+    runs the three arbitrators on the 11 x 11 grid into OUT/run (resuming an interrupted
+    run), then writes the summary, Figures 4, 5 and 7-10 and a report against the thesis.
+    """
+    from modarb.analysis.report import format_headline
+    from modarb.analysis.reproduce import reproduce as run_reproduction
+
+    try:
+        result = run_reproduction(out, maps=maps, workers=workers, seed=seed,
+                                  progress=lambda line: typer.echo(line, err=True),
+                                  p_obstacle=p_obstacle, p_chase=p_chase)
+    except ValueError as exc:
+        _fail(str(exc))
+    except KeyboardInterrupt:
+        typer.echo(f"interrupted: finished chunks are stored in {out / 'run'}; run the same "
+                   f"command again to resume", err=True)
+        raise typer.Exit(code=130) from None
+    typer.echo(f"modules: {result.modules_path}"
+               f"{' (reused)' if result.modules_reused else ''}")
+    typer.echo(f"run:     {result.run_dir}")
+    typer.echo(f"summary: {result.summary}")
+    typer.echo(f"figures: {', '.join(str(p) for p in result.figures)}")
+    typer.echo(f"report:  {result.report} and {result.report_html}")
+    typer.echo("")
+    typer.echo(format_headline(result.headline))
+
+
+@app.command()
+def plot(
+    run: Annotated[Path, typer.Argument(help="Run folder of a finished sweep (runs/NAME).")],
+) -> None:
+    """Redraw a stored run's figures, summary and report (no trial is rerun)."""
+    from modarb.analysis.figures import draw_all
+    from modarb.analysis.report import write_report
+    from modarb.analysis.summary import write_summary
+
+    try:
+        summary = write_summary(run)
+        figures = draw_all(run)
+        report = write_report(run)
+    except ValueError as exc:
+        _fail(str(exc))
+    typer.echo(f"summary: {summary}")
+    for path in figures:
+        typer.echo(f"figure:  {path}")
+    typer.echo(f"report:  {report} and {report.with_suffix('.html')}")
+
+
+# --- end analysis commands ---
+
+
+# --- sweep command (experiments) ---
+def _sweep_opt(flag: str, field: str, default: str | None = None):
+    """A sweep option whose help is the SweepConfig field's docstring."""
+    from modarb.experiments.config import field_docs
+
+    text = field_docs().get(field, "")
+    return typer.Option(flag, help=text if default is None else f"{text} [default: {default}]")
+
+
+class _SweepDisplay:
+    """Progress of a sweep on stderr: one updating line on a terminal, else a line a chunk."""
+
+    def __init__(self) -> None:
+        import sys
+
+        self.tty = sys.stderr.isatty()
+        self.width = 0
+        self.last = None
+
+    def __call__(self, p) -> None:
+        self.last = p
+        line = (f"sweep: {p.chunks_done}/{p.chunks_total} chunks, {p.trials_done}/"
+                f"{p.trials_total} trials, {p.trials_per_second:,.0f} trials/s, "
+                f"{p.elapsed:.1f} s")
+        if p.trials_per_second > 0 and p.trials_done < p.trials_total:
+            line += f", about {(p.trials_total - p.trials_done) / p.trials_per_second:.0f} s left"
+        if p.resumed_chunks:
+            line += f" ({p.resumed_chunks} chunks from an earlier attempt)"
+        if self.tty:
+            typer.echo("\r" + line.ljust(self.width), err=True, nl=False)
+            self.width = len(line)
+        else:
+            typer.echo(line, err=True)
+
+    def close(self) -> None:
+        if self.tty and self.width:
+            typer.echo("", err=True)
+            self.width = 0
+
+
+@app.command()
+def sweep(
+    modules: Annotated[Path, typer.Option("--modules", help="Modules file from 'modarb train'.")],
+    out: Annotated[Path, typer.Option(
+        "--out", help="Run folder: new, or an earlier attempt at the same sweep (resumed).")],
+    config: Annotated[Path | None, typer.Option(
+        "--config", help="TOML file of sweep fields (e.g. a run's config.toml); the options "
+                         "given here override it.")] = None,
+    arbitrators: Annotated[str | None, _sweep_opt(
+        "--arbitrators", "arbitrators", "combination,selection,voting")] = None,
+    maps: Annotated[int | None, _sweep_opt("--maps", "maps", "300")] = None,
+    p_obstacle: Annotated[str | None, _sweep_opt("--p-obstacle", "p_obstacle",
+                                                 "0:0.5:0.05")] = None,
+    p_chase: Annotated[str | None, _sweep_opt("--p-chase", "p_chase", "0.5:1.0:0.05")] = None,
+    p_prize: Annotated[float | None, _sweep_opt("--p-prize", "p_prize", "0.2")] = None,
+    max_steps: Annotated[int | None, _sweep_opt("--max-steps", "max_steps", "1000")] = None,
+    size: Annotated[int | None, _sweep_opt("--size", "size", "9")] = None,
+    seed: Annotated[int | None, _sweep_opt("--seed", "seed", "0")] = None,
+    workers: Annotated[int | None, _sweep_opt("--workers", "workers")] = None,
+    backend: Annotated[str | None, _sweep_opt("--backend", "backend", "local")] = None,
+    address: Annotated[str | None, _sweep_opt("--address", "address")] = None,
+    chunk_trials: Annotated[int | None, _sweep_opt("--chunk-trials", "chunk_trials",
+                                                   "3300")] = None,
+) -> None:
+    """Run every arbitrator on a grid of (p_obstacle, p_chase) settings (thesis Ch. 4 §5).
+
+    Writes trials.parquet and manifest.json to --out. Rerun the same command to resume.
+    """
+    import os
+    from dataclasses import replace
+
+    from modarb.experiments import SweepConfig, parse_grid, run_sweep
+    from modarb.modules import load_modules
+
+    try:
+        base = SweepConfig.from_toml(config) if config is not None else SweepConfig()
+        given = {"arbitrators": arbitrators, "maps": maps, "p_prize": p_prize,
+                 "max_steps": max_steps, "size": size, "seed": seed, "workers": workers,
+                 "backend": backend, "address": address, "chunk_trials": chunk_trials}
+        given = {k: v for k, v in given.items() if v is not None}
+        if p_obstacle is not None:
+            given["p_obstacle"] = parse_grid(p_obstacle, "--p-obstacle")
+        if p_chase is not None:
+            given["p_chase"] = parse_grid(p_chase, "--p-chase")
+        cfg = replace(base, **given)
+        ms = load_modules(modules)
+    except ValueError as exc:
+        _fail(str(exc))
+    display = _SweepDisplay()
+    try:
+        run_dir = run_sweep(cfg, ms, out, modules_path=modules, progress=display)
+    except ValueError as exc:
+        display.close()
+        _fail(str(exc))
+    except KeyboardInterrupt:
+        display.close()
+        p = display.last
+        done = f"{p.chunks_done} of {p.chunks_total} chunks are" if p else "finished chunks are"
+        typer.echo(f"interrupted: {done} stored in {out}; run the same command again to "
+                   f"resume", err=True)
+        raise typer.Exit(code=130) from None
+    display.close()
+    typer.echo(f"{run_dir}: {cfg.n_trials} trials ({len(cfg.arbitrators)} arbitrators x "
+               f"{cfg.n_settings} settings x {cfg.maps} maps) in trials.parquet, "
+               f"manifest.json")
+    try:
+        from modarb.analysis.summary import write_summary
+    except ImportError as exc:
+        if exc.name not in ("modarb.analysis", "modarb.analysis.summary"):
+            raise
+    else:
+        written = write_summary(run_dir)
+        if isinstance(written, str | os.PathLike):
+            typer.echo(f"wrote {written}")
+
+
+# --- end sweep command ---
+
+
 def main() -> None:
     """Entry point of the ``modarb`` console script."""
     app()

@@ -14,18 +14,22 @@ def rows(*qs):
     return q, q.std(axis=1)
 
 
+def pick(fn, q, w, tau, rng):
+    return fn(q, w, len(w), tau, rng, np.empty(len(w) + 4))
+
+
 def freq(fn, q, w, tau, n=20000, seed=0):
     rng = new_rng(seed, 1)
     counts = np.zeros(4)
     for _ in range(n):
-        counts[fn(q, w, len(w), tau, rng)] += 1
+        counts[pick(fn, q, w, tau, rng)] += 1
     return counts / n
 
 
 def test_combination_greedy_takes_argmax_of_the_sum():
     # Instance 1 prefers Up strongly, instance 2 Right mildly; the sum prefers Up.
     q, w = rows([5, 0, 0, 0], [0, 0, 0, 3], [0, 1, 0, 1])
-    assert combination.choose(q, w, 3, 0.0, new_rng(0, 1)) == UP
+    assert pick(combination.choose, q, w, 0.0, new_rng(0, 1)) == UP
 
 
 def test_combination_softmax_matches_its_probabilities():
@@ -49,7 +53,7 @@ def test_selection_obeys_the_instance_of_highest_weight():
     # [10, 10, 10, 10] is indifferent (weight 0); [0, 1, 0, 0] wins (thesis Chapter 4, 2).
     q, w = rows([10, 10, 10, 10], [0, 1, 0, 0], [0, 0, 0.2, 0])
     assert w[0] == 0
-    assert selection.choose(q, w, 3, 0.0, new_rng(0, 1)) == DOWN
+    assert pick(selection.choose, q, w, 0.0, new_rng(0, 1)) == DOWN
 
 
 def test_selection_ties_between_instances_are_uniform():
@@ -65,11 +69,11 @@ def test_voting_weighted_votes_win_over_head_count():
     # Two light voters for Left are outweighed by one heavy voter for Up.
     q, w = rows([10, 0, 0, 0], [0, 0, 1, 0], [0, 0, 1, 0])
     assert w[0] > w[1] + w[2]
-    assert voting.choose(q, w, 3, 0.0, new_rng(0, 1)) == UP
+    assert pick(voting.choose, q, w, 0.0, new_rng(0, 1)) == UP
     # Three light voters for Left outweigh it when their weights add up to more.
     q, w = rows([2, 0, 0, 0], [0, 0, 1.5, 0], [0, 0, 1.5, 0])
     assert w[1] + w[2] > w[0]
-    assert voting.choose(q, w, 3, 0.0, new_rng(0, 1)) == LEFT
+    assert pick(voting.choose, q, w, 0.0, new_rng(0, 1)) == LEFT
 
 
 def test_voting_indifferent_instance_casts_no_vote_and_split_voter_is_random():
@@ -98,3 +102,16 @@ def test_registry_and_errors():
         with pytest.raises(ValueError, match="tau"):
             check_tau(bad)
     assert check_tau(0) == 0.0
+
+
+def test_trace_records_votes_and_totals():
+    q, w = rows([10, 0, 0, 0], [0, 0, 1, 0], [3, 3, 3, 3])
+    trace = np.empty(7)
+    a = voting.choose(q, w, 3, 0.0, new_rng(0, 1), trace)
+    assert a == UP
+    assert list(trace[:3]) == [UP, LEFT, -1]
+    np.testing.assert_allclose(trace[3:], [w[0], 0, w[1], 0])
+    a = selection.choose(q, w, 3, 0.0, new_rng(0, 1), trace)
+    assert list(trace[:3]) == [UP, -1, -1] and trace[3 + UP] == w[0]
+    combination.choose(q, w, 3, 0.0, new_rng(0, 1), trace)
+    np.testing.assert_allclose(trace[3:], q.sum(axis=0))

@@ -27,6 +27,9 @@ class InstanceAdvice:
     q: np.ndarray
     weight: float
     greedy: tuple[int, ...]
+    vote: int | None
+    """The action this instance pressed for at this decision (its vote, or the winner's
+    choice under selection); ``None`` when it cast none."""
 
 
 @dataclass(frozen=True)
@@ -47,12 +50,13 @@ class Explanation:
         names = ACTION_NAMES
         lines = [f"decision at agent {self.agent} by {self.arbitrator} (tau={self.tau:g})",
                  f"  {'class':<10} {'pos':>8} {'offset':>9} "
-                 + " ".join(f"{n:>8}" for n in names) + f" {'weight':>8}  greedy"]
+                 + " ".join(f"{n:>8}" for n in names) + f" {'weight':>8}  {'vote':<6} greedy"]
         for inst in self.instances:
             greedy = "/".join(names[a] for a in inst.greedy)
+            vote = names[inst.vote] if inst.vote is not None else "-"
             lines.append(f"  {inst.cls:<10} {str(inst.position):>8} {str(inst.offset):>9} "
                          + " ".join(f"{v:8.2f}" for v in inst.q) + f" {inst.weight:8.2f}  "
-                         + greedy)
+                         + f"{vote:<6} {greedy}")
         lines.append(f"  {self.totals_label:<29} "
                      + " ".join(f"{v:8.2f}" for v in self.totals))
         lines.append(f"  -> {names[self.action]}: {self.reason}")
@@ -133,36 +137,36 @@ class ModularAgent:
     def act(self, obs: np.ndarray) -> int:
         """The action for observation ``obs`` (advances the agent's generator)."""
         _, _, q, w = self._instances(obs)
-        return int(self.arbitrator.impl.choose(q, w, len(w), self.tau, self._rng))
+        trace = np.empty(len(w) + 4)
+        return int(self.arbitrator.impl.choose(q, w, len(w), self.tau, self._rng, trace))
 
     def explain(self, obs: np.ndarray) -> Explanation:
         """The trace of the decision :meth:`act` would make now (the generator is not
         advanced: the next ``act(obs)`` returns ``explanation.action``)."""
         agent, meta, q, w = self._instances(obs)
-        action = int(self.arbitrator.impl.choose(q, w, len(w), self.tau, self._rng.copy()))
+        n = len(w)
+        trace = np.empty(n + 4)
+        action = int(self.arbitrator.impl.choose(q, w, n, self.tau, self._rng.copy(), trace))
         advice = []
-        for (cls, pos, off), qrow, weight in zip(meta, q, w, strict=True):
+        for i, ((cls, pos, off), qrow, weight) in enumerate(zip(meta, q, w, strict=True)):
             greedy = tuple(int(a) for a in np.flatnonzero(qrow == qrow.max()))
-            advice.append(InstanceAdvice(cls, pos, off, qrow.copy(), float(weight), greedy))
+            vote = int(trace[i]) if trace[i] >= 0 else None
+            advice.append(InstanceAdvice(cls, pos, off, qrow.copy(), float(weight), greedy, vote))
+        totals = trace[n:].copy()
         name = self.arbitrator.name
+        mode = "greedy" if self.tau == 0 else f"softmax with tau {self.tau:g}"
         if name == "combination":
-            totals, label = q.sum(axis=0) if len(q) else np.zeros(4), "sum of Q (Q_global)"
-            mode = "greedy on Q_global" if self.tau == 0 else f"softmax on Q_global/{self.tau:g}"
-            reason = f"{mode}; drawn {ACTION_NAMES[action]}"
+            label = "sum of Q (Q_global)"
+            reason = f"{mode} on Q_global"
         elif name == "selection":
-            top = int(np.argmax(w)) if len(w) else 0
-            totals, label = np.zeros(4), "weight of winner per action"
-            winners = [i for i in range(len(w)) if w[i] == w.max()]
-            for i in winners:
-                totals[list(advice[i].greedy)] = w[i]
-            reason = (f"highest weight {w[top]:.3f} held by "
-                      + ", ".join(f"{advice[i].cls} at {advice[i].position}" for i in winners))
+            label = "winner's weight"
+            winner = next(i for i in range(n) if trace[i] >= 0)
+            reason = (f"{advice[winner].cls} at {advice[winner].position} has the highest "
+                      f"weight {w[winner]:.3f} and takes its greedy action")
+        elif name == "voting":
+            label = "weighted votes"
+            reason = f"{mode} on the vote totals"
         else:
-            totals, label = np.zeros(4), "weighted votes"
-            for inst in advice:
-                if inst.weight > 0:
-                    for a in inst.greedy:
-                        totals[a] += inst.weight / len(inst.greedy)
-            reason = ("most weighted votes (a voter with tied best actions votes for one "
-                      "at random; shown split)")
+            label = "totals"
+            reason = self.arbitrator.summary
         return Explanation(name, self.tau, agent, tuple(advice), totals, label, action, reason)

@@ -30,12 +30,20 @@ def _finish(total: np.ndarray, tau: float, rng: np.ndarray) -> int:
 
 
 @njit(cache=True)
-def choose(q: np.ndarray, w: np.ndarray, n: int, tau: float, rng: np.ndarray) -> int:
-    """Action from per-instance Q rows ``q[:n]`` (weights unused)."""
+def choose(q: np.ndarray, w: np.ndarray, n: int, tau: float, rng: np.ndarray,
+           trace: np.ndarray) -> int:
+    """Action from per-instance Q rows ``q[:n]`` (weights unused).
+
+    ``trace`` (``float64[n + 4]``) receives -1 per instance (no instance is singled out) and
+    then ``Q_global``.
+    """
     total = np.zeros(4)
     for i in range(n):
+        trace[i] = -1.0
         for a in range(4):
             total[a] += q[i, a]
+    for a in range(4):
+        trace[n + a] = total[a]
     return _finish(total, tau, rng)
 
 

@@ -23,10 +23,20 @@ SUMMARY = "the instance of highest weight (std of its Q row) takes its greedy ac
 
 
 @njit(cache=True)
-def choose(q: np.ndarray, w: np.ndarray, n: int, tau: float, rng: np.ndarray) -> int:
-    """Action from per-instance Q rows ``q[:n]`` and weights ``w[:n]``."""
+def choose(q: np.ndarray, w: np.ndarray, n: int, tau: float, rng: np.ndarray,
+           trace: np.ndarray) -> int:
+    """Action from per-instance Q rows ``q[:n]`` and weights ``w[:n]``.
+
+    ``trace`` (``float64[n + 4]``) receives the winner's action at the winner's index and -1
+    elsewhere, then the winner's weight at the chosen action (0 elsewhere).
+    """
     winner = argmax_random_tie(w[:n], rng)
-    return argmax_random_tie(q[winner], rng)
+    a = argmax_random_tie(q[winner], rng)
+    for i in range(n + 4):
+        trace[i] = -1.0 if i < n else 0.0
+    trace[winner] = a
+    trace[n + a] = w[winner]
+    return a
 
 
 @njit(cache=True, inline="always")

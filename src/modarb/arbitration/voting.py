@@ -30,12 +30,22 @@ def _finish(votes: np.ndarray, tau: float, rng: np.ndarray) -> int:
 
 
 @njit(cache=True)
-def choose(q: np.ndarray, w: np.ndarray, n: int, tau: float, rng: np.ndarray) -> int:
-    """Action from per-instance Q rows ``q[:n]`` and weights ``w[:n]``."""
+def choose(q: np.ndarray, w: np.ndarray, n: int, tau: float, rng: np.ndarray,
+           trace: np.ndarray) -> int:
+    """Action from per-instance Q rows ``q[:n]`` and weights ``w[:n]``.
+
+    ``trace`` (``float64[n + 4]``) receives each instance's vote (-1: no vote), then the
+    vote totals.
+    """
     votes = np.zeros(4)
     for i in range(n):
+        trace[i] = -1.0
         if w[i] > 0.0:
-            votes[argmax_random_tie(q[i], rng)] += w[i]
+            a = argmax_random_tie(q[i], rng)
+            votes[a] += w[i]
+            trace[i] = a
+    for a in range(4):
+        trace[n + a] = votes[a]
     return _finish(votes, tau, rng)
 
 

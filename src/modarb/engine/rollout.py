@@ -16,7 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 
 import numpy as np
-from numba import njit, prange
+from numba import literally, njit, prange, typeof, types
 
 from modarb.arbitration import check_tau, combination, get_arbitrator, selection, voting
 from modarb.domain.config import WorldConfig, check_probability
@@ -40,9 +40,9 @@ from modarb.modules.artifact import ModuleSet
 from modarb.modules.relstate import index_lut
 
 # Integer columns of the raw output.
-I_N_PRIZES, I_N_OBSTACLES, I_SUCCESS, I_CAPTURED, I_TRUNCATED, I_STEPS, I_COLLECTED, I_HITS = (
-    range(8))
-N_INT = 8
+(I_N_PRIZES, I_N_OBSTACLES, I_SUCCESS, I_CAPTURED, I_TRUNCATED, I_STEPS, I_COLLECTED, I_HITS,
+ I_PRIZE_STEPS) = range(9)
+N_INT = 9
 # Float columns.
 F_CUM_REWARD, F_PERC = 0, 1
 N_FLOAT = 2
@@ -82,6 +82,7 @@ def run_trial(kind: int, seed: int, p_obstacle: float, p_chase: float, m: int, p
 
     With ``record``, ``rec[k]`` receives step k's action and the positions after it.
     """
+    literally(kind)
     wrng = np.empty(1, dtype=np.uint64)
     wrng[0] = stream_state(seed, STREAM_WORLD)
     arng = np.empty(1, dtype=np.uint64)
@@ -127,8 +128,10 @@ def run_trial(kind: int, seed: int, p_obstacle: float, p_chase: float, m: int, p
     cum = 0.0
     collected = 0
     hits = 0
+    prize_steps = 0
     flags = 0
     while True:
+        prize_steps += n_prize
         ar = state[AR]
         ac = state[AC]
         cell = ar * m + ac
@@ -174,6 +177,7 @@ def run_trial(kind: int, seed: int, p_obstacle: float, p_chase: float, m: int, p
     out_i[I_STEPS] = state[5]
     out_i[I_COLLECTED] = collected
     out_i[I_HITS] = hits
+    out_i[I_PRIZE_STEPS] = prize_steps
     out_f[F_CUM_REWARD] = cum
     out_f[F_PERC] = 100.0 * collected / n_prizes0
 
@@ -181,11 +185,29 @@ def run_trial(kind: int, seed: int, p_obstacle: float, p_chase: float, m: int, p
 @njit(cache=True, parallel=True)
 def _run_many(kind, seeds, p_obstacle, p_chase, m, p_prize, max_steps, rewards, tau, lut,
               q_obs, w_obs, q_pred, w_pred, q_prize, w_prize, out_i, out_f):
+    # One compiled specialisation per arbitrator: with ``kind`` a compile-time constant, the
+    # dispatch in _prepare/_decide folds away and only that arbitrator's code is inlined.
+    literally(kind)
     rec = np.zeros((1, 5), dtype=np.int64)
     for t in prange(seeds.shape[0]):
         run_trial(kind, seeds[t], p_obstacle[t], p_chase[t], m, p_prize, max_steps, rewards,
                   tau, lut, q_obs, w_obs, q_pred, w_pred, q_prize, w_prize, out_i[t], out_f[t],
                   rec, False)
+
+
+def _call_specialised(dispatcher, kind: int, *args):
+    """Call ``dispatcher(kind, *args)`` through its compiled specialisation for the literal
+    ``kind``.
+
+    Functions that ask for ``literally(kind)`` are typed twice on every call from Python
+    (first with an ordinary int, which fails on purpose); going to the literal
+    specialisation's entry point directly skips that, which matters for many small calls.
+    """
+    sig = (types.literal(kind), *(typeof(a) for a in args))
+    cres = dispatcher.overloads.get(sig)
+    if cres is None:
+        return dispatcher(kind, *args)
+    return cres.entry_point(kind, *args)
 
 
 @dataclass(frozen=True)
@@ -205,12 +227,19 @@ class TrialResults:
     collected: np.ndarray  # int64
     perc_collected: np.ndarray  # float64, percent of the map's prizes
     obstacle_hits: np.ndarray  # int64
+    prize_steps: np.ndarray  # int64: sum over steps of the prizes left before the step
 
     def __len__(self) -> int:
         return int(self.seed.shape[0])
 
     def columns(self) -> dict[str, np.ndarray]:
-        return {f.name: getattr(self, f.name) for f in fields(self)}
+        """The per-trial metrics by name (``prize_steps``, a cost diagnostic, left out)."""
+        return {f.name: getattr(self, f.name) for f in fields(self) if f.name != "prize_steps"}
+
+    @property
+    def instance_steps(self) -> int:
+        """Module instances consulted, summed over all steps of all trials."""
+        return int(self.prize_steps.sum() + ((self.n_obstacles + 1) * self.steps).sum())
 
     @property
     def total_steps(self) -> int:
@@ -313,16 +342,17 @@ def execute(p: EnginePlan, seeds: np.ndarray, p_obstacle: np.ndarray,
     out_f = np.zeros((n, N_FLOAT), dtype=np.float64)
     w = p.world
     if n:
-        _run_many(p.kind, seeds, p_obstacle, p_chase, w.size, w.p_prize, w.max_steps,
-                  w.rewards, p.tau, p.lut, p.q_obs, p.w_obs, p.q_pred, p.w_pred, p.q_prize,
-                  p.w_prize, out_i, out_f)
+        _call_specialised(_run_many, p.kind, seeds, p_obstacle, p_chase, w.size, w.p_prize,
+                          w.max_steps, w.rewards, p.tau, p.lut, p.q_obs, p.w_obs, p.q_pred,
+                          p.w_pred, p.q_prize, p.w_prize, out_i, out_f)
     return TrialResults(
         seed=seeds.copy(), p_obstacle=p_obstacle.copy(), p_chase=p_chase.copy(),
         n_prizes=out_i[:, I_N_PRIZES].copy(), n_obstacles=out_i[:, I_N_OBSTACLES].copy(),
         success=out_i[:, I_SUCCESS].astype(bool), captured=out_i[:, I_CAPTURED].astype(bool),
         truncated=out_i[:, I_TRUNCATED].astype(bool), steps=out_i[:, I_STEPS].copy(),
         cum_reward=out_f[:, F_CUM_REWARD].copy(), collected=out_i[:, I_COLLECTED].copy(),
-        perc_collected=out_f[:, F_PERC].copy(), obstacle_hits=out_i[:, I_HITS].copy())
+        perc_collected=out_f[:, F_PERC].copy(), obstacle_hits=out_i[:, I_HITS].copy(),
+        prize_steps=out_i[:, I_PRIZE_STEPS].copy())
 
 
 def record_trial(modules: ModuleSet, arbitrator: str, seed: int, p_obstacle: float | None = None,
@@ -337,7 +367,7 @@ def record_trial(modules: ModuleSet, arbitrator: str, seed: int, p_obstacle: flo
     rec = np.zeros((w.max_steps, 5), dtype=np.int64)
     out_i = np.zeros(N_INT, dtype=np.int64)
     out_f = np.zeros(N_FLOAT)
-    run_trial(p.kind, int(seeds[0]), float(po[0]), float(pc[0]), w.size, w.p_prize,
-              w.max_steps, w.rewards, p.tau, p.lut, p.q_obs, p.w_obs, p.q_pred, p.w_pred,
-              p.q_prize, p.w_prize, out_i, out_f, rec, True)
+    _call_specialised(run_trial, p.kind, int(seeds[0]), float(po[0]), float(pc[0]), w.size,
+                      w.p_prize, w.max_steps, w.rewards, p.tau, p.lut, p.q_obs, p.w_obs,
+                      p.q_pred, p.w_pred, p.q_prize, p.w_prize, out_i, out_f, rec, True)
     return rec[: out_i[I_STEPS]].copy()

@@ -1,0 +1,106 @@
+"""Speed of the rollout engine on the thesis workload (a benchmark, not a test).
+
+The thesis experiment: m = 9, p_prize = 0.2, the 11 x 11 grid of p_obstacle 0..0.5 and
+p_chase 0.5..1.0, 300 maps per setting, each of the three arbitrators: 108,900 trials.
+Timings exclude compilation (a warm-up run comes first) and use trained modules.
+"""
+
+from __future__ import annotations
+
+import platform
+import statistics
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numba
+import numpy as np
+
+from modarb._version import __version__
+from modarb.arbitration import THESIS_ARBITRATORS
+from modarb.domain.config import WorldConfig
+from modarb.engine.rollout import plan, run_trials
+from modarb.modules.artifact import ModuleSet
+
+THESIS_P_OBSTACLE = np.round(np.arange(11) * 0.05, 10)
+THESIS_P_CHASE = np.round(0.5 + np.arange(11) * 0.05, 10)
+SCALING_SIZES = (9, 15, 25, 50)
+
+
+def thesis_workload(maps: int = 300, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Seeds, p_obstacle and p_chase of the 11 x 11 x ``maps`` thesis trials."""
+    po, pc, _ = np.meshgrid(THESIS_P_OBSTACLE, THESIS_P_CHASE, np.arange(maps), indexing="ij")
+    n = po.size
+    seeds = np.arange(seed * n, seed * n + n, dtype=np.int64)
+    return seeds, po.ravel().copy(), pc.ravel().copy()
+
+
+def run_benchmark(modules: ModuleSet, repeats: int = 3, maps: int = 300,
+                  log: Callable[[str], None] = print) -> dict[str, Any]:
+    """Measure and return the figures of ``modarb bench --json`` (medians of ``repeats``)."""
+    seeds, po, pc = thesis_workload(maps)
+    threads = numba.get_num_threads()
+    log(f"modarb {__version__} engine benchmark: {len(seeds)} trials per arbitrator, "
+        f"{threads} threads, median of {repeats}")
+    steps_per_second: dict[str, float] = {}
+    seconds: dict[str, float] = {}
+    for arb in THESIS_ARBITRATORS:
+        run_trials(modules, arb, seeds[:50], po[:50], pc[:50])  # compile and warm up
+        times, steps = [], 0
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            res = run_trials(modules, arb, seeds, po, pc)
+            times.append(time.perf_counter() - t0)
+            steps = res.total_steps
+        seconds[arb] = statistics.median(times)
+        steps_per_second[arb] = steps / seconds[arb]
+        log(f"  {arb:<12} {seconds[arb]:7.3f} s  {steps / 1e6:7.2f} M agent-steps  "
+            f"{steps_per_second[arb] / 1e6:7.2f} M steps/s  "
+            f"({steps_per_second[arb] / threads / 1e6:.2f} M per thread)")
+    full = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for arb in THESIS_ARBITRATORS:
+            run_trials(modules, arb, seeds, po, pc)
+        full.append(time.perf_counter() - t0)
+    full_s = statistics.median(full)
+    log(f"  full thesis experiment ({3 * len(seeds)} trials): {full_s:.3f} s")
+
+    per_object: dict[str, dict[str, float]] = {}
+    log("  cost per step against the number of objects (combination, p_obstacle 0.2, "
+        "p_chase 0.75, max_steps 1000):")
+    for m in SCALING_SIZES:
+        world = WorldConfig(size=m, p_obstacle=0.2, p_chase=0.75)
+        plan(modules, "combination", world)  # validates the size policy
+        n = max(200, int(200_000 / (m * m)))
+        s = np.arange(n, dtype=np.int64)
+        run_trials(modules, "combination", s[:5], world=world)
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            res = run_trials(modules, "combination", s, world=world)
+            times.append(time.perf_counter() - t0)
+        t = statistics.median(times) * threads  # thread-seconds
+        steps = res.total_steps
+        objects = res.instance_steps / steps
+        per_object[str(m)] = {
+            "ns_per_step": 1e9 * t / steps,
+            "objects_per_step": objects,
+            "ns_per_object": 1e9 * t / res.instance_steps,
+        }
+        log(f"    m = {m:>2}: {objects:7.1f} objects/step  {1e9 * t / steps:9.1f} ns/step  "
+            f"{1e9 * t / res.instance_steps:6.2f} ns/object")
+    return {
+        "steps_per_second": steps_per_second,
+        "steps_per_second_per_thread": {k: v / threads for k, v in steps_per_second.items()},
+        "seconds": seconds,
+        "full_experiment_seconds": full_s,
+        "full_experiment_trials": 3 * len(seeds),
+        "threads": threads,
+        "per_object_ns": per_object,
+        "repeats": repeats,
+        "modarb_version": __version__,
+        "numba_version": numba.__version__,
+        "machine": platform.machine(),
+        "python": platform.python_version(),
+    }
