@@ -62,9 +62,10 @@ def prepare(q_obs: np.ndarray, w_obs: np.ndarray, obs_rows: np.ndarray, field: n
 
 @njit(cache=True, inline="always")
 def decide(field: np.ndarray, slot: np.ndarray, count: int, q_obs: np.ndarray,
-           w_obs: np.ndarray, q_pred: np.ndarray, w_pred: np.ndarray, pred_row: int,
-           q_prize: np.ndarray, w_prize: np.ndarray, prize_rows: np.ndarray, n_prize: int,
-           tau: float, rng: np.ndarray, buf: np.ndarray) -> int:
+           w_obs: np.ndarray, g_obs: np.ndarray, q_pred: np.ndarray, w_pred: np.ndarray,
+           g_pred: np.ndarray, pred_row: int, q_prize: np.ndarray, w_prize: np.ndarray,
+           g_prize: np.ndarray, prize_rows: np.ndarray, n_prize: int, tau: float,
+           rng: np.ndarray, buf: np.ndarray) -> int:
     """The decision of :func:`choose`, from the agent cell's precomputed ``field``."""
     for a in range(4):
         buf[a] = field[a] + q_pred[pred_row, a]

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from modarb.domain.rng import argmax_random_tie, randint
+from modarb.domain.rng import argmax_random_tie, greedy_action, randint
 
 NAME = "selection"
 DEFAULT_TAU = 0.0
@@ -61,9 +61,10 @@ def prepare(q_obs: np.ndarray, w_obs: np.ndarray, obs_rows: np.ndarray, field: n
 
 @njit(cache=True, inline="always")
 def decide(field: np.ndarray, slot: np.ndarray, count: int, q_obs: np.ndarray,
-           w_obs: np.ndarray, q_pred: np.ndarray, w_pred: np.ndarray, pred_row: int,
-           q_prize: np.ndarray, w_prize: np.ndarray, prize_rows: np.ndarray, n_prize: int,
-           tau: float, rng: np.ndarray, buf: np.ndarray) -> int:
+           w_obs: np.ndarray, g_obs: np.ndarray, q_pred: np.ndarray, w_pred: np.ndarray,
+           g_pred: np.ndarray, pred_row: int, q_prize: np.ndarray, w_prize: np.ndarray,
+           g_prize: np.ndarray, prize_rows: np.ndarray, n_prize: int, tau: float,
+           rng: np.ndarray, buf: np.ndarray) -> int:
     """The decision of :func:`choose`, from the agent cell's precomputed obstacle winners."""
     best = field[0]
     wp = w_pred[pred_row]
@@ -82,16 +83,16 @@ def decide(field: np.ndarray, slot: np.ndarray, count: int, q_obs: np.ndarray,
     if ties > 1:
         k = randint(rng, ties)
     if k < n_obs_tied:
-        return argmax_random_tie(q_obs[slot[k]], rng)
+        return greedy_action(q_obs, g_obs, slot[k], rng)
     k -= n_obs_tied
     if wp == best:
         if k == 0:
-            return argmax_random_tie(q_pred[pred_row], rng)
+            return greedy_action(q_pred, g_pred, pred_row, rng)
         k -= 1
     for i in range(n_prize):
         r = prize_rows[i]
         if w_prize[r] == best:
             if k == 0:
-                return argmax_random_tie(q_prize[r], rng)
+                return greedy_action(q_prize, g_prize, r, rng)
             k -= 1
     return 0  # unreachable: ties >= 1

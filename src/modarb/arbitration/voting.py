@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from modarb.domain.rng import argmax_random_tie, sample_softmax
+from modarb.domain.rng import argmax_random_tie, greedy_action, sample_softmax
 
 NAME = "voting"
 DEFAULT_TAU = 0.0
@@ -64,21 +64,22 @@ def prepare(q_obs: np.ndarray, w_obs: np.ndarray, obs_rows: np.ndarray, field: n
 
 @njit(cache=True, inline="always")
 def decide(field: np.ndarray, slot: np.ndarray, count: int, q_obs: np.ndarray,
-           w_obs: np.ndarray, q_pred: np.ndarray, w_pred: np.ndarray, pred_row: int,
-           q_prize: np.ndarray, w_prize: np.ndarray, prize_rows: np.ndarray, n_prize: int,
-           tau: float, rng: np.ndarray, buf: np.ndarray) -> int:
+           w_obs: np.ndarray, g_obs: np.ndarray, q_pred: np.ndarray, w_pred: np.ndarray,
+           g_pred: np.ndarray, pred_row: int, q_prize: np.ndarray, w_prize: np.ndarray,
+           g_prize: np.ndarray, prize_rows: np.ndarray, n_prize: int, tau: float,
+           rng: np.ndarray, buf: np.ndarray) -> int:
     """The decision of :func:`choose`, from the agent cell's precomputed obstacle voters."""
     for a in range(4):
         buf[a] = 0.0
     for j in range(count):
         r = slot[j]
-        buf[argmax_random_tie(q_obs[r], rng)] += w_obs[r]
+        buf[greedy_action(q_obs, g_obs, r, rng)] += w_obs[r]
     wp = w_pred[pred_row]
     if wp > 0.0:
-        buf[argmax_random_tie(q_pred[pred_row], rng)] += wp
+        buf[greedy_action(q_pred, g_pred, pred_row, rng)] += wp
     for i in range(n_prize):
         r = prize_rows[i]
         v = w_prize[r]
         if v > 0.0:
-            buf[argmax_random_tie(q_prize[r], rng)] += v
+            buf[greedy_action(q_prize, g_prize, r, rng)] += v
     return _finish(buf, tau, rng)

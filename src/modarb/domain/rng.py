@@ -105,6 +105,17 @@ def argmax_random_tie(values: np.ndarray, rng: np.ndarray) -> int:
     return n - 1  # unreachable
 
 
+@njit(cache=True, inline="always")
+def greedy_action(q: np.ndarray, unique: np.ndarray, row: int, rng: np.ndarray) -> int:
+    """``argmax_random_tie(q[row], rng)``, reading the answer from ``unique[row]`` (the argmax
+    when it is unique, else -1) so that only tied rows are scanned. Same result, same draws.
+    """
+    a = unique[row]
+    if a >= 0:
+        return a
+    return argmax_random_tie(q[row], rng)
+
+
 @njit(cache=True)
 def sample_softmax(values: np.ndarray, tau: float, rng: np.ndarray) -> int:
     """Draw index ``i`` with probability ``exp(values[i]/tau) / sum_j exp(values[j]/tau)``.

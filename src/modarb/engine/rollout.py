@@ -60,29 +60,36 @@ def _prepare(kind: int, q_obs, w_obs, obs_rows, field, slot) -> int:
 
 
 @njit(cache=True, inline="always")
-def _decide(kind: int, field, slot, count, q_obs, w_obs, q_pred, w_pred, pred_row, q_prize,
-            w_prize, prize_rows, n_prize, tau, rng, buf) -> int:
+def _decide(kind: int, field, slot, count, tabs, pred_row, prize_rows, n_prize, tau, rng,
+            buf) -> int:
+    q_obs, w_obs, g_obs, q_pred, w_pred, g_pred, q_prize, w_prize, g_prize = tabs
     if kind == 0:
-        return combination.decide(field, slot, count, q_obs, w_obs, q_pred, w_pred, pred_row,
-                                  q_prize, w_prize, prize_rows, n_prize, tau, rng, buf)
+        return combination.decide(field, slot, count, q_obs, w_obs, g_obs, q_pred, w_pred,
+                                  g_pred, pred_row, q_prize, w_prize, g_prize, prize_rows,
+                                  n_prize, tau, rng, buf)
     if kind == 1:
-        return selection.decide(field, slot, count, q_obs, w_obs, q_pred, w_pred, pred_row,
-                                q_prize, w_prize, prize_rows, n_prize, tau, rng, buf)
-    return voting.decide(field, slot, count, q_obs, w_obs, q_pred, w_pred, pred_row, q_prize,
-                         w_prize, prize_rows, n_prize, tau, rng, buf)
+        return selection.decide(field, slot, count, q_obs, w_obs, g_obs, q_pred, w_pred,
+                                g_pred, pred_row, q_prize, w_prize, g_prize, prize_rows,
+                                n_prize, tau, rng, buf)
+    return voting.decide(field, slot, count, q_obs, w_obs, g_obs, q_pred, w_pred, g_pred,
+                         pred_row, q_prize, w_prize, g_prize, prize_rows, n_prize, tau, rng,
+                         buf)
 
 
 @njit(cache=True)
 def run_trial(kind: int, seed: int, p_obstacle: float, p_chase: float, m: int, p_prize: float,
-              max_steps: int, rewards: np.ndarray, tau: float, lut: np.ndarray,
-              q_obs: np.ndarray, w_obs: np.ndarray, q_pred: np.ndarray, w_pred: np.ndarray,
-              q_prize: np.ndarray, w_prize: np.ndarray, out_i: np.ndarray, out_f: np.ndarray,
-              rec: np.ndarray, record: bool) -> None:
+              max_steps: int, rewards: np.ndarray, tau: float, lut: np.ndarray, tabs,
+              out_i: np.ndarray, out_f: np.ndarray, rec: np.ndarray, record: bool) -> None:
     """Play one trial; write its metrics to ``out_i`` (int64[N_INT]), ``out_f`` (float64[2]).
+
+    ``tabs`` is the tuple ``(q, w, g)`` of the obstacle, predator and prize classes: Q table,
+    weights and unique greedy actions (see :class:`EnginePlan`).
 
     With ``record``, ``rec[k]`` receives step k's action and the positions after it.
     """
     literally(kind)
+    q_obs = tabs[0]
+    w_obs = tabs[1]
     wrng = np.empty(1, dtype=np.uint64)
     wrng[0] = stream_state(seed, STREAM_WORLD)
     arng = np.empty(1, dtype=np.uint64)
@@ -142,8 +149,8 @@ def run_trial(kind: int, seed: int, p_obstacle: float, p_chase: float, m: int, p
         pred_row = lut[state[PR] - ar + off, state[PC] - ac + off]
         for i in range(n_prize):
             prize_rows[i] = lut[prize_r[i] - ar + off, prize_c[i] - ac + off]
-        a = _decide(kind, field[cell], slots[cell], counts[cell], q_obs, w_obs, q_pred, w_pred,
-                    pred_row, q_prize, w_prize, prize_rows, n_prize, tau, arng, buf)
+        a = _decide(kind, field[cell], slots[cell], counts[cell], tabs, pred_row, prize_rows,
+                    n_prize, tau, arng, buf)
         flags = step(state, prize, obstacle, a, p_chase, max_steps, rewards, wrng, comp, buf)
         cum += comp[0] + comp[1] + comp[2]
         if record:
@@ -183,16 +190,15 @@ def run_trial(kind: int, seed: int, p_obstacle: float, p_chase: float, m: int, p
 
 
 @njit(cache=True, parallel=True)
-def _run_many(kind, seeds, p_obstacle, p_chase, m, p_prize, max_steps, rewards, tau, lut,
-              q_obs, w_obs, q_pred, w_pred, q_prize, w_prize, out_i, out_f):
+def _run_many(kind, seeds, p_obstacle, p_chase, m, p_prize, max_steps, rewards, tau, lut, tabs,
+              out_i, out_f):
     # One compiled specialisation per arbitrator: with ``kind`` a compile-time constant, the
     # dispatch in _prepare/_decide folds away and only that arbitrator's code is inlined.
     literally(kind)
     rec = np.zeros((1, 5), dtype=np.int64)
     for t in prange(seeds.shape[0]):
         run_trial(kind, seeds[t], p_obstacle[t], p_chase[t], m, p_prize, max_steps, rewards,
-                  tau, lut, q_obs, w_obs, q_pred, w_pred, q_prize, w_prize, out_i[t], out_f[t],
-                  rec, False)
+                  tau, lut, tabs, out_i[t], out_f[t], rec, False)
 
 
 def _call_specialised(dispatcher, kind: int, *args):
@@ -254,12 +260,9 @@ class EnginePlan:
     tau: float
     world: WorldConfig
     lut: np.ndarray
-    q_obs: np.ndarray
-    w_obs: np.ndarray
-    q_pred: np.ndarray
-    w_pred: np.ndarray
-    q_prize: np.ndarray
-    w_prize: np.ndarray
+    tabs: tuple[np.ndarray, ...]
+    """Q table, weights and unique greedy actions of the obstacle, predator and prize
+    classes, in that order (9 arrays)."""
 
 
 def plan(modules: ModuleSet, arbitrator: str, world: WorldConfig | None = None,
@@ -284,11 +287,11 @@ def plan(modules: ModuleSet, arbitrator: str, world: WorldConfig | None = None,
                              f"use ModularAgent for other sets")
         per_plane[plane] = classes[0].name
     lut = index_lut(world.size, modules.size, size_policy)
-    t, w = modules.tables, modules.weights
-    return EnginePlan(arb.kind, tau, world, lut,
-                      t[per_plane["obstacle"]], w[per_plane["obstacle"]],
-                      t[per_plane["predator"]], w[per_plane["predator"]],
-                      t[per_plane["prize"]], w[per_plane["prize"]])
+    tabs = []
+    for plane in ("obstacle", "predator", "prize"):
+        name = per_plane[plane]
+        tabs += [modules.tables[name], modules.weights[name], modules.greedy[name]]
+    return EnginePlan(arb.kind, tau, world, lut, tuple(tabs))
 
 
 def _settings(seeds, p_obstacle, p_chase, world: WorldConfig):
@@ -343,8 +346,7 @@ def execute(p: EnginePlan, seeds: np.ndarray, p_obstacle: np.ndarray,
     w = p.world
     if n:
         _call_specialised(_run_many, p.kind, seeds, p_obstacle, p_chase, w.size, w.p_prize,
-                          w.max_steps, w.rewards, p.tau, p.lut, p.q_obs, p.w_obs, p.q_pred,
-                          p.w_pred, p.q_prize, p.w_prize, out_i, out_f)
+                          w.max_steps, w.rewards, p.tau, p.lut, p.tabs, out_i, out_f)
     return TrialResults(
         seed=seeds.copy(), p_obstacle=p_obstacle.copy(), p_chase=p_chase.copy(),
         n_prizes=out_i[:, I_N_PRIZES].copy(), n_obstacles=out_i[:, I_N_OBSTACLES].copy(),
@@ -368,6 +370,6 @@ def record_trial(modules: ModuleSet, arbitrator: str, seed: int, p_obstacle: flo
     out_i = np.zeros(N_INT, dtype=np.int64)
     out_f = np.zeros(N_FLOAT)
     _call_specialised(run_trial, p.kind, int(seeds[0]), float(po[0]), float(pc[0]), w.size,
-                      w.p_prize, w.max_steps, w.rewards, p.tau, p.lut, p.q_obs, p.w_obs,
-                      p.q_pred, p.w_pred, p.q_prize, p.w_prize, out_i, out_f, rec, True)
+                      w.p_prize, w.max_steps, w.rewards, p.tau, p.lut, p.tabs, out_i, out_f,
+                      rec, True)
     return rec[: out_i[I_STEPS]].copy()

@@ -43,6 +43,16 @@ def q_weights(q: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(q.std(axis=1, ddof=0))
 
 
+def unique_greedy(q: np.ndarray) -> np.ndarray:
+    """Per-state greedy action when it is unique, else -1 (ties are drawn at decision time).
+
+    Equals :func:`~modarb.domain.rng.argmax_random_tie` wherever that makes no draw.
+    """
+    best = q.max(axis=1, keepdims=True)
+    ties = (q == best).sum(axis=1)
+    return np.ascontiguousarray(np.where(ties == 1, q.argmax(axis=1), -1).astype(np.int64))
+
+
 @dataclass(frozen=True)
 class ModuleSet:
     """Trained module classes: each class's Q table and its precomputed weights."""
@@ -52,6 +62,7 @@ class ModuleSet:
     config: TrainConfig
     train_seconds: dict[str, float] = field(default_factory=dict)
     weights: dict[str, np.ndarray] = field(init=False)
+    greedy: dict[str, np.ndarray] = field(init=False)
 
     def __post_init__(self) -> None:
         names = [c.name for c in self.classes]
@@ -77,6 +88,12 @@ class ModuleSet:
             w.flags.writeable = False
             ws[name] = w
         object.__setattr__(self, "weights", ws)
+        gs = {}
+        for name, t in tables.items():
+            g = unique_greedy(t)
+            g.flags.writeable = False
+            gs[name] = g
+        object.__setattr__(self, "greedy", gs)
 
     @property
     def size(self) -> int:
