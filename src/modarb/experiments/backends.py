@@ -1,0 +1,261 @@
+"""Where a sweep's chunks run: local processes, or tasks on a Ray cluster.
+
+A chunk is a pure function of (modules, world, task) -> columns (:func:`execute_chunk`),
+so every backend gives bit-for-bit the same numbers; only the order in which chunks finish
+differs, and the runner stores each chunk under its own name.
+
+Both backends receive the modules as data (:func:`modules_payload`: the classes, training
+options and Q tables), never as a path, so workers need no access to the modules file; a
+worker rebuilds the set and checks its checksum and modarb version against the driver's.
+
+A backend is a context manager with one method, ``run(tasks) -> iterator of ChunkResult``,
+yielding results as chunks finish. Leaving the context (also on Ctrl-C) stops its workers.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import signal
+import socket
+import time
+from collections.abc import Iterable, Iterator
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from modarb._version import __version__
+from modarb.domain.config import WorldConfig
+from modarb.modules.artifact import ModuleSet
+
+
+@dataclass(frozen=True)
+class ChunkTask:
+    """One chunk: an arbitrator on a list of trials (all arrays have the chunk's length)."""
+
+    name: str
+    """File stem of the chunk, e.g. ``voting-003``."""
+    arbitrator: str
+    seeds: np.ndarray
+    """``int64[n]`` trial seeds."""
+    p_obstacle: np.ndarray
+    """``float64[n]`` obstacle probability of each trial."""
+    p_chase: np.ndarray
+    """``float64[n]`` chase probability of each trial."""
+
+
+@dataclass(frozen=True)
+class ChunkResult:
+    """What a worker sends back for one chunk."""
+
+    name: str
+    columns: dict[str, np.ndarray]
+    """The engine's :meth:`~modarb.engine.TrialResults.columns`, in trial order."""
+    seconds: float
+    """Wall time of the engine call in the worker, in seconds."""
+    host: str
+    pid: int
+
+
+def modules_payload(modules: ModuleSet) -> dict[str, Any]:
+    """The module set as plain data (JSON-able metadata plus float64 tables) for workers."""
+    return {
+        "classes": [c.to_dict() for c in modules.classes],
+        "config": modules.config.to_dict(),
+        "tables": {n: np.asarray(modules.tables[n]) for n in modules.names},
+        "checksum": modules.checksum,
+        "modarb_version": __version__,
+    }
+
+
+def modules_from_payload(payload: dict[str, Any]) -> ModuleSet:
+    """Rebuild the set a :func:`modules_payload` describes, or raise ``RuntimeError`` if the
+    worker's modarb differs from the driver's or the rebuilt set has another checksum."""
+    from modarb.modules.classes import ModuleClass
+    from modarb.modules.training import TrainConfig
+
+    if payload["modarb_version"] != __version__:
+        raise RuntimeError(f"worker on {socket.gethostname()} has modarb {__version__}, the "
+                           f"driver {payload['modarb_version']}; install the same version "
+                           f"on every node")
+    ms = ModuleSet(classes=tuple(ModuleClass.from_dict(d) for d in payload["classes"]),
+                   tables=dict(payload["tables"]), config=TrainConfig(**payload["config"]))
+    if ms.checksum != payload["checksum"]:
+        raise RuntimeError(f"modules rebuilt on {socket.gethostname()} have checksum "
+                           f"{ms.checksum[:12]}, the driver's {payload['checksum'][:12]}")
+    return ms
+
+
+def execute_chunk(modules: ModuleSet, world: WorldConfig, task: ChunkTask) -> ChunkResult:
+    """Run one chunk with the engine (the only place a backend touches it)."""
+    from modarb.engine import run_trials
+
+    t0 = time.perf_counter()
+    res = run_trials(modules, task.arbitrator, task.seeds, p_obstacle=task.p_obstacle,
+                     p_chase=task.p_chase, world=world)
+    return ChunkResult(task.name, res.columns(), time.perf_counter() - t0,
+                       socket.gethostname(), os.getpid())
+
+
+def _max_numba_threads() -> int:
+    """Most threads numba may use in this process (``NUMBA_NUM_THREADS``, default: cores)."""
+    from numba import config
+
+    return int(config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
+
+
+def numba_threads_per_worker(workers: int) -> int:
+    """Compiled-engine threads for each of ``workers`` processes sharing this machine."""
+    return max(1, _max_numba_threads() // workers)
+
+
+# --- local processes ------------------------------------------------------------------
+
+_WORKER: dict[str, Any] = {}
+
+
+def _init_local_worker(payload: dict[str, Any], world: WorldConfig, threads: int) -> None:
+    # Ctrl-C reaches the whole process group; only the driver handles it (and then
+    # terminates the workers), so a worker never prints a KeyboardInterrupt traceback.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    import numba
+
+    numba.set_num_threads(threads)
+    _WORKER["modules"] = modules_from_payload(payload)
+    _WORKER["world"] = world
+
+
+def _run_local_chunk(task: ChunkTask) -> ChunkResult:
+    return execute_chunk(_WORKER["modules"], _WORKER["world"], task)
+
+
+class LocalBackend:
+    """Chunks on this machine: in this process (``workers=1``) or in ``workers`` spawned
+    processes, each with ``NUMBA_NUM_THREADS // workers`` engine threads."""
+
+    def __init__(self, modules: ModuleSet, world: WorldConfig, workers: int = 1) -> None:
+        self.modules = modules
+        self.world = world
+        self.workers = workers
+        self._pool: ProcessPoolExecutor | None = None
+
+    def __enter__(self) -> LocalBackend:
+        if self.workers > 1:
+            # 'spawn', not 'fork': forking a process whose numba threads are running is
+            # unsafe with some threading layers.
+            self._pool = ProcessPoolExecutor(
+                max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"),
+                initializer=_init_local_worker,
+                initargs=(modules_payload(self.modules), self.world,
+                          numba_threads_per_worker(self.workers)))
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        pool, self._pool = self._pool, None
+        if pool is None:
+            return
+        if exc_type is None:
+            pool.shutdown(wait=True)
+            return
+        # Interrupted or failed: drop queued chunks and stop running ones now, rather
+        # than wait for them (their results would be thrown away).
+        procs = list((getattr(pool, "_processes", None) or {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        for p in procs:
+            if p.is_alive():
+                p.terminate()
+        for p in procs:
+            p.join(timeout=5)
+
+    def run(self, tasks: Iterable[ChunkTask]) -> Iterator[ChunkResult]:
+        if self._pool is None:
+            for task in tasks:
+                yield execute_chunk(self.modules, self.world, task)
+            return
+        pending: set[Future[ChunkResult]] = {self._pool.submit(_run_local_chunk, t)
+                                             for t in tasks}
+        while pending:
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for f in done:
+                yield f.result()
+
+
+# --- Ray -------------------------------------------------------------------------------
+
+def import_ray():
+    """The ``ray`` module, or a ``ValueError`` saying how to install it."""
+    try:
+        import ray
+    except ImportError:
+        raise ValueError("backend 'ray' needs Ray: pip install 'modarb[ray]'") from None
+    return ray
+
+
+def _ray_chunk(payload: dict[str, Any], world: WorldConfig, task: ChunkTask) -> ChunkResult:
+    import numba
+    import ray
+
+    cpus = ray.get_runtime_context().get_assigned_resources().get("CPU", 1.0)
+    numba.set_num_threads(max(1, min(int(cpus), _max_numba_threads())))
+    return execute_chunk(modules_from_payload(payload), world, task)
+
+
+class RayBackend:
+    """Chunks as Ray tasks (one CPU each, one engine thread each).
+
+    Uses the Ray instance this process has already initialised, if any; otherwise calls
+    ``ray.init(address=address)`` (``None``: a running local cluster, else a new local
+    instance) and shuts it down on leaving. The module set goes into the object store once
+    and every task reads it from there. ``max_in_flight`` caps chunks submitted at once.
+    """
+
+    def __init__(self, modules: ModuleSet, world: WorldConfig, address: str | None = None,
+                 max_in_flight: int | None = None) -> None:
+        self.modules = modules
+        self.world = world
+        self.address = address
+        self.max_in_flight = max_in_flight
+        self._ray: Any = None
+        self._owns = False
+        self._payload_ref: Any = None
+
+    def __enter__(self) -> RayBackend:
+        ray = import_ray()
+        if not ray.is_initialized():
+            try:
+                ray.init(address=self.address, include_dashboard=False,
+                         log_to_driver=False)
+            except (ConnectionError, RuntimeError, ValueError) as exc:
+                where = self.address or "a local instance"
+                first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc)
+                raise ValueError(f"address: cannot start or reach Ray at {where} "
+                                 f"({first})") from None
+            self._owns = True
+        self._ray = ray
+        self._payload_ref = ray.put(modules_payload(self.modules))
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        self._payload_ref = None
+        if self._owns:
+            self._ray.shutdown()
+            self._owns = False
+
+    def run(self, tasks: Iterable[ChunkTask]) -> Iterator[ChunkResult]:
+        ray = self._ray
+        remote = ray.remote(num_cpus=1, max_retries=2)(_ray_chunk)
+        queue = list(tasks)
+        limit = self.max_in_flight or max(1, len(queue))
+        pending: list[Any] = []
+        try:
+            while queue or pending:
+                while queue and len(pending) < limit:
+                    pending.append(remote.remote(self._payload_ref, self.world, queue.pop(0)))
+                done, pending = ray.wait(pending, num_returns=1)
+                for ref in done:
+                    yield ray.get(ref)
+        finally:
+            for ref in pending:
+                ray.cancel(ref, force=True)

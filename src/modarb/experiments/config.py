@@ -1,0 +1,335 @@
+"""The settings of a sweep (thesis Chapter 3 section 3, Chapter 4 section 5), checked once.
+
+A sweep runs every arbitrator on every (p_obstacle, p_chase) setting of two grids, on
+``maps`` random maps per setting. The defaults are the thesis's protocol: a 9 x 9 world,
+p_prize 0.2, 1000 steps, p_obstacle 0, 0.05, ..., 0.5 and p_chase 0.5, 0.55, ..., 1.0
+(11 x 11 = 121 settings), 300 maps per setting, the three arbitrators of Chapter 4.
+
+A grid is written ``START:STOP:STEP`` (STOP included) or as a comma list; :func:`parse_grid`
+reads both. A config can come from a TOML file of the same field names
+(:meth:`SweepConfig.from_toml`) and goes back to one (:func:`to_toml`).
+"""
+
+from __future__ import annotations
+
+import ast
+import itertools
+import math
+import tomllib
+from collections.abc import Sequence
+from dataclasses import dataclass, fields
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+from modarb.arbitration import THESIS_ARBITRATORS, get_arbitrator
+from modarb.domain.config import WorldConfig, check_int
+from modarb.domain.rng import MAX_SEED
+
+BACKENDS = ("local", "ray")
+"""Where chunks run: ``local`` processes on this machine, or a ``ray`` cluster."""
+MAX_GRID_VALUES = 10_000
+"""Most values one grid may have (a guard against a mistyped STEP)."""
+GRID_DECIMALS = 10
+"""Values of a START:STOP:STEP grid are rounded to this many decimals (0.15, not
+0.15000000000000002), so the same text always gives the same floats."""
+THESIS_P_OBSTACLE = "0:0.5:0.05"
+THESIS_P_CHASE = "0.5:1.0:0.05"
+IDENTITY_FIELDS = ("arbitrators", "maps", "p_obstacle", "p_chase", "p_prize", "max_steps",
+                   "size", "seed", "chunk_trials")
+"""Fields that fix a run's results and file layout; a run folder resumes only under the
+same values. The others (workers, backend, address) say where it runs and may change."""
+
+
+def _grid_error(field: str, text: str, reason: str) -> ValueError:
+    return ValueError(f"{field}: {reason} (got {text!r}; write START:STOP:STEP with STOP "
+                      f"included, or a comma list, of probabilities in [0, 1])")
+
+
+def _number(part: str, field: str, text: str, what: str) -> float:
+    try:
+        v = float(part)
+    except ValueError:
+        raise _grid_error(field, text, f"{what} {part.strip()!r} is not a number") from None
+    if not math.isfinite(v):
+        raise _grid_error(field, text, f"{what} {part.strip()!r} is not finite")
+    return v
+
+
+def _check_values(values: Sequence[float], field: str, text: str) -> tuple[float, ...]:
+    if not values:
+        raise _grid_error(field, text, "the grid is empty")
+    if len(values) > MAX_GRID_VALUES:
+        raise _grid_error(field, text, f"{len(values)} values, more than {MAX_GRID_VALUES}")
+    for v in values:
+        if not 0.0 <= v <= 1.0:
+            raise _grid_error(field, text, f"value {v!r} is outside [0, 1]")
+    for a, b in itertools.pairwise(values):
+        if not b > a:
+            raise _grid_error(field, text, f"values must be strictly increasing, {a!r} is "
+                                           f"followed by {b!r}")
+    return tuple(float(v) for v in values)
+
+
+def parse_grid(text: str, field: str) -> tuple[float, ...]:
+    """The values of a grid written ``START:STOP:STEP`` or ``V1,V2,...``.
+
+    A range holds ``START + k * STEP`` for ``k = 0 .. K`` where ``K = (STOP - START) / STEP``
+    must be a whole number (STOP is included; a STOP that whole STEPs miss is an error, not
+    silently dropped), each value rounded to :data:`GRID_DECIMALS` decimals. A list is taken
+    as written. Every value must be a probability in [0, 1], the values strictly increasing.
+    ``field`` names the option in the ``ValueError`` raised for anything else.
+
+    >>> parse_grid("0:0.5:0.05", "p_obstacle")[:4]
+    (0.0, 0.05, 0.1, 0.15)
+    >>> len(parse_grid("0.5:1.0:0.05", "p_chase"))
+    11
+    >>> parse_grid("0.2, 0.5", "p_obstacle")
+    (0.2, 0.5)
+    """
+    if not isinstance(text, str):
+        raise ValueError(f"{field}: expected text such as '0:0.5:0.05' or '0.1,0.2', "
+                         f"got {text!r}")
+    body = text.strip()
+    if not body:
+        raise _grid_error(field, text, "the grid is empty")
+    if ":" in body:
+        parts = body.split(":")
+        if len(parts) != 3:
+            raise _grid_error(field, text, "a range has exactly three parts START:STOP:STEP")
+        start, stop, step = (_number(p, field, text, w)
+                             for p, w in zip(parts, ("START", "STOP", "STEP"), strict=True))
+        if step <= 0.0:
+            raise _grid_error(field, text, f"STEP must be > 0, got {step!r}")
+        if start > stop:
+            raise _grid_error(field, text, f"START {start!r} > STOP {stop!r}: the range is "
+                                           f"empty")
+        span = (stop - start) / step
+        if span > MAX_GRID_VALUES:
+            raise _grid_error(field, text, f"more than {MAX_GRID_VALUES} values")
+        count = round(span)
+        if abs(span - count) > 1e-9 * max(1.0, span):
+            raise _grid_error(field, text, f"STOP {stop!r} is not START plus a whole number "
+                                           f"of STEPs {step!r}")
+        values = [round(start + k * step, GRID_DECIMALS) for k in range(count + 1)]
+        values[-1] = round(stop, GRID_DECIMALS)
+        return _check_values(values, field, text)
+    values = [_number(p, field, text, "value") for p in body.split(",")]
+    return _check_values(values, field, text)
+
+
+def _grid_field(value: Any, field: str) -> tuple[float, ...]:
+    if isinstance(value, str):
+        return parse_grid(value, field)
+    if isinstance(value, int | float) and not isinstance(value, bool):
+        value = [value]
+    try:
+        items = list(value)
+    except TypeError:
+        raise ValueError(f"{field} must be a grid text such as '0:0.5:0.05' or a sequence of "
+                         f"numbers in [0, 1], got {value!r}") from None
+    out = []
+    for v in items:
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+            raise ValueError(f"{field} must hold numbers in [0, 1], got {v!r}")
+        out.append(float(v))
+    return _check_values(out, field, repr(value))
+
+
+def _arbitrators_field(value: Any) -> tuple[str, ...]:
+    if isinstance(value, str):
+        value = [s.strip() for s in value.split(",")]
+    try:
+        names = tuple(value)
+    except TypeError:
+        raise ValueError(f"arbitrators must be a comma list or a sequence of names, "
+                         f"got {value!r}") from None
+    if not names:
+        raise ValueError("arbitrators must name at least one arbitrator")
+    for n in names:
+        try:
+            get_arbitrator(n)
+        except ValueError as exc:
+            raise ValueError(f"arbitrators: {exc}") from None
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise ValueError(f"arbitrators: each name may appear once, {dup} repeat")
+    return names
+
+
+@dataclass(frozen=True)
+class SweepConfig:
+    """One sweep: which arbitrators, which settings, how many maps, where it runs.
+
+    Constructing one checks every field and raises ``ValueError`` naming the field and what
+    is allowed. Grids and arbitrators may be given as text (``"0:0.5:0.05"``,
+    ``"combination,voting"``) or sequences; they are stored as tuples.
+    """
+
+    arbitrators: tuple[str, ...] = tuple(THESIS_ARBITRATORS)
+    """Arbitrators to compare, in the order of the results (thesis Chapter 4: combination,
+    selection, voting)."""
+    maps: int = 300
+    """Random maps per (p_obstacle, p_chase) setting; each arbitrator plays each once
+    (thesis: 300)."""
+    p_obstacle: tuple[float, ...] = parse_grid(THESIS_P_OBSTACLE, "p_obstacle")
+    """Grid of obstacle probabilities per free cell (thesis: 0:0.5:0.05, 11 values)."""
+    p_chase: tuple[float, ...] = parse_grid(THESIS_P_CHASE, "p_chase")
+    """Grid of probabilities that the predator chases (thesis: 0.5:1.0:0.05, 11 values)."""
+    p_prize: float = 0.2
+    """Probability that a free cell holds a prize (thesis: 0.2)."""
+    max_steps: int = 1000
+    """Steps after which a trial ends as a failure (thesis: 1000)."""
+    size: int = 9
+    """Side m of the m x m world (thesis: 9)."""
+    seed: int = 0
+    """Root seed in [0, 2**63); the trial seed of a (setting, map) derives from it."""
+    workers: int | None = None
+    """Local backend: worker processes (default 1, in this process; the engine already uses
+    every core). Ray backend: most chunks in flight at once (default: all)."""
+    backend: str = "local"
+    """Where chunks run: 'local' (this machine) or 'ray' (a Ray cluster)."""
+    address: str | None = None
+    """Ray only: cluster address ('auto', 'ray://HOST:10001', 'HOST:6379'); default: a
+    running local cluster if there is one, else a new local instance."""
+    chunk_trials: int = 3300
+    """Target trials per chunk: a chunk is one arbitrator on a block of whole settings
+    (default 3300 = 11 settings x 300 maps, 33 chunks for the thesis sweep)."""
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        set_(self, "arbitrators", _arbitrators_field(self.arbitrators))
+        set_(self, "maps", check_int(self.maps, "maps", 1))
+        set_(self, "p_obstacle", _grid_field(self.p_obstacle, "p_obstacle"))
+        set_(self, "p_chase", _grid_field(self.p_chase, "p_chase"))
+        world = WorldConfig(size=self.size, p_prize=self.p_prize,
+                            p_obstacle=max(self.p_obstacle), max_steps=self.max_steps)
+        world.require_random_maps()
+        set_(self, "p_prize", world.p_prize)
+        set_(self, "size", world.size)
+        set_(self, "max_steps", world.max_steps)
+        seed = check_int(self.seed, "seed", 0)
+        if seed > MAX_SEED:
+            raise ValueError(f"seed must be an integer in [0, 2**63), got {seed}")
+        set_(self, "seed", seed)
+        if self.workers is not None:
+            set_(self, "workers", check_int(self.workers, "workers", 1))
+        if self.backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {', '.join(BACKENDS)}; "
+                             f"got {self.backend!r}")
+        if self.address is not None:
+            if not isinstance(self.address, str) or not self.address.strip():
+                raise ValueError(f"address must be a non-empty text, got {self.address!r}")
+            if self.backend != "ray":
+                raise ValueError("address is only used with backend 'ray'; add "
+                                 "--backend ray or drop --address")
+        set_(self, "chunk_trials", check_int(self.chunk_trials, "chunk_trials", 1))
+
+    @property
+    def world(self) -> WorldConfig:
+        """The world every trial plays in; each trial gets its own p_obstacle and p_chase
+        (the ones here are the grids' largest, so the world's own checks see the worst case)."""
+        return WorldConfig(size=self.size, p_prize=self.p_prize, max_steps=self.max_steps,
+                           p_obstacle=max(self.p_obstacle), p_chase=max(self.p_chase))
+
+    @property
+    def n_settings(self) -> int:
+        """Number of (p_obstacle, p_chase) settings."""
+        return len(self.p_obstacle) * len(self.p_chase)
+
+    @property
+    def n_trials(self) -> int:
+        """Trials of the whole sweep: arbitrators x settings x maps."""
+        return len(self.arbitrators) * self.n_settings * self.maps
+
+    @property
+    def settings_per_chunk(self) -> int:
+        """Whole settings in one chunk: ``max(1, chunk_trials // maps)``."""
+        return max(1, self.chunk_trials // self.maps)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Every field as plain JSON/TOML values (tuples become lists)."""
+        out: dict[str, Any] = {}
+        for f in fields(self):
+            v = getattr(self, f.name)
+            out[f.name] = list(v) if isinstance(v, tuple) else v
+        return out
+
+    def identity(self) -> dict[str, Any]:
+        """The :data:`IDENTITY_FIELDS` of :meth:`to_dict`: what a resumed run must share."""
+        d = self.to_dict()
+        return {k: d[k] for k in IDENTITY_FIELDS}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], where: str = "config") -> SweepConfig:
+        """A config from a mapping of field names; unknown names are an error."""
+        if not isinstance(data, dict):
+            raise ValueError(f"{where}: expected a table of sweep fields")
+        allowed = [f.name for f in fields(cls)]
+        unknown = sorted(set(data) - set(allowed))
+        if unknown:
+            raise ValueError(f"{where}: unknown field(s) {', '.join(unknown)}; allowed: "
+                             f"{', '.join(allowed)}")
+        try:
+            return cls(**data)
+        except ValueError as exc:
+            raise ValueError(f"{where}: {exc}") from None
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> SweepConfig:
+        """Read a TOML file whose top-level keys are field names (missing ones default).
+
+        Grids may be text (``p_obstacle = "0:0.5:0.05"``) or arrays of numbers.
+        """
+        p = Path(path)
+        where = f"config file {str(p)!r}"
+        try:
+            data = tomllib.loads(p.read_text())
+        except OSError as exc:
+            raise ValueError(f"{where}: cannot read it ({exc.strerror})") from None
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+            raise ValueError(f"{where}: not valid TOML ({exc})") from None
+        return cls.from_dict(data, where)
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {v!r} to TOML")
+
+
+def to_toml(config: SweepConfig) -> str:
+    """The config as TOML that :meth:`SweepConfig.from_toml` reads back to an equal config
+    (fields that are None are left out, so they take their defaults)."""
+    lines = ["# modarb sweep config (resolved)"]
+    for k, v in config.to_dict().items():
+        if v is not None:
+            lines.append(f"{k} = {_toml_value(v)}")
+    return "\n".join(lines) + "\n"
+
+
+@cache
+def field_docs() -> dict[str, str]:
+    """Each :class:`SweepConfig` field's docstring, as one line (the CLI's help texts)."""
+    try:
+        tree = ast.parse(Path(__file__).read_text())
+    except OSError:
+        return {}
+    docs: dict[str, str] = {}
+    for node in tree.body:
+        if isinstance(node, ast.ClassDef) and node.name == "SweepConfig":
+            body = node.body
+            for a, b in itertools.pairwise(body):
+                if (isinstance(a, ast.AnnAssign) and isinstance(a.target, ast.Name)
+                        and isinstance(b, ast.Expr) and isinstance(b.value, ast.Constant)
+                        and isinstance(b.value.value, str)):
+                    docs[a.target.id] = " ".join(b.value.value.split())
+    return docs

@@ -1,0 +1,157 @@
+"""A run folder: what a sweep writes, and how it is read back.
+
+::
+
+    runs/NAME/
+      manifest.json     resolved config, modules checksum and path, versions, seeds,
+                        chunk list with timings, attempts, status complete/incomplete
+      config.toml       the resolved config, readable by ``modarb sweep --config``
+      chunks/<arbitrator>-<k>.parquet   one arbitrator on block k of the settings
+      trials.parquet    every trial, one row each (written once all chunks exist)
+
+Every file is written to a temporary name in the same folder, flushed to disk and renamed
+(``os.replace``), so a file either exists whole or not at all, whatever interrupts the
+sweep. Rows of ``trials.parquet`` are ordered by arbitrator (config order), p_obstacle
+index, p_chase index and map index.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+MANIFEST = "manifest.json"
+CONFIG_TOML = "config.toml"
+TRIALS = "trials.parquet"
+CHUNKS = "chunks"
+LOCK = ".lock"
+FORMAT = "modarb-sweep"
+FORMAT_VERSION = 1
+CHUNK_META_KEY = b"modarb.chunk"
+
+TRIAL_SCHEMA = pa.schema([
+    ("arbitrator", pa.string()),
+    ("p_obstacle", pa.float64()),
+    ("p_chase", pa.float64()),
+    ("map_index", pa.int64()),
+    ("seed", pa.int64()),
+    ("n_prizes", pa.int64()),
+    ("n_obstacles", pa.int64()),
+    ("success", pa.bool_()),
+    ("captured", pa.bool_()),
+    ("truncated", pa.bool_()),
+    ("steps", pa.int64()),
+    ("cum_reward", pa.float64()),
+    ("collected", pa.int64()),
+    ("perc_collected", pa.float64()),
+    ("obstacle_hits", pa.int64()),
+])
+"""Columns of ``trials.parquet`` and of every chunk: the setting and map of a trial, its
+seed, and the engine's metrics (thesis Chapter 3 section 1; steps in agent moves,
+perc_collected in percent of the map's prizes)."""
+
+
+def write_atomic(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` through a temporary file and a rename."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_table_atomic(path: Path, table: pa.Table) -> None:
+    """Write ``table`` as Parquet to ``path`` through a temporary file and a rename."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            pq.write_table(table, fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def remove_temporaries(folder: Path) -> None:
+    """Delete temporary files a killed writer left behind (``.NAME.*.tmp``)."""
+    for d in (folder, folder / CHUNKS):
+        if d.is_dir():
+            for p in d.glob(".*.tmp"):
+                p.unlink(missing_ok=True)
+
+
+def chunk_table(columns: dict[str, Any], meta: dict[str, Any]) -> pa.Table:
+    """A chunk's rows in :data:`TRIAL_SCHEMA`, with ``meta`` (JSON) in the schema metadata."""
+    schema = TRIAL_SCHEMA.with_metadata({CHUNK_META_KEY: json.dumps(meta).encode()})
+    return pa.table({f.name: columns[f.name] for f in TRIAL_SCHEMA}, schema=schema)
+
+
+def read_chunk_meta(path: Path) -> tuple[dict[str, Any], int] | None:
+    """A chunk file's metadata and row count, or None if it is unreadable or not a chunk."""
+    try:
+        md = pq.read_metadata(path)
+        schema = md.schema.to_arrow_schema()
+        meta = json.loads((schema.metadata or {})[CHUNK_META_KEY])
+    except (OSError, KeyError, ValueError, pa.ArrowException):
+        return None
+    if schema.remove_metadata() != TRIAL_SCHEMA or not isinstance(meta, dict):
+        return None
+    return meta, md.num_rows
+
+
+def read_chunk(path: Path) -> pa.Table:
+    """A chunk's rows in :data:`TRIAL_SCHEMA` (its metadata dropped)."""
+    return pq.read_table(path).replace_schema_metadata(None)
+
+
+def save_manifest(run_dir: Path, manifest: dict[str, Any]) -> None:
+    write_atomic(run_dir / MANIFEST, (json.dumps(manifest, indent=2) + "\n").encode())
+
+
+def load_manifest(run_dir: str | os.PathLike[str]) -> dict[str, Any]:
+    """The manifest of a run folder, or ``ValueError`` if there is none or it is not one."""
+    path = Path(run_dir) / MANIFEST
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ValueError(f"{str(run_dir)!r} is not a sweep run folder (no {MANIFEST})") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{str(path)!r} is not a readable manifest ({exc})") from None
+    if not isinstance(data, dict) or data.get("format") != FORMAT:
+        raise ValueError(f"{str(path)!r} is not a modarb sweep manifest")
+    if data.get("format_version") != FORMAT_VERSION:
+        raise ValueError(f"{str(path)!r} has format version {data.get('format_version')!r}; "
+                         f"this modarb reads version {FORMAT_VERSION}")
+    return data
+
+
+def load_trials(run_dir: str | os.PathLike[str]) -> pa.Table:
+    """Every trial of a complete run, one row each, in :data:`TRIAL_SCHEMA`.
+
+    Rows are ordered by arbitrator (the config's order), p_obstacle index, p_chase index and
+    map index. An incomplete run is a ``ValueError`` saying how far it got.
+    """
+    run_dir = Path(run_dir)
+    manifest = load_manifest(run_dir)
+    if manifest.get("status") != "complete":
+        chunks = manifest.get("chunks", [])
+        done = sum(1 for c in chunks if c.get("done"))
+        raise ValueError(f"run {str(run_dir)!r} is incomplete ({done} of {len(chunks)} "
+                         f"chunks); run the same sweep command again to finish it")
+    table = pq.read_table(run_dir / TRIALS)
+    if table.schema.remove_metadata() != TRIAL_SCHEMA:
+        raise ValueError(f"{str(run_dir / TRIALS)!r} does not have the trial columns")
+    return table

@@ -1,0 +1,119 @@
+"""``modarb sweep`` end to end on a tiny budget, and its refusals of bad input."""
+
+import pytest
+from typer.testing import CliRunner
+
+from modarb.cli import app
+from modarb.experiments import SweepConfig, load_manifest, load_trials
+
+runner = CliRunner()
+TINY = ["--maps", "3", "--p-obstacle", "0:0.2:0.1", "--p-chase", "0.5,1", "--max-steps", "50",
+        "--chunk-trials", "6", "--seed", "3"]
+
+
+def sweep(*args):
+    return runner.invoke(app, ["sweep", *map(str, args)])
+
+
+def test_sweep_writes_a_complete_run(modules_file, tmp_path):
+    out = tmp_path / "runs" / "tiny"
+    result = sweep("--modules", modules_file, "--out", out, *TINY)
+    assert result.exit_code == 0, result.output
+    assert f"{out}: 54 trials (3 arbitrators x 6 settings x 3 maps)" in result.stdout
+    assert "sweep: 9/9 chunks, 54/54 trials" in result.stderr
+    t = load_trials(out)
+    assert t.num_rows == 54
+    m = load_manifest(out)
+    assert m["status"] == "complete"
+    assert m["modules"]["path"] == str(modules_file.resolve())
+    cfg = SweepConfig.from_toml(out / "config.toml")
+    assert (cfg.maps, cfg.p_obstacle, cfg.p_chase, cfg.seed) == (3, (0.0, 0.1, 0.2),
+                                                                 (0.5, 1.0), 3)
+    # The same command again finds the run complete and leaves it as it is.
+    again = sweep("--modules", modules_file, "--out", out, *TINY)
+    assert again.exit_code == 0, again.output
+    assert load_trials(out).equals(t)
+
+
+def test_config_file_with_overrides(modules_file, tmp_path):
+    conf = tmp_path / "sweep.toml"
+    conf.write_text('arbitrators = ["voting"]\nmaps = 9\np_obstacle = "0.1"\np_chase = [1.0]\n'
+                    "max_steps = 40\n")
+    out = tmp_path / "run"
+    result = sweep("--modules", modules_file, "--out", out, "--config", conf, "--maps", "2")
+    assert result.exit_code == 0, result.output
+    m = load_manifest(out)
+    assert m["config"]["arbitrators"] == ["voting"] and m["config"]["maps"] == 2
+    assert m["config"]["p_obstacle"] == [0.1] and m["config"]["max_steps"] == 40
+
+
+def test_a_different_sweep_in_the_folder_names_the_fields(modules_file, tmp_path):
+    out = tmp_path / "run"
+    assert sweep("--modules", modules_file, "--out", out, *TINY).exit_code == 0
+    result = sweep("--modules", modules_file, "--out", out, *TINY, "--max-steps", "51")
+    assert result.exit_code == 2
+    assert "max_steps (run: 50, now: 51)" in result.stderr
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["--p-obstacle", "0:0.5:0"], "--p-obstacle: STEP must be > 0"),
+    (["--p-obstacle", "0:0.5:-0.05"], "--p-obstacle: STEP must be > 0"),
+    (["--p-chase", "0.5:1.5:0.5"], "--p-chase: value 1.5 is outside [0, 1]"),
+    (["--p-chase", "1.0:0.5:0.05"], "--p-chase: START 1.0 > STOP 0.5: the range is empty"),
+    (["--p-obstacle", ""], "--p-obstacle: the grid is empty"),
+    (["--p-obstacle", "-0.1,0.3"], "--p-obstacle: value -0.1 is outside [0, 1]"),
+    (["--arbitrators", "combination,greedy"], "arbitrator must be one of combination"),
+    (["--maps", "0"], "maps must be an integer >= 1"),
+    (["--backend", "mpi"], "backend must be one of local, ray"),
+    (["--address", "auto"], "address is only used with backend 'ray'"),
+])
+def test_bad_options_fail_in_one_line_and_write_nothing(modules_file, tmp_path, args, message):
+    out = tmp_path / "run"
+    result = sweep("--modules", modules_file, "--out", out, *TINY, *args)
+    assert result.exit_code == 2, result.output
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), result.stderr
+    assert message in lines[0]
+    assert not out.exists()
+
+
+def test_missing_modules_file(tmp_path):
+    result = sweep("--modules", tmp_path / "nope.npz", "--out", tmp_path / "run", *TINY)
+    assert result.exit_code == 2
+    assert result.stderr.strip() == (f"error: modules file {str(tmp_path / 'nope.npz')!r} "
+                                     f"does not exist")
+    assert not (tmp_path / "run").exists()
+
+
+def test_invalid_modules_file(tmp_path):
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"PK\x03\x04 not really a zip")
+    result = sweep("--modules", bad, "--out", tmp_path / "run", *TINY)
+    assert result.exit_code == 2
+    assert result.stderr.startswith("error: modules file") and "truncated" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "run").exists()
+
+
+def test_modules_option_is_required(tmp_path):
+    result = sweep("--out", tmp_path / "run")
+    assert result.exit_code == 2
+    assert "--modules" in result.output
+
+
+def test_unwritable_output_folder(modules_file, tmp_path):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    result = sweep("--modules", modules_file, "--out", blocker / "run", *TINY)
+    assert result.exit_code == 2
+    assert result.stderr.strip() == (f"error: out: cannot create {str(blocker / 'run')!r}: "
+                                     f"{str(blocker)!r} is not a folder")
+    assert blocker.read_text() == ""
+
+
+def test_bad_config_file(modules_file, tmp_path):
+    conf = tmp_path / "c.toml"
+    conf.write_text("maps = 'many'\n")
+    result = sweep("--modules", modules_file, "--out", tmp_path / "run", "--config", conf)
+    assert result.exit_code == 2
+    assert "c.toml" in result.stderr and "maps must be an integer" in result.stderr

@@ -1,0 +1,113 @@
+"""Interrupted sweeps, for real: a child process killed with SIGKILL or stopped with Ctrl-C
+(SIGINT), then the same sweep again, against an uninterrupted run.
+
+The child slows itself down with a progress callback that sleeps after every stored chunk,
+so the signal surely lands mid-sweep; the work it does is the real runner's.
+"""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from modarb.experiments import SweepConfig, load_manifest, load_trials, run_sweep
+from modarb.modules import load_modules
+
+CONFIG = dict(maps=6, p_obstacle="0:0.5:0.1", p_chase="0.5,0.75,1", max_steps=300,
+              chunk_trials=12, seed=11)  # 3 arbitrators x 9 blocks: 27 chunks
+
+CHILD_API = """
+import sys, time
+from modarb.experiments import SweepConfig, run_sweep
+from modarb.modules import load_modules
+config = SweepConfig(**{config})
+run_sweep(config, load_modules(sys.argv[1]), sys.argv[2], modules_path=sys.argv[1],
+          progress=lambda p: time.sleep(0.25))
+"""
+
+# The CLI in a child, with run_sweep wrapped so that its progress callback also sleeps.
+CHILD_CLI = """
+import sys, time
+import modarb.experiments as ex
+real = ex.run_sweep
+def slow(*a, progress=None, **k):
+    def wrapped(p):
+        progress(p)
+        time.sleep(0.25)
+    return real(*a, progress=wrapped, **k)
+ex.run_sweep = slow
+from modarb.cli import main
+sys.argv = ["modarb", *sys.argv[1:]]
+main()
+"""
+
+
+def _wait_for_chunks(proc, out, n, timeout=120.0):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        assert proc.poll() is None, proc.communicate()
+        chunks = out / "chunks"
+        if chunks.is_dir() and len(list(chunks.glob("*.parquet"))) >= n:
+            return
+        time.sleep(0.02)
+    proc.kill()
+    pytest.fail("the child stored no chunk in time")
+
+
+@pytest.fixture
+def reference(modules_file, tmp_path):
+    out = run_sweep(SweepConfig(**CONFIG), load_modules(modules_file), tmp_path / "reference")
+    return load_trials(out)
+
+
+def test_sigkill_then_rerun_resumes_to_the_same_table(modules_file, tmp_path, reference):
+    out = tmp_path / "killed"
+    proc = subprocess.Popen([sys.executable, "-c", CHILD_API.format(config=CONFIG),
+                             str(modules_file), str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    _wait_for_chunks(proc, out, 2)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=30)
+    assert proc.returncode == -signal.SIGKILL
+    stored = len(list((out / "chunks").glob("*.parquet")))
+    assert 2 <= stored < 27
+    assert load_manifest(out)["status"] == "incomplete"
+    with pytest.raises(ValueError, match="incomplete"):
+        load_trials(out)
+
+    # The same sweep again: only the missing chunks run.
+    run_sweep(SweepConfig(**CONFIG), load_modules(modules_file), out)
+    assert load_trials(out).equals(reference)
+    attempts = load_manifest(out)["attempts"]
+    assert [a["status"] for a in attempts] == ["interrupted", "complete"]
+    assert attempts[1]["chunks_found"] == stored
+    assert attempts[1]["chunks_found"] + attempts[1]["chunks_run"] == 27
+    assert not list(out.rglob(".*.tmp"))
+
+
+def test_ctrl_c_on_the_cli_stops_cleanly_and_the_same_command_resumes(modules_file, tmp_path,
+                                                                     reference):
+    out = tmp_path / "interrupted"
+    args = ["sweep", "--modules", str(modules_file), "--out", str(out), "--workers", "2",
+            "--maps", "6", "--p-obstacle", "0:0.5:0.1", "--p-chase", "0.5,0.75,1",
+            "--max-steps", "300", "--chunk-trials", "12", "--seed", "11"]
+    proc = subprocess.Popen([sys.executable, "-c", CHILD_CLI, *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    _wait_for_chunks(proc, out, 1)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("interrupted: ") and "run the same command again to resume" in last
+    m = json.loads((out / "manifest.json").read_text())
+    assert m["status"] == "incomplete" and m["attempts"][-1]["status"] == "interrupted"
+
+    done = subprocess.run([sys.executable, "-m", "modarb", *args], capture_output=True,
+                          text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert load_trials(out).equals(reference)

@@ -1,0 +1,273 @@
+"""The sweep runner: the stored table, the paired design, the manifest, resuming."""
+
+import dataclasses
+import json
+
+import numpy as np
+import pyarrow.compute as pc
+import pytest
+
+from modarb.domain import WorldConfig
+from modarb.engine import run_trials
+from modarb.experiments import (
+    TRIAL_SCHEMA,
+    SweepConfig,
+    load_manifest,
+    load_trials,
+    plan_chunks,
+    run_sweep,
+    trial_seeds,
+)
+from modarb.experiments.backends import numba_threads_per_worker
+from modarb.modules import train_modules
+
+COLUMNS = ["arbitrator", "p_obstacle", "p_chase", "map_index", "seed", "n_prizes",
+           "n_obstacles", "success", "captured", "truncated", "steps", "cum_reward",
+           "collected", "perc_collected", "obstacle_hits"]
+
+
+@pytest.fixture
+def run(tiny, modules9, tmp_path):
+    out = run_sweep(tiny, modules9, tmp_path / "run", modules_path="m.npz")
+    return out, load_trials(out)
+
+
+def test_table_has_exactly_the_documented_columns_and_types(run):
+    _, t = run
+    assert t.schema.names == COLUMNS
+    assert t.schema.remove_metadata() == TRIAL_SCHEMA
+    assert str(t.schema.field("arbitrator").type) == "string"
+    assert [str(t.schema.field(c).type) for c in ("success", "captured", "truncated")] == [
+        "bool"] * 3
+
+
+def test_rows_are_ordered_by_arbitrator_setting_and_map(run, tiny):
+    _, t = run
+    assert t.num_rows == tiny.n_trials == 72
+    d = t.to_pydict()
+    keys = list(zip(d["arbitrator"], d["p_obstacle"], d["p_chase"], d["map_index"],
+                    strict=True))
+    expected = [(a, po, pc, m) for a in tiny.arbitrators for po in tiny.p_obstacle
+                for pc in tiny.p_chase for m in range(tiny.maps)]
+    assert keys == expected
+
+
+def test_design_is_paired_every_arbitrator_meets_the_same_maps(run, tiny):
+    _, t = run
+    seeds = trial_seeds(tiny.seed, 3, 2, 4).reshape(-1)
+    per_arb = {}
+    for a in tiny.arbitrators:
+        rows = t.filter(pc.equal(t["arbitrator"], a))
+        per_arb[a] = rows
+        np.testing.assert_array_equal(rows["seed"].to_numpy(), seeds)
+    ref = per_arb["combination"]
+    for a in ("selection", "voting"):
+        # Same seed and setting => same map: prize and obstacle counts agree everywhere.
+        for col in ("n_prizes", "n_obstacles"):
+            np.testing.assert_array_equal(per_arb[a][col].to_numpy(), ref[col].to_numpy())
+    # The arbitrators do differ (otherwise this test would prove little).
+    assert not np.array_equal(per_arb["selection"]["steps"].to_numpy(),
+                              ref["steps"].to_numpy())
+
+
+def test_every_row_is_the_engine_trial_of_its_seed_and_setting(run, modules9, tiny):
+    _, t = run
+    d = t.to_pydict()
+    world = WorldConfig(size=tiny.size, p_prize=tiny.p_prize, max_steps=tiny.max_steps)
+    for a in tiny.arbitrators:
+        idx = [i for i, x in enumerate(d["arbitrator"]) if x == a]
+        res = run_trials(modules9, a, np.array([d["seed"][i] for i in idx]),
+                         p_obstacle=np.array([d["p_obstacle"][i] for i in idx]),
+                         p_chase=np.array([d["p_chase"][i] for i in idx]), world=world)
+        for name, col in res.columns().items():
+            np.testing.assert_array_equal(np.array([d[name][i] for i in idx]), col,
+                                          err_msg=f"{a} {name}")
+
+
+def test_manifest_records_config_modules_versions_seeds_and_timings(run, modules9, tiny):
+    out, _ = run
+    m = load_manifest(out)
+    assert m["status"] == "complete"
+    assert m["config"] == tiny.to_dict()
+    assert m["modules"]["checksum"] == modules9.checksum
+    assert m["modules"]["path"].endswith("m.npz")
+    assert set(m["versions"]) >= {"modarb", "numpy", "numba", "pyarrow", "python"}
+    assert m["seeds"]["root"] == 7 and m["seeds"]["shape"] == [3, 2, 4]
+    assert len(m["chunks"]) == 9 == len(plan_chunks(tiny))
+    assert all(c["done"] and c["seconds"] >= 0 and c["trials"] == 8 for c in m["chunks"])
+    assert m["timings"]["wall_seconds_total"] > 0
+    assert [a["status"] for a in m["attempts"]] == ["complete"]
+    assert SweepConfig.from_toml(out / "config.toml") == tiny
+    assert sorted(p.name for p in (out / "chunks").iterdir()) == sorted(
+        f"{c.name}.parquet" for c in plan_chunks(tiny))
+
+
+def test_missing_chunks_are_rerun_and_nothing_else(run, modules9, tiny):
+    out, before = run
+    (out / "chunks" / "selection-001.parquet").unlink()
+    (out / "trials.parquet").unlink()
+    stamp = (out / "chunks" / "voting-002.parquet").stat().st_mtime_ns
+    run_sweep(tiny, modules9, out)
+    assert load_trials(out).equals(before)
+    m = load_manifest(out)
+    assert [(a["chunks_found"], a["chunks_run"]) for a in m["attempts"]] == [(0, 9), (8, 1)]
+    assert (out / "chunks" / "voting-002.parquet").stat().st_mtime_ns == stamp
+
+
+def test_a_complete_run_is_left_as_it_is(run, modules9, tiny):
+    out, _ = run
+    stamp = (out / "trials.parquet").stat().st_mtime_ns
+    events = []
+    run_sweep(tiny, modules9, out, progress=events.append)
+    assert (out / "trials.parquet").stat().st_mtime_ns == stamp
+    assert len(load_manifest(out)["attempts"]) == 1
+    assert events[-1].chunks_done == events[-1].chunks_total == 9
+
+
+def test_corrupt_chunks_and_temporaries_are_replaced(run, modules9, tiny):
+    out, before = run
+    (out / "chunks" / "voting-000.parquet").write_bytes(b"not parquet")
+    (out / "chunks" / ".voting-001.parquet.abc.tmp").write_bytes(b"half")
+    m = json.loads((out / "manifest.json").read_text())
+    m["status"] = "incomplete"
+    (out / "manifest.json").write_text(json.dumps(m))
+    run_sweep(tiny, modules9, out)
+    assert load_trials(out).equals(before)
+    assert not list((out / "chunks").glob(".*.tmp"))
+    assert load_manifest(out)["attempts"][-1]["chunks_run"] == 1
+
+
+def test_a_different_sweep_in_the_same_folder_is_refused(run, modules9, tiny):
+    out, _ = run
+    other = dataclasses.replace(tiny, maps=5, p_chase=(0.5,))
+    with pytest.raises(ValueError) as info:
+        run_sweep(other, modules9, out)
+    msg = str(info.value)
+    assert "holds a different sweep" in msg and "maps (run: 4, now: 5)" in msg
+    assert "p_chase (run: [0.5, 1.0], now: [0.5])" in msg and "seed" not in msg
+    # Where it runs may change between attempts.
+    run_sweep(dataclasses.replace(tiny, workers=3), modules9, out)
+
+
+def test_other_modules_are_refused(run, tiny):
+    out, _ = run
+    other = train_modules(size=9, episodes=1)
+    with pytest.raises(ValueError, match="modules checksum"):
+        run_sweep(tiny, other, out)
+
+
+def test_a_folder_that_is_not_a_run_is_refused(tiny, modules9, tmp_path):
+    (tmp_path / "notes.txt").write_text("mine")
+    with pytest.raises(ValueError, match="not empty and is not a sweep run folder"):
+        run_sweep(tiny, modules9, tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"]
+
+
+def test_an_unwritable_place_is_refused_before_anything_runs(tiny, modules9, tmp_path):
+    (tmp_path / "file").write_text("")
+    for out in (tmp_path / "file", tmp_path / "file" / "run"):
+        with pytest.raises(ValueError, match=r"^out: "):
+            run_sweep(tiny, modules9, out)
+
+
+def test_modules_the_engine_cannot_play_are_refused_first(tiny, tmp_path):
+    from modarb.modules import PRIZE
+
+    prize_only = train_modules(classes=(PRIZE,), size=5, episodes=1)
+    with pytest.raises(ValueError, match="exactly one module class on plane 'obstacle'"):
+        run_sweep(tiny, prize_only, tmp_path / "run")
+    assert not (tmp_path / "run").exists()
+
+
+def test_progress_reports_every_chunk(tiny, modules9, tmp_path):
+    events = []
+    run_sweep(tiny, modules9, tmp_path / "run", progress=events.append)
+    assert [e.chunks_done for e in events] == list(range(10))
+    assert [e.trials_done for e in events] == [8 * k for k in range(10)]
+    assert all(e.chunks_total == 9 and e.trials_total == 72 for e in events)
+    assert events[-1].trials_per_second > 0
+
+
+def test_load_trials_refuses_an_incomplete_run(run):
+    out, _ = run
+    m = json.loads((out / "manifest.json").read_text())
+    m["status"] = "incomplete"
+    m["chunks"][0]["done"] = False
+    (out / "manifest.json").write_text(json.dumps(m))
+    with pytest.raises(ValueError, match=r"incomplete \(8 of 9 chunks\).*run the same sweep"):
+        load_trials(out)
+    with pytest.raises(ValueError, match="not a sweep run folder"):
+        load_manifest(out / "chunks")
+
+
+def test_worker_processes_give_the_same_table(run, modules9, tiny, tmp_path):
+    _, ref = run
+    out = run_sweep(dataclasses.replace(tiny, workers=2), modules9, tmp_path / "w2")
+    assert load_trials(out).equals(ref)
+    hosts = {(c["host"], c["pid"]) for c in load_manifest(out)["chunks"]}
+    assert len(hosts) >= 2  # really ran in other processes
+
+
+def test_numba_threads_are_shared_between_workers():
+    import numba
+
+    n = numba.config.NUMBA_NUM_THREADS
+    assert numba_threads_per_worker(1) == n
+    assert numba_threads_per_worker(2) == max(1, n // 2)
+    assert numba_threads_per_worker(10 * n) == 1
+
+
+def test_missing_ray_is_a_clear_error(tiny, modules9, tmp_path, monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "ray", None)
+    with pytest.raises(ValueError, match=r"pip install 'modarb\[ray\]'"):
+        run_sweep(dataclasses.replace(tiny, backend="ray"), modules9, tmp_path / "run")
+    assert not (tmp_path / "run").exists()
+
+
+def test_a_folder_left_before_the_first_manifest_is_taken_over(tiny, modules9, tmp_path, run):
+    # An attempt killed while its backend started leaves the lock (and maybe temporaries).
+    out = tmp_path / "early"
+    out.mkdir()
+    (out / ".lock").write_text("")
+    (out / "chunks").mkdir()
+    (out / ".manifest.json.x1.tmp").write_text("{")
+    run_sweep(tiny, modules9, out)
+    assert load_trials(out).equals(run[1])
+
+
+def test_a_backend_that_cannot_start_leaves_no_folder(tiny, modules9, tmp_path, monkeypatch):
+    from modarb.experiments import runner
+
+    class Broken:
+        def __enter__(self):
+            raise ValueError("address: cannot start or reach Ray at nowhere (refused)")
+
+        def __exit__(self, *exc):
+            return None
+
+    monkeypatch.setattr(runner, "_open_backend", lambda config, modules: Broken())
+    with pytest.raises(ValueError, match="cannot start or reach Ray"):
+        run_sweep(tiny, modules9, tmp_path / "run")
+    assert not (tmp_path / "run").exists()
+
+
+def test_protocol_agent_at_the_centre_predator_top_left_same_map_counts(run, tiny):
+    from modarb.domain import draw_map
+
+    _, t = run
+    d = t.slice(0, 10).to_pydict()  # first arbitrator, first settings
+    for seed, po, n_prizes, n_obs in zip(d["seed"], d["p_obstacle"], d["n_prizes"],
+                                         d["n_obstacles"], strict=True):
+        rows = draw_map(tiny.size, tiny.p_prize, po, seed).to_text().splitlines()
+        assert rows[0][0] == "X" and rows[tiny.size // 2][tiny.size // 2] == "A"
+        text = "".join(rows)
+        assert (text.count("*"), text.count("#")) == (n_prizes, n_obs)
+
+
+def test_a_dense_prize_world_with_few_obstacles_runs(modules9, tmp_path):
+    config = SweepConfig(arbitrators="voting", maps=2, p_prize=0.9, p_obstacle="0,0.05",
+                         p_chase="1", max_steps=30)
+    t = load_trials(run_sweep(config, modules9, tmp_path / "run"))
+    assert t.num_rows == 4 and min(t["n_prizes"].to_pylist()) > 40
