@@ -1,0 +1,209 @@
+"""Paired comparisons of two arbitrators on a trials table.
+
+Every arbitrator of a sweep plays the same maps: the trial ``(p_obstacle, p_chase,
+map_index)`` of one arbitrator and of another share a seed, hence a map and a predator start.
+Differences are therefore taken pair by pair. A metric that applies to some trials only is
+compared on the pairs where it applies to both (steps to succeed: maps both arbitrators
+solved; prizes collected in failure: maps both failed), which keeps the pairing at the price
+of conditioning on an outcome (see docs/reproduce.md).
+
+* :func:`paired_samples` gives the paired values;
+* :func:`pooled_test` runs one paired test over the pairs of a set of settings;
+* :func:`compare_settings` runs one paired test per setting and a sign test across settings.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import numpy as np
+import pyarrow as pa
+
+from modarb.analysis.metrics import Metric, check_trials, task_difficulty
+from modarb.analysis.stats import PAIRED_TESTS, PairedTest, sign_test
+
+ALPHA = 0.05
+"""Significance level of every test in the report (two-sided)."""
+
+Setting = tuple[float, float]
+
+
+def _index(trials: pa.Table, arbitrator: str) -> dict[tuple[float, float, int], int]:
+    arb = np.asarray(trials.column("arbitrator").to_pylist(), dtype=object)
+    rows = np.nonzero(arb == arbitrator)[0]
+    if rows.size == 0:
+        have = sorted(set(arb.tolist()))
+        raise ValueError(f"no trials of arbitrator {arbitrator!r}; the table has {have}")
+    po = trials.column("p_obstacle").to_numpy(zero_copy_only=False)[rows]
+    pc = trials.column("p_chase").to_numpy(zero_copy_only=False)[rows]
+    mi = trials.column("map_index").to_numpy(zero_copy_only=False)[rows]
+    index: dict[tuple[float, float, int], int] = {}
+    for r, key in zip(rows, zip(po.tolist(), pc.tolist(), mi.tolist(), strict=True),
+                      strict=True):
+        if key in index:
+            raise ValueError(f"arbitrator {arbitrator!r} has two trials at (p_obstacle, "
+                             f"p_chase, map_index) = {key}")
+        index[key] = int(r)
+    return index
+
+
+@dataclass(frozen=True)
+class Pairs:
+    """Paired values of one metric: ``a[i]`` and ``b[i]`` are the same map, in setting
+    ``(p_obstacle[i], p_chase[i])``."""
+
+    a: np.ndarray
+    b: np.ndarray
+    p_obstacle: np.ndarray
+    p_chase: np.ndarray
+
+    def select(self, mask: np.ndarray) -> Pairs:
+        return Pairs(self.a[mask], self.b[mask], self.p_obstacle[mask], self.p_chase[mask])
+
+
+def paired_samples(trials: pa.Table, metric: Metric, a: str, b: str) -> Pairs:
+    """The values of ``metric`` for ``a`` and ``b`` on the maps both played and where the
+    metric applies to both, in a fixed order (by setting, then map index).
+
+    Raises ``ValueError`` if an arbitrator is absent, or two paired trials have different
+    seeds (then they did not play the same map and no paired test is valid).
+    """
+    check_trials(trials)
+    if a == b:
+        raise ValueError(f"compare two different arbitrators, got {a!r} twice")
+    ia, ib = _index(trials, a), _index(trials, b)
+    keys = sorted(set(ia) & set(ib))
+    ra = np.asarray([ia[k] for k in keys], dtype=np.int64)
+    rb = np.asarray([ib[k] for k in keys], dtype=np.int64)
+    seed = trials.column("seed").to_numpy(zero_copy_only=False)
+    bad = np.nonzero(seed[ra] != seed[rb])[0]
+    if bad.size:
+        raise ValueError(f"arbitrators {a!r} and {b!r} played different seeds at (p_obstacle, "
+                         f"p_chase, map_index) = {keys[int(bad[0])]}: trials are not paired")
+    success = trials.column("success").to_numpy(zero_copy_only=False).astype(bool)
+    keep = metric.applies(success[ra]) & metric.applies(success[rb])
+    ra, rb = ra[keep], rb[keep]
+    col = trials.column(metric.column).to_numpy(zero_copy_only=False)
+    dtype = bool if metric.kind == "binary" else np.float64
+    po = trials.column("p_obstacle").to_numpy(zero_copy_only=False)
+    pc = trials.column("p_chase").to_numpy(zero_copy_only=False)
+    return Pairs(col[ra].astype(dtype), col[rb].astype(dtype), po[ra].astype(np.float64),
+                 pc[ra].astype(np.float64))
+
+
+def _test(metric: Metric, a: np.ndarray, b: np.ndarray) -> PairedTest:
+    return PAIRED_TESTS[metric.kind](a, b)
+
+
+def _in(pairs: Pairs, settings: Iterable[Setting] | None) -> Pairs:
+    if settings is None:
+        return pairs
+    wanted = {(float(p), float(c)) for p, c in settings}
+    mask = np.fromiter(((p, c) in wanted for p, c in zip(pairs.p_obstacle.tolist(),
+                                                            pairs.p_chase.tolist(),
+                                                            strict=True)),
+                       dtype=bool, count=pairs.a.size)
+    return pairs.select(mask)
+
+
+def pooled_test(trials: pa.Table, metric: Metric, a: str, b: str,
+                settings: Iterable[Setting] | None = None) -> PairedTest:
+    """One paired test (McNemar exact for a rate, Wilcoxon for the rest) over every pair of
+    the given settings (all settings if None). ``diff`` is ``a - b`` in the metric's unit."""
+    pairs = _in(paired_samples(trials, metric, a, b), settings)
+    return _test(metric, pairs.a, pairs.b)
+
+
+@dataclass(frozen=True)
+class SettingsComparison:
+    """Arbitrator ``a`` against ``b`` on one metric, setting by setting.
+
+    ``tests`` maps each setting with at least one pair to its paired test. ``a_better`` /
+    ``b_better`` count settings where the mean paired difference favours that side (taking
+    into account whether higher is better), ``a_significant`` / ``b_significant`` those where
+    the per-setting test is also significant at ``alpha`` (not corrected for multiplicity:
+    these counts describe, the sign test decides). ``sign_p`` is the two-sided sign test of
+    ``a_better`` against ``b_better`` across settings (ties dropped).
+    """
+
+    metric: Metric
+    a: str
+    b: str
+    alpha: float
+    tests: dict[Setting, PairedTest]
+
+    def _favour(self, t: PairedTest) -> int:
+        if t.n == 0 or t.diff == 0.0 or t.diff != t.diff:
+            return 0
+        return 1 if (t.diff > 0.0) == self.metric.higher_is_better else -1
+
+    @property
+    def n_settings(self) -> int:
+        return len(self.tests)
+
+    @property
+    def a_better(self) -> int:
+        return sum(self._favour(t) > 0 for t in self.tests.values())
+
+    @property
+    def b_better(self) -> int:
+        return sum(self._favour(t) < 0 for t in self.tests.values())
+
+    def significant(self, side: str) -> int:
+        """Settings where ``side`` ('a' or 'b') is significantly better."""
+        hib = self.metric.higher_is_better
+        return sum(t.favours(self.alpha, hib) == side for t in self.tests.values())
+
+    @property
+    def a_significant(self) -> int:
+        return self.significant("a")
+
+    @property
+    def b_significant(self) -> int:
+        return self.significant("b")
+
+    @property
+    def sign_p(self) -> float:
+        return sign_test(self.a_better, self.b_better)
+
+    def favour(self, setting: Setting) -> int:
+        """+1 if the setting's mean difference favours ``a``, -1 if ``b``, 0 if tied/untested."""
+        t = self.tests.get(setting)
+        return 0 if t is None else self._favour(t)
+
+    def table(self) -> pa.Table:
+        """One row per tested setting: pairs, means, difference with interval, p-value."""
+        keys = sorted(self.tests)
+        t = [self.tests[k] for k in keys]
+        po = np.asarray([k[0] for k in keys], dtype=np.float64)
+        pc = np.asarray([k[1] for k in keys], dtype=np.float64)
+        hib = self.metric.higher_is_better
+        return pa.table({
+            "p_obstacle": po, "p_chase": pc, "task_difficulty": task_difficulty(po, pc),
+            "n_pairs": pa.array([x.n for x in t], pa.int64()),
+            f"mean_{self.a}": [x.mean_a for x in t], f"mean_{self.b}": [x.mean_b for x in t],
+            "diff": [x.diff for x in t], "diff_lo": [x.diff_lo for x in t],
+            "diff_hi": [x.diff_hi for x in t], "p_value": [x.p_value for x in t],
+            "significantly_better": pa.array(
+                [{"a": self.a, "b": self.b}.get(x.favours(self.alpha, hib) or "", "")
+                 for x in t], pa.string()),
+        })
+
+
+def compare_settings(trials: pa.Table, metric: Metric, a: str, b: str,
+                     settings: Iterable[Setting] | None = None,
+                     alpha: float = ALPHA) -> SettingsComparison:
+    """Paired test of ``a`` against ``b`` in each setting (restricted to ``settings`` if given);
+    settings without a single pair (e.g. steps where the two never both succeeded) are left
+    out."""
+    pairs = _in(paired_samples(trials, metric, a, b), settings)
+    tests: dict[Setting, PairedTest] = {}
+    keys = np.stack([pairs.p_obstacle, pairs.p_chase], axis=1) if pairs.a.size else None
+    if keys is not None:
+        uniq, inverse = np.unique(keys, axis=0, return_inverse=True)
+        inverse = inverse.ravel()
+        for g, (po, pc) in enumerate(uniq.tolist()):
+            m = inverse == g
+            tests[(float(po), float(pc))] = _test(metric, pairs.a[m], pairs.b[m])
+    return SettingsComparison(metric=metric, a=a, b=b, alpha=float(alpha), tests=tests)

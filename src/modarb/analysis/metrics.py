@@ -1,0 +1,149 @@
+"""The four performance criteria of the thesis (Chapter 3, 1) and the trials table they read.
+
+A run's ``trials.parquet`` holds one row per trial (see :data:`TRIAL_COLUMNS`). Each
+:class:`Metric` says which column it reads, which trials it applies to (steps count only
+successful trials, prizes collected only failed ones), whether higher is better, and the names
+of its columns in :func:`modarb.analysis.summary.summarize`'s table. Figures, the report and the
+paired comparisons all take their definitions from here.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pyarrow as pa
+
+TRIAL_COLUMNS: dict[str, pa.DataType] = {
+    "arbitrator": pa.string(),
+    "p_obstacle": pa.float64(),
+    "p_chase": pa.float64(),
+    "map_index": pa.int64(),
+    "seed": pa.int64(),
+    "n_prizes": pa.int64(),
+    "n_obstacles": pa.int64(),
+    "success": pa.bool_(),
+    "captured": pa.bool_(),
+    "truncated": pa.bool_(),
+    "steps": pa.int64(),
+    "cum_reward": pa.float64(),
+    "collected": pa.int64(),
+    "perc_collected": pa.float64(),
+    "obstacle_hits": pa.int64(),
+}
+"""Columns of ``trials.parquet`` and their types; ``perc_collected`` is in percent (0..100)."""
+
+SETTING = ("p_obstacle", "p_chase")
+"""The two swept parameters that make a setting (thesis Chapter 3, 3)."""
+
+DIFFICULTY_DECIMALS = 9
+"""``task_difficulty = p_obstacle + p_chase`` is rounded to this many decimals, so that
+0.05 + 0.9 and 0.1 + 0.85 fall on the same difficulty."""
+
+
+@dataclass(frozen=True)
+class Metric:
+    """One performance criterion, as read from the trials table."""
+
+    name: str
+    """Short name used in file names and tables."""
+    column: str
+    """Trials column the metric averages."""
+    applies_to: str
+    """Which trials count: 'all', 'success' (successful only) or 'failed' (failed only)."""
+    kind: str
+    """'binary' (a rate, paired test: McNemar) or 'continuous' (paired test: Wilcoxon)."""
+    higher_is_better: bool
+    label: str
+    """Axis label, with unit."""
+    mean_col: str
+    lo_col: str
+    hi_col: str
+    """Columns of the summary table: estimate and 95 % interval."""
+    short: str
+    """Axis label of a 3D plot, with unit."""
+    noun: str
+    """The criterion in a sentence, without unit."""
+    scale: float = 1.0
+    """Factor from the summary's unit to the label's (100 turns a rate into percent)."""
+    bounds: tuple[float, float] = (-math.inf, math.inf)
+    """Possible range in the label's unit; figures clip interval bands to it (a t interval of
+    two step counts can reach below 0). Steps are also capped by the run's max_steps."""
+
+    def applies(self, success: np.ndarray) -> np.ndarray:
+        """Boolean mask of the trials the metric applies to, from their ``success`` column."""
+        s = np.asarray(success, dtype=bool)
+        if self.applies_to == "all":
+            return np.ones_like(s)
+        return s if self.applies_to == "success" else ~s
+
+
+CUM_REWARD = Metric("cum_reward", "cum_reward", "all", "continuous", True,
+                    "cumulative reward per trial", "cum_reward_mean", "cum_reward_lo",
+                    "cum_reward_hi", short="cum_reward", noun="cumulative reward")
+SUCCESS = Metric("success", "success", "all", "binary", True, "success rate (%)",
+                 "success_rate", "success_lo", "success_hi", short="success (%)",
+                 noun="success rate", scale=100.0,
+                 bounds=(0.0, 100.0))
+STEPS_SUCCESS = Metric("steps_success", "steps", "success", "continuous", False,
+                       "steps to succeed (successful trials)", "steps_success_mean",
+                       "steps_success_lo", "steps_success_hi", short="steps",
+                       noun="number of steps to succeed",
+                       bounds=(0.0, math.inf))
+PERC_COLLECTED_FAILED = Metric("perc_collected_failed", "perc_collected", "failed", "continuous",
+                               True, "prizes collected in failed trials (%)",
+                               "perc_collected_failed_mean", "perc_collected_failed_lo",
+                               "perc_collected_failed_hi", short="collected (%)",
+                               noun="share of prizes collected in failed trials",
+                               bounds=(0.0, 100.0))
+
+METRICS: dict[str, Metric] = {m.name: m for m in (CUM_REWARD, SUCCESS, STEPS_SUCCESS,
+                                                  PERC_COLLECTED_FAILED)}
+"""The thesis's four criteria in the order of Figures 7-10."""
+
+
+def check_trials(trials: pa.Table) -> pa.Table:
+    """Return ``trials`` if it has every column of :data:`TRIAL_COLUMNS` with a usable type.
+
+    Integer columns may be any integer type and float columns any float type (they are cast);
+    a missing column or a column of another kind raises ``ValueError`` naming it.
+    """
+    if not isinstance(trials, pa.Table):
+        raise ValueError(f"trials must be a pyarrow.Table, got {type(trials).__name__}")
+    missing = [c for c in TRIAL_COLUMNS if c not in trials.column_names]
+    if missing:
+        raise ValueError(f"trials table lacks column(s) {', '.join(missing)}; "
+                         f"a run's trials.parquet has {', '.join(TRIAL_COLUMNS)}")
+    kinds = {"string": (pa.types.is_string, pa.types.is_large_string),
+             "bool": (pa.types.is_boolean,),
+             "int": (pa.types.is_integer,),
+             "float": (pa.types.is_floating, pa.types.is_integer)}
+    for name, want in TRIAL_COLUMNS.items():
+        kind = ("string" if pa.types.is_string(want) else "bool" if pa.types.is_boolean(want)
+                else "int" if pa.types.is_integer(want) else "float")
+        got = trials.schema.field(name).type
+        if not any(check(got) for check in kinds[kind]):
+            raise ValueError(f"trials column {name!r} must be {kind}, got {got}")
+    if trials.num_rows:
+        for name in ("arbitrator", *SETTING, "map_index", "success"):
+            if trials.column(name).null_count:
+                raise ValueError(f"trials column {name!r} has missing values")
+    return trials
+
+
+def task_difficulty(p_obstacle, p_chase) -> np.ndarray:
+    """``p_obstacle + p_chase`` (thesis Chapter 4, 5), rounded to :data:`DIFFICULTY_DECIMALS`."""
+    return np.round(np.asarray(p_obstacle, dtype=np.float64)
+                    + np.asarray(p_chase, dtype=np.float64), DIFFICULTY_DECIMALS)
+
+
+def arbitrator_order(names) -> list[str]:
+    """Distinct arbitrator names: the thesis's three first (combination, voting, selection),
+    then the others in order of first appearance."""
+    seen: list[str] = []
+    for n in names:
+        if n not in seen:
+            seen.append(str(n))
+    thesis = [n for n in ("combination", "voting", "selection") if n in seen]
+    return thesis + [n for n in seen if n not in thesis]

@@ -1,0 +1,70 @@
+"""A stored run, as the analysis reads it: ``trials.parquet`` and ``manifest.json``.
+
+Analysis never reruns a trial (STYLE principle 7): every number and figure comes from these
+two files.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+
+from modarb.analysis.metrics import SETTING, arbitrator_order, check_trials
+
+
+@dataclass(frozen=True)
+class Run:
+    """A run folder's results: its path, trials table and manifest."""
+
+    path: Path
+    trials: pa.Table
+    manifest: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def arbitrators(self) -> list[str]:
+        """Arbitrators present in the trials, thesis's three first."""
+        return arbitrator_order(self.trials.column("arbitrator").to_pylist())
+
+    def grid(self) -> tuple[np.ndarray, np.ndarray]:
+        """Sorted distinct ``p_obstacle`` and ``p_chase`` values present in the trials."""
+        po, pc = (np.unique(self.trials.column(c).to_numpy(zero_copy_only=False))
+                  for c in SETTING)
+        return po, pc
+
+    def setting(self, key: str, default: Any = None) -> Any:
+        """A setting of the run from its manifest: looked up under ``world`` (size, p_prize,
+        max_steps), then ``config`` (the resolved sweep config), then the top level;
+        ``default`` when none has it."""
+        for sub in (self.manifest.get("world"), self.manifest.get("config"), self.manifest):
+            if isinstance(sub, dict) and key in sub:
+                return sub[key]
+        return default
+
+
+def load_run(run_dir: str | os.PathLike[str]) -> Run:
+    """Read a complete run folder written by :func:`modarb.experiments.run_sweep`.
+
+    Reading goes through :func:`modarb.experiments.load_manifest` and
+    :func:`~modarb.experiments.load_trials` (one copy of the storage rules), then checks the
+    columns the analysis needs. Raises ``ValueError`` naming the folder for a missing folder,
+    an incomplete run, a foreign file or an empty trials table.
+    """
+    from modarb.experiments import load_manifest, load_trials
+
+    path = Path(run_dir)
+    if not path.is_dir():
+        raise ValueError(f"run folder {str(path)!r} does not exist")
+    manifest = load_manifest(path)
+    trials = load_trials(path)
+    try:
+        check_trials(trials)
+    except ValueError as exc:
+        raise ValueError(f"{str(path)!r}: {exc}") from None
+    if trials.num_rows == 0:
+        raise ValueError(f"run {str(path)!r} has no trials")
+    return Run(path=path, trials=trials, manifest=manifest)

@@ -1,0 +1,231 @@
+"""Intervals and paired tests for trial metrics.
+
+Everything here works on plain numpy arrays; :mod:`modarb.analysis.compare` applies it to a
+trials table. Conventions:
+
+* Confidence levels are fractions (``0.95`` for 95 %); p-values are two-sided.
+* An interval is returned as ``(lo, hi)`` in the unit of the data; where it cannot be
+  computed (no data, or one value for a t interval) its ends are ``nan``, never an error, so
+  that a sparse cell of a sweep still gets a row.
+* Paired tests take two equally long arrays where ``a[i]`` and ``b[i]`` are the same map
+  played by two arbitrators (thesis Chapter 4, 5: every arbitrator meets the same maps).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import stats as _st
+
+CONFIDENCE = 0.95
+"""Default confidence level of every interval (thesis figures show means only; we add 95 %)."""
+
+
+def _check_confidence(confidence: float) -> float:
+    c = float(confidence)
+    if not 0.0 < c < 1.0:
+        raise ValueError(f"confidence must be a fraction in (0, 1), got {confidence!r}")
+    return c
+
+
+def wilson_interval(successes: int, n: int, confidence: float = CONFIDENCE) -> tuple[float, float]:
+    """Wilson score interval for a proportion ``successes / n``, as fractions in [0, 1].
+
+    Unlike the normal (Wald) interval it stays inside [0, 1] and does not collapse to a point
+    at 0 or n successes: ``wilson_interval(0, 10)`` is ``(0.0, 0.2775...)``. ``n == 0`` gives
+    ``(nan, nan)``.
+
+    >>> [round(x, 4) for x in wilson_interval(5, 10)]
+    [0.2366, 0.7634]
+    """
+    c = _check_confidence(confidence)
+    k, n = int(successes), int(n)
+    if n < 0 or not 0 <= k <= max(n, 0):
+        raise ValueError(f"need 0 <= successes <= n, got successes={successes}, n={n}")
+    if n == 0:
+        return (math.nan, math.nan)
+    z = float(_st.norm.ppf(0.5 + c / 2.0))
+    p = k / n
+    denom = 1.0 + z * z / n
+    centre = (p + z * z / (2.0 * n)) / denom
+    half = z / denom * math.sqrt(p * (1.0 - p) / n + z * z / (4.0 * n * n))
+    # The ends are exactly 0 at k == 0 and 1 at k == n; clamp away the rounding error there.
+    lo = 0.0 if k == 0 else max(0.0, centre - half)
+    hi = 1.0 if k == n else min(1.0, centre + half)
+    return (lo, hi)
+
+
+def mean_interval(values, confidence: float = CONFIDENCE) -> tuple[float, float, float]:
+    """``(mean, lo, hi)``: the sample mean with its Student t interval (``n - 1`` dof).
+
+    ``nan`` values are not allowed (a metric that does not apply to a trial must be filtered
+    out before). No values gives three ``nan``; one value gives ``(x, nan, nan)``; constant
+    values give a zero-width interval.
+
+    >>> [round(x, 4) for x in mean_interval([1, 2, 3, 4, 5])]
+    [3.0, 1.0368, 4.9632]
+    """
+    c = _check_confidence(confidence)
+    x = np.asarray(values, dtype=np.float64).ravel()
+    if np.isnan(x).any():
+        raise ValueError("mean_interval: values contain nan; filter them out first")
+    n = x.size
+    if n == 0:
+        return (math.nan, math.nan, math.nan)
+    m = float(x.mean())
+    if n == 1:
+        return (m, math.nan, math.nan)
+    se = float(x.std(ddof=1)) / math.sqrt(n)
+    half = float(_st.t.ppf(0.5 + c / 2.0, n - 1)) * se
+    return (m, m - half, m + half)
+
+
+def binomial_two_sided(k: int, n: int) -> float:
+    """Exact two-sided p-value of ``k`` heads in ``n`` fair coin flips (1.0 when ``n == 0``).
+
+    The basis of the sign test and of McNemar's exact test:
+    ``min(1, 2 * P[X <= min(k, n - k)])`` with ``X ~ Binomial(n, 1/2)``.
+    """
+    k, n = int(k), int(n)
+    if n < 0 or not 0 <= k <= n:
+        raise ValueError(f"need 0 <= k <= n, got k={k}, n={n}")
+    if n == 0:
+        return 1.0
+    return float(min(1.0, 2.0 * _st.binom.cdf(min(k, n - k), n, 0.5)))
+
+
+def sign_test(n_plus: int, n_minus: int) -> float:
+    """Two-sided sign test p-value for ``n_plus`` wins against ``n_minus`` losses (ties dropped)."""
+    return binomial_two_sided(int(n_plus), int(n_plus) + int(n_minus))
+
+
+@dataclass(frozen=True)
+class PairedTest:
+    """The result of one paired comparison of arbitrator ``a`` with ``b`` on the same maps.
+
+    ``diff`` is the mean of ``a - b`` over the ``n`` pairs, with its 95 % t interval
+    ``(diff_lo, diff_hi)`` in the metric's unit (for a 0/1 metric: a difference of rates).
+    ``n_a_higher`` / ``n_b_higher`` count the pairs where ``a`` (``b``) has the larger value;
+    the rest are ties. ``p_value`` is the test's two-sided p-value (1.0 when there is no
+    evidence at all, e.g. no pairs or only ties).
+    """
+
+    test: str
+    n: int
+    mean_a: float
+    mean_b: float
+    diff: float
+    diff_lo: float
+    diff_hi: float
+    n_a_higher: int
+    n_b_higher: int
+    statistic: float
+    p_value: float
+
+    def favours(self, alpha: float = 0.05, higher_is_better: bool = True) -> str | None:
+        """``'a'`` or ``'b'`` when that side is significantly better at ``alpha``, else None."""
+        if not self.p_value < alpha or not self.diff == self.diff or self.diff == 0.0:
+            return None
+        a_ahead = (self.diff > 0.0) == higher_is_better
+        return "a" if a_ahead else "b"
+
+
+def _pairs(a, b, dtype) -> tuple[np.ndarray, np.ndarray]:
+    x = np.asarray(a, dtype=dtype).ravel()
+    y = np.asarray(b, dtype=dtype).ravel()
+    if x.shape != y.shape:
+        raise ValueError(f"paired samples must have the same length, got {x.size} and {y.size}")
+    if dtype is np.float64 and (np.isnan(x).any() or np.isnan(y).any()):
+        raise ValueError("paired samples contain nan; filter them out first")
+    return x, y
+
+
+def _paired(test: str, x: np.ndarray, y: np.ndarray, statistic: float, p: float) -> PairedTest:
+    d = x.astype(np.float64) - y.astype(np.float64)
+    diff, lo, hi = mean_interval(d)
+    return PairedTest(
+        test=test, n=int(d.size),
+        mean_a=float(x.mean()) if x.size else math.nan,
+        mean_b=float(y.mean()) if y.size else math.nan,
+        diff=diff, diff_lo=lo, diff_hi=hi,
+        n_a_higher=int((d > 0).sum()), n_b_higher=int((d < 0).sum()),
+        statistic=float(statistic), p_value=float(p),
+    )
+
+
+def mcnemar_exact(a, b) -> PairedTest:
+    """McNemar's exact test for paired 0/1 outcomes (e.g. ``success``).
+
+    Only discordant pairs carry evidence: with ``n_a_higher`` pairs where only ``a`` succeeded
+    and ``n_b_higher`` where only ``b`` did, the p-value is the two-sided binomial test of
+    those counts against 1/2. ``statistic`` is ``n_a_higher``.
+    """
+    x, y = _pairs(a, b, bool)
+    only_a = int((x & ~y).sum())
+    only_b = int((~x & y).sum())
+    return _paired("McNemar exact", x, y, only_a, binomial_two_sided(only_a, only_a + only_b))
+
+
+def paired_t_test(a, b) -> PairedTest:
+    """Student's paired t-test of ``mean(a - b) == 0``; ``statistic`` is t.
+
+    Fewer than two pairs, or all differences equal to zero, give p = 1 (no evidence);
+    differences that are all equal and non-zero give p = 0.
+    """
+    x, y = _pairs(a, b, np.float64)
+    d = x - y
+    if d.size < 2 or not np.any(d):
+        return _paired("paired t", x, y, math.nan if d.size < 2 else 0.0, 1.0)
+    sd = float(d.std(ddof=1))
+    if sd == 0.0:
+        return _paired("paired t", x, y, math.copysign(math.inf, float(d[0])), 0.0)
+    t = float(d.mean()) / (sd / math.sqrt(d.size))
+    p = 2.0 * float(_st.t.sf(abs(t), d.size - 1))
+    return _paired("paired t", x, y, t, p)
+
+
+EXACT_TIES_MAX = 13
+"""Up to this many non-zero differences with ties, the Wilcoxon p-value is computed from all
+2**n sign patterns (exact, as scipy's own permutation choice, but in one numpy pass)."""
+
+
+def _signed_rank_ties_p(d: np.ndarray) -> tuple[float, float]:
+    """``(W, p)`` of the two-sided signed-rank test by full enumeration, valid with ties."""
+    r = _st.rankdata(np.abs(d))
+    w_plus = float(r[d > 0].sum())
+    n = d.size
+    signs = ((np.arange(2**n)[:, None] >> np.arange(n)) & 1).astype(bool)
+    null = (signs * r).sum(axis=1)
+    tol = 1e-9 * max(1.0, float(r.sum()))
+    lower = float(np.mean(null <= w_plus + tol))
+    upper = float(np.mean(null >= w_plus - tol))
+    return min(w_plus, float(r.sum()) - w_plus), min(1.0, 2.0 * min(lower, upper))
+
+
+def wilcoxon_signed_rank(a, b) -> PairedTest:
+    """Wilcoxon signed-rank test of paired values (zero differences dropped, as Wilcoxon did).
+
+    Used for ``cum_reward``, steps and prizes collected, whose distributions are far from
+    normal (a capture costs -100 at once). ``statistic`` is W, the smaller rank sum. The
+    p-value is exact for up to 50 differences without ties (scipy's exact null distribution)
+    and for up to :data:`EXACT_TIES_MAX` with ties (enumeration), else the normal
+    approximation with tie and continuity corrections. No non-zero difference gives p = 1.
+    """
+    x, y = _pairs(a, b, np.float64)
+    d = x - y
+    nz = d[d != 0.0]
+    if nz.size == 0:
+        return _paired("Wilcoxon signed-rank", x, y, 0.0, 1.0)
+    ties = np.unique(np.abs(nz)).size < nz.size
+    if ties and nz.size <= EXACT_TIES_MAX:
+        w, p = _signed_rank_ties_p(nz)
+        return _paired("Wilcoxon signed-rank", x, y, w, p)
+    method = "exact" if not ties and nz.size <= 50 else "asymptotic"
+    res = _st.wilcoxon(nz, zero_method="wilcox", alternative="two-sided", method=method)
+    return _paired("Wilcoxon signed-rank", x, y, float(res.statistic), float(res.pvalue))
+
+
+PAIRED_TESTS = {"binary": mcnemar_exact, "continuous": wilcoxon_signed_rank}
+"""The paired test used for each kind of metric (see :mod:`modarb.analysis.metrics`)."""

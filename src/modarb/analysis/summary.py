@@ -1,0 +1,169 @@
+"""Per-setting summaries of a trials table, with 95 % intervals.
+
+:func:`summarize` is the table behind Figures 5 and 7-10 (a): one row per arbitrator and
+setting ``(p_obstacle, p_chase)``. :func:`summarize_by_difficulty` pools the settings of equal
+task difficulty (the (b) panels) and :func:`headline` pools every setting of a run. Because
+every setting of a sweep holds the same number of maps, a pooled mean is also the mean of the
+setting means.
+
+Columns (rates are fractions in [0, 1], ``perc_*`` in percent, steps in agent steps):
+
+=============================== ==============================================================
+``n``                           trials in the group
+``n_success``, ``n_failed``     successful / failed trials
+``success_rate``, ``_lo, _hi``  fraction of successes, Wilson 95 % interval
+``cum_reward_mean``, ``_lo/_hi`` mean cumulative reward, 95 % t interval
+``steps_success_mean``, ...     mean steps of successful trials (nan if none)
+``perc_collected_failed_mean``  mean percent of prizes collected in failed trials (nan if none)
+``captured_rate``               fraction of trials ended by a capture
+``truncated_rate``              fraction of trials ended by the step limit
+``obstacle_hits_mean``          mean obstacle hits per trial
+=============================== ==============================================================
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.csv as pacsv
+import pyarrow.parquet as pq
+
+from modarb.analysis.metrics import (
+    CUM_REWARD,
+    PERC_COLLECTED_FAILED,
+    STEPS_SUCCESS,
+    SUCCESS,
+    arbitrator_order,
+    check_trials,
+    task_difficulty,
+)
+from modarb.analysis.stats import mean_interval, wilson_interval
+
+_ORDER = (SUCCESS, CUM_REWARD, STEPS_SUCCESS, PERC_COLLECTED_FAILED)
+_KEY_TYPES = {"arbitrator": pa.string(), "p_obstacle": pa.float64(), "p_chase": pa.float64(),
+              "task_difficulty": pa.float64()}
+
+
+def _columns(trials: pa.Table) -> dict[str, np.ndarray]:
+    check_trials(trials)
+    out: dict[str, np.ndarray] = {}
+    for name in ("arbitrator", "p_obstacle", "p_chase", "success", "captured", "truncated",
+                 "steps", "cum_reward", "perc_collected", "obstacle_hits"):
+        col = trials.column(name)
+        if name == "arbitrator":
+            out[name] = np.asarray(col.to_pylist(), dtype=object)
+        elif name in ("success", "captured", "truncated"):
+            out[name] = col.to_numpy(zero_copy_only=False).astype(bool)
+        else:
+            out[name] = col.to_numpy(zero_copy_only=False).astype(np.float64)
+    out["task_difficulty"] = task_difficulty(out["p_obstacle"], out["p_chase"])
+    return out
+
+
+def _aggregate(trials: pa.Table, keys: tuple[str, ...]) -> pa.Table:
+    """One row per distinct value of ``keys`` (arbitrator first), sorted."""
+    cols = _columns(trials)
+    order = arbitrator_order(cols["arbitrator"])
+    rank = {a: i for i, a in enumerate(order)}
+    groups: dict[tuple, list[int]] = {}
+    arb_rank = [rank[a] for a in cols["arbitrator"]]
+    rest = [cols[k] for k in keys[1:]]
+    for i in range(trials.num_rows):
+        groups.setdefault((arb_rank[i], *(float(r[i]) for r in rest)), []).append(i)
+    rows: dict[str, list] = {k: [] for k in keys}
+    stats: dict[str, list] = {}
+
+    def put(name: str, value) -> None:
+        stats.setdefault(name, []).append(value)
+
+    for key in sorted(groups):
+        idx = np.asarray(groups[key], dtype=np.int64)
+        rows["arbitrator"].append(order[key[0]])
+        for k, v in zip(keys[1:], key[1:], strict=True):
+            rows[k].append(v)
+        success = cols["success"][idx]
+        n, k_s = idx.size, int(success.sum())
+        put("n", n)
+        put("n_success", k_s)
+        put("n_failed", n - k_s)
+        for m in _ORDER:
+            if m is SUCCESS:
+                lo, hi = wilson_interval(k_s, n)
+                put(m.mean_col, k_s / n)
+            else:
+                sel = idx[m.applies(success)]
+                mean, lo, hi = mean_interval(cols[m.column][sel])
+                put(m.mean_col, mean)
+            put(m.lo_col, lo)
+            put(m.hi_col, hi)
+        put("captured_rate", float(cols["captured"][idx].mean()))
+        put("truncated_rate", float(cols["truncated"][idx].mean()))
+        put("obstacle_hits_mean", float(cols["obstacle_hits"][idx].mean()))
+    arrays = {k: pa.array(v, type=_KEY_TYPES[k]) for k, v in rows.items()}
+    if not stats:  # an empty trials table: keep the schema
+        names = ["n", "n_success", "n_failed"]
+        for m in _ORDER:
+            names += [m.mean_col, m.lo_col, m.hi_col]
+        stats = {n: [] for n in [*names, "captured_rate", "truncated_rate", "obstacle_hits_mean"]}
+    for name, values in stats.items():
+        typ = pa.int64() if name in ("n", "n_success", "n_failed") else pa.float64()
+        arrays[name] = pa.array(values, type=typ)
+    return pa.table(arrays)
+
+
+def summarize(trials: pa.Table) -> pa.Table:
+    """One row per arbitrator and setting, sorted by arbitrator (thesis order), p_obstacle,
+    p_chase; columns as in the module docstring plus ``task_difficulty``.
+
+    Raises ``ValueError`` if ``trials`` lacks a column of a run's ``trials.parquet``.
+    """
+    t = _aggregate(trials, ("arbitrator", "p_obstacle", "p_chase"))
+    diff = pa.array(task_difficulty(t.column("p_obstacle").to_numpy(zero_copy_only=False),
+                                    t.column("p_chase").to_numpy(zero_copy_only=False)),
+                    type=pa.float64())
+    return t.add_column(3, "task_difficulty", diff)
+
+
+def summarize_by_difficulty(trials: pa.Table) -> pa.Table:
+    """One row per arbitrator and task difficulty ``p_obstacle + p_chase`` (all settings of
+    that difficulty pooled): the data of the (b) panels of Figures 7-10."""
+    return _aggregate(trials, ("arbitrator", "task_difficulty"))
+
+
+def headline(trials: pa.Table) -> pa.Table:
+    """One row per arbitrator over every trial of the run (the report's headline table)."""
+    return _aggregate(trials, ("arbitrator",))
+
+
+def atomic_write(path: Path, write) -> Path:
+    """Call ``write(tmp_path)`` then move the file onto ``path`` with ``os.replace``, so a
+    reader never sees a half-written file. The temporary file is removed on failure."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        write(Path(tmp))
+        os.chmod(tmp, 0o644)  # mkstemp makes the file private; results are for sharing
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def write_summary(run_dir: str | os.PathLike[str]) -> Path:
+    """Write ``summary.parquet`` and ``summary.csv`` (same table) into ``run_dir``.
+
+    Returns the parquet path. Reads only the stored ``trials.parquet``.
+    """
+    from modarb.analysis.run import load_run
+
+    run = load_run(run_dir)
+    table = summarize(run.trials)
+    atomic_write(run.path / "summary.csv", lambda p: pacsv.write_csv(table, p))
+    return atomic_write(run.path / "summary.parquet", lambda p: pq.write_table(table, p))

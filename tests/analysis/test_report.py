@@ -1,0 +1,104 @@
+"""The report: the thesis's numbers beside ours, the claims with verdicts, inline figures."""
+
+import base64
+import re
+from html.parser import HTMLParser
+
+import pytest
+
+from modarb.analysis.report import format_headline, write_report
+from modarb.analysis.summary import headline
+
+from .helpers import synthetic_trials, write_run
+
+
+class _Images(HTMLParser):
+    def __init__(self):
+        super().__init__()
+        self.sources = []
+
+    def handle_starttag(self, tag, attrs):
+        if tag == "img":
+            self.sources.append(dict(attrs)["src"])
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory, request):
+    trials = synthetic_trials(arbitrators=("combination", "selection", "voting"), maps=30,
+                              skill={"combination": 0.05, "selection": -0.1})
+    run = write_run(tmp_path_factory.mktemp("r") / "run", trials)
+    path = write_report(run, extra={"training time (s)": 1.25, "modules options":
+                                    {"lam": 0.8, "episodes": 10}})
+    return run, path.read_text(), (run / "report.html").read_text()
+
+
+def test_report_files(report):
+    run, _, _ = report
+    assert (run / "report.md").is_file() and (run / "report.html").is_file()
+    assert (run / "figures" / "fig8_success.png").is_file()  # drawn because missing
+
+
+def test_thesis_numbers_stand_beside_ours(report):
+    _, md, _ = report
+    lines = [line for line in md.splitlines() if line.startswith("| Module Combination: ")]
+    assert len(lines) == 4
+    assert "| (0, 0.5) | 92.5% |" in lines[0]
+    assert "| (0, 1) | 69.14 |" in lines[1]
+    assert "| (0.5, 1) | 2.5% |" in lines[2]
+    assert "| (0.5, 1) | at least 59.5% |" in lines[3]
+    for line in lines:  # ours: estimate [lo, hi], n, a verdict
+        assert re.search(r"\| -?\d+\.\d+%? \[-?\d+\.\d+, -?\d+\.\d+\] \| \d+ \| "
+                         r"(agree|differ|inconclusive) \|", line), line
+
+
+def test_claims_have_tests_and_verdicts(report):
+    _, md, _ = report
+    for key in "abcde":
+        assert re.search(rf"^### \({key}\) .*: (agree|differ|inconclusive)$", md, re.M), key
+    assert md.count("What could explain a difference:") == 5
+    assert "McNemar exact" in md and "Wilcoxon signed-rank" in md
+    assert "easy < 0.833 <= medium < 1.167 <= difficult" in md
+
+
+def test_setup_headline_and_timings(report):
+    _, md, _ = report
+    assert "| training time (s) | 1.25 |" in md
+    assert '| modules options | {"lam": 0.8, "episodes": 10} |' in md
+    assert "| chunk_seconds_total | 1.5 |" in md
+    assert "## Headline" in md
+    for name in ("Module Combination", "Module Voting", "Module Selection"):
+        assert re.search(rf"^\| {name} \| 120 \| \d+\.\d% \[", md, re.M), name
+
+
+def test_html_has_the_text_and_inline_figures(report):
+    _, _, page = report
+    images = _Images()
+    images.feed(page)
+    assert len(images.sources) == 6
+    for src in images.sources:
+        assert src.startswith("data:image/png;base64,")
+        assert base64.b64decode(src.split(",", 1)[1])[:4] == b"\x89PNG"
+    assert "at least 59.5%" in page and "What could explain a difference" in page
+    assert "<table>" in page and "figures/" not in page  # self-contained
+
+
+def test_a_grid_without_the_quoted_settings_says_so(tmp_path):
+    trials = synthetic_trials(p_obstacle=(0.1, 0.2), p_chase=(0.6, 0.7), maps=4)
+    md = write_report(write_run(tmp_path / "run", trials)).read_text()
+    assert md.count("not in grid") == 4
+    assert "setting (p_obstacle 0, p_chase 0.5) of combination is not in this run" in md
+    assert "(c) selection is the worst overall" in md and "no trials of selection" in md
+
+
+def test_format_headline_is_aligned_text():
+    text = format_headline(headline(synthetic_trials(maps=5)))
+    lines = text.splitlines()
+    assert lines[0].startswith("arbitrator") and len(lines) == 3
+    assert lines[1].startswith("Module Combination") and lines[2].startswith("Module Voting")
+    assert lines[0].index("trials") == lines[1].index("20")  # columns line up
+
+
+def test_bad_extra_is_rejected(tmp_path):
+    run = write_run(tmp_path / "run", synthetic_trials(maps=2))
+    with pytest.raises(ValueError, match="extra must be a dict"):
+        write_report(run, extra=["not", "a", "dict"])
