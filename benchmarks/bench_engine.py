@@ -13,7 +13,8 @@ from modarb.modules import train_modules
 
 if __name__ == "__main__":
     as_json = "--json" in sys.argv
-    result = run_benchmark(train_modules(), repeats=5,
-                           log=(lambda m: print(m, file=sys.stderr)) if as_json else print)
+    result = run_benchmark(
+        train_modules(), repeats=5, log=(lambda m: print(m, file=sys.stderr)) if as_json else print
+    )
     if as_json:
         print(json.dumps(result, indent=2))

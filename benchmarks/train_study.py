@@ -41,8 +41,9 @@ def quality(ms) -> tuple[float, float, float]:
             row = q[state_index(dr, dc, m)]
             best = np.flatnonzero(row == row.max())
             total += 1
-            ok += all(abs(dr - ACTION_DR[a]) + abs(dc - ACTION_DC[a]) < abs(dr) + abs(dc)
-                      for a in best)
+            ok += all(
+                abs(dr - ACTION_DR[a]) + abs(dc - ACTION_DC[a]) < abs(dr) + abs(dc) for a in best
+            )
     prize_ok = ok / total
     qo = ms.tables["obstacle"]
     err = 0.0
@@ -66,12 +67,19 @@ def evaluate(config: TrainConfig, seeds: int, maps: int) -> dict[str, float]:
     rows = []
     for s in range(seeds):
         ms = train_modules(config=TrainConfig(**(config.to_dict() | {"seed": s})))
-        succ = [run_trials(ms, "combination", np.arange(maps), po, pc).success.mean()
-                for po, pc in SETTINGS]
+        succ = [
+            run_trials(ms, "combination", np.arange(maps), po, pc).success.mean()
+            for po, pc in SETTINGS
+        ]
         rows.append((*quality(ms), *succ, sum(ms.train_seconds.values())))
     a = np.array(rows)
-    return {"prize_ok": a[:, 0].mean(), "obst_err": a[:, 1].max(), "pred_ok": a[:, 2].mean(),
-            "succ": a[:, 3:6].mean(axis=0), "seconds": statistics.median(a[:, 6])}
+    return {
+        "prize_ok": a[:, 0].mean(),
+        "obst_err": a[:, 1].max(),
+        "pred_ok": a[:, 2].mean(),
+        "succ": a[:, 3:6].mean(axis=0),
+        "seconds": statistics.median(a[:, 6]),
+    }
 
 
 def main() -> None:
@@ -85,16 +93,22 @@ def main() -> None:
     variants += [(f"lambda={v}", {"lam": v}) for v in (0.0, 0.5, 0.95)]
     variants += [(f"max_episode_steps={v}", {"max_episode_steps": v}) for v in (10, 20, 100)]
     variants += [("schedule=per-placement", {"schedule": "per-placement"})]
-    print(f"defaults: {base.to_dict()}; {args.seeds} training seeds, {args.maps} maps per "
-          f"setting\n")
-    print("| variant | prize ok | obst err | pred ok | succ (0,.5) | succ (.25,.75) | "
-          "succ (.5,1) | seconds |")
+    print(
+        f"defaults: {base.to_dict()}; {args.seeds} training seeds, {args.maps} maps per setting\n"
+    )
+    print(
+        "| variant | prize ok | obst err | pred ok | succ (0,.5) | succ (.25,.75) | "
+        "succ (.5,1) | seconds |"
+    )
     print("|---|---|---|---|---|---|---|---|")
     for name, change in variants:
         r = evaluate(TrainConfig(**(base.to_dict() | change)), args.seeds, args.maps)
         s = r["succ"]
-        print(f"| {name} | {r['prize_ok']:.3f} | {r['obst_err']:.2g} | {r['pred_ok']:.2f} | "
-              f"{s[0]:.3f} | {s[1]:.3f} | {s[2]:.3f} | {r['seconds']:.2f} |", flush=True)
+        print(
+            f"| {name} | {r['prize_ok']:.3f} | {r['obst_err']:.2g} | {r['pred_ok']:.2f} | "
+            f"{s[0]:.3f} | {s[1]:.3f} | {s[2]:.3f} | {r['seconds']:.2f} |",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -32,8 +32,12 @@ def _version(value: bool) -> None:
 
 @app.callback()
 def _root(
-    version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True,
-                                          help="Print the version and exit.")] = False,
+    version: Annotated[
+        bool,
+        typer.Option(
+            "--version", callback=_version, is_eager=True, help="Print the version and exit."
+        ),
+    ] = False,
 ) -> None:
     """Modular reinforcement learning on the predator-prize grid world."""
 
@@ -48,28 +52,38 @@ def _read_layout(path: Path | None) -> str | None:
     return None
 
 
-def _make_env(size: int, p_obstacle: float, p_chase: float, max_steps: int,
-              layout: str | None):
+def _make_env(size: int, p_obstacle: float, p_chase: float, max_steps: int, layout: str | None):
     from modarb.domain.layout import parse_layout
     from modarb.env import PredatorPrizeEnv
 
     if layout is not None:
         size = parse_layout(layout).size
-    return PredatorPrizeEnv(size=size, p_obstacle=p_obstacle, p_chase=p_chase,
-                            max_steps=max_steps, render_mode="ansi")
+    return PredatorPrizeEnv(
+        size=size, p_obstacle=p_obstacle, p_chase=p_chase, max_steps=max_steps, render_mode="ansi"
+    )
 
 
 SeedOpt = Annotated[int, typer.Option("--seed", help="Seed of the map and the predator.")]
 SizeOpt = Annotated[int, typer.Option("--size", help="Side m of the m x m grid (>= 3).")]
 PObsOpt = Annotated[float, typer.Option("--p-obstacle", help="Obstacle probability per cell.")]
 PChaseOpt = Annotated[float, typer.Option("--p-chase", help="Probability the predator chases.")]
-LayoutOpt = Annotated[Path | None, typer.Option(
-    "--layout", help="Text file with a fixed map: . empty, A agent, X predator, * prize, # obstacle.")]
+LayoutOpt = Annotated[
+    Path | None,
+    typer.Option(
+        "--layout",
+        help="Text file with a fixed map: . empty, A agent, X predator, * prize, # obstacle.",
+    ),
+]
 
 
 @app.command()
-def show(seed: SeedOpt = 0, size: SizeOpt = 9, p_obstacle: PObsOpt = 0.2,
-         p_chase: PChaseOpt = 1.0, layout: LayoutOpt = None) -> None:
+def show(
+    seed: SeedOpt = 0,
+    size: SizeOpt = 9,
+    p_obstacle: PObsOpt = 0.2,
+    p_chase: PChaseOpt = 1.0,
+    layout: LayoutOpt = None,
+) -> None:
     """Print a map: a random one from --seed, or the one in --layout."""
     text = _read_layout(layout)
     try:
@@ -78,8 +92,10 @@ def show(seed: SeedOpt = 0, size: SizeOpt = 9, p_obstacle: PObsOpt = 0.2,
     except ValueError as exc:
         _fail(str(exc))
     typer.echo(env.render(), nl=False)
-    typer.echo(f"{info['n_prizes']} prizes, {int(env.trial_arrays[2].sum())} obstacles; "
-               f"A agent, X predator, * prize, # obstacle")
+    typer.echo(
+        f"{info['n_prizes']} prizes, {int(env.trial_arrays[2].sum())} obstacles; "
+        f"A agent, X predator, * prize, # obstacle"
+    )
 
 
 @app.command()
@@ -90,14 +106,21 @@ def play(
     p_chase: PChaseOpt = 1.0,
     layout: LayoutOpt = None,
     max_steps: Annotated[int, typer.Option("--max-steps", help="Step limit of the trial.")] = 1000,
-    modules: Annotated[Path | None, typer.Option(
-        "--modules", help="Modules file from 'modarb train'; without it a random agent plays.")] = None,
-    arbitrator: Annotated[str, typer.Option("--arbitrator",
-                                            help="Arbitrator of the modular agent.")] = "combination",
-    frames: Annotated[bool, typer.Option("--frames/--summary",
-                                         help="Print every frame, or only the summary.")] = True,
-    explain: Annotated[bool, typer.Option("--explain",
-                                          help="Print what each module instance argued.")] = False,
+    modules: Annotated[
+        Path | None,
+        typer.Option(
+            "--modules", help="Modules file from 'modarb train'; without it a random agent plays."
+        ),
+    ] = None,
+    arbitrator: Annotated[
+        str, typer.Option("--arbitrator", help="Arbitrator of the modular agent.")
+    ] = "combination",
+    frames: Annotated[
+        bool, typer.Option("--frames/--summary", help="Print every frame, or only the summary.")
+    ] = True,
+    explain: Annotated[
+        bool, typer.Option("--explain", help="Print what each module instance argued.")
+    ] = False,
 ) -> None:
     """Play one episode and print its frames and summary."""
     import numpy as np
@@ -133,35 +156,50 @@ def play(
         if terminated or truncated:
             break
     outcome = "success" if info["success"] else ("captured" if info["captured"] else "truncated")
-    typer.echo(f"{outcome} after {info['steps']} steps: cum_reward {total:+g}, collected "
-               f"{info['collected']}/{info['n_prizes']}, obstacle hits {info['obstacle_hits']}")
+    typer.echo(
+        f"{outcome} after {info['steps']} steps: cum_reward {total:+g}, collected "
+        f"{info['collected']}/{info['n_prizes']}, obstacle hits {info['obstacle_hits']}"
+    )
 
 
 @app.command()
 def train(
     out: Annotated[Path, typer.Option("--out", help="Modules file to write (.npz).")] = Path(
-        "modules.npz"),
+        "modules.npz"
+    ),
     size: Annotated[int, typer.Option("--size", help="Side m of the training world.")] = 9,
     seed: Annotated[int, typer.Option("--seed", help="Root seed of training.")] = 0,
-    episodes: Annotated[int, typer.Option("--episodes",
-                                          help="Episodes per (agent, object) placement.")] = 10,
+    episodes: Annotated[
+        int, typer.Option("--episodes", help="Episodes per (agent, object) placement.")
+    ] = 10,
     lam: Annotated[float, typer.Option("--lambda", help="Trace decay lambda.")] = 0.8,
-    max_episode_steps: Annotated[int, typer.Option("--max-episode-steps",
-                                                   help="Step cap of a training episode.")] = 40,
-    schedule: Annotated[str, typer.Option(
-        "--schedule", help="Annealing counter: 'global' or 'per-placement'.")] = "global",
+    max_episode_steps: Annotated[
+        int, typer.Option("--max-episode-steps", help="Step cap of a training episode.")
+    ] = 40,
+    schedule: Annotated[
+        str, typer.Option("--schedule", help="Annealing counter: 'global' or 'per-placement'.")
+    ] = "global",
 ) -> None:
     """Train the prize, obstacle and predator module classes with SARSA(lambda)."""
     from modarb.modules import TrainConfig, train_modules
 
     try:
-        config = TrainConfig(size=size, episodes=episodes, lam=lam,
-                             max_episode_steps=max_episode_steps, schedule=schedule, seed=seed)
+        config = TrainConfig(
+            size=size,
+            episodes=episodes,
+            lam=lam,
+            max_episode_steps=max_episode_steps,
+            schedule=schedule,
+            seed=seed,
+        )
     except ValueError as exc:
         _fail(str(exc))
     _check_writable(out)
-    typer.echo(f"training 3 module classes on a {size} x {size} world, {episodes} episodes "
-               f"per placement ({size ** 4} placements), lambda {lam:g}", err=True)
+    typer.echo(
+        f"training 3 module classes on a {size} x {size} world, {episodes} episodes "
+        f"per placement ({size**4} placements), lambda {lam:g}",
+        err=True,
+    )
 
     def report(name: str, seconds: float) -> None:
         typer.echo(f"  {name:<9} trained in {seconds:6.2f} s", err=True)
@@ -174,8 +212,7 @@ def train(
 @app.command("plot-qvalues")
 def plot_qvalues(
     modules: Annotated[Path, typer.Argument(help="Modules file from 'modarb train'.")],
-    out: Annotated[Path, typer.Option("--out", help="PNG file to write.")] = Path(
-        "qvalues.png"),
+    out: Annotated[Path, typer.Option("--out", help="PNG file to write.")] = Path("qvalues.png"),
 ) -> None:
     """Draw each class's greedy action, weight and Q-values by relative position."""
     from modarb.analysis.qvalues import plot_qvalues as draw
@@ -192,8 +229,10 @@ def plot_qvalues(
 @app.command()
 def bench(
     json_out: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
-    modules: Annotated[Path | None, typer.Option(
-        "--modules", help="Modules file (default: train the defaults first).")] = None,
+    modules: Annotated[
+        Path | None,
+        typer.Option("--modules", help="Modules file (default: train the defaults first)."),
+    ] = None,
     repeats: Annotated[int, typer.Option("--repeats", help="Timed runs per figure.")] = 3,
     maps: Annotated[int, typer.Option("--maps", help="Maps per setting.")] = 300,
 ) -> None:
@@ -241,19 +280,35 @@ def _check_writable(path: Path) -> None:
 # --- analysis commands ---
 @app.command()
 def reproduce(
-    out: Annotated[Path, typer.Option(
-        "--out", help="Folder for modules.npz and the run folder run/ (an existing one is "
-                      "reused or resumed).")] = Path("runs/reproduce"),
-    maps: Annotated[int, typer.Option(
-        "--maps", help="Random maps per (p_obstacle, p_chase) setting (thesis: 300).")] = 300,
-    workers: Annotated[int | None, typer.Option(
-        "--workers", help="Local worker processes of the sweep [default: 1; the engine "
-                          "already uses every core].")] = None,
+    out: Annotated[
+        Path,
+        typer.Option(
+            "--out",
+            help="Folder for modules.npz and the run folder run/ (an existing one is "
+            "reused or resumed).",
+        ),
+    ] = Path("runs/reproduce"),
+    maps: Annotated[
+        int,
+        typer.Option("--maps", help="Random maps per (p_obstacle, p_chase) setting (thesis: 300)."),
+    ] = 300,
+    workers: Annotated[
+        int | None,
+        typer.Option(
+            "--workers",
+            help="Local worker processes of the sweep [default: 1; the engine "
+            "already uses every core].",
+        ),
+    ] = None,
     seed: Annotated[int, typer.Option("--seed", help="Root seed of the sweep's maps.")] = 0,
-    p_obstacle: Annotated[str | None, typer.Option(
-        "--p-obstacle", hidden=True, help="Override the p_obstacle grid (for tests).")] = None,
-    p_chase: Annotated[str | None, typer.Option(
-        "--p-chase", hidden=True, help="Override the p_chase grid (for tests).")] = None,
+    p_obstacle: Annotated[
+        str | None,
+        typer.Option("--p-obstacle", hidden=True, help="Override the p_obstacle grid (for tests)."),
+    ] = None,
+    p_chase: Annotated[
+        str | None,
+        typer.Option("--p-chase", hidden=True, help="Override the p_chase grid (for tests)."),
+    ] = None,
 ) -> None:
     """Reproduce the thesis end to end: modules, sweep, summary, figures and report.
 
@@ -265,17 +320,25 @@ def reproduce(
     from modarb.analysis.reproduce import reproduce as run_reproduction
 
     try:
-        result = run_reproduction(out, maps=maps, workers=workers, seed=seed,
-                                  progress=lambda line: typer.echo(line, err=True),
-                                  p_obstacle=p_obstacle, p_chase=p_chase)
+        result = run_reproduction(
+            out,
+            maps=maps,
+            workers=workers,
+            seed=seed,
+            progress=lambda line: typer.echo(line, err=True),
+            p_obstacle=p_obstacle,
+            p_chase=p_chase,
+        )
     except ValueError as exc:
         _fail(str(exc))
     except KeyboardInterrupt:
-        typer.echo(f"interrupted: finished chunks are stored in {out / 'run'}; run the same "
-                   f"command again to resume", err=True)
+        typer.echo(
+            f"interrupted: finished chunks are stored in {out / 'run'}; run the same "
+            f"command again to resume",
+            err=True,
+        )
         raise typer.Exit(code=130) from None
-    typer.echo(f"modules: {result.modules_path}"
-               f"{' (reused)' if result.modules_reused else ''}")
+    typer.echo(f"modules: {result.modules_path}{' (reused)' if result.modules_reused else ''}")
     typer.echo(f"run:     {result.run_dir}")
     typer.echo(f"summary: {result.summary}")
     typer.echo(f"figures: {', '.join(str(p) for p in result.figures)}")
@@ -329,9 +392,11 @@ class _SweepDisplay:
 
     def __call__(self, p) -> None:
         self.last = p
-        line = (f"sweep: {p.chunks_done}/{p.chunks_total} chunks, {p.trials_done}/"
-                f"{p.trials_total} trials, {p.trials_per_second:,.0f} trials/s, "
-                f"{p.elapsed:.1f} s")
+        line = (
+            f"sweep: {p.chunks_done}/{p.chunks_total} chunks, {p.trials_done}/"
+            f"{p.trials_total} trials, {p.trials_per_second:,.0f} trials/s, "
+            f"{p.elapsed:.1f} s"
+        )
         if p.trials_per_second > 0 and p.trials_done < p.trials_total:
             line += f", about {(p.trials_total - p.trials_done) / p.trials_per_second:.0f} s left"
         if p.resumed_chunks:
@@ -351,16 +416,27 @@ class _SweepDisplay:
 @app.command()
 def sweep(
     modules: Annotated[Path, typer.Option("--modules", help="Modules file from 'modarb train'.")],
-    out: Annotated[Path, typer.Option(
-        "--out", help="Run folder: new, or an earlier attempt at the same sweep (resumed).")],
-    config: Annotated[Path | None, typer.Option(
-        "--config", help="TOML file of sweep fields (e.g. a run's config.toml); the options "
-                         "given here override it.")] = None,
-    arbitrators: Annotated[str | None, _sweep_opt(
-        "--arbitrators", "arbitrators", "combination,selection,voting")] = None,
+    out: Annotated[
+        Path,
+        typer.Option(
+            "--out", help="Run folder: new, or an earlier attempt at the same sweep (resumed)."
+        ),
+    ],
+    config: Annotated[
+        Path | None,
+        typer.Option(
+            "--config",
+            help="TOML file of sweep fields (e.g. a run's config.toml); the options "
+            "given here override it.",
+        ),
+    ] = None,
+    arbitrators: Annotated[
+        str | None, _sweep_opt("--arbitrators", "arbitrators", "combination,selection,voting")
+    ] = None,
     maps: Annotated[int | None, _sweep_opt("--maps", "maps", "300")] = None,
-    p_obstacle: Annotated[str | None, _sweep_opt("--p-obstacle", "p_obstacle",
-                                                 "0:0.5:0.05")] = None,
+    p_obstacle: Annotated[
+        str | None, _sweep_opt("--p-obstacle", "p_obstacle", "0:0.5:0.05")
+    ] = None,
     p_chase: Annotated[str | None, _sweep_opt("--p-chase", "p_chase", "0.5:1.0:0.05")] = None,
     p_prize: Annotated[float | None, _sweep_opt("--p-prize", "p_prize", "0.2")] = None,
     max_steps: Annotated[int | None, _sweep_opt("--max-steps", "max_steps", "1000")] = None,
@@ -369,8 +445,9 @@ def sweep(
     workers: Annotated[int | None, _sweep_opt("--workers", "workers")] = None,
     backend: Annotated[str | None, _sweep_opt("--backend", "backend", "local")] = None,
     address: Annotated[str | None, _sweep_opt("--address", "address")] = None,
-    chunk_trials: Annotated[int | None, _sweep_opt("--chunk-trials", "chunk_trials",
-                                                   "3300")] = None,
+    chunk_trials: Annotated[
+        int | None, _sweep_opt("--chunk-trials", "chunk_trials", "3300")
+    ] = None,
 ) -> None:
     """Run every arbitrator on a grid of (p_obstacle, p_chase) settings (thesis Ch. 4 §5).
 
@@ -384,9 +461,18 @@ def sweep(
 
     try:
         base = SweepConfig.from_toml(config) if config is not None else SweepConfig()
-        given = {"arbitrators": arbitrators, "maps": maps, "p_prize": p_prize,
-                 "max_steps": max_steps, "size": size, "seed": seed, "workers": workers,
-                 "backend": backend, "address": address, "chunk_trials": chunk_trials}
+        given: dict[str, Any] = {
+            "arbitrators": arbitrators,
+            "maps": maps,
+            "p_prize": p_prize,
+            "max_steps": max_steps,
+            "size": size,
+            "seed": seed,
+            "workers": workers,
+            "backend": backend,
+            "address": address,
+            "chunk_trials": chunk_trials,
+        }
         given = {k: v for k, v in given.items() if v is not None}
         if p_obstacle is not None:
             given["p_obstacle"] = parse_grid(p_obstacle, "--p-obstacle")
@@ -406,13 +492,16 @@ def sweep(
         display.close()
         p = display.last
         done = f"{p.chunks_done} of {p.chunks_total} chunks are" if p else "finished chunks are"
-        typer.echo(f"interrupted: {done} stored in {out}; run the same command again to "
-                   f"resume", err=True)
+        typer.echo(
+            f"interrupted: {done} stored in {out}; run the same command again to resume", err=True
+        )
         raise typer.Exit(code=130) from None
     display.close()
-    typer.echo(f"{run_dir}: {cfg.n_trials} trials ({len(cfg.arbitrators)} arbitrators x "
-               f"{cfg.n_settings} settings x {cfg.maps} maps) in trials.parquet, "
-               f"manifest.json")
+    typer.echo(
+        f"{run_dir}: {cfg.n_trials} trials ({len(cfg.arbitrators)} arbitrators x "
+        f"{cfg.n_settings} settings x {cfg.maps} maps) in trials.parquet, "
+        f"manifest.json"
+    )
     try:
         from modarb.analysis.summary import write_summary
     except ImportError as exc:

@@ -79,15 +79,30 @@ class PredatorPrizeEnv(gym.Env[np.ndarray, np.int64]):
         ((4, 5, 5), 'uint8')
     """
 
-    metadata = {"render_modes": ["ansi", "rgb_array"], "render_fps": 4}
+    metadata = {"render_modes": ["ansi", "rgb_array"], "render_fps": 4}  # noqa: RUF012
 
-    def __init__(self, size: int = 9, p_prize: float = 0.2, p_obstacle: float = 0.2,
-                 p_chase: float = 1.0, max_steps: int = 1000, r_prize: float = 10.0,
-                 r_obstacle: float = -10.0, r_predator: float = -100.0,
-                 render_mode: str | None = None) -> None:
-        self.config = WorldConfig(size=size, p_prize=p_prize, p_obstacle=p_obstacle,
-                                  p_chase=p_chase, max_steps=max_steps, r_prize=r_prize,
-                                  r_obstacle=r_obstacle, r_predator=r_predator)
+    def __init__(
+        self,
+        size: int = 9,
+        p_prize: float = 0.2,
+        p_obstacle: float = 0.2,
+        p_chase: float = 1.0,
+        max_steps: int = 1000,
+        r_prize: float = 10.0,
+        r_obstacle: float = -10.0,
+        r_predator: float = -100.0,
+        render_mode: str | None = None,
+    ) -> None:
+        self.config = WorldConfig(
+            size=size,
+            p_prize=p_prize,
+            p_obstacle=p_obstacle,
+            p_chase=p_chase,
+            max_steps=max_steps,
+            r_prize=r_prize,
+            r_obstacle=r_obstacle,
+            r_predator=r_predator,
+        )
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode must be None, 'ansi' or 'rgb_array', got {render_mode!r}"
@@ -113,8 +128,9 @@ class PredatorPrizeEnv(gym.Env[np.ndarray, np.int64]):
         self._done = True
 
     # -- Gymnasium API -------------------------------------------------------------------
-    def reset(self, *, seed: int | None = None,
-              options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
         if seed is not None:
             seed = check_seed(seed)  # a ValueError, before Gymnasium's own seed check
         super().reset(seed=seed)
@@ -143,8 +159,15 @@ class PredatorPrizeEnv(gym.Env[np.ndarray, np.int64]):
             self._state, self._prize, self._obstacle = start.arrays()
         else:
             self.config.require_random_maps()
-            random_map(self.size, self.config.p_prize, p_obstacle, self._rng, self._state,
-                       self._prize, self._obstacle)
+            random_map(
+                self.size,
+                self.config.p_prize,
+                p_obstacle,
+                self._rng,
+                self._state,
+                self._prize,
+                self._obstacle,
+            )
         self._n_prizes = int(self._state[LEFT])
         self._collected = 0
         self._obstacle_hits = 0
@@ -158,12 +181,22 @@ class PredatorPrizeEnv(gym.Env[np.ndarray, np.int64]):
         if self._done:
             raise RuntimeError("step() called on a finished episode; call reset() first")
         if not self.action_space.contains(action):
-            raise ValueError(f"action must be an integer in 0..3 (Up, Down, Left, Right), "
-                             f"got {action!r}")
+            raise ValueError(
+                f"action must be an integer in 0..3 (Up, Down, Left, Right), got {action!r}"
+            )
         assert self._rng is not None
-        flags = step(self._state, self._prize, self._obstacle, int(action), self._p_chase,
-                     self.config.max_steps, self._rewards, self._rng, self._components,
-                     self._scratch)
+        flags = step(
+            self._state,
+            self._prize,
+            self._obstacle,
+            int(action),
+            self._p_chase,
+            self.config.max_steps,
+            self._rewards,
+            self._rng,
+            self._components,
+            self._scratch,
+        )
         if flags & F_COLLECTED:
             self._collected += 1
         if flags & F_ON_OBSTACLE:
@@ -247,9 +280,16 @@ def register_envs() -> None:
     if MO_ENV_ID not in gym.registry:
         # Gymnasium's passive checker requires a scalar reward; MO-Gymnasium's make()
         # disables it for the same reason.
-        gym.register(id=MO_ENV_ID, entry_point="modarb.env:PredatorPrizeMOEnv",
-                     disable_env_checker=True)
+        gym.register(
+            id=MO_ENV_ID, entry_point="modarb.env:PredatorPrizeMOEnv", disable_env_checker=True
+        )
 
 
-__all__ = ["C_OBSTACLE", "C_PREDATOR", "C_PRIZE", "PredatorPrizeEnv", "PredatorPrizeMOEnv",
-           "register_envs"]
+__all__ = [
+    "C_OBSTACLE",
+    "C_PREDATOR",
+    "C_PRIZE",
+    "PredatorPrizeEnv",
+    "PredatorPrizeMOEnv",
+    "register_envs",
+]

@@ -15,5 +15,8 @@ def small_trials() -> pa.Table:
 @pytest.fixture(scope="session")
 def thesis_corners() -> pa.Table:
     """The three thesis arbitrators on the grid's corners (the settings the thesis quotes)."""
-    return synthetic_trials(arbitrators=("combination", "selection", "voting"), maps=30,
-                            skill={"combination": 0.05, "selection": -0.1})
+    return synthetic_trials(
+        arbitrators=("combination", "selection", "voting"),
+        maps=30,
+        skill={"combination": 0.05, "selection": -0.1},
+    )

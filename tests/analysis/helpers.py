@@ -26,8 +26,9 @@ def table(rows: dict[str, list]) -> pa.Table:
     return pa.table({k: pa.array(rows[k], type=t) for k, t in TRIAL_COLUMNS.items()})
 
 
-def hand_rows(arbitrator: str, p_obstacle: float, p_chase: float, outcomes: list[tuple],
-              first_map: int = 0) -> dict[str, list]:
+def hand_rows(
+    arbitrator: str, p_obstacle: float, p_chase: float, outcomes: list[tuple], first_map: int = 0
+) -> dict[str, list]:
     """Rows from ``(success, captured, steps, cum_reward, perc_collected)`` tuples; the seed is
     the map index (equal for every arbitrator, as in a paired sweep)."""
     rows: dict[str, list] = {k: [] for k in TRIAL_COLUMNS}
@@ -58,9 +59,16 @@ def concat(*parts: dict[str, list]) -> pa.Table:
     return table(out)
 
 
-def synthetic_trials(arbitrators=("combination", "voting"), p_obstacle=(0.0, 0.5),
-                     p_chase=(0.5, 1.0), maps=20, size=9, p_prize=0.2, seed=0,
-                     skill=None) -> pa.Table:
+def synthetic_trials(
+    arbitrators=("combination", "voting"),
+    p_obstacle=(0.0, 0.5),
+    p_chase=(0.5, 1.0),
+    maps=20,
+    size=9,
+    p_prize=0.2,
+    seed=0,
+    skill=None,
+) -> pa.Table:
     """A plausible sweep: success falls with difficulty; ``skill[arb]`` shifts an arbitrator's
     success probability. Every arbitrator plays the same seeds in a setting."""
     skill = skill or {}
@@ -75,12 +83,18 @@ def synthetic_trials(arbitrators=("combination", "voting"), p_obstacle=(0.0, 0.5
                     if (po, s) not in drawn:
                         drawn[(po, s)] = draw_map(size, p_prize, po, s)
                     m = drawn[(po, s)]
-                    p = float(np.clip(0.9 - 0.8 * (po + pc - 0.5) + skill.get(arb, 0.0),
-                                      0.02, 0.98))
+                    p = float(
+                        np.clip(0.9 - 0.8 * (po + pc - 0.5) + skill.get(arb, 0.0), 0.02, 0.98)
+                    )
                     success = bool(rng.random() < p)
                     captured = (not success) and bool(rng.random() < 0.7)
-                    steps = (int(rng.integers(40, 300)) if success else
-                             int(rng.integers(5, 500)) if captured else MAX_STEPS)
+                    steps = (
+                        int(rng.integers(40, 300))
+                        if success
+                        else int(rng.integers(5, 500))
+                        if captured
+                        else MAX_STEPS
+                    )
                     n = m.n_prizes
                     collected = n if success else int(rng.integers(0, n))
                     hits = int(rng.integers(0, 5))
@@ -95,8 +109,7 @@ def synthetic_trials(arbitrators=("combination", "voting"), p_obstacle=(0.0, 0.5
                     rows["captured"].append(captured)
                     rows["truncated"].append(not success and not captured)
                     rows["steps"].append(steps)
-                    rows["cum_reward"].append(10.0 * collected - 10.0 * hits
-                                              - 100.0 * captured)
+                    rows["cum_reward"].append(10.0 * collected - 10.0 * hits - 100.0 * captured)
                     rows["collected"].append(collected)
                     rows["perc_collected"].append(100.0 * collected / n)
                     rows["obstacle_hits"].append(hits)
@@ -114,13 +127,27 @@ def write_run(folder: Path, trials: pa.Table, **manifest) -> Path:
     arbs = list(dict.fromkeys(trials.column("arbitrator").to_pylist()))
     maps = len(set(trials.column("map_index").to_pylist()))
     body = {
-        "format": storage.FORMAT, "format_version": storage.FORMAT_VERSION,
-        "status": "complete", "created": "2025-01-01T00:00:00+00:00",
-        "config": {"arbitrators": arbs, "maps": maps, "p_obstacle": po, "p_chase": pc,
-                   "p_prize": 0.2, "max_steps": MAX_STEPS, "size": 9, "seed": 0},
+        "format": storage.FORMAT,
+        "format_version": storage.FORMAT_VERSION,
+        "status": "complete",
+        "created": "2025-01-01T00:00:00+00:00",
+        "config": {
+            "arbitrators": arbs,
+            "maps": maps,
+            "p_obstacle": po,
+            "p_chase": pc,
+            "p_prize": 0.2,
+            "max_steps": MAX_STEPS,
+            "size": 9,
+            "seed": 0,
+        },
         "world": {"size": 9, "p_prize": 0.2, "max_steps": MAX_STEPS},
-        "modules": {"path": None, "checksum": "0" * 64, "size": 9,
-                    "classes": ["prize", "obstacle", "predator"]},
+        "modules": {
+            "path": None,
+            "checksum": "0" * 64,
+            "size": 9,
+            "classes": ["prize", "obstacle", "predator"],
+        },
         "timings": {"chunk_seconds_total": 1.5, "wall_seconds_total": 2.0},
     }
     body.update(manifest)

@@ -29,9 +29,11 @@ def band(po, pc):
 
 
 # Successes per setting (maps k < count succeed), as the thesis describes the arbitrators.
-THESIS_LIKE = {"combination": {"easy": 16, "medium": 6, "difficult": 2},
-               "voting": {"easy": 12, "medium": 12, "difficult": 8},
-               "selection": {"easy": 1, "medium": 1, "difficult": 1}}
+THESIS_LIKE = {
+    "combination": {"easy": 16, "medium": 6, "difficult": 2},
+    "voting": {"easy": 12, "medium": 12, "difficult": 8},
+    "selection": {"easy": 1, "medium": 1, "difficult": 1},
+}
 
 
 def thesis_like(arb, po, pc, k, flip=False):
@@ -43,7 +45,8 @@ def thesis_like(arb, po, pc, k, flip=False):
     success = k < wins
     if flip:  # selection best, voting worse than combination in hard tasks
         success = k < {"combination": 12, "voting": 6, "selection": 19}[arb] - (
-            0 if band(po, pc) != "difficult" else 4)
+            0 if band(po, pc) != "difficult" else 4
+        )
         if arb == "selection" and (po, pc) == (0.0, 1.0):
             success = k < 1
     steps = (50 if good else 100) + k
@@ -75,14 +78,20 @@ def test_thesis_like_run_agrees_with_every_claim():
 
 
 def test_opposite_run_differs_from_every_claim():
-    trials = scripted_trials(lambda *a: thesis_like(*a, flip=True), THESIS_ARBS, P_OBSTACLE,
-                             P_CHASE, MAPS)
+    trials = scripted_trials(
+        lambda *a: thesis_like(*a, flip=True), THESIS_ARBS, P_OBSTACLE, P_CHASE, MAPS
+    )
     assert verdicts(trials) == dict.fromkeys("abcde", DIFFER)
 
 
 def test_identical_arbitrators_are_inconclusive():
-    trials = scripted_trials(lambda arb, po, pc, k: thesis_like("voting", po, pc, k),
-                             THESIS_ARBS, P_OBSTACLE, P_CHASE, MAPS)
+    trials = scripted_trials(
+        lambda arb, po, pc, k: thesis_like("voting", po, pc, k),
+        THESIS_ARBS,
+        P_OBSTACLE,
+        P_CHASE,
+        MAPS,
+    )
     assert verdicts(trials) == dict.fromkeys("abcde", INCONCLUSIVE)
 
 
@@ -104,8 +113,7 @@ def test_difficulty_bands_on_the_thesis_grid():
     assert (0.3, 0.5) in bands["easy"] and (0.35, 0.5) in bands["medium"]
     assert (0.5, 0.65) in bands["medium"] and (0.5, 0.7) in bands["difficult"]
     region, how = corner_region([(a, b) for a in po for b in pc])
-    assert region == [(0.0, 0.9), (0.0, 0.95), (0.0, 1.0), (0.05, 0.9), (0.05, 0.95),
-                      (0.05, 1.0)]
+    assert region == [(0.0, 0.9), (0.0, 0.95), (0.0, 1.0), (0.05, 0.9), (0.05, 0.95), (0.05, 1.0)]
     single, _ = difficulty_bands([(0.2, 0.5)])
     assert single["medium"] == [(0.2, 0.5)]
     fallback, how = corner_region([(0.2, 0.5), (0.4, 0.5)])
@@ -116,20 +124,28 @@ def _values_table(perc_failed=80.0, steps=200):
     # (0, 0.5): 37 of 40 succeed; (0, 1): every trial succeeds in `steps` steps;
     # (0.5, 1): none succeeds, each collects `perc_failed` percent.
     return concat(
-        hand_rows("combination", 0.0, 0.5, [(True, False, 60, 40.0, 100.0)] * 37
-                  + [(False, True, 9, -100.0, 50.0)] * 3),
-        hand_rows("combination", 0.0, 1.0, [(True, False, steps + k % 3, 40.0, 100.0)
-                                             for k in range(40)]),
-        hand_rows("combination", 0.5, 1.0, [(False, True, 9, -100.0, perc_failed)] * 40))
+        hand_rows(
+            "combination",
+            0.0,
+            0.5,
+            [(True, False, 60, 40.0, 100.0)] * 37 + [(False, True, 9, -100.0, 50.0)] * 3,
+        ),
+        hand_rows(
+            "combination", 0.0, 1.0, [(True, False, steps + k % 3, 40.0, 100.0) for k in range(40)]
+        ),
+        hand_rows("combination", 0.5, 1.0, [(False, True, 9, -100.0, perc_failed)] * 40),
+    )
 
 
 def test_stated_numbers_beside_ours():
     checks = check_values(summarize(_values_table()))
     got = [(c.spec.value, c.verdict, c.note) for c in checks]
-    assert got == [(92.5, AGREE, "inside our interval"),
-                   (69.14, DIFFER, "below our interval"),
-                   (2.5, AGREE, "inside our interval"),   # 0/40: Wilson [0, 8.8]
-                   (59.5, AGREE, "our interval is at or above it")]
+    assert got == [
+        (92.5, AGREE, "inside our interval"),
+        (69.14, DIFFER, "below our interval"),
+        (2.5, AGREE, "inside our interval"),  # 0/40: Wilson [0, 8.8]
+        (59.5, AGREE, "our interval is at or above it"),
+    ]
     assert checks[0].ours == pytest.approx(92.5) and checks[0].n == 40
     assert checks[1].n == 40 and checks[3].n == 40
     low = check_values(summarize(_values_table(perc_failed=30.0)))[3]

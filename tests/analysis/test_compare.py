@@ -32,8 +32,12 @@ def test_lower_is_better_for_steps():
     def outcome(arb, po, pc, k):
         return (True, False, 30 + k if arb == "combination" else 60 + 2 * k, 0.0, 100.0)
 
-    c = compare_settings(scripted_trials(outcome, ("combination", "voting"), **GRID),
-                         STEPS_SUCCESS, "combination", "voting")
+    c = compare_settings(
+        scripted_trials(outcome, ("combination", "voting"), **GRID),
+        STEPS_SUCCESS,
+        "combination",
+        "voting",
+    )
     assert (c.a_better, c.b_better, c.a_significant) == (2, 0, 2)
 
 

@@ -64,8 +64,11 @@ def test_figure4_uses_stored_seeds_or_the_run_seed(tmp_path):
 
 def test_figure4_refuses_a_map_that_does_not_match(tmp_path):
     trials = synthetic_trials(p_obstacle=(0.2, 0.5), p_chase=(0.5,), maps=2)
-    wrong = trials.set_column(trials.column_names.index("n_prizes"), "n_prizes",
-                              [[x + 1 for x in trials.column("n_prizes").to_pylist()]])
+    wrong = trials.set_column(
+        trials.column_names.index("n_prizes"),
+        "n_prizes",
+        [[x + 1 for x in trials.column("n_prizes").to_pylist()]],
+    )
     run = write_run(tmp_path / "run", wrong)
     with pytest.raises(ValueError, match=r"redrawn from seed .* prizes"):
         draw_all(run)

@@ -13,8 +13,9 @@ def test_exports_resolve():
 
 
 def test_import_is_cheap():
-    code = ("import sys, modarb.analysis; "
-            "print(any(m.startswith(('matplotlib', 'scipy.stats')) for m in sys.modules))")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True)
+    code = (
+        "import sys, modarb.analysis; "
+        "print(any(m.startswith(('matplotlib', 'scipy.stats')) for m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"

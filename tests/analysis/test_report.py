@@ -24,11 +24,15 @@ class _Images(HTMLParser):
 
 @pytest.fixture(scope="module")
 def report(tmp_path_factory, request):
-    trials = synthetic_trials(arbitrators=("combination", "selection", "voting"), maps=30,
-                              skill={"combination": 0.05, "selection": -0.1})
+    trials = synthetic_trials(
+        arbitrators=("combination", "selection", "voting"),
+        maps=30,
+        skill={"combination": 0.05, "selection": -0.1},
+    )
     run = write_run(tmp_path_factory.mktemp("r") / "run", trials)
-    path = write_report(run, extra={"training time (s)": 1.25, "modules options":
-                                    {"lam": 0.8, "episodes": 10}})
+    path = write_report(
+        run, extra={"training time (s)": 1.25, "modules options": {"lam": 0.8, "episodes": 10}}
+    )
     return run, path.read_text(), (run / "report.html").read_text()
 
 
@@ -47,8 +51,11 @@ def test_thesis_numbers_stand_beside_ours(report):
     assert "| (0.5, 1) | 2.5% |" in lines[2]
     assert "| (0.5, 1) | at least 59.5% |" in lines[3]
     for line in lines:  # ours: estimate [lo, hi], n, a verdict
-        assert re.search(r"\| -?\d+\.\d+%? \[-?\d+\.\d+, -?\d+\.\d+\] \| \d+ \| "
-                         r"(agree|differ|inconclusive) \|", line), line
+        assert re.search(
+            r"\| -?\d+\.\d+%? \[-?\d+\.\d+, -?\d+\.\d+\] \| \d+ \| "
+            r"(agree|differ|inconclusive) \|",
+            line,
+        ), line
 
 
 def test_claims_have_tests_and_verdicts(report):

@@ -23,8 +23,14 @@ def reproduced(tmp_path_factory):
 def test_reproduce_writes_everything(reproduced):
     out, result = reproduced
     run = out / "run"
-    for name in ("trials.parquet", "manifest.json", "summary.parquet", "summary.csv",
-                 "report.md", "report.html"):
+    for name in (
+        "trials.parquet",
+        "manifest.json",
+        "summary.parquet",
+        "summary.csv",
+        "report.md",
+        "report.html",
+    ):
         assert (run / name).is_file(), name
     assert (out / "modules.npz").is_file()
     assert len(list((run / "figures").glob("*.png"))) == 6
@@ -59,7 +65,8 @@ def test_plot_and_reproduce_errors_are_one_line(tmp_path):
     result = runner.invoke(app, ["plot", str(tmp_path / "missing")])
     assert result.exit_code == 2
     assert result.output.strip().splitlines() == [
-        f"error: run folder {str(tmp_path / 'missing')!r} does not exist"]
+        f"error: run folder {str(tmp_path / 'missing')!r} does not exist"
+    ]
     result = runner.invoke(app, ["reproduce", "--out", str(tmp_path / "x"), "--maps", "0"])
     assert result.exit_code == 2 and "maps must be an integer >= 1" in result.output
     assert not (tmp_path / "x").exists()

@@ -19,13 +19,16 @@ from modarb.analysis.stats import (
 # t(0.975; 4) = 2.77645.
 
 
-@pytest.mark.parametrize(("k", "n", "lo", "hi"), [
-    (0, 10, 0.0, 0.2775),     # z^2/(n+z^2) = 3.8415/13.8415
-    (5, 10, 0.2366, 0.7634),
-    (10, 10, 0.7225, 1.0),
-    (2, 4, 0.1500, 0.8500),
-    (1, 1, 0.2065, 1.0),      # 1/(1+z^2)
-])
+@pytest.mark.parametrize(
+    ("k", "n", "lo", "hi"),
+    [
+        (0, 10, 0.0, 0.2775),  # z^2/(n+z^2) = 3.8415/13.8415
+        (5, 10, 0.2366, 0.7634),
+        (10, 10, 0.7225, 1.0),
+        (2, 4, 0.1500, 0.8500),
+        (1, 1, 0.2065, 1.0),  # 1/(1+z^2)
+    ],
+)
 def test_wilson_interval_matches_hand_values(k, n, lo, hi):
     got = wilson_interval(k, n)
     assert got == pytest.approx((lo, hi), abs=5e-5)
@@ -84,7 +87,7 @@ def test_mcnemar_uses_only_discordant_pairs():
 def test_paired_t_against_hand_values():
     t = paired_t_test([1, 2, 3, 4, 5], [0, 0, 0, 0, 0])
     assert t.statistic == pytest.approx(3 / math.sqrt(0.5))  # 4.24264
-    assert t.p_value == pytest.approx(0.013236, abs=2e-6)    # 2 * P(T_4 > 4.24264)
+    assert t.p_value == pytest.approx(0.013236, abs=2e-6)  # 2 * P(T_4 > 4.24264)
     assert (t.diff, t.diff_lo, t.diff_hi) == pytest.approx((3.0, 1.03676, 4.96324), abs=1e-5)
     assert paired_t_test([1, 2], [1, 2]).p_value == 1.0
     assert paired_t_test([3, 4, 5], [1, 2, 3]).p_value == 0.0  # constant, non-zero shift
@@ -98,8 +101,9 @@ def test_wilcoxon_exact_small_samples():
     assert t.statistic == 2.0
     assert t.p_value == pytest.approx(2 * 3 / 32)
     # Zero differences carry no evidence and are dropped.
-    assert wilcoxon_signed_rank([1, 2, 3, 4, 5, 7], [0, 0, 0, 0, 0, 7]).p_value == \
-        pytest.approx(0.0625)
+    assert wilcoxon_signed_rank([1, 2, 3, 4, 5, 7], [0, 0, 0, 0, 0, 7]).p_value == pytest.approx(
+        0.0625
+    )
     assert wilcoxon_signed_rank([1, 2], [1, 2]).p_value == 1.0
 
 

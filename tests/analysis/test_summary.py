@@ -13,16 +13,22 @@ from modarb.analysis.summary import headline, summarize, summarize_by_difficulty
 from .helpers import concat, hand_rows, synthetic_trials, write_run
 
 # (success, captured, steps, cum_reward, perc_collected)
-VOTING = [(True, False, 10, 20.0, 100.0), (True, False, 20, 40.0, 100.0),
-          (False, True, 100, -100.0, 50.0), (False, False, 1000, -80.0, 25.0)]
+VOTING = [
+    (True, False, 10, 20.0, 100.0),
+    (True, False, 20, 40.0, 100.0),
+    (False, True, 100, -100.0, 50.0),
+    (False, False, 1000, -80.0, 25.0),
+]
 COMBINATION = [(True, False, 30, 40.0, 100.0)] * 3
 LONE = [(False, True, 7, -100.0, 0.0)]
 
 
 def hand_table() -> pa.Table:
-    return concat(hand_rows("voting", 0.0, 0.5, VOTING),
-                  hand_rows("combination", 0.0, 0.5, COMBINATION),
-                  hand_rows("voting", 0.1, 0.5, LONE))
+    return concat(
+        hand_rows("voting", 0.0, 0.5, VOTING),
+        hand_rows("combination", 0.0, 0.5, COMBINATION),
+        hand_rows("voting", 0.1, 0.5, LONE),
+    )
 
 
 def rows_by_key(t: pa.Table) -> dict:
@@ -31,8 +37,9 @@ def rows_by_key(t: pa.Table) -> dict:
 
 def test_rows_are_sorted_thesis_arbitrators_first():
     t = summarize(hand_table())
-    keys = list(zip(t.column("arbitrator").to_pylist(), t.column("p_obstacle").to_pylist(),
-                    strict=True))
+    keys = list(
+        zip(t.column("arbitrator").to_pylist(), t.column("p_obstacle").to_pylist(), strict=True)
+    )
     assert keys == [("combination", 0.0), ("voting", 0.0), ("voting", 0.1)]
 
 
@@ -42,19 +49,24 @@ def test_summary_numbers_by_hand():
     assert r["task_difficulty"] == 0.5
     # Wilson 2/4.
     assert (r["success_rate"], r["success_lo"], r["success_hi"]) == pytest.approx(
-        (0.5, 0.1500, 0.8500), abs=5e-5)
+        (0.5, 0.1500, 0.8500), abs=5e-5
+    )
     # cum_reward -30, s^2 = (50^2 + 70^2 + 70^2 + 50^2) / 3, half = 3.18245 * s / 2.
     s = math.sqrt(14800 / 3)
     assert r["cum_reward_mean"] == -30.0
     assert (r["cum_reward_lo"], r["cum_reward_hi"]) == pytest.approx(
-        (-30 - 3.182446 * s / 2, -30 + 3.182446 * s / 2), abs=1e-3)
+        (-30 - 3.182446 * s / 2, -30 + 3.182446 * s / 2), abs=1e-3
+    )
     # Steps of the two successes 10, 20: mean 15, se 5, t(1) = 12.7062.
-    assert (r["steps_success_mean"], r["steps_success_lo"], r["steps_success_hi"]) == \
-        pytest.approx((15.0, 15 - 63.531, 15 + 63.531), abs=1e-3)
+    assert (r["steps_success_mean"], r["steps_success_lo"], r["steps_success_hi"]) == pytest.approx(
+        (15.0, 15 - 63.531, 15 + 63.531), abs=1e-3
+    )
     # Percent collected of the two failures 50, 25: mean 37.5, se 12.5.
-    assert (r["perc_collected_failed_mean"], r["perc_collected_failed_lo"],
-            r["perc_collected_failed_hi"]) == pytest.approx(
-        (37.5, 37.5 - 158.8276, 37.5 + 158.8276), abs=1e-3)
+    assert (
+        r["perc_collected_failed_mean"],
+        r["perc_collected_failed_lo"],
+        r["perc_collected_failed_hi"],
+    ) == pytest.approx((37.5, 37.5 - 158.8276, 37.5 + 158.8276), abs=1e-3)
     assert (r["captured_rate"], r["truncated_rate"]) == (0.25, 0.25)
 
 
@@ -66,15 +78,17 @@ def test_metrics_that_do_not_apply_are_nan():
     assert comb["steps_success_lo"] == comb["steps_success_hi"] == 30.0  # constant values
     assert math.isnan(comb["perc_collected_failed_mean"])  # never failed
     lone = rows[("voting", 0.1, 0.5)]
-    assert math.isnan(lone["steps_success_mean"])           # never succeeded
+    assert math.isnan(lone["steps_success_mean"])  # never succeeded
     assert lone["perc_collected_failed_mean"] == 0.0
-    assert math.isnan(lone["perc_collected_failed_lo"])     # one value: no interval
+    assert math.isnan(lone["perc_collected_failed_lo"])  # one value: no interval
     assert lone["success_lo"] == 0.0 and lone["success_hi"] == pytest.approx(0.7935, abs=1e-4)
 
 
 def test_difficulty_pools_settings_of_equal_sum():
-    t = concat(hand_rows("voting", 0.05, 0.9, VOTING[:2]),
-               hand_rows("voting", 0.1, 0.85, VOTING[2:], first_map=2))
+    t = concat(
+        hand_rows("voting", 0.05, 0.9, VOTING[:2]),
+        hand_rows("voting", 0.1, 0.85, VOTING[2:], first_map=2),
+    )
     d = summarize_by_difficulty(t).to_pylist()
     assert len(d) == 1  # 0.05 + 0.9 and 0.1 + 0.85 are the same difficulty
     assert d[0]["task_difficulty"] == 0.95 and d[0]["n"] == 4
@@ -109,12 +123,15 @@ def test_write_summary_writes_parquet_and_csv(tmp_path):
     got = pq.read_table(path)
     assert got.schema.remove_metadata() == expected.schema
     for name in expected.column_names:  # nan == nan here, unlike Table.equals
-        np.testing.assert_array_equal(got.column(name).to_numpy(zero_copy_only=False),
-                                      expected.column(name).to_numpy(zero_copy_only=False))
+        np.testing.assert_array_equal(
+            got.column(name).to_numpy(zero_copy_only=False),
+            expected.column(name).to_numpy(zero_copy_only=False),
+        )
     csv = pacsv.read_csv(run / "summary.csv")
     assert csv.num_rows == expected.num_rows
     assert csv.column("success_rate").to_pylist() == pytest.approx(
-        expected.column("success_rate").to_pylist())
+        expected.column("success_rate").to_pylist()
+    )
     assert not list(run.glob(".*.tmp"))  # no temporary file left behind
 
 

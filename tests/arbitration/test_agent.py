@@ -10,14 +10,15 @@ from modarb.arbitration.agent import ModularAgent
 @pytest.mark.parametrize("arbitrator", ["combination", "selection", "voting"])
 def test_explain_predicts_the_next_action_and_lists_every_object(modules5, arbitrator):
     env = gym.make("modarb/PredatorPrize-v0", size=5, max_steps=30)
-    obs, info = env.reset(seed=4)
+    obs, _info = env.reset(seed=4)
     agent = ModularAgent(modules5, arbitrator=arbitrator, seed=4)
     for _ in range(10):
         trace = agent.explain(obs)
         n_obj = int(obs[1].sum() + obs[2].sum() + obs[3].sum())
         assert len(trace.instances) == n_obj
         assert [i.cls for i in trace.instances] == sorted(
-            (i.cls for i in trace.instances), key=["obstacle", "predator", "prize"].index)
+            (i.cls for i in trace.instances), key=["obstacle", "predator", "prize"].index
+        )
         text = trace.format()
         assert arbitrator in text and "->" in text
         action = agent.act(obs)
@@ -36,8 +37,9 @@ def test_instances_carry_their_relative_state(modules5):
     assert by_cls["prize"].offset == (0, 1)
     assert by_cls["obstacle"].offset == (1, -1)
     assert by_cls["predator"].offset == (-2, -2)
-    np.testing.assert_array_equal(by_cls["prize"].q, modules5.tables["prize"][
-        (0 + 4) * 9 + (1 + 4)])
+    np.testing.assert_array_equal(
+        by_cls["prize"].q, modules5.tables["prize"][(0 + 4) * 9 + (1 + 4)]
+    )
 
 
 def test_agent_rejects_bad_input(modules5):

@@ -3,7 +3,14 @@
 import numpy as np
 import pytest
 
-from modarb.arbitration import ARBITRATORS, check_tau, combination, get_arbitrator, selection, voting
+from modarb.arbitration import (
+    ARBITRATORS,
+    check_tau,
+    combination,
+    get_arbitrator,
+    selection,
+    voting,
+)
 from modarb.domain.rng import new_rng
 
 UP, DOWN, LEFT, RIGHT = range(4)

@@ -15,8 +15,13 @@ from modarb.engine import record_trial, run_trials
 
 
 def play_env(modules, arbitrator, seed, world):
-    env = gym.make("modarb/PredatorPrize-v0", size=world.size, p_obstacle=world.p_obstacle,
-                   p_chase=world.p_chase, max_steps=world.max_steps).unwrapped
+    env = gym.make(
+        "modarb/PredatorPrize-v0",
+        size=world.size,
+        p_obstacle=world.p_obstacle,
+        p_chase=world.p_chase,
+        max_steps=world.max_steps,
+    ).unwrapped
     obs, info = env.reset(seed=seed)
     agent = ModularAgent(modules, arbitrator=arbitrator, seed=seed)
     traj, cum = [], 0.0
@@ -36,9 +41,8 @@ def test_engine_trials_equal_env_episodes(modules9, arbitrator):
     seeds = np.arange(300)
     res = run_trials(modules9, arbitrator, seeds, world=world)
     for s in seeds:
-        traj, cum, info, term, trunc = play_env(modules9, arbitrator, int(s), world)
-        np.testing.assert_array_equal(traj, record_trial(modules9, arbitrator, int(s),
-                                                         world=world))
+        traj, cum, info, _term, trunc = play_env(modules9, arbitrator, int(s), world)
+        np.testing.assert_array_equal(traj, record_trial(modules9, arbitrator, int(s), world=world))
         assert res.cum_reward[s] == cum
         assert res.steps[s] == info["steps"]
         assert res.collected[s] == info["collected"]
@@ -55,8 +59,9 @@ def test_greedy_combination_and_softmax_voting_also_match(modules9):
     for arb, tau in (("combination", 0.0), ("voting", 1.0)):
         for s in range(40):
             rec = record_trial(modules9, arb, s, world=world, tau=tau)
-            env = gym.make("modarb/PredatorPrize-v0", p_obstacle=0.2, p_chase=0.6,
-                           max_steps=100).unwrapped
+            env = gym.make(
+                "modarb/PredatorPrize-v0", p_obstacle=0.2, p_chase=0.6, max_steps=100
+            ).unwrapped
             obs, _ = env.reset(seed=s)
             agent = ModularAgent(modules9, arbitrator=arb, seed=s, tau=tau)
             for row in rec:
@@ -70,8 +75,10 @@ def test_chunking_and_per_trial_settings_do_not_change_results(modules9):
     po = np.linspace(0, 0.5, len(seeds))
     pc = np.linspace(0.5, 1.0, len(seeds))
     whole = run_trials(modules9, "voting", seeds, po, pc)
-    parts = [run_trials(modules9, "voting", seeds[i:i + 37], po[i:i + 37], pc[i:i + 37])
-             for i in range(0, len(seeds), 37)]
+    parts = [
+        run_trials(modules9, "voting", seeds[i : i + 37], po[i : i + 37], pc[i : i + 37])
+        for i in range(0, len(seeds), 37)
+    ]
     for name, col in whole.columns().items():
         np.testing.assert_array_equal(col, np.concatenate([p.columns()[name] for p in parts]))
     # A trial alone gives the same as inside a batch.
@@ -96,8 +103,9 @@ def test_thread_count_does_not_change_results(tmp_path):
     results = []
     for threads in (1, 2):
         path = tmp_path / f"t{threads}.npz"
-        subprocess.run([sys.executable, "-c", code, str(path), str(threads)], check=True,
-                       env=dict(os.environ))
+        subprocess.run(
+            [sys.executable, "-c", code, str(path), str(threads)], check=True, env=dict(os.environ)
+        )
         with np.load(path) as z:
             results.append({k: z[k] for k in z.files})
     for k in results[0]:

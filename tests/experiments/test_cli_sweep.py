@@ -7,8 +7,20 @@ from modarb.cli import app
 from modarb.experiments import SweepConfig, load_manifest, load_trials
 
 runner = CliRunner()
-TINY = ["--maps", "3", "--p-obstacle", "0:0.2:0.1", "--p-chase", "0.5,1", "--max-steps", "50",
-        "--chunk-trials", "6", "--seed", "3"]
+TINY = [
+    "--maps",
+    "3",
+    "--p-obstacle",
+    "0:0.2:0.1",
+    "--p-chase",
+    "0.5,1",
+    "--max-steps",
+    "50",
+    "--chunk-trials",
+    "6",
+    "--seed",
+    "3",
+]
 
 
 def sweep(*args):
@@ -27,8 +39,7 @@ def test_sweep_writes_a_complete_run(modules_file, tmp_path):
     assert m["status"] == "complete"
     assert m["modules"]["path"] == str(modules_file.resolve())
     cfg = SweepConfig.from_toml(out / "config.toml")
-    assert (cfg.maps, cfg.p_obstacle, cfg.p_chase, cfg.seed) == (3, (0.0, 0.1, 0.2),
-                                                                 (0.5, 1.0), 3)
+    assert (cfg.maps, cfg.p_obstacle, cfg.p_chase, cfg.seed) == (3, (0.0, 0.1, 0.2), (0.5, 1.0), 3)
     # The same command again finds the run complete and leaves it as it is.
     again = sweep("--modules", modules_file, "--out", out, *TINY)
     assert again.exit_code == 0, again.output
@@ -37,8 +48,9 @@ def test_sweep_writes_a_complete_run(modules_file, tmp_path):
 
 def test_config_file_with_overrides(modules_file, tmp_path):
     conf = tmp_path / "sweep.toml"
-    conf.write_text('arbitrators = ["voting"]\nmaps = 9\np_obstacle = "0.1"\np_chase = [1.0]\n'
-                    "max_steps = 40\n")
+    conf.write_text(
+        'arbitrators = ["voting"]\nmaps = 9\np_obstacle = "0.1"\np_chase = [1.0]\nmax_steps = 40\n'
+    )
     out = tmp_path / "run"
     result = sweep("--modules", modules_file, "--out", out, "--config", conf, "--maps", "2")
     assert result.exit_code == 0, result.output
@@ -55,18 +67,21 @@ def test_a_different_sweep_in_the_folder_names_the_fields(modules_file, tmp_path
     assert "max_steps (run: 50, now: 51)" in result.stderr
 
 
-@pytest.mark.parametrize(("args", "message"), [
-    (["--p-obstacle", "0:0.5:0"], "--p-obstacle: STEP must be > 0"),
-    (["--p-obstacle", "0:0.5:-0.05"], "--p-obstacle: STEP must be > 0"),
-    (["--p-chase", "0.5:1.5:0.5"], "--p-chase: value 1.5 is outside [0, 1]"),
-    (["--p-chase", "1.0:0.5:0.05"], "--p-chase: START 1.0 > STOP 0.5: the range is empty"),
-    (["--p-obstacle", ""], "--p-obstacle: the grid is empty"),
-    (["--p-obstacle", "-0.1,0.3"], "--p-obstacle: value -0.1 is outside [0, 1]"),
-    (["--arbitrators", "combination,greedy"], "arbitrator must be one of combination"),
-    (["--maps", "0"], "maps must be an integer >= 1"),
-    (["--backend", "mpi"], "backend must be one of local, ray"),
-    (["--address", "auto"], "address is only used with backend 'ray'"),
-])
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--p-obstacle", "0:0.5:0"], "--p-obstacle: STEP must be > 0"),
+        (["--p-obstacle", "0:0.5:-0.05"], "--p-obstacle: STEP must be > 0"),
+        (["--p-chase", "0.5:1.5:0.5"], "--p-chase: value 1.5 is outside [0, 1]"),
+        (["--p-chase", "1.0:0.5:0.05"], "--p-chase: START 1.0 > STOP 0.5: the range is empty"),
+        (["--p-obstacle", ""], "--p-obstacle: the grid is empty"),
+        (["--p-obstacle", "-0.1,0.3"], "--p-obstacle: value -0.1 is outside [0, 1]"),
+        (["--arbitrators", "combination,greedy"], "arbitrator must be one of combination"),
+        (["--maps", "0"], "maps must be an integer >= 1"),
+        (["--backend", "mpi"], "backend must be one of local, ray"),
+        (["--address", "auto"], "address is only used with backend 'ray'"),
+    ],
+)
 def test_bad_options_fail_in_one_line_and_write_nothing(modules_file, tmp_path, args, message):
     out = tmp_path / "run"
     result = sweep("--modules", modules_file, "--out", out, *TINY, *args)
@@ -80,8 +95,9 @@ def test_bad_options_fail_in_one_line_and_write_nothing(modules_file, tmp_path, 
 def test_missing_modules_file(tmp_path):
     result = sweep("--modules", tmp_path / "nope.npz", "--out", tmp_path / "run", *TINY)
     assert result.exit_code == 2
-    assert result.stderr.strip() == (f"error: modules file {str(tmp_path / 'nope.npz')!r} "
-                                     f"does not exist")
+    assert result.stderr.strip() == (
+        f"error: modules file {str(tmp_path / 'nope.npz')!r} does not exist"
+    )
     assert not (tmp_path / "run").exists()
 
 
@@ -106,8 +122,9 @@ def test_unwritable_output_folder(modules_file, tmp_path):
     blocker.write_text("")
     result = sweep("--modules", modules_file, "--out", blocker / "run", *TINY)
     assert result.exit_code == 2
-    assert result.stderr.strip() == (f"error: out: cannot create {str(blocker / 'run')!r}: "
-                                     f"{str(blocker)!r} is not a folder")
+    assert result.stderr.strip() == (
+        f"error: out: cannot create {str(blocker / 'run')!r}: {str(blocker)!r} is not a folder"
+    )
     assert blocker.read_text() == ""
 
 

@@ -12,9 +12,31 @@ from modarb.experiments.config import field_docs
 
 def test_thesis_grids_have_eleven_exact_values():
     assert parse_grid("0:0.5:0.05", "p_obstacle") == (
-        0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5)
+        0.0,
+        0.05,
+        0.1,
+        0.15,
+        0.2,
+        0.25,
+        0.3,
+        0.35,
+        0.4,
+        0.45,
+        0.5,
+    )
     assert parse_grid("0.5:1.0:0.05", "p_chase") == (
-        0.5, 0.55, 0.6, 0.65, 0.7, 0.75, 0.8, 0.85, 0.9, 0.95, 1.0)
+        0.5,
+        0.55,
+        0.6,
+        0.65,
+        0.7,
+        0.75,
+        0.8,
+        0.85,
+        0.9,
+        0.95,
+        1.0,
+    )
 
 
 def test_range_includes_stop_despite_float_error():
@@ -29,22 +51,25 @@ def test_lists_and_single_values():
     assert parse_grid(" 0.1, 0.25 ,1 ", "f") == (0.1, 0.25, 1.0)
 
 
-@pytest.mark.parametrize(("text", "reason"), [
-    ("", "empty"),
-    ("0:1.5:0.5", "outside [0, 1]"),
-    ("-0.1,0.2", "outside [0, 1]"),
-    ("0:0.5:0", "STEP must be > 0"),
-    ("0:0.5:-0.1", "STEP must be > 0"),
-    ("0.6:0.5:0.05", "START 0.6 > STOP 0.5"),
-    ("0:0.5:0.2", "not START plus a whole number"),
-    ("0:0.5", "exactly three parts"),
-    ("0:a:0.1", "STOP 'a' is not a number"),
-    ("0.2,x", "value 'x' is not a number"),
-    ("0.3,0.2", "strictly increasing"),
-    ("0.2,0.2", "strictly increasing"),
-    ("0:1:1e-6", "more than 10000"),
-    ("0:nan:0.1", "not finite"),
-])
+@pytest.mark.parametrize(
+    ("text", "reason"),
+    [
+        ("", "empty"),
+        ("0:1.5:0.5", "outside [0, 1]"),
+        ("-0.1,0.2", "outside [0, 1]"),
+        ("0:0.5:0", "STEP must be > 0"),
+        ("0:0.5:-0.1", "STEP must be > 0"),
+        ("0.6:0.5:0.05", "START 0.6 > STOP 0.5"),
+        ("0:0.5:0.2", "not START plus a whole number"),
+        ("0:0.5", "exactly three parts"),
+        ("0:a:0.1", "STOP 'a' is not a number"),
+        ("0.2,x", "value 'x' is not a number"),
+        ("0.3,0.2", "strictly increasing"),
+        ("0.2,0.2", "strictly increasing"),
+        ("0:1:1e-6", "more than 10000"),
+        ("0:nan:0.1", "not finite"),
+    ],
+)
 def test_malformed_grids_name_the_field_and_the_problem(text, reason):
     with pytest.raises(ValueError, match=r"^--p-obstacle: ") as info:
         parse_grid(text, "--p-obstacle")
@@ -67,24 +92,27 @@ def test_text_and_sequences_are_normalised():
     assert dataclasses.replace(c, p_chase="0.5:1:0.25").p_chase == (0.5, 0.75, 1.0)
 
 
-@pytest.mark.parametrize(("fields", "message"), [
-    ({"arbitrators": "combination,bogus"}, "arbitrator must be one of combination, selection"),
-    ({"arbitrators": "voting,voting"}, "repeat"),
-    ({"arbitrators": ()}, "at least one"),
-    ({"maps": 0}, "maps must be an integer >= 1"),
-    ({"maps": 2.5}, "maps must be an integer"),
-    ({"p_obstacle": (0.2, 1.2)}, "p_obstacle: value 1.2 is outside"),
-    ({"p_prize": 0.6}, "p_prize + p_obstacle must be at most 1"),
-    ({"p_prize": 0.0}, "p_prize must be > 0"),
-    ({"max_steps": 0}, "max_steps must be an integer >= 1"),
-    ({"size": 2}, "size must be an integer >= 3"),
-    ({"seed": -1}, "seed must be an integer >= 0"),
-    ({"seed": 2**63}, "seed must be an integer in [0, 2**63)"),
-    ({"workers": 0}, "workers must be an integer >= 1"),
-    ({"backend": "slurm"}, "backend must be one of local, ray"),
-    ({"address": "auto"}, "address is only used with backend 'ray'"),
-    ({"chunk_trials": 0}, "chunk_trials must be an integer >= 1"),
-])
+@pytest.mark.parametrize(
+    ("fields", "message"),
+    [
+        ({"arbitrators": "combination,bogus"}, "arbitrator must be one of combination, selection"),
+        ({"arbitrators": "voting,voting"}, "repeat"),
+        ({"arbitrators": ()}, "at least one"),
+        ({"maps": 0}, "maps must be an integer >= 1"),
+        ({"maps": 2.5}, "maps must be an integer"),
+        ({"p_obstacle": (0.2, 1.2)}, "p_obstacle: value 1.2 is outside"),
+        ({"p_prize": 0.6}, "p_prize + p_obstacle must be at most 1"),
+        ({"p_prize": 0.0}, "p_prize must be > 0"),
+        ({"max_steps": 0}, "max_steps must be an integer >= 1"),
+        ({"size": 2}, "size must be an integer >= 3"),
+        ({"seed": -1}, "seed must be an integer >= 0"),
+        ({"seed": 2**63}, "seed must be an integer in [0, 2**63)"),
+        ({"workers": 0}, "workers must be an integer >= 1"),
+        ({"backend": "slurm"}, "backend must be one of local, ray"),
+        ({"address": "auto"}, "address is only used with backend 'ray'"),
+        ({"chunk_trials": 0}, "chunk_trials must be an integer >= 1"),
+    ],
+)
 def test_bad_fields_are_refused_by_name(fields, message):
     with pytest.raises(ValueError) as info:
         SweepConfig(**fields)
@@ -92,8 +120,16 @@ def test_bad_fields_are_refused_by_name(fields, message):
 
 
 def test_toml_round_trip(tmp_path):
-    c = SweepConfig(arbitrators="selection", maps=7, p_obstacle="0:0.1:0.05", p_chase="0.9",
-                    seed=123, workers=2, backend="ray", address="ray://head:10001")
+    c = SweepConfig(
+        arbitrators="selection",
+        maps=7,
+        p_obstacle="0:0.1:0.05",
+        p_chase="0.9",
+        seed=123,
+        workers=2,
+        backend="ray",
+        address="ray://head:10001",
+    )
     path = tmp_path / "c.toml"
     path.write_text(to_toml(c))
     assert tomllib.loads(path.read_text())["p_obstacle"] == [0.0, 0.05, 0.1]

@@ -20,16 +20,17 @@ def test_column_table_matches_the_schema():
         for name in re.findall(r"`(\w+)`", names):
             documented[name] = kind
     assert list(documented) == TRIAL_SCHEMA.names
-    actual = {f.name: "string" if str(f.type) == "string" else str(f.type).replace(
-        "double", "float64") for f in TRIAL_SCHEMA}
+    actual = {
+        f.name: "string" if str(f.type) == "string" else str(f.type).replace("double", "float64")
+        for f in TRIAL_SCHEMA
+    }
     assert documented == actual
 
 
 def test_documented_defaults_are_the_config_defaults():
     text = DOC.read_text()
     c = SweepConfig()
-    rows = re.findall(r"^\| `(--[\w-]+)` \| `?([^|`]+?)`?(?: \(\d+ values\))? \|", text,
-                      flags=re.M)
+    rows = re.findall(r"^\| `(--[\w-]+)` \| `?([^|`]+?)`?(?: \(\d+ values\))? \|", text, flags=re.M)
     assert len(rows) == 7
     for flag, value in rows:
         field = flag[2:].replace("-", "_")

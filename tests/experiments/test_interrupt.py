@@ -17,8 +17,9 @@ import pytest
 from modarb.experiments import SweepConfig, load_manifest, load_trials, run_sweep
 from modarb.modules import load_modules
 
-CONFIG = dict(maps=6, p_obstacle="0:0.5:0.1", p_chase="0.5,0.75,1", max_steps=300,
-              chunk_trials=12, seed=11)  # 3 arbitrators x 9 blocks: 27 chunks
+CONFIG = dict(
+    maps=6, p_obstacle="0:0.5:0.1", p_chase="0.5,0.75,1", max_steps=300, chunk_trials=12, seed=11
+)  # 3 arbitrators x 9 blocks: 27 chunks
 
 CHILD_API = """
 import sys, time
@@ -66,9 +67,11 @@ def reference(modules_file, tmp_path):
 
 def test_sigkill_then_rerun_resumes_to_the_same_table(modules_file, tmp_path, reference):
     out = tmp_path / "killed"
-    proc = subprocess.Popen([sys.executable, "-c", CHILD_API.format(config=CONFIG),
-                             str(modules_file), str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", CHILD_API.format(config=CONFIG), str(modules_file), str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
     _wait_for_chunks(proc, out, 2)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait(timeout=30)
@@ -89,14 +92,37 @@ def test_sigkill_then_rerun_resumes_to_the_same_table(modules_file, tmp_path, re
     assert not list(out.rglob(".*.tmp"))
 
 
-def test_ctrl_c_on_the_cli_stops_cleanly_and_the_same_command_resumes(modules_file, tmp_path,
-                                                                     reference):
+def test_ctrl_c_on_the_cli_stops_cleanly_and_the_same_command_resumes(
+    modules_file, tmp_path, reference
+):
     out = tmp_path / "interrupted"
-    args = ["sweep", "--modules", str(modules_file), "--out", str(out), "--workers", "2",
-            "--maps", "6", "--p-obstacle", "0:0.5:0.1", "--p-chase", "0.5,0.75,1",
-            "--max-steps", "300", "--chunk-trials", "12", "--seed", "11"]
-    proc = subprocess.Popen([sys.executable, "-c", CHILD_CLI, *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    args = [
+        "sweep",
+        "--modules",
+        str(modules_file),
+        "--out",
+        str(out),
+        "--workers",
+        "2",
+        "--maps",
+        "6",
+        "--p-obstacle",
+        "0:0.5:0.1",
+        "--p-chase",
+        "0.5,0.75,1",
+        "--max-steps",
+        "300",
+        "--chunk-trials",
+        "12",
+        "--seed",
+        "11",
+    ]
+    proc = subprocess.Popen(
+        [sys.executable, "-c", CHILD_CLI, *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     _wait_for_chunks(proc, out, 1)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
@@ -107,7 +133,8 @@ def test_ctrl_c_on_the_cli_stops_cleanly_and_the_same_command_resumes(modules_fi
     m = json.loads((out / "manifest.json").read_text())
     assert m["status"] == "incomplete" and m["attempts"][-1]["status"] == "interrupted"
 
-    done = subprocess.run([sys.executable, "-m", "modarb", *args], capture_output=True,
-                          text=True, timeout=120)
+    done = subprocess.run(
+        [sys.executable, "-m", "modarb", *args], capture_output=True, text=True, timeout=120
+    )
     assert done.returncode == 0, done.stderr
     assert load_trials(out).equals(reference)

@@ -21,9 +21,23 @@ from modarb.experiments import (
 from modarb.experiments.backends import numba_threads_per_worker
 from modarb.modules import train_modules
 
-COLUMNS = ["arbitrator", "p_obstacle", "p_chase", "map_index", "seed", "n_prizes",
-           "n_obstacles", "success", "captured", "truncated", "steps", "cum_reward",
-           "collected", "perc_collected", "obstacle_hits"]
+COLUMNS = [
+    "arbitrator",
+    "p_obstacle",
+    "p_chase",
+    "map_index",
+    "seed",
+    "n_prizes",
+    "n_obstacles",
+    "success",
+    "captured",
+    "truncated",
+    "steps",
+    "cum_reward",
+    "collected",
+    "perc_collected",
+    "obstacle_hits",
+]
 
 
 @pytest.fixture
@@ -38,17 +52,22 @@ def test_table_has_exactly_the_documented_columns_and_types(run):
     assert t.schema.remove_metadata() == TRIAL_SCHEMA
     assert str(t.schema.field("arbitrator").type) == "string"
     assert [str(t.schema.field(c).type) for c in ("success", "captured", "truncated")] == [
-        "bool"] * 3
+        "bool"
+    ] * 3
 
 
 def test_rows_are_ordered_by_arbitrator_setting_and_map(run, tiny):
     _, t = run
     assert t.num_rows == tiny.n_trials == 72
     d = t.to_pydict()
-    keys = list(zip(d["arbitrator"], d["p_obstacle"], d["p_chase"], d["map_index"],
-                    strict=True))
-    expected = [(a, po, pc, m) for a in tiny.arbitrators for po in tiny.p_obstacle
-                for pc in tiny.p_chase for m in range(tiny.maps)]
+    keys = list(zip(d["arbitrator"], d["p_obstacle"], d["p_chase"], d["map_index"], strict=True))
+    expected = [
+        (a, po, pc, m)
+        for a in tiny.arbitrators
+        for po in tiny.p_obstacle
+        for pc in tiny.p_chase
+        for m in range(tiny.maps)
+    ]
     assert keys == expected
 
 
@@ -66,8 +85,7 @@ def test_design_is_paired_every_arbitrator_meets_the_same_maps(run, tiny):
         for col in ("n_prizes", "n_obstacles"):
             np.testing.assert_array_equal(per_arb[a][col].to_numpy(), ref[col].to_numpy())
     # The arbitrators do differ (otherwise this test would prove little).
-    assert not np.array_equal(per_arb["selection"]["steps"].to_numpy(),
-                              ref["steps"].to_numpy())
+    assert not np.array_equal(per_arb["selection"]["steps"].to_numpy(), ref["steps"].to_numpy())
 
 
 def test_every_row_is_the_engine_trial_of_its_seed_and_setting(run, modules9, tiny):
@@ -76,12 +94,18 @@ def test_every_row_is_the_engine_trial_of_its_seed_and_setting(run, modules9, ti
     world = WorldConfig(size=tiny.size, p_prize=tiny.p_prize, max_steps=tiny.max_steps)
     for a in tiny.arbitrators:
         idx = [i for i, x in enumerate(d["arbitrator"]) if x == a]
-        res = run_trials(modules9, a, np.array([d["seed"][i] for i in idx]),
-                         p_obstacle=np.array([d["p_obstacle"][i] for i in idx]),
-                         p_chase=np.array([d["p_chase"][i] for i in idx]), world=world)
+        res = run_trials(
+            modules9,
+            a,
+            np.array([d["seed"][i] for i in idx]),
+            p_obstacle=np.array([d["p_obstacle"][i] for i in idx]),
+            p_chase=np.array([d["p_chase"][i] for i in idx]),
+            world=world,
+        )
         for name, col in res.columns().items():
-            np.testing.assert_array_equal(np.array([d[name][i] for i in idx]), col,
-                                          err_msg=f"{a} {name}")
+            np.testing.assert_array_equal(
+                np.array([d[name][i] for i in idx]), col, err_msg=f"{a} {name}"
+            )
 
 
 def test_manifest_records_config_modules_versions_seeds_and_timings(run, modules9, tiny):
@@ -99,7 +123,8 @@ def test_manifest_records_config_modules_versions_seeds_and_timings(run, modules
     assert [a["status"] for a in m["attempts"]] == ["complete"]
     assert SweepConfig.from_toml(out / "config.toml") == tiny
     assert sorted(p.name for p in (out / "chunks").iterdir()) == sorted(
-        f"{c.name}.parquet" for c in plan_chunks(tiny))
+        f"{c.name}.parquet" for c in plan_chunks(tiny)
+    )
 
 
 def test_missing_chunks_are_rerun_and_nothing_else(run, modules9, tiny):
@@ -258,8 +283,9 @@ def test_protocol_agent_at_the_centre_predator_top_left_same_map_counts(run, tin
 
     _, t = run
     d = t.slice(0, 10).to_pydict()  # first arbitrator, first settings
-    for seed, po, n_prizes, n_obs in zip(d["seed"], d["p_obstacle"], d["n_prizes"],
-                                         d["n_obstacles"], strict=True):
+    for seed, po, n_prizes, n_obs in zip(
+        d["seed"], d["p_obstacle"], d["n_prizes"], d["n_obstacles"], strict=True
+    ):
         rows = draw_map(tiny.size, tiny.p_prize, po, seed).to_text().splitlines()
         assert rows[0][0] == "X" and rows[tiny.size // 2][tiny.size // 2] == "A"
         text = "".join(rows)
@@ -267,7 +293,8 @@ def test_protocol_agent_at_the_centre_predator_top_left_same_map_counts(run, tin
 
 
 def test_a_dense_prize_world_with_few_obstacles_runs(modules9, tmp_path):
-    config = SweepConfig(arbitrators="voting", maps=2, p_prize=0.9, p_obstacle="0,0.05",
-                         p_chase="1", max_steps=30)
+    config = SweepConfig(
+        arbitrators="voting", maps=2, p_prize=0.9, p_obstacle="0,0.05", p_chase="1", max_steps=30
+    )
     t = load_trials(run_sweep(config, modules9, tmp_path / "run"))
     assert t.num_rows == 4 and min(t["n_prizes"].to_pylist()) > 40

@@ -12,8 +12,16 @@ from modarb.modules.relstate import state_index
 def test_cautious_predator_class_trains_and_plays():
     # A second kind of predator module: a heavier penalty, a longer horizon, and trained
     # against a predator that chases only half of the time.
-    wary = ModuleClass("wary-predator", reward=-200.0, gamma=0.3, plane="predator",
-                       contact="capture", terminal=True, motion="chase", p_chase=0.5)
+    wary = ModuleClass(
+        "wary-predator",
+        reward=-200.0,
+        gamma=0.3,
+        plane="predator",
+        contact="capture",
+        terminal=True,
+        motion="chase",
+        p_chase=0.5,
+    )
     base = train_modules(size=5, episodes=4)
     extra = train_modules([wary], size=5, episodes=4)
     q = extra.tables["wary-predator"]
@@ -31,8 +39,7 @@ def test_cautious_predator_class_trains_and_plays():
     while not done:
         obs, _, term, trunc, _ = env.step(agent.act(obs))
         done = term or trunc
-    res = run_trials(mixed, "combination", np.arange(20),
-                     world=env.unwrapped.config)
+    res = run_trials(mixed, "combination", np.arange(20), world=env.unwrapped.config)
     assert len(res) == 20
 
 
@@ -41,8 +48,12 @@ def test_two_classes_on_one_plane_work_in_the_agent():
     base = train_modules(size=5, episodes=3)
     extra = train_modules([goal], size=5, episodes=3)
     from modarb.modules import ModuleSet
-    both = ModuleSet(classes=base.classes + extra.classes,
-                     tables={**base.tables, **extra.tables}, config=base.config)
+
+    both = ModuleSet(
+        classes=base.classes + extra.classes,
+        tables={**base.tables, **extra.tables},
+        config=base.config,
+    )
     env = gym.make("modarb/PredatorPrize-v0", size=5)
     obs, info = env.reset(seed=0)
     agent = ModularAgent(both, seed=0)

@@ -10,8 +10,6 @@ import pytest
 
 from modarb.domain.rules import ACTION_DC, ACTION_DR, move
 from modarb.modules import (
-    OBSTACLE,
-    PREDATOR,
     PRIZE,
     ModuleClass,
     TrainConfig,
@@ -107,8 +105,9 @@ def test_same_seed_same_tables_and_seed_matters():
 
 def test_weights_are_population_std(modules5):
     for name in modules5.names:
-        np.testing.assert_allclose(modules5.weights[name],
-                                   np.std(modules5.tables[name], axis=1, ddof=0))
+        np.testing.assert_allclose(
+            modules5.weights[name], np.std(modules5.tables[name], axis=1, ddof=0)
+        )
 
 
 def test_schedules_and_options_change_training():
@@ -117,20 +116,32 @@ def test_schedules_and_options_change_training():
     assert not np.array_equal(train_class(PRIZE, base), train_class(PRIZE, per))
 
 
-@pytest.mark.parametrize("kwargs, field", [
-    (dict(episodes=0), "episodes"), (dict(lam=1.5), "lam"), (dict(size=1), "size"),
-    (dict(schedule="sometimes"), "schedule"), (dict(max_episode_steps=0), "max_episode_steps"),
-    (dict(seed=-1), "seed"),
-])
+@pytest.mark.parametrize(
+    "kwargs, field",
+    [
+        (dict(episodes=0), "episodes"),
+        (dict(lam=1.5), "lam"),
+        (dict(size=1), "size"),
+        (dict(schedule="sometimes"), "schedule"),
+        (dict(max_episode_steps=0), "max_episode_steps"),
+        (dict(seed=-1), "seed"),
+    ],
+)
 def test_bad_training_options_name_the_field(kwargs, field):
     with pytest.raises(ValueError, match=field):
         TrainConfig(**kwargs)
 
 
-@pytest.mark.parametrize("kwargs, field", [
-    (dict(gamma=1.0), "gamma"), (dict(plane="wall"), "plane"), (dict(contact="touch"), "contact"),
-    (dict(motion="fly"), "motion"), (dict(name="a b"), "name"),
-])
+@pytest.mark.parametrize(
+    "kwargs, field",
+    [
+        (dict(gamma=1.0), "gamma"),
+        (dict(plane="wall"), "plane"),
+        (dict(contact="touch"), "contact"),
+        (dict(motion="fly"), "motion"),
+        (dict(name="a b"), "name"),
+    ],
+)
 def test_bad_module_class_names_the_field(kwargs, field):
     spec = dict(name="x", reward=1.0, gamma=0.5) | kwargs
     with pytest.raises(ValueError, match=field):
@@ -149,8 +160,9 @@ def test_compiled_trainer_equals_pure_python():
     for jit in ("0", "1"):
         path = os.path.join(os.environ.get("TMPDIR", "/tmp"), f"modarb-jit{jit}-{os.getpid()}.npz")
         env = dict(os.environ, NUMBA_DISABLE_JIT=jit)
-        subprocess.run([sys.executable, "-W", "ignore::RuntimeWarning", "-c", code, path],
-                       check=True, env=env)
+        subprocess.run(
+            [sys.executable, "-W", "ignore::RuntimeWarning", "-c", code, path], check=True, env=env
+        )
         with np.load(path) as z:
             out[jit] = {k: z[k] for k in z.files}
         os.unlink(path)

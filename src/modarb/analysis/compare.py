@@ -39,11 +39,12 @@ def _index(trials: pa.Table, arbitrator: str) -> dict[tuple[float, float, int], 
     pc = trials.column("p_chase").to_numpy(zero_copy_only=False)[rows]
     mi = trials.column("map_index").to_numpy(zero_copy_only=False)[rows]
     index: dict[tuple[float, float, int], int] = {}
-    for r, key in zip(rows, zip(po.tolist(), pc.tolist(), mi.tolist(), strict=True),
-                      strict=True):
+    for r, key in zip(rows, zip(po.tolist(), pc.tolist(), mi.tolist(), strict=True), strict=True):
         if key in index:
-            raise ValueError(f"arbitrator {arbitrator!r} has two trials at (p_obstacle, "
-                             f"p_chase, map_index) = {key}")
+            raise ValueError(
+                f"arbitrator {arbitrator!r} has two trials at (p_obstacle, "
+                f"p_chase, map_index) = {key}"
+            )
         index[key] = int(r)
     return index
 
@@ -79,8 +80,10 @@ def paired_samples(trials: pa.Table, metric: Metric, a: str, b: str) -> Pairs:
     seed = trials.column("seed").to_numpy(zero_copy_only=False)
     bad = np.nonzero(seed[ra] != seed[rb])[0]
     if bad.size:
-        raise ValueError(f"arbitrators {a!r} and {b!r} played different seeds at (p_obstacle, "
-                         f"p_chase, map_index) = {keys[int(bad[0])]}: trials are not paired")
+        raise ValueError(
+            f"arbitrators {a!r} and {b!r} played different seeds at (p_obstacle, "
+            f"p_chase, map_index) = {keys[int(bad[0])]}: trials are not paired"
+        )
     success = trials.column("success").to_numpy(zero_copy_only=False).astype(bool)
     keep = metric.applies(success[ra]) & metric.applies(success[rb])
     ra, rb = ra[keep], rb[keep]
@@ -88,8 +91,12 @@ def paired_samples(trials: pa.Table, metric: Metric, a: str, b: str) -> Pairs:
     dtype = bool if metric.kind == "binary" else np.float64
     po = trials.column("p_obstacle").to_numpy(zero_copy_only=False)
     pc = trials.column("p_chase").to_numpy(zero_copy_only=False)
-    return Pairs(col[ra].astype(dtype), col[rb].astype(dtype), po[ra].astype(np.float64),
-                 pc[ra].astype(np.float64))
+    return Pairs(
+        col[ra].astype(dtype),
+        col[rb].astype(dtype),
+        po[ra].astype(np.float64),
+        pc[ra].astype(np.float64),
+    )
 
 
 def _test(metric: Metric, a: np.ndarray, b: np.ndarray) -> PairedTest:
@@ -100,15 +107,20 @@ def _in(pairs: Pairs, settings: Iterable[Setting] | None) -> Pairs:
     if settings is None:
         return pairs
     wanted = {(float(p), float(c)) for p, c in settings}
-    mask = np.fromiter(((p, c) in wanted for p, c in zip(pairs.p_obstacle.tolist(),
-                                                            pairs.p_chase.tolist(),
-                                                            strict=True)),
-                       dtype=bool, count=pairs.a.size)
+    mask = np.fromiter(
+        (
+            (p, c) in wanted
+            for p, c in zip(pairs.p_obstacle.tolist(), pairs.p_chase.tolist(), strict=True)
+        ),
+        dtype=bool,
+        count=pairs.a.size,
+    )
     return pairs.select(mask)
 
 
-def pooled_test(trials: pa.Table, metric: Metric, a: str, b: str,
-                settings: Iterable[Setting] | None = None) -> PairedTest:
+def pooled_test(
+    trials: pa.Table, metric: Metric, a: str, b: str, settings: Iterable[Setting] | None = None
+) -> PairedTest:
     """One paired test (McNemar exact for a rate, Wilcoxon for the rest) over every pair of
     the given settings (all settings if None). ``diff`` is ``a - b`` in the metric's unit."""
     pairs = _in(paired_samples(trials, metric, a, b), settings)
@@ -179,21 +191,37 @@ class SettingsComparison:
         po = np.asarray([k[0] for k in keys], dtype=np.float64)
         pc = np.asarray([k[1] for k in keys], dtype=np.float64)
         hib = self.metric.higher_is_better
-        return pa.table({
-            "p_obstacle": po, "p_chase": pc, "task_difficulty": task_difficulty(po, pc),
-            "n_pairs": pa.array([x.n for x in t], pa.int64()),
-            f"mean_{self.a}": [x.mean_a for x in t], f"mean_{self.b}": [x.mean_b for x in t],
-            "diff": [x.diff for x in t], "diff_lo": [x.diff_lo for x in t],
-            "diff_hi": [x.diff_hi for x in t], "p_value": [x.p_value for x in t],
-            "significantly_better": pa.array(
-                [{"a": self.a, "b": self.b}.get(x.favours(self.alpha, hib) or "", "")
-                 for x in t], pa.string()),
-        })
+        return pa.table(
+            {
+                "p_obstacle": po,
+                "p_chase": pc,
+                "task_difficulty": task_difficulty(po, pc),
+                "n_pairs": pa.array([x.n for x in t], pa.int64()),
+                f"mean_{self.a}": [x.mean_a for x in t],
+                f"mean_{self.b}": [x.mean_b for x in t],
+                "diff": [x.diff for x in t],
+                "diff_lo": [x.diff_lo for x in t],
+                "diff_hi": [x.diff_hi for x in t],
+                "p_value": [x.p_value for x in t],
+                "significantly_better": pa.array(
+                    [
+                        {"a": self.a, "b": self.b}.get(x.favours(self.alpha, hib) or "", "")
+                        for x in t
+                    ],
+                    pa.string(),
+                ),
+            }
+        )
 
 
-def compare_settings(trials: pa.Table, metric: Metric, a: str, b: str,
-                     settings: Iterable[Setting] | None = None,
-                     alpha: float = ALPHA) -> SettingsComparison:
+def compare_settings(
+    trials: pa.Table,
+    metric: Metric,
+    a: str,
+    b: str,
+    settings: Iterable[Setting] | None = None,
+    alpha: float = ALPHA,
+) -> SettingsComparison:
     """Paired test of ``a`` against ``b`` in each setting (restricted to ``settings`` if given);
     settings without a single pair (e.g. steps where the two never both succeeded) are left
     out."""

@@ -34,6 +34,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
+from modarb._atomic import atomic_write
 from modarb.analysis.metrics import (
     CUM_REWARD,
     METRICS,
@@ -43,14 +44,17 @@ from modarb.analysis.metrics import (
     Metric,
 )
 from modarb.analysis.run import Run, load_run
-from modarb.analysis.summary import atomic_write, summarize, summarize_by_difficulty
+from modarb.analysis.summary import summarize, summarize_by_difficulty
 
 COLOURS = {"combination": "#1f4fd6", "voting": "#f2a200", "selection": "#d62728"}
 """Thesis colours (Chapter 4, 5): combination blue, voting yellow, selection red."""
 PALETTE = ("#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#17becf", "#bcbd22")
 """Colours of further arbitrators, in order of appearance."""
-NAMES = {"combination": "Module Combination", "voting": "Module Voting",
-         "selection": "Module Selection"}
+NAMES = {
+    "combination": "Module Combination",
+    "voting": "Module Voting",
+    "selection": "Module Selection",
+}
 
 EASY_P_OBSTACLE = 0.2
 DIFFICULT_P_OBSTACLE = 0.5
@@ -69,26 +73,49 @@ class FigureSpec:
     metric: Metric | None = None
 
 
-FIG4 = FigureSpec("fig4_tasks", "Figure 4",
-                  "An easy task (left, p_obstacle = 0.2) and a difficult task (right, "
-                  "p_obstacle = 0.5), redrawn from the seeds of stored trials.")
-FIG5 = FigureSpec("fig5_combination", "Figure 5",
-                  "Module Combination: success rate (top), number of steps to succeed "
-                  "(middle), percentage of prizes collected before failing (bottom), over "
-                  "p_obstacle x p_chase.")
+FIG4 = FigureSpec(
+    "fig4_tasks",
+    "Figure 4",
+    "An easy task (left, p_obstacle = 0.2) and a difficult task (right, "
+    "p_obstacle = 0.5), redrawn from the seeds of stored trials.",
+)
+FIG5 = FigureSpec(
+    "fig5_combination",
+    "Figure 5",
+    "Module Combination: success rate (top), number of steps to succeed "
+    "(middle), percentage of prizes collected before failing (bottom), over "
+    "p_obstacle x p_chase.",
+)
 METRIC_FIGURES = (
-    FigureSpec("fig7_cum_reward", "Figure 7", "Cumulative reward of every arbitrator: (a) over "
-               "p_obstacle x p_chase, (b) against task difficulty with 95 % t intervals.",
-               CUM_REWARD),
-    FigureSpec("fig8_success", "Figure 8", "Success rate of every arbitrator: (a) over "
-               "p_obstacle x p_chase, (b) against task difficulty with 95 % Wilson intervals.",
-               SUCCESS),
-    FigureSpec("fig9_steps_success", "Figure 9", "Steps to complete a successful trial: (a) "
-               "over p_obstacle x p_chase, (b) against task difficulty with 95 % t intervals.",
-               STEPS_SUCCESS),
-    FigureSpec("fig10_perc_collected_failed", "Figure 10", "Percentage of prizes collected in "
-               "failed trials: (a) over p_obstacle x p_chase, (b) against task difficulty with "
-               "95 % t intervals.", PERC_COLLECTED_FAILED),
+    FigureSpec(
+        "fig7_cum_reward",
+        "Figure 7",
+        "Cumulative reward of every arbitrator: (a) over "
+        "p_obstacle x p_chase, (b) against task difficulty with 95 % t intervals.",
+        CUM_REWARD,
+    ),
+    FigureSpec(
+        "fig8_success",
+        "Figure 8",
+        "Success rate of every arbitrator: (a) over "
+        "p_obstacle x p_chase, (b) against task difficulty with 95 % Wilson intervals.",
+        SUCCESS,
+    ),
+    FigureSpec(
+        "fig9_steps_success",
+        "Figure 9",
+        "Steps to complete a successful trial: (a) "
+        "over p_obstacle x p_chase, (b) against task difficulty with 95 % t intervals.",
+        STEPS_SUCCESS,
+    ),
+    FigureSpec(
+        "fig10_perc_collected_failed",
+        "Figure 10",
+        "Percentage of prizes collected in "
+        "failed trials: (a) over p_obstacle x p_chase, (b) against task difficulty with "
+        "95 % t intervals.",
+        PERC_COLLECTED_FAILED,
+    ),
 )
 FIGURES = (FIG4, FIG5, *METRIC_FIGURES)
 """Every figure :func:`draw_all` can write, in thesis order."""
@@ -109,7 +136,7 @@ def display_name(arbitrator: str) -> str:
 
 def _save(fig: Figure, path: Path) -> Path:
     FigureCanvasAgg(fig)
-    return atomic_write(path, lambda p: fig.savefig(p, format="png", dpi=DPI))
+    return atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=DPI))
 
 
 def _col(table: pa.Table, name: str) -> np.ndarray:
@@ -121,8 +148,9 @@ def _rows(table: pa.Table, arbitrator: str) -> pa.Table:
     return table.filter(pa.array(arb == arbitrator))
 
 
-def _grid(summary: pa.Table, arbitrator: str, column: str, po: np.ndarray,
-          pc: np.ndarray) -> np.ndarray:
+def _grid(
+    summary: pa.Table, arbitrator: str, column: str, po: np.ndarray, pc: np.ndarray
+) -> np.ndarray:
     """``values[i, j]`` at ``(po[i], pc[j])``; nan where the run has no such setting/value."""
     t = _rows(summary, arbitrator)
     out = np.full((po.size, pc.size), np.nan)
@@ -134,6 +162,7 @@ def _grid(summary: pa.Table, arbitrator: str, column: str, po: np.ndarray,
 
 # --- Figure 4 ---------------------------------------------------------------------------------
 
+
 def _task_seed(run: Run, p_obstacle: float) -> tuple[int, str, dict | None]:
     """The seed of a stored trial at ``p_obstacle`` (lowest p_chase, then map index), or the
     manifest's seed when the run has none there."""
@@ -144,10 +173,15 @@ def _task_seed(run: Run, p_obstacle: float) -> tuple[int, str, dict | None]:
         pc = _col(t, "p_chase")[rows]
         mi = t.column("map_index").to_numpy(zero_copy_only=False)[rows]
         r = int(rows[np.lexsort((mi, pc))[0]])
-        row = {c: t.column(c)[r].as_py() for c in ("seed", "p_chase", "map_index", "n_prizes",
-                                                   "n_obstacles")}
-        return int(row["seed"]), (f"seed {row['seed']} (trial of p_chase {row['p_chase']:g}, "
-                                  f"map {row['map_index']})"), row
+        row = {
+            c: t.column(c)[r].as_py()
+            for c in ("seed", "p_chase", "map_index", "n_prizes", "n_obstacles")
+        }
+        return (
+            int(row["seed"]),
+            (f"seed {row['seed']} (trial of p_chase {row['p_chase']:g}, map {row['map_index']})"),
+            row,
+        )
     seed = int(run.setting("seed", 0))
     return seed, f"seed {seed} (the run's seed; no trial at this p_obstacle)", None
 
@@ -170,29 +204,31 @@ def figure_tasks(run: Run, path: Path) -> Path:
     size = int(run.setting("size", 9))
     p_prize = float(run.setting("p_prize", 0.2))
     fig = Figure(figsize=(8.4, 4.6))
-    for k, (p_obstacle, label) in enumerate(((EASY_P_OBSTACLE, "Easy task"),
-                                             (DIFFICULT_P_OBSTACLE, "Difficult task"))):
+    for k, (p_obstacle, label) in enumerate(
+        ((EASY_P_OBSTACLE, "Easy task"), (DIFFICULT_P_OBSTACLE, "Difficult task"))
+    ):
         seed, where, row = _task_seed(run, p_obstacle)
         m = draw_map(size, p_prize, p_obstacle, seed)
-        if row is not None and (m.n_prizes, m.n_obstacles) != (row["n_prizes"],
-                                                               row["n_obstacles"]):
+        if row is not None and (m.n_prizes, m.n_obstacles) != (row["n_prizes"], row["n_obstacles"]):
             raise ValueError(
                 f"{run.path}: the map redrawn from {where} has {m.n_prizes} prizes and "
                 f"{m.n_obstacles} obstacles, but the stored trial has {row['n_prizes']} and "
-                f"{row['n_obstacles']}: size {size} or p_prize {p_prize} differ from the run's")
+                f"{row['n_obstacles']}: size {size} or p_prize {p_prize} differ from the run's"
+            )
         ax = fig.add_subplot(1, 2, k + 1)
         ax.imshow(render_rgb(m.state, m.prize, m.obstacle), interpolation="nearest")
         ax.set_xticks([])
         ax.set_yticks([])
         ax.set_title(f"{label}: p_obstacle = {p_obstacle:g}", fontsize=11)
-        ax.set_xlabel(f"{where}\n{m.n_prizes} prizes, {m.n_obstacles} obstacles",
-                      fontsize=8)
+        ax.set_xlabel(f"{where}\n{m.n_prizes} prizes, {m.n_obstacles} obstacles", fontsize=8)
+
     def rgb(c: tuple[int, int, int]) -> tuple[float, float, float]:
         return (c[0] / 255.0, c[1] / 255.0, c[2] / 255.0)
 
     handles: list[Artist] = [
         Line2D([], [], marker="o", ls="", color=rgb(c), markersize=8, label=n)
-        for c, n in ((AGENT_RGB, "agent"), (PREDATOR_RGB, "predator"), (PRIZE_RGB, "prize"))]
+        for c, n in ((AGENT_RGB, "agent"), (PREDATOR_RGB, "predator"), (PRIZE_RGB, "prize"))
+    ]
     handles.append(Patch(color=rgb(OBSTACLE_RGB), label="obstacle"))
     fig.legend(handles=handles, loc="lower center", ncol=4, frameon=False, fontsize=9)
     fig.subplots_adjust(left=0.03, right=0.97, top=0.92, bottom=0.2, wspace=0.1)
@@ -200,6 +236,7 @@ def figure_tasks(run: Run, path: Path) -> Path:
 
 
 # --- surfaces ---------------------------------------------------------------------------------
+
 
 def _surface_axes(fig: Figure, pos, po: np.ndarray, pc: np.ndarray):
     """A 3D axes when the grid spans both axes, else a 2D one."""
@@ -223,8 +260,9 @@ def _surface_axes(fig: Figure, pos, po: np.ndarray, pc: np.ndarray):
     return ax, False
 
 
-def _clip(metric: Metric, lo: np.ndarray, hi: np.ndarray,
-          max_steps: float) -> tuple[np.ndarray, np.ndarray]:
+def _clip(
+    metric: Metric, lo: np.ndarray, hi: np.ndarray, max_steps: float
+) -> tuple[np.ndarray, np.ndarray]:
     """Interval ends clipped to the metric's possible range (steps also to ``max_steps``)."""
     low, high = metric.bounds
     if metric is STEPS_SUCCESS:
@@ -232,9 +270,19 @@ def _clip(metric: Metric, lo: np.ndarray, hi: np.ndarray,
     return np.clip(lo, low, high), np.clip(hi, low, high)
 
 
-def _draw_over_grid(ax, is_3d: bool, summary: pa.Table, metric: Metric, arbitrator: str,
-                    po: np.ndarray, pc: np.ndarray, colour_: str, alpha: float,
-                    max_steps: float, offset: float = 0.0) -> None:
+def _draw_over_grid(
+    ax,
+    is_3d: bool,
+    summary: pa.Table,
+    metric: Metric,
+    arbitrator: str,
+    po: np.ndarray,
+    pc: np.ndarray,
+    colour_: str,
+    alpha: float,
+    max_steps: float,
+    offset: float = 0.0,
+) -> None:
     """One arbitrator's metric over the grid: a surface, or a line/point with its interval."""
     z = _grid(summary, arbitrator, metric.mean_col, po, pc) * metric.scale
     if is_3d:
@@ -242,14 +290,24 @@ def _draw_over_grid(ax, is_3d: bool, summary: pa.Table, metric: Metric, arbitrat
         ok = np.isfinite(z)
         if ok.sum() >= 3:
             # A nan cell (e.g. no success there) leaves a hole in the surface.
-            ax.plot_surface(x, y, np.ma.masked_invalid(z), color=colour_, alpha=alpha,
-                            edgecolor=colour_, linewidth=0.3, shade=False)
+            ax.plot_surface(
+                x,
+                y,
+                np.ma.masked_invalid(z),
+                color=colour_,
+                alpha=alpha,
+                edgecolor=colour_,
+                linewidth=0.3,
+                shade=False,
+            )
         ax.scatter(x[ok], y[ok], z[ok], color=colour_, s=3, depthshade=False)
         return
-    lo, hi = _clip(metric, _grid(summary, arbitrator, metric.lo_col, po, pc).ravel()
-                   * metric.scale,
-                   _grid(summary, arbitrator, metric.hi_col, po, pc).ravel() * metric.scale,
-                   max_steps)
+    lo, hi = _clip(
+        metric,
+        _grid(summary, arbitrator, metric.lo_col, po, pc).ravel() * metric.scale,
+        _grid(summary, arbitrator, metric.hi_col, po, pc).ravel() * metric.scale,
+        max_steps,
+    )
     z = z.ravel()
     x = po if po.size > 1 else pc if pc.size > 1 else np.zeros(1)
     if x.size > 1:
@@ -264,8 +322,16 @@ def _draw_over_grid(ax, is_3d: bool, summary: pa.Table, metric: Metric, arbitrat
 def _points(ax, x, y, lo, hi, colour_: str) -> None:
     """Points with interval bars; a missing end (nan) draws no bar."""
     err = np.array([y - lo, hi - y])
-    ax.errorbar(x, y, yerr=np.where(np.isfinite(err), err, 0.0), color=colour_, marker="o",
-                capsize=4, lw=1.5, ls="none")
+    ax.errorbar(
+        x,
+        y,
+        yerr=np.where(np.isfinite(err), err, 0.0),
+        color=colour_,
+        marker="o",
+        capsize=4,
+        lw=1.5,
+        ls="none",
+    )
 
 
 def _max_steps(run: Run) -> float:
@@ -273,8 +339,9 @@ def _max_steps(run: Run) -> float:
     return float(value) if value is not None else float("inf")
 
 
-def figure_combination(run: Run, summary: pa.Table, path: Path,
-                       arbitrator: str = "combination") -> Path:
+def figure_combination(
+    run: Run, summary: pa.Table, path: Path, arbitrator: str = "combination"
+) -> Path:
     """Figure 5: ``arbitrator``'s success rate, steps to succeed and prizes collected in
     failed trials over the grid (top to bottom)."""
     po, pc = run.grid()
@@ -282,22 +349,37 @@ def figure_combination(run: Run, summary: pa.Table, path: Path,
     fig = Figure(figsize=(6.0, 12.5) if surface else (6.0, 10.0))
     for k, metric in enumerate((SUCCESS, STEPS_SUCCESS, PERC_COLLECTED_FAILED)):
         ax, is_3d = _surface_axes(fig, (3, 1, k + 1), po, pc)
-        _draw_over_grid(ax, is_3d, summary, metric, arbitrator, po, pc,
-                        colour(arbitrator, [arbitrator]), 0.75, _max_steps(run))
+        _draw_over_grid(
+            ax,
+            is_3d,
+            summary,
+            metric,
+            arbitrator,
+            po,
+            pc,
+            colour(arbitrator, [arbitrator]),
+            0.75,
+            _max_steps(run),
+        )
         if is_3d:
             ax.set_zlabel(metric.short, fontsize=8, labelpad=2)
         else:
             ax.set_ylabel(metric.short, fontsize=9)
         ax.set_title(metric.label, fontsize=10)
     fig.suptitle(f"{FIG5.thesis}: {display_name(arbitrator)}", fontsize=12)
-    fig.subplots_adjust(left=0.0 if surface else 0.15, right=0.95,
-                        top=0.94 if surface else 0.92, bottom=0.03 if surface else 0.06,
-                        hspace=0.12 if surface else 0.45)
+    fig.subplots_adjust(
+        left=0.0 if surface else 0.15,
+        right=0.95,
+        top=0.94 if surface else 0.92,
+        bottom=0.03 if surface else 0.06,
+        hspace=0.12 if surface else 0.45,
+    )
     return _save(fig, path)
 
 
-def figure_metric(run: Run, summary: pa.Table, by_difficulty: pa.Table, spec: FigureSpec,
-                  path: Path) -> Path:
+def figure_metric(
+    run: Run, summary: pa.Table, by_difficulty: pa.Table, spec: FigureSpec, path: Path
+) -> Path:
     """Figures 7-10 for ``spec.metric``: (a) every arbitrator over the grid, (b) against task
     difficulty with 95 % interval bands."""
     metric = spec.metric
@@ -309,8 +391,19 @@ def figure_metric(run: Run, summary: pa.Table, by_difficulty: pa.Table, spec: Fi
     ax, is_3d = _surface_axes(fig, (1, 2, 1), po, pc)
     width = 0.6 / max(1, len(order))
     for k, arb in enumerate(order):
-        _draw_over_grid(ax, is_3d, summary, metric, arb, po, pc, colour(arb, order),
-                        0.45, max_steps, offset=(k - (len(order) - 1) / 2) * width)
+        _draw_over_grid(
+            ax,
+            is_3d,
+            summary,
+            metric,
+            arb,
+            po,
+            pc,
+            colour(arb, order),
+            0.45,
+            max_steps,
+            offset=(k - (len(order) - 1) / 2) * width,
+        )
     if is_3d:
         ax.set_zlabel(metric.short, fontsize=8, labelpad=2)
         ax.set_title("(a) over p_obstacle x p_chase", fontsize=10)
@@ -323,8 +416,12 @@ def figure_metric(run: Run, summary: pa.Table, by_difficulty: pa.Table, spec: Fi
         t = _rows(by_difficulty, arb)
         x = _col(t, "task_difficulty")
         y = _col(t, metric.mean_col) * metric.scale
-        lo, hi = _clip(metric, _col(t, metric.lo_col) * metric.scale,
-                       _col(t, metric.hi_col) * metric.scale, max_steps)
+        lo, hi = _clip(
+            metric,
+            _col(t, metric.lo_col) * metric.scale,
+            _col(t, metric.hi_col) * metric.scale,
+            max_steps,
+        )
         c = colour(arb, order)
         if x.size > 1:
             bx.plot(x, y, color=c, marker="o", markersize=3, lw=1.5)
@@ -339,11 +436,11 @@ def figure_metric(run: Run, summary: pa.Table, by_difficulty: pa.Table, spec: Fi
     bx.tick_params(labelsize=8)
     bx.set_title("(b) against task difficulty; bands: 95 % intervals", fontsize=10)
     handles = [Patch(color=colour(a, order), label=display_name(a)) for a in order]
-    fig.legend(handles=handles, loc="lower center", ncol=len(handles), frameon=False,
-               fontsize=9)
+    fig.legend(handles=handles, loc="lower center", ncol=len(handles), frameon=False, fontsize=9)
     fig.suptitle(f"{spec.thesis}: {metric.label}", fontsize=12)
-    fig.subplots_adjust(left=0.04 if is_3d else 0.06, right=0.98, top=0.88, bottom=0.16,
-                        wspace=0.18)
+    fig.subplots_adjust(
+        left=0.04 if is_3d else 0.06, right=0.98, top=0.88, bottom=0.16, wspace=0.18
+    )
     return _save(fig, path)
 
 
@@ -366,5 +463,14 @@ def draw_all(run_dir: str | os.PathLike[str]) -> list[Path]:
     return paths
 
 
-__all__ = ["COLOURS", "FIGURES", "METRICS", "FigureSpec", "colour", "draw_all",
-           "figure_combination", "figure_metric", "figure_tasks"]
+__all__ = [
+    "COLOURS",
+    "FIGURES",
+    "METRICS",
+    "FigureSpec",
+    "colour",
+    "draw_all",
+    "figure_combination",
+    "figure_metric",
+    "figure_tasks",
+]

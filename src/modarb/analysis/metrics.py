@@ -79,27 +79,66 @@ class Metric:
         return s if self.applies_to == "success" else ~s
 
 
-CUM_REWARD = Metric("cum_reward", "cum_reward", "all", "continuous", True,
-                    "cumulative reward per trial", "cum_reward_mean", "cum_reward_lo",
-                    "cum_reward_hi", short="cum_reward", noun="cumulative reward")
-SUCCESS = Metric("success", "success", "all", "binary", True, "success rate (%)",
-                 "success_rate", "success_lo", "success_hi", short="success (%)",
-                 noun="success rate", scale=100.0,
-                 bounds=(0.0, 100.0))
-STEPS_SUCCESS = Metric("steps_success", "steps", "success", "continuous", False,
-                       "steps to succeed (successful trials)", "steps_success_mean",
-                       "steps_success_lo", "steps_success_hi", short="steps",
-                       noun="number of steps to succeed",
-                       bounds=(0.0, math.inf))
-PERC_COLLECTED_FAILED = Metric("perc_collected_failed", "perc_collected", "failed", "continuous",
-                               True, "prizes collected in failed trials (%)",
-                               "perc_collected_failed_mean", "perc_collected_failed_lo",
-                               "perc_collected_failed_hi", short="collected (%)",
-                               noun="share of prizes collected in failed trials",
-                               bounds=(0.0, 100.0))
+CUM_REWARD = Metric(
+    "cum_reward",
+    "cum_reward",
+    "all",
+    "continuous",
+    True,
+    "cumulative reward per trial",
+    "cum_reward_mean",
+    "cum_reward_lo",
+    "cum_reward_hi",
+    short="cum_reward",
+    noun="cumulative reward",
+)
+SUCCESS = Metric(
+    "success",
+    "success",
+    "all",
+    "binary",
+    True,
+    "success rate (%)",
+    "success_rate",
+    "success_lo",
+    "success_hi",
+    short="success (%)",
+    noun="success rate",
+    scale=100.0,
+    bounds=(0.0, 100.0),
+)
+STEPS_SUCCESS = Metric(
+    "steps_success",
+    "steps",
+    "success",
+    "continuous",
+    False,
+    "steps to succeed (successful trials)",
+    "steps_success_mean",
+    "steps_success_lo",
+    "steps_success_hi",
+    short="steps",
+    noun="number of steps to succeed",
+    bounds=(0.0, math.inf),
+)
+PERC_COLLECTED_FAILED = Metric(
+    "perc_collected_failed",
+    "perc_collected",
+    "failed",
+    "continuous",
+    True,
+    "prizes collected in failed trials (%)",
+    "perc_collected_failed_mean",
+    "perc_collected_failed_lo",
+    "perc_collected_failed_hi",
+    short="collected (%)",
+    noun="share of prizes collected in failed trials",
+    bounds=(0.0, 100.0),
+)
 
-METRICS: dict[str, Metric] = {m.name: m for m in (CUM_REWARD, SUCCESS, STEPS_SUCCESS,
-                                                  PERC_COLLECTED_FAILED)}
+METRICS: dict[str, Metric] = {
+    m.name: m for m in (CUM_REWARD, SUCCESS, STEPS_SUCCESS, PERC_COLLECTED_FAILED)
+}
 """The thesis's four criteria in the order of Figures 7-10."""
 
 
@@ -113,15 +152,26 @@ def check_trials(trials: pa.Table) -> pa.Table:
         raise ValueError(f"trials must be a pyarrow.Table, got {type(trials).__name__}")
     missing = [c for c in TRIAL_COLUMNS if c not in trials.column_names]
     if missing:
-        raise ValueError(f"trials table lacks column(s) {', '.join(missing)}; "
-                         f"a run's trials.parquet has {', '.join(TRIAL_COLUMNS)}")
-    kinds = {"string": (pa.types.is_string, pa.types.is_large_string),
-             "bool": (pa.types.is_boolean,),
-             "int": (pa.types.is_integer,),
-             "float": (pa.types.is_floating, pa.types.is_integer)}
+        raise ValueError(
+            f"trials table lacks column(s) {', '.join(missing)}; "
+            f"a run's trials.parquet has {', '.join(TRIAL_COLUMNS)}"
+        )
+    kinds = {
+        "string": (pa.types.is_string, pa.types.is_large_string),
+        "bool": (pa.types.is_boolean,),
+        "int": (pa.types.is_integer,),
+        "float": (pa.types.is_floating, pa.types.is_integer),
+    }
     for name, want in TRIAL_COLUMNS.items():
-        kind = ("string" if pa.types.is_string(want) else "bool" if pa.types.is_boolean(want)
-                else "int" if pa.types.is_integer(want) else "float")
+        kind = (
+            "string"
+            if pa.types.is_string(want)
+            else "bool"
+            if pa.types.is_boolean(want)
+            else "int"
+            if pa.types.is_integer(want)
+            else "float"
+        )
         got = trials.schema.field(name).type
         if not any(check(got) for check in kinds[kind]):
             raise ValueError(f"trials column {name!r} must be {kind}, got {got}")
@@ -134,8 +184,10 @@ def check_trials(trials: pa.Table) -> pa.Table:
 
 def task_difficulty(p_obstacle, p_chase) -> np.ndarray:
     """``p_obstacle + p_chase`` (thesis Chapter 4, 5), rounded to :data:`DIFFICULTY_DECIMALS`."""
-    return np.round(np.asarray(p_obstacle, dtype=np.float64)
-                    + np.asarray(p_chase, dtype=np.float64), DIFFICULTY_DECIMALS)
+    return np.round(
+        np.asarray(p_obstacle, dtype=np.float64) + np.asarray(p_chase, dtype=np.float64),
+        DIFFICULTY_DECIMALS,
+    )
 
 
 def arbitrator_order(names) -> list[str]:

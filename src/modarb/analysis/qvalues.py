@@ -46,14 +46,23 @@ def plot_qvalues(modules: ModuleSet, out: str | os.PathLike[str]) -> Path:
                     ax_g.plot(dc, dr, ".", color="0.6", ms=3)
                     continue
                 for a in best:
-                    ax_g.arrow(dc, dr, 0.32 * ACTION_DC[a], 0.32 * ACTION_DR[a], head_width=0.18,
-                               head_length=0.12, color=ACTION_COLOURS[a], length_includes_head=True)
+                    ax_g.arrow(
+                        dc,
+                        dr,
+                        0.32 * ACTION_DC[a],
+                        0.32 * ACTION_DR[a],
+                        head_width=0.18,
+                        head_length=0.12,
+                        color=ACTION_COLOURS[a],
+                        length_includes_head=True,
+                    )
         ax_g.plot(0, 0, "s", color="red", ms=7)
         ax_g.set_xlim(-m, m)
         ax_g.set_ylim(m, -m)
         ax_g.set_aspect("equal")
-        ax_g.set_title(f"{cls.name}: greedy action by object offset\n"
-                       f"(agent at the red square; dot: all tied)")
+        ax_g.set_title(
+            f"{cls.name}: greedy action by object offset\n(agent at the red square; dot: all tied)"
+        )
         ax_g.set_xlabel("object column - agent column")
         ax_g.set_ylabel("object row - agent row")
         im = ax_w.imshow(grid_w, extent=(-m + 0.5, m - 0.5, m - 0.5, -m + 0.5), cmap="viridis")
@@ -63,17 +72,24 @@ def plot_qvalues(modules: ModuleSet, out: str | os.PathLike[str]) -> Path:
         ax_w.set_ylabel("object row - agent row")
         start = 0 if not cls.terminal else 1
         ds = np.arange(m - 1, start - 1, -1)
-        for a in range(4):
-            ax_l.plot(ds, [q[state_index(int(d), 0, m), a] for d in ds], "o-",
-                      color=ACTION_COLOURS[a], label=ACTION_NAMES[a])
+        for action in range(4):
+            ax_l.plot(
+                ds,
+                [q[state_index(int(d), 0, m), action] for d in ds],
+                "o-",
+                color=ACTION_COLOURS[action],
+                label=ACTION_NAMES[action],
+            )
         ax_l.invert_xaxis()
         ax_l.set_xlabel("object this many rows below the agent (far -> near)")
         ax_l.set_ylabel("Q(s, a)")
         ax_l.set_title(f"{cls.name} (gamma {cls.gamma:g}): Q along offsets (d, 0)")
         ax_l.legend()
         ax_l.grid(alpha=0.3)
-    fig.suptitle(f"Trained module classes (size {m}, {modules.config.episodes} episodes per "
-                 f"placement, lambda {modules.config.lam:g})")
+    fig.suptitle(
+        f"Trained module classes (size {m}, {modules.config.episodes} episodes per "
+        f"placement, lambda {modules.config.lam:g})"
+    )
     fig.tight_layout()
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)

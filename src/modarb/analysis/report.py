@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
+from modarb._atomic import atomic_write
 from modarb.analysis.claims import (
     THESIS_VALUES,
     band_description,
@@ -39,12 +40,13 @@ from modarb.analysis.metrics import (
     Metric,
 )
 from modarb.analysis.run import Run, load_run
-from modarb.analysis.summary import atomic_write, headline, summarize
+from modarb.analysis.summary import headline, summarize
 
 TITLE = "Reproduction of 'Action Selection in Modular Reinforcement Learning'"
 
 
 # --- a tiny document model, rendered twice ----------------------------------------------------
+
 
 @dataclass(frozen=True)
 class _Heading:
@@ -91,37 +93,48 @@ def _to_markdown(blocks: list, base: Path) -> str:
     return "\n".join(out)
 
 
-_CSS = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;"
-        "line-height:1.45;color:#222}table{border-collapse:collapse;margin:0.6em 0 1.2em}"
-        "td,th{border:1px solid #bbb;padding:3px 8px;font-size:0.9em;vertical-align:top}"
-        "th{background:#eee}img{max-width:100%}figure{margin:1em 0}"
-        "figcaption{font-style:italic;font-size:0.9em}")
+_CSS = (
+    "body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;"
+    "line-height:1.45;color:#222}table{border-collapse:collapse;margin:0.6em 0 1.2em}"
+    "td,th{border:1px solid #bbb;padding:3px 8px;font-size:0.9em;vertical-align:top}"
+    "th{background:#eee}img{max-width:100%}figure{margin:1em 0}"
+    "figcaption{font-style:italic;font-size:0.9em}"
+)
 
 
 def _to_html(blocks: list) -> str:
-    out = ["<!DOCTYPE html>", "<html><head><meta charset='utf-8'>",
-           f"<title>{html.escape(TITLE)}</title><style>{_CSS}</style></head><body>"]
+    out = [
+        "<!DOCTYPE html>",
+        "<html><head><meta charset='utf-8'>",
+        f"<title>{html.escape(TITLE)}</title><style>{_CSS}</style></head><body>",
+    ]
     for b in blocks:
         if isinstance(b, _Heading):
             out.append(f"<h{b.level}>{html.escape(b.text)}</h{b.level}>")
         elif isinstance(b, _Para):
             out.append(f"<p>{html.escape(b.text)}</p>")
         elif isinstance(b, _Table):
-            out.append("<table><tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in b.header)
-                       + "</tr>")
-            out.extend("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>"
-                       for row in b.rows)
+            out.append(
+                "<table><tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in b.header) + "</tr>"
+            )
+            out.extend(
+                "<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>"
+                for row in b.rows
+            )
             out.append("</table>")
         elif isinstance(b, _Image):
             data = base64.b64encode(b.path.read_bytes()).decode("ascii")
-            out.append(f"<figure><img alt='{html.escape(b.caption, quote=True)}' "
-                       f"src='data:image/png;base64,{data}'><figcaption>"
-                       f"{html.escape(b.caption)}</figcaption></figure>")
+            out.append(
+                f"<figure><img alt='{html.escape(b.caption, quote=True)}' "
+                f"src='data:image/png;base64,{data}'><figcaption>"
+                f"{html.escape(b.caption)}</figcaption></figure>"
+            )
     out.append("</body></html>")
     return "\n".join(out) + "\n"
 
 
 # --- numbers as text --------------------------------------------------------------------------
+
 
 def _num(metric: Metric, x: float) -> str:
     """``x`` (in the summary's unit) in the metric's display unit."""
@@ -156,18 +169,35 @@ def _value(table: pa.Table, row: int, col: str) -> float:
 
 def headline_rows(table: pa.Table) -> tuple[list[str], list[list[str]]]:
     """Header and rows of the headline table (from :func:`~modarb.analysis.summary.headline`)."""
-    header = ["arbitrator", "trials", "success rate [95% CI]", "cum_reward [95% CI]",
-              "steps to succeed [95% CI]", "collected in failures [95% CI]", "captured",
-              "truncated"]
+    header = [
+        "arbitrator",
+        "trials",
+        "success rate [95% CI]",
+        "cum_reward [95% CI]",
+        "steps to succeed [95% CI]",
+        "collected in failures [95% CI]",
+        "captured",
+        "truncated",
+    ]
     rows = []
     for r in range(table.num_rows):
-        cells = [display_name(table.column("arbitrator")[r].as_py()),
-                 str(table.column("n")[r].as_py())]
+        cells = [
+            display_name(table.column("arbitrator")[r].as_py()),
+            str(table.column("n")[r].as_py()),
+        ]
         for m in (SUCCESS, CUM_REWARD, STEPS_SUCCESS, PERC_COLLECTED_FAILED):
-            cells.append(estimate(m, _value(table, r, m.mean_col), _value(table, r, m.lo_col),
-                                  _value(table, r, m.hi_col)))
-        cells += [f"{100 * _value(table, r, 'captured_rate'):.1f}%",
-                  f"{100 * _value(table, r, 'truncated_rate'):.1f}%"]
+            cells.append(
+                estimate(
+                    m,
+                    _value(table, r, m.mean_col),
+                    _value(table, r, m.lo_col),
+                    _value(table, r, m.hi_col),
+                )
+            )
+        cells += [
+            f"{100 * _value(table, r, 'captured_rate'):.1f}%",
+            f"{100 * _value(table, r, 'truncated_rate'):.1f}%",
+        ]
         rows.append(cells)
     return header, rows
 
@@ -176,8 +206,10 @@ def format_headline(table: pa.Table) -> str:
     """The headline table as aligned plain text (for the terminal)."""
     header, rows = headline_rows(table)
     widths = [max(len(x) for x in col) for col in zip(header, *rows, strict=True)]
-    lines = ["  ".join(c.ljust(w) for c, w in zip(line, widths, strict=True)).rstrip()
-             for line in (header, *rows)]
+    lines = [
+        "  ".join(c.ljust(w) for c, w in zip(line, widths, strict=True)).rstrip()
+        for line in (header, *rows)
+    ]
     return "\n".join(lines)
 
 
@@ -201,6 +233,7 @@ def _grid_text(values: list[float]) -> str:
 
 # --- sections ---------------------------------------------------------------------------------
 
+
 def _training_rows(mods: dict[str, Any]) -> list[list[str]]:
     """Training options of the run's modules, read from the modules file the manifest names
     when it is still there and has the run's checksum (else nothing: never a guess)."""
@@ -217,8 +250,9 @@ def _training_rows(mods: dict[str, Any]) -> list[list[str]]:
         return [["modules file", f"{path} now holds other modules; training options unknown"]]
     rows = [["training options", _plain(found.config.to_dict())]]
     if found.train_seconds:
-        rows.append(["training seconds", _plain({k: round(v, 3) for k, v in
-                                                 found.train_seconds.items()})])
+        rows.append(
+            ["training seconds", _plain({k: round(v, 3) for k, v in found.train_seconds.items()})]
+        )
     return rows
 
 
@@ -226,14 +260,16 @@ def _setup(run: Run, extra: dict[str, Any] | None) -> list:
     m = run.manifest
     cfg = m.get("config", {}) if isinstance(m.get("config"), dict) else {}
     po, pc = (sorted(float(x) for x in v) for v in run.grid())
-    rows = [["run folder", str(run.path)],
-            ["status", _plain(m.get("status", "n/a"))],
-            ["created", _plain(m.get("created", "n/a"))],
-            ["arbitrators", ", ".join(run.arbitrators)],
-            ["p_obstacle grid", _grid_text(po)],
-            ["p_chase grid", _grid_text(pc)],
-            ["maps per setting", _plain(cfg.get("maps", m.get("maps", "n/a")))],
-            ["trials", str(run.trials.num_rows)]]
+    rows = [
+        ["run folder", str(run.path)],
+        ["status", _plain(m.get("status", "n/a"))],
+        ["created", _plain(m.get("created", "n/a"))],
+        ["arbitrators", ", ".join(run.arbitrators)],
+        ["p_obstacle grid", _grid_text(po)],
+        ["p_chase grid", _grid_text(pc)],
+        ["maps per setting", _plain(cfg.get("maps", m.get("maps", "n/a")))],
+        ["trials", str(run.trials.num_rows)],
+    ]
     for key in ("size", "p_prize", "max_steps", "seed"):
         rows.append([key, _plain(run.setting(key, "n/a"))])
     arbs = m.get("arbitrators")
@@ -252,16 +288,25 @@ def _setup(run: Run, extra: dict[str, Any] | None) -> list:
     blocks: list = [_Heading(2, "Setup"), _Table(["item", "value"], rows)]
     timings = m.get("timings")
     if isinstance(timings, dict) and timings:
-        blocks += [_Heading(3, "Timings"),
-                   _Table(["timing", "value"], [[k, _plain(v)] for k, v in timings.items()])]
+        blocks += [
+            _Heading(3, "Timings"),
+            _Table(["timing", "value"], [[k, _plain(v)] for k, v in timings.items()]),
+        ]
         attempts = m.get("attempts")
         if isinstance(attempts, list) and attempts:
-            blocks.append(_Para(f"The sweep ran in {len(attempts)} attempt(s): "
-                                + "; ".join(f"{a.get('status', '?')} after "
-                                            f"{_plain(a.get('seconds'))} s on "
-                                            f"{a.get('backend', '?')}"
-                                            for a in attempts if isinstance(a, dict))
-                                + "."))
+            blocks.append(
+                _Para(
+                    f"The sweep ran in {len(attempts)} attempt(s): "
+                    + "; ".join(
+                        f"{a.get('status', '?')} after "
+                        f"{_plain(a.get('seconds'))} s on "
+                        f"{a.get('backend', '?')}"
+                        for a in attempts
+                        if isinstance(a, dict)
+                    )
+                    + "."
+                )
+            )
     return blocks
 
 
@@ -272,24 +317,41 @@ def _values(run: Run, summary: pa.Table) -> list:
         s = c.spec
         thesis = f"{'at least ' if s.at_least else ''}{s.value:g}"
         thesis += "%" if _is_percent(s.metric) else ""
-        ours = (estimate(s.metric, c.ours / s.metric.scale, c.lo / s.metric.scale,
-                         c.hi / s.metric.scale) if c.in_grid else "not in grid")
-        rows.append([f"{display_name(s.arbitrator)}: {s.text}",
-                     f"({s.p_obstacle:g}, {s.p_chase:g})", thesis, ours, str(c.n),
-                     c.verdict, c.note])
+        ours = (
+            estimate(
+                s.metric, c.ours / s.metric.scale, c.lo / s.metric.scale, c.hi / s.metric.scale
+            )
+            if c.in_grid
+            else "not in grid"
+        )
+        rows.append(
+            [
+                f"{display_name(s.arbitrator)}: {s.text}",
+                f"({s.p_obstacle:g}, {s.p_chase:g})",
+                thesis,
+                ours,
+                str(c.n),
+                c.verdict,
+                c.note,
+            ]
+        )
     blocks: list = [
         _Heading(2, "The thesis's numbers beside ours"),
-        _Para("Chapter 3, 3 states these results for Module Combination. 'ours' is our "
-              "estimate with its 95% interval (Wilson for a rate, Student t for a mean); n "
-              "counts the trials behind it (all trials, the successful ones, or the failed "
-              "ones). An exact number agrees when it lies inside our interval; 'at least' "
-              "agrees when our whole interval is at or above it."),
-        _Table(["result", "(p_obstacle, p_chase)", "thesis", "ours [95% CI]", "n", "verdict",
-                "note"], rows)]
+        _Para(
+            "Chapter 3, 3 states these results for Module Combination. 'ours' is our "
+            "estimate with its 95% interval (Wilson for a rate, Student t for a mean); n "
+            "counts the trials behind it (all trials, the successful ones, or the failed "
+            "ones). An exact number agrees when it lies inside our interval; 'at least' "
+            "agrees when our whole interval is at or above it."
+        ),
+        _Table(
+            ["result", "(p_obstacle, p_chase)", "thesis", "ours [95% CI]", "n", "verdict", "note"],
+            rows,
+        ),
+    ]
     missing = [c for c in checks if not c.in_grid]
     if missing:
-        blocks.append(_Para("Not in this run's grid: " + "; ".join(c.note for c in missing)
-                            + "."))
+        blocks.append(_Para("Not in this run's grid: " + "; ".join(c.note for c in missing) + "."))
     # The other reading of "at least 59.5%": no setting falls below it.
     if "combination" in run.arbitrators:
         arb = np.asarray(summary.column("arbitrator").to_pylist(), dtype=object)
@@ -298,57 +360,85 @@ def _values(run: Run, summary: pa.Table) -> list:
         v = v[rows_c].astype(np.float64)
         if np.isfinite(v).any():
             k = int(rows_c[np.nanargmin(v)])
-            blocks.append(_Para(
-                "Read as 'no setting falls below 59.5%', the lowest setting mean of prizes "
-                "collected in Module Combination's failed trials is "
-                f"{_value(summary, k, PERC_COLLECTED_FAILED.mean_col):.1f}% at "
-                f"(p_obstacle {_value(summary, k, 'p_obstacle'):g}, p_chase "
-                f"{_value(summary, k, 'p_chase'):g})."))
+            blocks.append(
+                _Para(
+                    "Read as 'no setting falls below 59.5%', the lowest setting mean of prizes "
+                    "collected in Module Combination's failed trials is "
+                    f"{_value(summary, k, PERC_COLLECTED_FAILED.mean_col):.1f}% at "
+                    f"(p_obstacle {_value(summary, k, 'p_obstacle'):g}, p_chase "
+                    f"{_value(summary, k, 'p_chase'):g})."
+                )
+            )
     return blocks
 
 
 def _claims(run: Run) -> list:
     claims = check_claims(run.trials)
-    region, how = corner_region({(float(a), float(b)) for a, b in zip(
-        run.trials.column("p_obstacle").to_pylist(), run.trials.column("p_chase").to_pylist(),
-        strict=True)})
+    region, how = corner_region(
+        {
+            (float(a), float(b))
+            for a, b in zip(
+                run.trials.column("p_obstacle").to_pylist(),
+                run.trials.column("p_chase").to_pylist(),
+                strict=True,
+            )
+        }
+    )
     blocks: list = [
         _Heading(2, "The thesis's claims, tested"),
-        _Para("Every arbitrator played the same maps (same seeds) in each setting, so each "
-              "comparison is paired map by map: McNemar's exact test for success, the "
-              "Wilcoxon signed-rank test for cumulative reward, steps and prizes collected "
-              "(steps on the maps both arbitrators solved, prizes on the maps both failed). "
-              "'Most settings' is tested with a binomial test of the number of settings where "
-              "the arbitrator is best, against half. Tests are two-sided at alpha "
-              f"{ALPHA:g}. " + band_description(run.trials)
-              + f" Claim (c)'s region: {how} ({len(region)} settings)."),
-        _Table(["claim", "verdict"],
-               [[f"({c.key}) {c.title}", c.verdict] for c in claims]),
+        _Para(
+            "Every arbitrator played the same maps (same seeds) in each setting, so each "
+            "comparison is paired map by map: McNemar's exact test for success, the "
+            "Wilcoxon signed-rank test for cumulative reward, steps and prizes collected "
+            "(steps on the maps both arbitrators solved, prizes on the maps both failed). "
+            "'Most settings' is tested with a binomial test of the number of settings where "
+            "the arbitrator is best, against half. Tests are two-sided at alpha "
+            f"{ALPHA:g}. "
+            + band_description(run.trials)
+            + f" Claim (c)'s region: {how} ({len(region)} settings)."
+        ),
+        _Table(["claim", "verdict"], [[f"({c.key}) {c.title}", c.verdict] for c in claims]),
     ]
     for c in claims:
-        blocks += [_Heading(3, f"({c.key}) {c.title}: {c.verdict}"),
-                   _Para(f"Thesis: \"{c.thesis}\""),
-                   _Table(["statement", "our numbers", "test", "verdict"],
-                          [[p.statement + ("" if p.primary else " (context, not in the "
-                                           "verdict)"), p.evidence, p.test, p.verdict]
-                           for p in c.parts])]
+        blocks += [
+            _Heading(3, f"({c.key}) {c.title}: {c.verdict}"),
+            _Para(f'Thesis: "{c.thesis}"'),
+            _Table(
+                ["statement", "our numbers", "test", "verdict"],
+                [
+                    [
+                        p.statement + ("" if p.primary else " (context, not in the verdict)"),
+                        p.evidence,
+                        p.test,
+                        p.verdict,
+                    ]
+                    for p in c.parts
+                ],
+            ),
+        ]
         for p in c.parts:
             if p.rows:
                 blocks.append(_Table(p.rows[0], p.rows[1:]))
         parts = ""
         if len([p for p in c.parts if p.primary]) > 1:
-            parts = " By part: " + "; ".join(f"{p.statement}: {p.verdict}"
-                                             for p in c.parts if p.primary) + "."
-        blocks += [_Para(f"Verdict: {c.verdict}. " + _verdict_sentence(c.verdict) + parts),
-                   _Para("What could explain a difference: " + c.explanation)]
+            parts = (
+                " By part: "
+                + "; ".join(f"{p.statement}: {p.verdict}" for p in c.parts if p.primary)
+                + "."
+            )
+        blocks += [
+            _Para(f"Verdict: {c.verdict}. " + _verdict_sentence(c.verdict) + parts),
+            _Para("What could explain a difference: " + c.explanation),
+        ]
     return blocks
 
 
 def _verdict_sentence(verdict: str) -> str:
-    return {"agree": "Our data support the thesis's claim.",
-            "differ": "Our data contradict the thesis's claim.",
-            "inconclusive": "Our data neither support nor contradict the claim at this "
-                            "sample size."}[verdict]
+    return {
+        "agree": "Our data support the thesis's claim.",
+        "differ": "Our data contradict the thesis's claim.",
+        "inconclusive": "Our data neither support nor contradict the claim at this sample size.",
+    }[verdict]
 
 
 def _figures(run: Run) -> list:
@@ -363,32 +453,41 @@ def _figures(run: Run) -> list:
 
 
 def _method() -> list:
-    return [_Heading(2, "Method"), _Para(
-        "Intervals are 95%: Wilson score intervals for rates, Student t intervals for means, "
-        "shown clipped to the possible range (steps >= 0, percentages within 0-100; the "
-        "summary files keep the raw t intervals). Pooled rows treat every trial of the pooled "
-        "settings alike; every setting has the same number of maps, so a pooled mean is the "
-        "mean of the setting means. Per-setting "
-        "significance counts are not corrected for multiple testing; they describe, and the "
-        "verdicts rest on one binomial or pooled test per statement. Figures and numbers are "
-        "computed from trials.parquet only. docs/reproduce.md describes every step.")]
+    return [
+        _Heading(2, "Method"),
+        _Para(
+            "Intervals are 95%: Wilson score intervals for rates, Student t intervals for means, "
+            "shown clipped to the possible range (steps >= 0, percentages within 0-100; the "
+            "summary files keep the raw t intervals). Pooled rows treat every trial of the pooled "
+            "settings alike; every setting has the same number of maps, so a pooled mean is the "
+            "mean of the setting means. Per-setting "
+            "significance counts are not corrected for multiple testing; they describe, and the "
+            "verdicts rest on one binomial or pooled test per statement. Figures and numbers are "
+            "computed from trials.parquet only. docs/reproduce.md describes every step."
+        ),
+    ]
 
 
 def build_report(run: Run, extra: dict[str, Any] | None = None) -> list:
     """The report's blocks (headings, paragraphs, tables, images) for ``run``."""
     summary = summarize(run.trials)
     header, rows = headline_rows(headline(run.trials))
-    thesis_settings = ", ".join(sorted({f"({v.p_obstacle:g}, {v.p_chase:g})"
-                                        for v in THESIS_VALUES}))
+    thesis_settings = ", ".join(
+        sorted({f"({v.p_obstacle:g}, {v.p_chase:g})" for v in THESIS_VALUES})
+    )
     blocks: list = [
         _Heading(1, TITLE),
-        _Para(f"Run {run.path.name}: {run.trials.num_rows} trials of "
-              f"{', '.join(display_name(a) for a in run.arbitrators)}. The thesis's stated "
-              f"numbers are at (p_obstacle, p_chase) = {thesis_settings}."),
+        _Para(
+            f"Run {run.path.name}: {run.trials.num_rows} trials of "
+            f"{', '.join(display_name(a) for a in run.arbitrators)}. The thesis's stated "
+            f"numbers are at (p_obstacle, p_chase) = {thesis_settings}."
+        ),
         *_setup(run, extra),
         _Heading(2, "Headline"),
-        _Para("Every setting of the run pooled, per arbitrator; 95% intervals in brackets. "
-              "Steps count successful trials only, prizes collected failed trials only."),
+        _Para(
+            "Every setting of the run pooled, per arbitrator; 95% intervals in brackets. "
+            "Steps count successful trials only, prizes collected failed trials only."
+        ),
         _Table(header, rows),
         *_values(run, summary),
         *_claims(run),
@@ -411,5 +510,5 @@ def write_report(run_dir: str | os.PathLike[str], extra: dict[str, Any] | None =
     blocks = build_report(run, extra)
     md = _to_markdown(blocks, run.path)
     page = _to_html(blocks)
-    atomic_write(run.path / "report.html", lambda p: p.write_text(page, encoding="utf-8"))
-    return atomic_write(run.path / "report.md", lambda p: p.write_text(md, encoding="utf-8"))
+    atomic_write(run.path / "report.html", lambda fh: fh.write(page.encode("utf-8")))
+    return atomic_write(run.path / "report.md", lambda fh: fh.write(md.encode("utf-8")))

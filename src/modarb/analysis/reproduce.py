@@ -61,29 +61,38 @@ def _modules(path: Path, run_dir: Path, say: Progress):
         found = load_modules(path)  # ValueError (ModulesFileError) if it fails its checksum
         same_classes = tuple(found.classes) == tuple(THESIS_CLASSES)
         if found.config == wanted and same_classes:
-            say(f"modules: reusing {path} (checksum {found.checksum[:12]}, training options "
-                f"match)")
+            say(f"modules: reusing {path} (checksum {found.checksum[:12]}, training options match)")
             return found, True, 0.0
         why = "training options" if found.config != wanted else "module classes"
         if run_dir.exists():
             raise ValueError(
                 f"{path} was trained with other {why} than the defaults, and {run_dir} holds "
-                f"a run made with it; choose a new --out folder or delete {path.parent}")
+                f"a run made with it; choose a new --out folder or delete {path.parent}"
+            )
         say(f"modules: {path} has other {why} than the defaults; retraining")
-    say(f"modules: training {len(THESIS_CLASSES)} classes with the default options "
-        f"({', '.join(f'{k}={v}' for k, v in wanted.to_dict().items())})")
+    say(
+        f"modules: training {len(THESIS_CLASSES)} classes with the default options "
+        f"({', '.join(f'{k}={v}' for k, v in wanted.to_dict().items())})"
+    )
     t0 = time.perf_counter()
-    modules = train_modules(config=wanted, on_class=lambda name, s: say(
-        f"modules: {name} trained in {s:.2f} s"))
+    modules = train_modules(
+        config=wanted, on_class=lambda name, s: say(f"modules: {name} trained in {s:.2f} s")
+    )
     seconds = time.perf_counter() - t0
     modules.save(path)
     say(f"modules: wrote {path} (checksum {modules.checksum[:12]})")
     return modules, False, seconds
 
 
-def reproduce(out_dir: str | os.PathLike[str] = "runs/reproduce", maps: int = 300,
-              workers: int | None = None, seed: int = 0, progress: Progress | None = None,
-              p_obstacle: Any = None, p_chase: Any = None) -> ReproduceResult:
+def reproduce(
+    out_dir: str | os.PathLike[str] = "runs/reproduce",
+    maps: int = 300,
+    workers: int | None = None,
+    seed: int = 0,
+    progress: Progress | None = None,
+    p_obstacle: Any = None,
+    p_chase: Any = None,
+) -> ReproduceResult:
     """Train (or reuse) the modules, run the thesis sweep, then summarize, draw and report.
 
     ``maps`` is the number of random maps per setting (thesis: 300), ``workers`` the local
@@ -100,8 +109,7 @@ def reproduce(out_dir: str | os.PathLike[str] = "runs/reproduce", maps: int = 30
     from modarb.experiments import SweepConfig, run_sweep
 
     say = progress or (lambda _msg: None)
-    grids = {k: v for k, v in (("p_obstacle", p_obstacle), ("p_chase", p_chase))
-             if v is not None}
+    grids = {k: v for k, v in (("p_obstacle", p_obstacle), ("p_chase", p_chase)) if v is not None}
     config = SweepConfig(maps=maps, workers=workers, seed=seed, **grids)
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
@@ -111,12 +119,16 @@ def reproduce(out_dir: str | os.PathLike[str] = "runs/reproduce", maps: int = 30
     run_dir = out / "run"
     modules, reused, train_seconds = _modules(modules_path, run_dir, say)
 
-    say(f"sweep: {len(config.arbitrators)} arbitrators x {config.n_settings} settings x "
-        f"{config.maps} maps = {config.n_trials} trials into {run_dir}")
+    say(
+        f"sweep: {len(config.arbitrators)} arbitrators x {config.n_settings} settings x "
+        f"{config.maps} maps = {config.n_trials} trials into {run_dir}"
+    )
 
     def sweep_progress(p) -> None:
-        say(f"sweep: {p.chunks_done}/{p.chunks_total} chunks, {p.trials_done}/"
-            f"{p.trials_total} trials, {p.elapsed:.1f} s")
+        say(
+            f"sweep: {p.chunks_done}/{p.chunks_total} chunks, {p.trials_done}/"
+            f"{p.trials_total} trials, {p.elapsed:.1f} s"
+        )
 
     t0 = time.perf_counter()
     run_sweep(config, modules, run_dir, modules_path=modules_path, progress=sweep_progress)
@@ -128,14 +140,25 @@ def reproduce(out_dir: str | os.PathLike[str] = "runs/reproduce", maps: int = 30
     figures = draw_all(run_dir)
     say("analysis: report")
     extra = {
-        "modules": ("reused (checksum and training options match)" if reused
-                    else f"trained in {train_seconds:.2f} s"),
+        "modules": (
+            "reused (checksum and training options match)"
+            if reused
+            else f"trained in {train_seconds:.2f} s"
+        ),
         "sweep call seconds": round(sweep_seconds, 3),
     }
     report = write_report(run_dir, extra=extra)
     table = headline(load_run(run_dir).trials)
-    return ReproduceResult(out_dir=out, modules_path=modules_path, modules_reused=reused,
-                           train_seconds=train_seconds, run_dir=run_dir,
-                           sweep_seconds=sweep_seconds, summary=summary, figures=figures,
-                           report=report, report_html=report.with_suffix(".html"),
-                           headline=table)
+    return ReproduceResult(
+        out_dir=out,
+        modules_path=modules_path,
+        modules_reused=reused,
+        train_seconds=train_seconds,
+        run_dir=run_dir,
+        sweep_seconds=sweep_seconds,
+        summary=summary,
+        figures=figures,
+        report=report,
+        report_html=report.with_suffix(".html"),
+        headline=table,
+    )

@@ -32,8 +32,7 @@ class Run:
 
     def grid(self) -> tuple[np.ndarray, np.ndarray]:
         """Sorted distinct ``p_obstacle`` and ``p_chase`` values present in the trials."""
-        po, pc = (np.unique(self.trials.column(c).to_numpy(zero_copy_only=False))
-                  for c in SETTING)
+        po, pc = (np.unique(self.trials.column(c).to_numpy(zero_copy_only=False)) for c in SETTING)
         return po, pc
 
     def setting(self, key: str, default: Any = None) -> Any:

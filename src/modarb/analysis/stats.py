@@ -146,12 +146,17 @@ def _paired(test: str, x: np.ndarray, y: np.ndarray, statistic: float, p: float)
     d = x.astype(np.float64) - y.astype(np.float64)
     diff, lo, hi = mean_interval(d)
     return PairedTest(
-        test=test, n=int(d.size),
+        test=test,
+        n=int(d.size),
         mean_a=float(x.mean()) if x.size else math.nan,
         mean_b=float(y.mean()) if y.size else math.nan,
-        diff=diff, diff_lo=lo, diff_hi=hi,
-        n_a_higher=int((d > 0).sum()), n_b_higher=int((d < 0).sum()),
-        statistic=float(statistic), p_value=float(p),
+        diff=diff,
+        diff_lo=lo,
+        diff_hi=hi,
+        n_a_higher=int((d > 0).sum()),
+        n_b_higher=int((d < 0).sum()),
+        statistic=float(statistic),
+        p_value=float(p),
     )
 
 

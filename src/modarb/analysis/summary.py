@@ -24,7 +24,6 @@ Columns (rates are fractions in [0, 1], ``perc_*`` in percent, steps in agent st
 from __future__ import annotations
 
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -32,6 +31,7 @@ import pyarrow as pa
 import pyarrow.csv as pacsv
 import pyarrow.parquet as pq
 
+from modarb._atomic import atomic_write
 from modarb.analysis.metrics import (
     CUM_REWARD,
     PERC_COLLECTED_FAILED,
@@ -44,15 +44,29 @@ from modarb.analysis.metrics import (
 from modarb.analysis.stats import mean_interval, wilson_interval
 
 _ORDER = (SUCCESS, CUM_REWARD, STEPS_SUCCESS, PERC_COLLECTED_FAILED)
-_KEY_TYPES = {"arbitrator": pa.string(), "p_obstacle": pa.float64(), "p_chase": pa.float64(),
-              "task_difficulty": pa.float64()}
+_KEY_TYPES = {
+    "arbitrator": pa.string(),
+    "p_obstacle": pa.float64(),
+    "p_chase": pa.float64(),
+    "task_difficulty": pa.float64(),
+}
 
 
 def _columns(trials: pa.Table) -> dict[str, np.ndarray]:
     check_trials(trials)
     out: dict[str, np.ndarray] = {}
-    for name in ("arbitrator", "p_obstacle", "p_chase", "success", "captured", "truncated",
-                 "steps", "cum_reward", "perc_collected", "obstacle_hits"):
+    for name in (
+        "arbitrator",
+        "p_obstacle",
+        "p_chase",
+        "success",
+        "captured",
+        "truncated",
+        "steps",
+        "cum_reward",
+        "perc_collected",
+        "obstacle_hits",
+    ):
         col = trials.column(name)
         if name == "arbitrator":
             out[name] = np.asarray(col.to_pylist(), dtype=object)
@@ -122,9 +136,13 @@ def summarize(trials: pa.Table) -> pa.Table:
     Raises ``ValueError`` if ``trials`` lacks a column of a run's ``trials.parquet``.
     """
     t = _aggregate(trials, ("arbitrator", "p_obstacle", "p_chase"))
-    diff = pa.array(task_difficulty(t.column("p_obstacle").to_numpy(zero_copy_only=False),
-                                    t.column("p_chase").to_numpy(zero_copy_only=False)),
-                    type=pa.float64())
+    diff = pa.array(
+        task_difficulty(
+            t.column("p_obstacle").to_numpy(zero_copy_only=False),
+            t.column("p_chase").to_numpy(zero_copy_only=False),
+        ),
+        type=pa.float64(),
+    )
     return t.add_column(3, "task_difficulty", diff)
 
 
@@ -139,23 +157,6 @@ def headline(trials: pa.Table) -> pa.Table:
     return _aggregate(trials, ("arbitrator",))
 
 
-def atomic_write(path: Path, write) -> Path:
-    """Call ``write(tmp_path)`` then move the file onto ``path`` with ``os.replace``, so a
-    reader never sees a half-written file. The temporary file is removed on failure."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        write(Path(tmp))
-        os.chmod(tmp, 0o644)  # mkstemp makes the file private; results are for sharing
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
-
-
 def write_summary(run_dir: str | os.PathLike[str]) -> Path:
     """Write ``summary.parquet`` and ``summary.csv`` (same table) into ``run_dir``.
 
@@ -165,5 +166,5 @@ def write_summary(run_dir: str | os.PathLike[str]) -> Path:
 
     run = load_run(run_dir)
     table = summarize(run.trials)
-    atomic_write(run.path / "summary.csv", lambda p: pacsv.write_csv(table, p))
-    return atomic_write(run.path / "summary.parquet", lambda p: pq.write_table(table, p))
+    atomic_write(run.path / "summary.csv", lambda fh: pacsv.write_csv(table, fh))
+    return atomic_write(run.path / "summary.parquet", lambda fh: pq.write_table(table, fh))

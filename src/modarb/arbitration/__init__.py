@@ -67,5 +67,11 @@ def check_tau(tau: object) -> float:
     return t
 
 
-__all__ = ["ARBITRATORS", "THESIS_ARBITRATORS", "Arbitrator", "argmax_random_tie", "check_tau",
-           "get_arbitrator"]
+__all__ = [
+    "ARBITRATORS",
+    "THESIS_ARBITRATORS",
+    "Arbitrator",
+    "argmax_random_tie",
+    "check_tau",
+    "get_arbitrator",
+]

@@ -48,17 +48,22 @@ class Explanation:
     def format(self) -> str:
         """Human-readable table of the trace."""
         names = ACTION_NAMES
-        lines = [f"decision at agent {self.agent} by {self.arbitrator} (tau={self.tau:g})",
-                 f"  {'class':<10} {'pos':>8} {'offset':>9} "
-                 + " ".join(f"{n:>8}" for n in names) + f" {'weight':>8}  {'vote':<6} greedy"]
+        lines = [
+            f"decision at agent {self.agent} by {self.arbitrator} (tau={self.tau:g})",
+            f"  {'class':<10} {'pos':>8} {'offset':>9} "
+            + " ".join(f"{n:>8}" for n in names)
+            + f" {'weight':>8}  {'vote':<6} greedy",
+        ]
         for inst in self.instances:
             greedy = "/".join(names[a] for a in inst.greedy)
             vote = names[inst.vote] if inst.vote is not None else "-"
-            lines.append(f"  {inst.cls:<10} {str(inst.position):>8} {str(inst.offset):>9} "
-                         + " ".join(f"{v:8.2f}" for v in inst.q) + f" {inst.weight:8.2f}  "
-                         + f"{vote:<6} {greedy}")
-        lines.append(f"  {self.totals_label:<29} "
-                     + " ".join(f"{v:8.2f}" for v in self.totals))
+            lines.append(
+                f"  {inst.cls:<10} {inst.position!s:>8} {inst.offset!s:>9} "
+                + " ".join(f"{v:8.2f}" for v in inst.q)
+                + f" {inst.weight:8.2f}  "
+                + f"{vote:<6} {greedy}"
+            )
+        lines.append(f"  {self.totals_label:<29} " + " ".join(f"{v:8.2f}" for v in self.totals))
         lines.append(f"  -> {names[self.action]}: {self.reason}")
         return "\n".join(lines)
 
@@ -83,12 +88,19 @@ class ModularAgent:
         True
     """
 
-    def __init__(self, modules: ModuleSet, arbitrator: str = "combination",
-                 seed: int | None = None, tau: float | None = None,
-                 size_policy: str = "clip") -> None:
+    def __init__(
+        self,
+        modules: ModuleSet,
+        arbitrator: str = "combination",
+        seed: int | None = None,
+        tau: float | None = None,
+        size_policy: str = "clip",
+    ) -> None:
         if not isinstance(modules, ModuleSet):
-            raise ValueError(f"modules must be a ModuleSet (from train_modules or load_modules), "
-                             f"got {type(modules).__name__}")
+            raise ValueError(
+                f"modules must be a ModuleSet (from train_modules or load_modules), "
+                f"got {type(modules).__name__}"
+            )
         self.modules = modules
         self.arbitrator = get_arbitrator(arbitrator)
         self.tau = self.arbitrator.default_tau if tau is None else check_tau(tau)
@@ -161,8 +173,10 @@ class ModularAgent:
         elif name == "selection":
             label = "winner's weight"
             winner = next(i for i in range(n) if trace[i] >= 0)
-            reason = (f"{advice[winner].cls} at {advice[winner].position} has the highest "
-                      f"weight {w[winner]:.3f} and takes its greedy action")
+            reason = (
+                f"{advice[winner].cls} at {advice[winner].position} has the highest "
+                f"weight {w[winner]:.3f} and takes its greedy action"
+            )
         elif name == "voting":
             label = "weighted votes"
             reason = f"{mode} on the vote totals"

@@ -30,8 +30,9 @@ def _finish(total: np.ndarray, tau: float, rng: np.ndarray) -> int:
 
 
 @njit(cache=True)
-def choose(q: np.ndarray, w: np.ndarray, n: int, tau: float, rng: np.ndarray,
-           trace: np.ndarray) -> int:
+def choose(
+    q: np.ndarray, w: np.ndarray, n: int, tau: float, rng: np.ndarray, trace: np.ndarray
+) -> int:
     """Action from per-instance Q rows ``q[:n]`` (weights unused).
 
     ``trace`` (``float64[n + 4]``) receives -1 per instance (no instance is singled out) and
@@ -48,8 +49,9 @@ def choose(q: np.ndarray, w: np.ndarray, n: int, tau: float, rng: np.ndarray,
 
 
 @njit(cache=True, inline="always")
-def prepare(q_obs: np.ndarray, w_obs: np.ndarray, obs_rows: np.ndarray, field: np.ndarray,
-            slot: np.ndarray) -> int:
+def prepare(
+    q_obs: np.ndarray, w_obs: np.ndarray, obs_rows: np.ndarray, field: np.ndarray, slot: np.ndarray
+) -> int:
     """For one agent cell: ``field = sum over obstacles of q_obs[obs_rows[j]]`` (in order)."""
     for a in range(4):
         field[a] = 0.0
@@ -61,11 +63,26 @@ def prepare(q_obs: np.ndarray, w_obs: np.ndarray, obs_rows: np.ndarray, field: n
 
 
 @njit(cache=True, inline="always")
-def decide(field: np.ndarray, slot: np.ndarray, count: int, q_obs: np.ndarray,
-           w_obs: np.ndarray, g_obs: np.ndarray, q_pred: np.ndarray, w_pred: np.ndarray,
-           g_pred: np.ndarray, pred_row: int, q_prize: np.ndarray, w_prize: np.ndarray,
-           g_prize: np.ndarray, prize_rows: np.ndarray, n_prize: int, tau: float,
-           rng: np.ndarray, buf: np.ndarray) -> int:
+def decide(
+    field: np.ndarray,
+    slot: np.ndarray,
+    count: int,
+    q_obs: np.ndarray,
+    w_obs: np.ndarray,
+    g_obs: np.ndarray,
+    q_pred: np.ndarray,
+    w_pred: np.ndarray,
+    g_pred: np.ndarray,
+    pred_row: int,
+    q_prize: np.ndarray,
+    w_prize: np.ndarray,
+    g_prize: np.ndarray,
+    prize_rows: np.ndarray,
+    n_prize: int,
+    tau: float,
+    rng: np.ndarray,
+    buf: np.ndarray,
+) -> int:
     """The decision of :func:`choose`, from the agent cell's precomputed ``field``."""
     for a in range(4):
         buf[a] = field[a] + q_pred[pred_row, a]

@@ -23,8 +23,9 @@ SUMMARY = "the instance of highest weight (std of its Q row) takes its greedy ac
 
 
 @njit(cache=True)
-def choose(q: np.ndarray, w: np.ndarray, n: int, tau: float, rng: np.ndarray,
-           trace: np.ndarray) -> int:
+def choose(
+    q: np.ndarray, w: np.ndarray, n: int, tau: float, rng: np.ndarray, trace: np.ndarray
+) -> int:
     """Action from per-instance Q rows ``q[:n]`` and weights ``w[:n]``.
 
     ``trace`` (``float64[n + 4]``) receives the winner's action at the winner's index and -1
@@ -40,8 +41,9 @@ def choose(q: np.ndarray, w: np.ndarray, n: int, tau: float, rng: np.ndarray,
 
 
 @njit(cache=True, inline="always")
-def prepare(q_obs: np.ndarray, w_obs: np.ndarray, obs_rows: np.ndarray, field: np.ndarray,
-            slot: np.ndarray) -> int:
+def prepare(
+    q_obs: np.ndarray, w_obs: np.ndarray, obs_rows: np.ndarray, field: np.ndarray, slot: np.ndarray
+) -> int:
     """For one agent cell: ``field[0]`` = the obstacles' top weight (-inf if none);
     ``slot[:count]`` = the table rows of the obstacles holding it, in order."""
     best = -np.inf
@@ -60,11 +62,26 @@ def prepare(q_obs: np.ndarray, w_obs: np.ndarray, obs_rows: np.ndarray, field: n
 
 
 @njit(cache=True, inline="always")
-def decide(field: np.ndarray, slot: np.ndarray, count: int, q_obs: np.ndarray,
-           w_obs: np.ndarray, g_obs: np.ndarray, q_pred: np.ndarray, w_pred: np.ndarray,
-           g_pred: np.ndarray, pred_row: int, q_prize: np.ndarray, w_prize: np.ndarray,
-           g_prize: np.ndarray, prize_rows: np.ndarray, n_prize: int, tau: float,
-           rng: np.ndarray, buf: np.ndarray) -> int:
+def decide(
+    field: np.ndarray,
+    slot: np.ndarray,
+    count: int,
+    q_obs: np.ndarray,
+    w_obs: np.ndarray,
+    g_obs: np.ndarray,
+    q_pred: np.ndarray,
+    w_pred: np.ndarray,
+    g_pred: np.ndarray,
+    pred_row: int,
+    q_prize: np.ndarray,
+    w_prize: np.ndarray,
+    g_prize: np.ndarray,
+    prize_rows: np.ndarray,
+    n_prize: int,
+    tau: float,
+    rng: np.ndarray,
+    buf: np.ndarray,
+) -> int:
     """The decision of :func:`choose`, from the agent cell's precomputed obstacle winners."""
     best = field[0]
     wp = w_pred[pred_row]

@@ -30,8 +30,9 @@ def _finish(votes: np.ndarray, tau: float, rng: np.ndarray) -> int:
 
 
 @njit(cache=True)
-def choose(q: np.ndarray, w: np.ndarray, n: int, tau: float, rng: np.ndarray,
-           trace: np.ndarray) -> int:
+def choose(
+    q: np.ndarray, w: np.ndarray, n: int, tau: float, rng: np.ndarray, trace: np.ndarray
+) -> int:
     """Action from per-instance Q rows ``q[:n]`` and weights ``w[:n]``.
 
     ``trace`` (``float64[n + 4]``) receives each instance's vote (-1: no vote), then the
@@ -50,8 +51,9 @@ def choose(q: np.ndarray, w: np.ndarray, n: int, tau: float, rng: np.ndarray,
 
 
 @njit(cache=True, inline="always")
-def prepare(q_obs: np.ndarray, w_obs: np.ndarray, obs_rows: np.ndarray, field: np.ndarray,
-            slot: np.ndarray) -> int:
+def prepare(
+    q_obs: np.ndarray, w_obs: np.ndarray, obs_rows: np.ndarray, field: np.ndarray, slot: np.ndarray
+) -> int:
     """For one agent cell: ``slot[:count]`` = rows of the obstacles of non-zero weight."""
     k = 0
     for j in range(obs_rows.shape[0]):
@@ -63,11 +65,26 @@ def prepare(q_obs: np.ndarray, w_obs: np.ndarray, obs_rows: np.ndarray, field: n
 
 
 @njit(cache=True, inline="always")
-def decide(field: np.ndarray, slot: np.ndarray, count: int, q_obs: np.ndarray,
-           w_obs: np.ndarray, g_obs: np.ndarray, q_pred: np.ndarray, w_pred: np.ndarray,
-           g_pred: np.ndarray, pred_row: int, q_prize: np.ndarray, w_prize: np.ndarray,
-           g_prize: np.ndarray, prize_rows: np.ndarray, n_prize: int, tau: float,
-           rng: np.ndarray, buf: np.ndarray) -> int:
+def decide(
+    field: np.ndarray,
+    slot: np.ndarray,
+    count: int,
+    q_obs: np.ndarray,
+    w_obs: np.ndarray,
+    g_obs: np.ndarray,
+    q_pred: np.ndarray,
+    w_pred: np.ndarray,
+    g_pred: np.ndarray,
+    pred_row: int,
+    q_prize: np.ndarray,
+    w_prize: np.ndarray,
+    g_prize: np.ndarray,
+    prize_rows: np.ndarray,
+    n_prize: int,
+    tau: float,
+    rng: np.ndarray,
+    buf: np.ndarray,
+) -> int:
     """The decision of :func:`choose`, from the agent cell's precomputed obstacle voters."""
     for a in range(4):
         buf[a] = 0.0

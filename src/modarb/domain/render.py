@@ -23,8 +23,9 @@ def _disc(cell: int, radius: float) -> np.ndarray:
     return (y - centre) ** 2 + (x - centre) ** 2 <= radius**2
 
 
-def render_rgb(state: np.ndarray, prize: np.ndarray, obstacle: np.ndarray,
-               cell: int = CELL) -> np.ndarray:
+def render_rgb(
+    state: np.ndarray, prize: np.ndarray, obstacle: np.ndarray, cell: int = CELL
+) -> np.ndarray:
     """An ``(m*cell + 1) x (m*cell + 1) x 3`` ``uint8`` image of the trial.
 
     Obstacles are blue squares, prizes yellow circles, the agent a red dot and the predator
@@ -38,12 +39,12 @@ def render_rgb(state: np.ndarray, prize: np.ndarray, obstacle: np.ndarray,
     img[:, ::cell, :] = GRID
     square = np.zeros((cell, cell), dtype=bool)
     pad = max(1, cell // 10)
-    square[pad:cell - pad + 1, pad:cell - pad + 1] = True
+    square[pad : cell - pad + 1, pad : cell - pad + 1] = True
     ring = _disc(cell, cell * 0.36) & ~_disc(cell, cell * 0.22)
     dot = _disc(cell, cell * 0.3)
 
     def paint(r: int, c: int, mask: np.ndarray, rgb: tuple[int, int, int]) -> None:
-        block = img[r * cell + 1:(r + 1) * cell + 1, c * cell + 1:(c + 1) * cell + 1]
+        block = img[r * cell + 1 : (r + 1) * cell + 1, c * cell + 1 : (c + 1) * cell + 1]
         block[mask[: block.shape[0], : block.shape[1]]] = rgb
 
     for r, c in zip(*np.nonzero(obstacle), strict=True):

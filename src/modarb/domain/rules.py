@@ -78,8 +78,9 @@ def move(r: int, c: int, a: int, m: int) -> tuple[int, int]:
 
 
 @njit(cache=True, inline="always")
-def predator_action(pr: int, pc: int, ar: int, ac: int, m: int, p_chase: float,
-                    rng: np.ndarray, scratch: np.ndarray) -> int:
+def predator_action(
+    pr: int, pc: int, ar: int, ac: int, m: int, p_chase: float, rng: np.ndarray, scratch: np.ndarray
+) -> int:
     """The predator's action (thesis Chapter 3, section 1, p_chase).
 
     With probability ``p_chase`` the predator takes an action whose resulting cell
@@ -98,8 +99,9 @@ def predator_action(pr: int, pc: int, ar: int, ac: int, m: int, p_chase: float,
 
 
 @njit(cache=True, inline="always")
-def is_capture(ar0: int, ac0: int, ar1: int, ac1: int,
-               pr0: int, pc0: int, pr1: int, pc1: int) -> bool:
+def is_capture(
+    ar0: int, ac0: int, ar1: int, ac1: int, pr0: int, pc0: int, pr1: int, pc1: int
+) -> bool:
     """Capture after a simultaneous move: same cell, or agent and predator swapped cells."""
     if ar1 == pr1 and ac1 == pc1:
         return True
@@ -107,9 +109,18 @@ def is_capture(ar0: int, ac0: int, ar1: int, ac1: int,
 
 
 @njit(cache=True, inline="always")
-def step(state: np.ndarray, prize: np.ndarray, obstacle: np.ndarray, action: int,
-         p_chase: float, max_steps: int, rewards: np.ndarray, rng: np.ndarray,
-         components: np.ndarray, scratch: np.ndarray) -> int:
+def step(
+    state: np.ndarray,
+    prize: np.ndarray,
+    obstacle: np.ndarray,
+    action: int,
+    p_chase: float,
+    max_steps: int,
+    rewards: np.ndarray,
+    rng: np.ndarray,
+    components: np.ndarray,
+    scratch: np.ndarray,
+) -> int:
     """Play one step of the trial in place and return its outcome flags.
 
     Agent and predator move simultaneously. Then: capture (same cell or swap) pays
@@ -158,8 +169,15 @@ def step(state: np.ndarray, prize: np.ndarray, obstacle: np.ndarray, action: int
 
 
 @njit(cache=True)
-def random_map(m: int, p_prize: float, p_obstacle: float, rng: np.ndarray,
-               state: np.ndarray, prize: np.ndarray, obstacle: np.ndarray) -> None:
+def random_map(
+    m: int,
+    p_prize: float,
+    p_obstacle: float,
+    rng: np.ndarray,
+    state: np.ndarray,
+    prize: np.ndarray,
+    obstacle: np.ndarray,
+) -> None:
     """Draw a random map in place (thesis Chapter 3, section 3).
 
     The agent starts at the centre ``(m//2, m//2)``, the predator at ``(0, 0)``. Every other

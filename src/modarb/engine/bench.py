@@ -35,13 +35,16 @@ def thesis_workload(maps: int = 300, seed: int = 0) -> tuple[np.ndarray, np.ndar
     return seeds, po.ravel().copy(), pc.ravel().copy()
 
 
-def run_benchmark(modules: ModuleSet, repeats: int = 3, maps: int = 300,
-                  log: Callable[[str], None] = print) -> dict[str, Any]:
+def run_benchmark(
+    modules: ModuleSet, repeats: int = 3, maps: int = 300, log: Callable[[str], None] = print
+) -> dict[str, Any]:
     """Measure and return the figures of ``modarb bench --json`` (medians of ``repeats``)."""
     seeds, po, pc = thesis_workload(maps)
     threads = numba.get_num_threads()
-    log(f"modarb {__version__} engine benchmark: {len(seeds)} trials per arbitrator, "
-        f"{threads} threads, median of {repeats}")
+    log(
+        f"modarb {__version__} engine benchmark: {len(seeds)} trials per arbitrator, "
+        f"{threads} threads, median of {repeats}"
+    )
     steps_per_second: dict[str, float] = {}
     seconds: dict[str, float] = {}
     for arb in THESIS_ARBITRATORS:
@@ -54,9 +57,11 @@ def run_benchmark(modules: ModuleSet, repeats: int = 3, maps: int = 300,
             steps = res.total_steps
         seconds[arb] = statistics.median(times)
         steps_per_second[arb] = steps / seconds[arb]
-        log(f"  {arb:<12} {seconds[arb]:7.3f} s  {steps / 1e6:7.2f} M agent-steps  "
+        log(
+            f"  {arb:<12} {seconds[arb]:7.3f} s  {steps / 1e6:7.2f} M agent-steps  "
             f"{steps_per_second[arb] / 1e6:7.2f} M steps/s  "
-            f"({steps_per_second[arb] / threads / 1e6:.2f} M per thread)")
+            f"({steps_per_second[arb] / threads / 1e6:.2f} M per thread)"
+        )
     full = []
     for _ in range(repeats):
         t0 = time.perf_counter()
@@ -67,8 +72,10 @@ def run_benchmark(modules: ModuleSet, repeats: int = 3, maps: int = 300,
     log(f"  full thesis experiment ({3 * len(seeds)} trials): {full_s:.3f} s")
 
     per_object: dict[str, dict[str, float]] = {}
-    log("  cost per step against the number of objects (combination, p_obstacle 0.2, "
-        "p_chase 0.75, max_steps 1000):")
+    log(
+        "  cost per step against the number of objects (combination, p_obstacle 0.2, "
+        "p_chase 0.75, max_steps 1000):"
+    )
     for m in SCALING_SIZES:
         world = WorldConfig(size=m, p_obstacle=0.2, p_chase=0.75)
         plan(modules, "combination", world)  # validates the size policy
@@ -88,8 +95,10 @@ def run_benchmark(modules: ModuleSet, repeats: int = 3, maps: int = 300,
             "objects_per_step": objects,
             "ns_per_object": 1e9 * t / res.instance_steps,
         }
-        log(f"    m = {m:>2}: {objects:7.1f} objects/step  {1e9 * t / steps:9.1f} ns/step  "
-            f"{1e9 * t / res.instance_steps:6.2f} ns/object")
+        log(
+            f"    m = {m:>2}: {objects:7.1f} objects/step  {1e9 * t / steps:9.1f} ns/step  "
+            f"{1e9 * t / res.instance_steps:6.2f} ns/object"
+        )
     return {
         "steps_per_second": steps_per_second,
         "steps_per_second_per_thread": {k: v / threads for k, v in steps_per_second.items()},

@@ -40,8 +40,17 @@ from modarb.modules.artifact import ModuleSet
 from modarb.modules.relstate import index_lut
 
 # Integer columns of the raw output.
-(I_N_PRIZES, I_N_OBSTACLES, I_SUCCESS, I_CAPTURED, I_TRUNCATED, I_STEPS, I_COLLECTED, I_HITS,
- I_PRIZE_STEPS) = range(9)
+(
+    I_N_PRIZES,
+    I_N_OBSTACLES,
+    I_SUCCESS,
+    I_CAPTURED,
+    I_TRUNCATED,
+    I_STEPS,
+    I_COLLECTED,
+    I_HITS,
+    I_PRIZE_STEPS,
+) = range(9)
 N_INT = 9
 # Float columns.
 F_CUM_REWARD, F_PERC = 0, 1
@@ -60,26 +69,92 @@ def _prepare(kind: int, q_obs, w_obs, obs_rows, field, slot) -> int:
 
 
 @njit(cache=True, inline="always")
-def _decide(kind: int, field, slot, count, tabs, pred_row, prize_rows, n_prize, tau, rng,
-            buf) -> int:
+def _decide(
+    kind: int, field, slot, count, tabs, pred_row, prize_rows, n_prize, tau, rng, buf
+) -> int:
     q_obs, w_obs, g_obs, q_pred, w_pred, g_pred, q_prize, w_prize, g_prize = tabs
     if kind == 0:
-        return combination.decide(field, slot, count, q_obs, w_obs, g_obs, q_pred, w_pred,
-                                  g_pred, pred_row, q_prize, w_prize, g_prize, prize_rows,
-                                  n_prize, tau, rng, buf)
+        return combination.decide(
+            field,
+            slot,
+            count,
+            q_obs,
+            w_obs,
+            g_obs,
+            q_pred,
+            w_pred,
+            g_pred,
+            pred_row,
+            q_prize,
+            w_prize,
+            g_prize,
+            prize_rows,
+            n_prize,
+            tau,
+            rng,
+            buf,
+        )
     if kind == 1:
-        return selection.decide(field, slot, count, q_obs, w_obs, g_obs, q_pred, w_pred,
-                                g_pred, pred_row, q_prize, w_prize, g_prize, prize_rows,
-                                n_prize, tau, rng, buf)
-    return voting.decide(field, slot, count, q_obs, w_obs, g_obs, q_pred, w_pred, g_pred,
-                         pred_row, q_prize, w_prize, g_prize, prize_rows, n_prize, tau, rng,
-                         buf)
+        return selection.decide(
+            field,
+            slot,
+            count,
+            q_obs,
+            w_obs,
+            g_obs,
+            q_pred,
+            w_pred,
+            g_pred,
+            pred_row,
+            q_prize,
+            w_prize,
+            g_prize,
+            prize_rows,
+            n_prize,
+            tau,
+            rng,
+            buf,
+        )
+    return voting.decide(
+        field,
+        slot,
+        count,
+        q_obs,
+        w_obs,
+        g_obs,
+        q_pred,
+        w_pred,
+        g_pred,
+        pred_row,
+        q_prize,
+        w_prize,
+        g_prize,
+        prize_rows,
+        n_prize,
+        tau,
+        rng,
+        buf,
+    )
 
 
 @njit(cache=True)
-def run_trial(kind: int, seed: int, p_obstacle: float, p_chase: float, m: int, p_prize: float,
-              max_steps: int, rewards: np.ndarray, tau: float, lut: np.ndarray, tabs,
-              out_i: np.ndarray, out_f: np.ndarray, rec: np.ndarray, record: bool) -> None:
+def run_trial(
+    kind: int,
+    seed: int,
+    p_obstacle: float,
+    p_chase: float,
+    m: int,
+    p_prize: float,
+    max_steps: int,
+    rewards: np.ndarray,
+    tau: float,
+    lut: np.ndarray,
+    tabs,
+    out_i: np.ndarray,
+    out_f: np.ndarray,
+    rec: np.ndarray,
+    record: bool,
+) -> None:
     """Play one trial; write its metrics to ``out_i`` (int64[N_INT]), ``out_f`` (float64[2]).
 
     ``tabs`` is the tuple ``(q, w, g)`` of the obstacle, predator and prize classes: Q table,
@@ -149,8 +224,19 @@ def run_trial(kind: int, seed: int, p_obstacle: float, p_chase: float, m: int, p
         pred_row = lut[state[PR] - ar + off, state[PC] - ac + off]
         for i in range(n_prize):
             prize_rows[i] = lut[prize_r[i] - ar + off, prize_c[i] - ac + off]
-        a = _decide(kind, field[cell], slots[cell], counts[cell], tabs, pred_row, prize_rows,
-                    n_prize, tau, arng, buf)
+        a = _decide(
+            kind,
+            field[cell],
+            slots[cell],
+            counts[cell],
+            tabs,
+            pred_row,
+            prize_rows,
+            n_prize,
+            tau,
+            arng,
+            buf,
+        )
         flags = step(state, prize, obstacle, a, p_chase, max_steps, rewards, wrng, comp, buf)
         cum += comp[0] + comp[1] + comp[2]
         if record:
@@ -190,15 +276,31 @@ def run_trial(kind: int, seed: int, p_obstacle: float, p_chase: float, m: int, p
 
 
 @njit(cache=True, parallel=True)
-def _run_many(kind, seeds, p_obstacle, p_chase, m, p_prize, max_steps, rewards, tau, lut, tabs,
-              out_i, out_f):
+def _run_many(
+    kind, seeds, p_obstacle, p_chase, m, p_prize, max_steps, rewards, tau, lut, tabs, out_i, out_f
+):
     # One compiled specialisation per arbitrator: with ``kind`` a compile-time constant, the
     # dispatch in _prepare/_decide folds away and only that arbitrator's code is inlined.
     literally(kind)
     rec = np.zeros((1, 5), dtype=np.int64)
     for t in prange(seeds.shape[0]):
-        run_trial(kind, seeds[t], p_obstacle[t], p_chase[t], m, p_prize, max_steps, rewards,
-                  tau, lut, tabs, out_i[t], out_f[t], rec, False)
+        run_trial(
+            kind,
+            seeds[t],
+            p_obstacle[t],
+            p_chase[t],
+            m,
+            p_prize,
+            max_steps,
+            rewards,
+            tau,
+            lut,
+            tabs,
+            out_i[t],
+            out_f[t],
+            rec,
+            False,
+        )
 
 
 def _call_specialised(dispatcher, kind: int, *args):
@@ -265,8 +367,13 @@ class EnginePlan:
     classes, in that order (9 arrays)."""
 
 
-def plan(modules: ModuleSet, arbitrator: str, world: WorldConfig | None = None,
-         tau: float | None = None, size_policy: str = "clip") -> EnginePlan:
+def plan(
+    modules: ModuleSet,
+    arbitrator: str,
+    world: WorldConfig | None = None,
+    tau: float | None = None,
+    size_policy: str = "clip",
+) -> EnginePlan:
     """Check the arbitrator, the modules and the world, and gather the engine's arrays.
 
     The engine plays the thesis world: exactly one module class per observation plane
@@ -282,9 +389,11 @@ def plan(modules: ModuleSet, arbitrator: str, world: WorldConfig | None = None,
     for plane in ("prize", "obstacle", "predator"):
         classes = modules.on_plane(plane)
         if len(classes) != 1:
-            raise ValueError(f"the rollout engine needs exactly one module class on plane "
-                             f"{plane!r}, the modules have {[c.name for c in classes]}; "
-                             f"use ModularAgent for other sets")
+            raise ValueError(
+                f"the rollout engine needs exactly one module class on plane "
+                f"{plane!r}, the modules have {[c.name for c in classes]}; "
+                f"use ModularAgent for other sets"
+            )
         per_plane[plane] = classes[0].name
     lut = index_lut(world.size, modules.size, size_policy)
     tabs = []
@@ -323,9 +432,16 @@ def _settings(seeds, p_obstacle, p_chase, world: WorldConfig):
     return seeds, p_obstacle, p_chase
 
 
-def run_trials(modules: ModuleSet, arbitrator: str, seeds, p_obstacle=None, p_chase=None,
-               world: WorldConfig | None = None, tau: float | None = None,
-               size_policy: str = "clip") -> TrialResults:
+def run_trials(
+    modules: ModuleSet,
+    arbitrator: str,
+    seeds,
+    p_obstacle=None,
+    p_chase=None,
+    world: WorldConfig | None = None,
+    tau: float | None = None,
+    size_policy: str = "clip",
+) -> TrialResults:
     """Run one trial per seed under ``arbitrator``; returns the per-trial metrics.
 
     ``p_obstacle`` and ``p_chase`` are numbers or one value per seed (default: ``world``'s).
@@ -337,29 +453,59 @@ def run_trials(modules: ModuleSet, arbitrator: str, seeds, p_obstacle=None, p_ch
     return execute(p, seeds, p_obstacle, p_chase)
 
 
-def execute(p: EnginePlan, seeds: np.ndarray, p_obstacle: np.ndarray,
-            p_chase: np.ndarray) -> TrialResults:
+def execute(
+    p: EnginePlan, seeds: np.ndarray, p_obstacle: np.ndarray, p_chase: np.ndarray
+) -> TrialResults:
     """Run checked settings under a checked plan (see :func:`run_trials`)."""
     n = len(seeds)
     out_i = np.zeros((n, N_INT), dtype=np.int64)
     out_f = np.zeros((n, N_FLOAT), dtype=np.float64)
     w = p.world
     if n:
-        _call_specialised(_run_many, p.kind, seeds, p_obstacle, p_chase, w.size, w.p_prize,
-                          w.max_steps, w.rewards, p.tau, p.lut, p.tabs, out_i, out_f)
+        _call_specialised(
+            _run_many,
+            p.kind,
+            seeds,
+            p_obstacle,
+            p_chase,
+            w.size,
+            w.p_prize,
+            w.max_steps,
+            w.rewards,
+            p.tau,
+            p.lut,
+            p.tabs,
+            out_i,
+            out_f,
+        )
     return TrialResults(
-        seed=seeds.copy(), p_obstacle=p_obstacle.copy(), p_chase=p_chase.copy(),
-        n_prizes=out_i[:, I_N_PRIZES].copy(), n_obstacles=out_i[:, I_N_OBSTACLES].copy(),
-        success=out_i[:, I_SUCCESS].astype(bool), captured=out_i[:, I_CAPTURED].astype(bool),
-        truncated=out_i[:, I_TRUNCATED].astype(bool), steps=out_i[:, I_STEPS].copy(),
-        cum_reward=out_f[:, F_CUM_REWARD].copy(), collected=out_i[:, I_COLLECTED].copy(),
-        perc_collected=out_f[:, F_PERC].copy(), obstacle_hits=out_i[:, I_HITS].copy(),
-        prize_steps=out_i[:, I_PRIZE_STEPS].copy())
+        seed=seeds.copy(),
+        p_obstacle=p_obstacle.copy(),
+        p_chase=p_chase.copy(),
+        n_prizes=out_i[:, I_N_PRIZES].copy(),
+        n_obstacles=out_i[:, I_N_OBSTACLES].copy(),
+        success=out_i[:, I_SUCCESS].astype(bool),
+        captured=out_i[:, I_CAPTURED].astype(bool),
+        truncated=out_i[:, I_TRUNCATED].astype(bool),
+        steps=out_i[:, I_STEPS].copy(),
+        cum_reward=out_f[:, F_CUM_REWARD].copy(),
+        collected=out_i[:, I_COLLECTED].copy(),
+        perc_collected=out_f[:, F_PERC].copy(),
+        obstacle_hits=out_i[:, I_HITS].copy(),
+        prize_steps=out_i[:, I_PRIZE_STEPS].copy(),
+    )
 
 
-def record_trial(modules: ModuleSet, arbitrator: str, seed: int, p_obstacle: float | None = None,
-                 p_chase: float | None = None, world: WorldConfig | None = None,
-                 tau: float | None = None, size_policy: str = "clip") -> np.ndarray:
+def record_trial(
+    modules: ModuleSet,
+    arbitrator: str,
+    seed: int,
+    p_obstacle: float | None = None,
+    p_chase: float | None = None,
+    world: WorldConfig | None = None,
+    tau: float | None = None,
+    size_policy: str = "clip",
+) -> np.ndarray:
     """The trajectory of one engine trial: ``int64[steps, 5]`` rows of
     (action, agent row, agent col, predator row, predator col) after each step."""
     p = plan(modules, arbitrator, world, tau, size_policy)
@@ -369,7 +515,22 @@ def record_trial(modules: ModuleSet, arbitrator: str, seed: int, p_obstacle: flo
     rec = np.zeros((w.max_steps, 5), dtype=np.int64)
     out_i = np.zeros(N_INT, dtype=np.int64)
     out_f = np.zeros(N_FLOAT)
-    _call_specialised(run_trial, p.kind, int(seeds[0]), float(po[0]), float(pc[0]), w.size,
-                      w.p_prize, w.max_steps, w.rewards, p.tau, p.lut, p.tabs, out_i, out_f,
-                      rec, True)
+    _call_specialised(
+        run_trial,
+        p.kind,
+        int(seeds[0]),
+        float(po[0]),
+        float(pc[0]),
+        w.size,
+        w.p_prize,
+        w.max_steps,
+        w.rewards,
+        p.tau,
+        p.lut,
+        p.tabs,
+        out_i,
+        out_f,
+        rec,
+        True,
+    )
     return rec[: out_i[I_STEPS]].copy()

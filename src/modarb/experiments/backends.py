@@ -77,14 +77,21 @@ def modules_from_payload(payload: dict[str, Any]) -> ModuleSet:
     from modarb.modules.training import TrainConfig
 
     if payload["modarb_version"] != __version__:
-        raise RuntimeError(f"worker on {socket.gethostname()} has modarb {__version__}, the "
-                           f"driver {payload['modarb_version']}; install the same version "
-                           f"on every node")
-    ms = ModuleSet(classes=tuple(ModuleClass.from_dict(d) for d in payload["classes"]),
-                   tables=dict(payload["tables"]), config=TrainConfig(**payload["config"]))
+        raise RuntimeError(
+            f"worker on {socket.gethostname()} has modarb {__version__}, the "
+            f"driver {payload['modarb_version']}; install the same version "
+            f"on every node"
+        )
+    ms = ModuleSet(
+        classes=tuple(ModuleClass.from_dict(d) for d in payload["classes"]),
+        tables=dict(payload["tables"]),
+        config=TrainConfig(**payload["config"]),
+    )
     if ms.checksum != payload["checksum"]:
-        raise RuntimeError(f"modules rebuilt on {socket.gethostname()} have checksum "
-                           f"{ms.checksum[:12]}, the driver's {payload['checksum'][:12]}")
+        raise RuntimeError(
+            f"modules rebuilt on {socket.gethostname()} have checksum "
+            f"{ms.checksum[:12]}, the driver's {payload['checksum'][:12]}"
+        )
     return ms
 
 
@@ -93,10 +100,17 @@ def execute_chunk(modules: ModuleSet, world: WorldConfig, task: ChunkTask) -> Ch
     from modarb.engine import run_trials
 
     t0 = time.perf_counter()
-    res = run_trials(modules, task.arbitrator, task.seeds, p_obstacle=task.p_obstacle,
-                     p_chase=task.p_chase, world=world)
-    return ChunkResult(task.name, res.columns(), time.perf_counter() - t0,
-                       socket.gethostname(), os.getpid())
+    res = run_trials(
+        modules,
+        task.arbitrator,
+        task.seeds,
+        p_obstacle=task.p_obstacle,
+        p_chase=task.p_chase,
+        world=world,
+    )
+    return ChunkResult(
+        task.name, res.columns(), time.perf_counter() - t0, socket.gethostname(), os.getpid()
+    )
 
 
 def _max_numba_threads() -> int:
@@ -146,10 +160,15 @@ class LocalBackend:
             # 'spawn', not 'fork': forking a process whose numba threads are running is
             # unsafe with some threading layers.
             self._pool = ProcessPoolExecutor(
-                max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"),
+                max_workers=self.workers,
+                mp_context=multiprocessing.get_context("spawn"),
                 initializer=_init_local_worker,
-                initargs=(modules_payload(self.modules), self.world,
-                          numba_threads_per_worker(self.workers)))
+                initargs=(
+                    modules_payload(self.modules),
+                    self.world,
+                    numba_threads_per_worker(self.workers),
+                ),
+            )
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:
@@ -174,8 +193,7 @@ class LocalBackend:
             for task in tasks:
                 yield execute_chunk(self.modules, self.world, task)
             return
-        pending: set[Future[ChunkResult]] = {self._pool.submit(_run_local_chunk, t)
-                                             for t in tasks}
+        pending: set[Future[ChunkResult]] = {self._pool.submit(_run_local_chunk, t) for t in tasks}
         while pending:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
             for f in done:
@@ -183,6 +201,7 @@ class LocalBackend:
 
 
 # --- Ray -------------------------------------------------------------------------------
+
 
 def import_ray():
     """The ``ray`` module, or a ``ValueError`` saying how to install it."""
@@ -211,8 +230,13 @@ class RayBackend:
     and every task reads it from there. ``max_in_flight`` caps chunks submitted at once.
     """
 
-    def __init__(self, modules: ModuleSet, world: WorldConfig, address: str | None = None,
-                 max_in_flight: int | None = None) -> None:
+    def __init__(
+        self,
+        modules: ModuleSet,
+        world: WorldConfig,
+        address: str | None = None,
+        max_in_flight: int | None = None,
+    ) -> None:
         self.modules = modules
         self.world = world
         self.address = address
@@ -225,13 +249,13 @@ class RayBackend:
         ray = import_ray()
         if not ray.is_initialized():
             try:
-                ray.init(address=self.address, include_dashboard=False,
-                         log_to_driver=False)
+                ray.init(address=self.address, include_dashboard=False, log_to_driver=False)
             except (ConnectionError, RuntimeError, ValueError) as exc:
                 where = self.address or "a local instance"
                 first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc)
-                raise ValueError(f"address: cannot start or reach Ray at {where} "
-                                 f"({first})") from None
+                raise ValueError(
+                    f"address: cannot start or reach Ray at {where} ({first})"
+                ) from None
             self._owns = True
         self._ray = ray
         self._payload_ref = ray.put(modules_payload(self.modules))

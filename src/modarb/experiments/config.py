@@ -35,15 +35,26 @@ GRID_DECIMALS = 10
 0.15000000000000002), so the same text always gives the same floats."""
 THESIS_P_OBSTACLE = "0:0.5:0.05"
 THESIS_P_CHASE = "0.5:1.0:0.05"
-IDENTITY_FIELDS = ("arbitrators", "maps", "p_obstacle", "p_chase", "p_prize", "max_steps",
-                   "size", "seed", "chunk_trials")
+IDENTITY_FIELDS = (
+    "arbitrators",
+    "maps",
+    "p_obstacle",
+    "p_chase",
+    "p_prize",
+    "max_steps",
+    "size",
+    "seed",
+    "chunk_trials",
+)
 """Fields that fix a run's results and file layout; a run folder resumes only under the
 same values. The others (workers, backend, address) say where it runs and may change."""
 
 
 def _grid_error(field: str, text: str, reason: str) -> ValueError:
-    return ValueError(f"{field}: {reason} (got {text!r}; write START:STOP:STEP with STOP "
-                      f"included, or a comma list, of probabilities in [0, 1])")
+    return ValueError(
+        f"{field}: {reason} (got {text!r}; write START:STOP:STEP with STOP "
+        f"included, or a comma list, of probabilities in [0, 1])"
+    )
 
 
 def _number(part: str, field: str, text: str, what: str) -> float:
@@ -66,8 +77,9 @@ def _check_values(values: Sequence[float], field: str, text: str) -> tuple[float
             raise _grid_error(field, text, f"value {v!r} is outside [0, 1]")
     for a, b in itertools.pairwise(values):
         if not b > a:
-            raise _grid_error(field, text, f"values must be strictly increasing, {a!r} is "
-                                           f"followed by {b!r}")
+            raise _grid_error(
+                field, text, f"values must be strictly increasing, {a!r} is followed by {b!r}"
+            )
     return tuple(float(v) for v in values)
 
 
@@ -88,8 +100,7 @@ def parse_grid(text: str, field: str) -> tuple[float, ...]:
     (0.2, 0.5)
     """
     if not isinstance(text, str):
-        raise ValueError(f"{field}: expected text such as '0:0.5:0.05' or '0.1,0.2', "
-                         f"got {text!r}")
+        raise ValueError(f"{field}: expected text such as '0:0.5:0.05' or '0.1,0.2', got {text!r}")
     body = text.strip()
     if not body:
         raise _grid_error(field, text, "the grid is empty")
@@ -97,20 +108,22 @@ def parse_grid(text: str, field: str) -> tuple[float, ...]:
         parts = body.split(":")
         if len(parts) != 3:
             raise _grid_error(field, text, "a range has exactly three parts START:STOP:STEP")
-        start, stop, step = (_number(p, field, text, w)
-                             for p, w in zip(parts, ("START", "STOP", "STEP"), strict=True))
+        start, stop, step = (
+            _number(p, field, text, w)
+            for p, w in zip(parts, ("START", "STOP", "STEP"), strict=True)
+        )
         if step <= 0.0:
             raise _grid_error(field, text, f"STEP must be > 0, got {step!r}")
         if start > stop:
-            raise _grid_error(field, text, f"START {start!r} > STOP {stop!r}: the range is "
-                                           f"empty")
+            raise _grid_error(field, text, f"START {start!r} > STOP {stop!r}: the range is empty")
         span = (stop - start) / step
         if span > MAX_GRID_VALUES:
             raise _grid_error(field, text, f"more than {MAX_GRID_VALUES} values")
         count = round(span)
         if abs(span - count) > 1e-9 * max(1.0, span):
-            raise _grid_error(field, text, f"STOP {stop!r} is not START plus a whole number "
-                                           f"of STEPs {step!r}")
+            raise _grid_error(
+                field, text, f"STOP {stop!r} is not START plus a whole number of STEPs {step!r}"
+            )
         values = [round(start + k * step, GRID_DECIMALS) for k in range(count + 1)]
         values[-1] = round(stop, GRID_DECIMALS)
         return _check_values(values, field, text)
@@ -126,8 +139,10 @@ def _grid_field(value: Any, field: str) -> tuple[float, ...]:
     try:
         items = list(value)
     except TypeError:
-        raise ValueError(f"{field} must be a grid text such as '0:0.5:0.05' or a sequence of "
-                         f"numbers in [0, 1], got {value!r}") from None
+        raise ValueError(
+            f"{field} must be a grid text such as '0:0.5:0.05' or a sequence of "
+            f"numbers in [0, 1], got {value!r}"
+        ) from None
     out = []
     for v in items:
         if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
@@ -142,8 +157,9 @@ def _arbitrators_field(value: Any) -> tuple[str, ...]:
     try:
         names = tuple(value)
     except TypeError:
-        raise ValueError(f"arbitrators must be a comma list or a sequence of names, "
-                         f"got {value!r}") from None
+        raise ValueError(
+            f"arbitrators must be a comma list or a sequence of names, got {value!r}"
+        ) from None
     if not names:
         raise ValueError("arbitrators must name at least one arbitrator")
     for n in names:
@@ -202,8 +218,12 @@ class SweepConfig:
         set_(self, "maps", check_int(self.maps, "maps", 1))
         set_(self, "p_obstacle", _grid_field(self.p_obstacle, "p_obstacle"))
         set_(self, "p_chase", _grid_field(self.p_chase, "p_chase"))
-        world = WorldConfig(size=self.size, p_prize=self.p_prize,
-                            p_obstacle=max(self.p_obstacle), max_steps=self.max_steps)
+        world = WorldConfig(
+            size=self.size,
+            p_prize=self.p_prize,
+            p_obstacle=max(self.p_obstacle),
+            max_steps=self.max_steps,
+        )
         world.require_random_maps()
         set_(self, "p_prize", world.p_prize)
         set_(self, "size", world.size)
@@ -215,22 +235,27 @@ class SweepConfig:
         if self.workers is not None:
             set_(self, "workers", check_int(self.workers, "workers", 1))
         if self.backend not in BACKENDS:
-            raise ValueError(f"backend must be one of {', '.join(BACKENDS)}; "
-                             f"got {self.backend!r}")
+            raise ValueError(f"backend must be one of {', '.join(BACKENDS)}; got {self.backend!r}")
         if self.address is not None:
             if not isinstance(self.address, str) or not self.address.strip():
                 raise ValueError(f"address must be a non-empty text, got {self.address!r}")
             if self.backend != "ray":
-                raise ValueError("address is only used with backend 'ray'; add "
-                                 "--backend ray or drop --address")
+                raise ValueError(
+                    "address is only used with backend 'ray'; add --backend ray or drop --address"
+                )
         set_(self, "chunk_trials", check_int(self.chunk_trials, "chunk_trials", 1))
 
     @property
     def world(self) -> WorldConfig:
         """The world every trial plays in; each trial gets its own p_obstacle and p_chase
         (the ones here are the grids' largest, so the world's own checks see the worst case)."""
-        return WorldConfig(size=self.size, p_prize=self.p_prize, max_steps=self.max_steps,
-                           p_obstacle=max(self.p_obstacle), p_chase=max(self.p_chase))
+        return WorldConfig(
+            size=self.size,
+            p_prize=self.p_prize,
+            max_steps=self.max_steps,
+            p_obstacle=max(self.p_obstacle),
+            p_chase=max(self.p_chase),
+        )
 
     @property
     def n_settings(self) -> int:
@@ -268,8 +293,9 @@ class SweepConfig:
         allowed = [f.name for f in fields(cls)]
         unknown = sorted(set(data) - set(allowed))
         if unknown:
-            raise ValueError(f"{where}: unknown field(s) {', '.join(unknown)}; allowed: "
-                             f"{', '.join(allowed)}")
+            raise ValueError(
+                f"{where}: unknown field(s) {', '.join(unknown)}; allowed: {', '.join(allowed)}"
+            )
         try:
             return cls(**data)
         except ValueError as exc:
@@ -328,8 +354,12 @@ def field_docs() -> dict[str, str]:
         if isinstance(node, ast.ClassDef) and node.name == "SweepConfig":
             body = node.body
             for a, b in itertools.pairwise(body):
-                if (isinstance(a, ast.AnnAssign) and isinstance(a.target, ast.Name)
-                        and isinstance(b, ast.Expr) and isinstance(b.value, ast.Constant)
-                        and isinstance(b.value.value, str)):
+                if (
+                    isinstance(a, ast.AnnAssign)
+                    and isinstance(a.target, ast.Name)
+                    and isinstance(b, ast.Expr)
+                    and isinstance(b.value, ast.Constant)
+                    and isinstance(b.value.value, str)
+                ):
                     docs[a.target.id] = " ".join(b.value.value.split())
     return docs

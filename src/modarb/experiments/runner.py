@@ -84,8 +84,11 @@ def plan_chunks(config: SweepConfig) -> list[ChunkSpec]:
     n = config.n_settings
     blocks = (n + per - 1) // per
     width = max(3, len(str(blocks - 1)))
-    return [ChunkSpec(f"{arb}-{k:0{width}d}", arb, k, k * per, min(n, (k + 1) * per))
-            for arb in config.arbitrators for k in range(blocks)]
+    return [
+        ChunkSpec(f"{arb}-{k:0{width}d}", arb, k, k * per, min(n, (k + 1) * per))
+        for arb in config.arbitrators
+        for k in range(blocks)
+    ]
 
 
 def _chunk_keys(config: SweepConfig, spec: ChunkSpec, seeds: np.ndarray) -> dict[str, Any]:
@@ -106,8 +109,7 @@ def _chunk_keys(config: SweepConfig, spec: ChunkSpec, seeds: np.ndarray) -> dict
 
 def _task(config: SweepConfig, spec: ChunkSpec, seeds: np.ndarray) -> ChunkTask:
     keys = _chunk_keys(config, spec, seeds)
-    return ChunkTask(spec.name, spec.arbitrator, keys["seed"], keys["p_obstacle"],
-                     keys["p_chase"])
+    return ChunkTask(spec.name, spec.arbitrator, keys["seed"], keys["p_obstacle"], keys["p_chase"])
 
 
 def _now() -> str:
@@ -117,8 +119,13 @@ def _now() -> str:
 def _versions(backend: str) -> dict[str, str]:
     import numba
 
-    v = {"modarb": __version__, "numpy": np.__version__, "numba": numba.__version__,
-         "pyarrow": pa.__version__, "python": platform.python_version()}
+    v = {
+        "modarb": __version__,
+        "numpy": np.__version__,
+        "numba": numba.__version__,
+        "pyarrow": pa.__version__,
+        "python": platform.python_version(),
+    }
     if backend == "ray":
         import ray
 
@@ -144,8 +151,12 @@ def code_fingerprint() -> str:
 
 
 def _identity(config: SweepConfig, modules: ModuleSet) -> dict[str, Any]:
-    return {"config": config.identity(), "modules_checksum": modules.checksum,
-            "modarb_version": __version__, "code_sha256": code_fingerprint()}
+    return {
+        "config": config.identity(),
+        "modules_checksum": modules.checksum,
+        "modarb_version": __version__,
+        "code_sha256": code_fingerprint(),
+    }
 
 
 def _identity_hash(identity: dict[str, Any]) -> str:
@@ -164,14 +175,19 @@ def _differences(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
         if oc.get(k) != nc[k]:
             out.append(f"{k} (run: {_short(oc.get(k))}, now: {_short(nc[k])})")
     if old.get("modules_checksum") != new["modules_checksum"]:
-        out.append(f"modules checksum (run: {str(old.get('modules_checksum'))[:12]}, now: "
-                   f"{new['modules_checksum'][:12]})")
+        out.append(
+            f"modules checksum (run: {str(old.get('modules_checksum'))[:12]}, now: "
+            f"{new['modules_checksum'][:12]})"
+        )
     if old.get("modarb_version") != new["modarb_version"]:
-        out.append(f"modarb version (run: {old.get('modarb_version')}, now: "
-                   f"{new['modarb_version']})")
+        out.append(
+            f"modarb version (run: {old.get('modarb_version')}, now: {new['modarb_version']})"
+        )
     elif old.get("code_sha256") != new["code_sha256"]:
-        out.append(f"modarb code of {', '.join(RESULT_PACKAGES)} (run: "
-                   f"{str(old.get('code_sha256'))[:12]}, now: {new['code_sha256'][:12]})")
+        out.append(
+            f"modarb code of {', '.join(RESULT_PACKAGES)} (run: "
+            f"{str(old.get('code_sha256'))[:12]}, now: {new['code_sha256'][:12]})"
+        )
     return out
 
 
@@ -188,11 +204,13 @@ def _check_out_dir(out: Path, identity: dict[str, Any]) -> dict[str, Any] | None
                 raise ValueError(
                     f"out: run folder {str(out)!r} holds a different sweep; differing: "
                     f"{'; '.join(diffs)}. Use a new folder, or the run's own settings "
-                    f"({str(out / storage.CONFIG_TOML)!r})")
+                    f"({str(out / storage.CONFIG_TOML)!r})"
+                )
             return manifest
         if any(not _leftover(p) for p in out.iterdir()):
-            raise ValueError(f"out: {str(out)!r} is not empty and is not a sweep run folder; "
-                             f"choose a new folder")
+            raise ValueError(
+                f"out: {str(out)!r} is not empty and is not a sweep run folder; choose a new folder"
+            )
         if not os.access(out, os.W_OK | os.X_OK):
             raise ValueError(f"out: cannot write in {str(out)!r} (permission denied)")
         return None
@@ -238,8 +256,9 @@ def _remove_if_unused(out: Path) -> None:
         out.rmdir()
 
 
-def _stored_chunks(out: Path, specs: list[ChunkSpec], maps: int,
-                   ident_hash: str) -> dict[str, dict[str, Any]]:
+def _stored_chunks(
+    out: Path, specs: list[ChunkSpec], maps: int, ident_hash: str
+) -> dict[str, dict[str, Any]]:
     """Metadata of the chunks already stored for this sweep; unusable files are removed."""
     done = {}
     for spec in specs:
@@ -247,9 +266,12 @@ def _stored_chunks(out: Path, specs: list[ChunkSpec], maps: int,
         if not path.exists():
             continue
         found = storage.read_chunk_meta(path)
-        if (found is not None and found[0].get("name") == spec.name
-                and found[0].get("identity") == ident_hash
-                and found[1] == (spec.stop - spec.start) * maps):
+        if (
+            found is not None
+            and found[0].get("name") == spec.name
+            and found[0].get("identity") == ident_hash
+            and found[1] == (spec.stop - spec.start) * maps
+        ):
             done[spec.name] = found[0]
         else:
             path.unlink()
@@ -257,9 +279,14 @@ def _stored_chunks(out: Path, specs: list[ChunkSpec], maps: int,
 
 
 def _chunk_entry(spec: ChunkSpec, maps: int, meta: dict[str, Any] | None) -> dict[str, Any]:
-    entry: dict[str, Any] = {"name": spec.name, "arbitrator": spec.arbitrator,
-                             "block": spec.block, "settings": [spec.start, spec.stop],
-                             "trials": (spec.stop - spec.start) * maps, "done": meta is not None}
+    entry: dict[str, Any] = {
+        "name": spec.name,
+        "arbitrator": spec.arbitrator,
+        "block": spec.block,
+        "settings": [spec.start, spec.stop],
+        "trials": (spec.stop - spec.start) * maps,
+        "done": meta is not None,
+    }
     if meta is not None:
         entry.update({k: meta[k] for k in ("seconds", "host", "pid", "finished")})
     return entry
@@ -271,25 +298,33 @@ def _open_backend(config: SweepConfig, modules: ModuleSet):
     return LocalBackend(modules, config.world, config.workers or 1)
 
 
-def _assemble(out: Path, config: SweepConfig, specs: list[ChunkSpec],
-              seeds: np.ndarray) -> pa.Table:
+def _assemble(
+    out: Path, config: SweepConfig, specs: list[ChunkSpec], seeds: np.ndarray
+) -> pa.Table:
     """All chunks in row order, checked against the sweep's plan of settings and seeds."""
     tables = [storage.read_chunk(out / storage.CHUNKS / f"{s.name}.parquet") for s in specs]
     table = pa.concat_tables(tables)
     for spec, t in zip(specs, tables, strict=True):
         keys = _chunk_keys(config, spec, seeds)
         ok = t.column("arbitrator").to_pylist() == [spec.arbitrator] * t.num_rows and all(
-            np.array_equal(t.column(k).to_numpy(), v) for k, v in keys.items())
+            np.array_equal(t.column(k).to_numpy(), v) for k, v in keys.items()
+        )
         if not ok:
-            raise RuntimeError(f"chunk {spec.name} does not hold the trials it should; "
-                               f"delete {out / storage.CHUNKS / spec.name!s}.parquet and "
-                               f"run the sweep again")
+            raise RuntimeError(
+                f"chunk {spec.name} does not hold the trials it should; "
+                f"delete {out / storage.CHUNKS / spec.name!s}.parquet and "
+                f"run the sweep again"
+            )
     return table
 
 
-def run_sweep(config: SweepConfig, modules: ModuleSet, out_dir: str | os.PathLike[str],
-              modules_path: str | os.PathLike[str] | None = None,
-              progress: ProgressCallback | None = None) -> Path:
+def run_sweep(
+    config: SweepConfig,
+    modules: ModuleSet,
+    out_dir: str | os.PathLike[str],
+    modules_path: str | os.PathLike[str] | None = None,
+    progress: ProgressCallback | None = None,
+) -> Path:
     """Run (or resume) a sweep into the run folder ``out_dir``; returns its path.
 
     Everything is checked before any chunk runs: the config, the modules against each
@@ -327,10 +362,20 @@ def run_sweep(config: SweepConfig, modules: ModuleSet, out_dir: str | os.PathLik
         storage.remove_temporaries(out)
         stored = _stored_chunks(out, specs, config.maps, ident_hash)
         missing = [s for s in specs if s.name not in stored]
-        if (not missing and previous is not None and previous.get("status") == "complete"
-                and (out / storage.TRIALS).exists()):
-            _report(progress, {s.name: _chunk_entry(s, config.maps, stored[s.name])
-                               for s in specs}, config.n_trials, 0, len(specs), time.time())
+        if (
+            not missing
+            and previous is not None
+            and previous.get("status") == "complete"
+            and (out / storage.TRIALS).exists()
+        ):
+            _report(
+                progress,
+                {s.name: _chunk_entry(s, config.maps, stored[s.name]) for s in specs},
+                config.n_trials,
+                0,
+                len(specs),
+                time.time(),
+            )
             return out
         try:
             backend = stack.enter_context(_open_backend(config, modules)) if missing else None
@@ -341,13 +386,21 @@ def run_sweep(config: SweepConfig, modules: ModuleSet, out_dir: str | os.PathLik
             raise
 
         t_start = time.time()
-        manifest = _new_manifest(previous, config, modules, modules_path, identity,
-                                 ident_hash, seeds)
+        manifest = _new_manifest(
+            previous, config, modules, modules_path, identity, ident_hash, seeds
+        )
         attempt: dict[str, Any] = {
-            "started": _now(), "finished": None, "seconds": None, "backend": config.backend,
-            "workers": config.workers, "address": config.address,
-            "chunks_found": len(stored), "chunks_run": 0, "status": "running",
-            "versions": _versions(config.backend)}
+            "started": _now(),
+            "finished": None,
+            "seconds": None,
+            "backend": config.backend,
+            "workers": config.workers,
+            "address": config.address,
+            "chunks_found": len(stored),
+            "chunks_run": 0,
+            "status": "running",
+            "versions": _versions(config.backend),
+        }
         manifest["attempts"].append(attempt)
         chunks = {s.name: _chunk_entry(s, config.maps, stored.get(s.name)) for s in specs}
 
@@ -390,28 +443,46 @@ def run_sweep(config: SweepConfig, modules: ModuleSet, out_dir: str | os.PathLik
     return out
 
 
-def _store_chunk(out: Path, config: SweepConfig, spec: ChunkSpec, seeds: np.ndarray,
-                 result: ChunkResult, ident_hash: str) -> dict[str, Any]:
+def _store_chunk(
+    out: Path,
+    config: SweepConfig,
+    spec: ChunkSpec,
+    seeds: np.ndarray,
+    result: ChunkResult,
+    ident_hash: str,
+) -> dict[str, Any]:
     keys = _chunk_keys(config, spec, seeds)
     cols = result.columns
     for k in ("seed", "p_obstacle", "p_chase"):
         if not np.array_equal(cols[k], keys[k]):
-            raise RuntimeError(f"chunk {spec.name} came back with other {k} values than "
-                               f"were sent")
+            raise RuntimeError(f"chunk {spec.name} came back with other {k} values than were sent")
     n = len(keys["seed"])
     columns = dict(cols)
     columns.update(keys)
     columns["arbitrator"] = pa.array([spec.arbitrator] * n, type=pa.string())
-    meta = {"name": spec.name, "identity": ident_hash, "seconds": round(result.seconds, 4),
-            "host": result.host, "pid": result.pid, "finished": _now()}
-    storage.write_table_atomic(out / storage.CHUNKS / f"{spec.name}.parquet",
-                               storage.chunk_table(columns, meta))
+    meta = {
+        "name": spec.name,
+        "identity": ident_hash,
+        "seconds": round(result.seconds, 4),
+        "host": result.host,
+        "pid": result.pid,
+        "finished": _now(),
+    }
+    storage.write_table_atomic(
+        out / storage.CHUNKS / f"{spec.name}.parquet", storage.chunk_table(columns, meta)
+    )
     return meta
 
 
-def _new_manifest(previous: dict[str, Any] | None, config: SweepConfig, modules: ModuleSet,
-                  modules_path: str | os.PathLike[str] | None, identity: dict[str, Any],
-                  ident_hash: str, seeds: np.ndarray) -> dict[str, Any]:
+def _new_manifest(
+    previous: dict[str, Any] | None,
+    config: SweepConfig,
+    modules: ModuleSet,
+    modules_path: str | os.PathLike[str] | None,
+    identity: dict[str, Any],
+    ident_hash: str,
+    seeds: np.ndarray,
+) -> dict[str, Any]:
     from modarb.arbitration import get_arbitrator
 
     attempts = list(previous.get("attempts", [])) if previous else []
@@ -427,18 +498,33 @@ def _new_manifest(previous: dict[str, Any] | None, config: SweepConfig, modules:
         "config": config.to_dict(),
         "identity": identity,
         "identity_sha256": ident_hash,
-        "modules": {"path": None if modules_path is None else str(Path(modules_path).resolve()),
-                    "checksum": modules.checksum, "size": modules.size,
-                    "classes": list(modules.names)},
+        "modules": {
+            "path": None if modules_path is None else str(Path(modules_path).resolve()),
+            "checksum": modules.checksum,
+            "size": modules.size,
+            "classes": list(modules.names),
+        },
         "arbitrators": {a: {"tau": get_arbitrator(a).default_tau} for a in config.arbitrators},
-        "world": {"size": config.size, "p_prize": config.p_prize,
-                  "max_steps": config.max_steps, "start": "agent at the centre, predator "
-                  "at the upper-left corner (thesis Chapter 3 section 3)"},
-        "design": {"settings": config.n_settings, "maps_per_setting": config.maps,
-                   "trials": config.n_trials, "settings_per_chunk": config.settings_per_chunk,
-                   "paired": "every arbitrator plays the same seeds in each setting"},
-        "seeds": {"root": config.seed, "rule": SEED_RULE, "shape": list(seeds.shape),
-                  "sha256": hashlib.sha256(seeds.astype("<i8").tobytes()).hexdigest()},
+        "world": {
+            "size": config.size,
+            "p_prize": config.p_prize,
+            "max_steps": config.max_steps,
+            "start": "agent at the centre, predator "
+            "at the upper-left corner (thesis Chapter 3 section 3)",
+        },
+        "design": {
+            "settings": config.n_settings,
+            "maps_per_setting": config.maps,
+            "trials": config.n_trials,
+            "settings_per_chunk": config.settings_per_chunk,
+            "paired": "every arbitrator plays the same seeds in each setting",
+        },
+        "seeds": {
+            "root": config.seed,
+            "rule": SEED_RULE,
+            "shape": list(seeds.shape),
+            "sha256": hashlib.sha256(seeds.astype("<i8").tobytes()).hexdigest(),
+        },
         "versions": _versions(config.backend),
         "python_executable": sys.executable,
         "attempts": attempts,
@@ -452,19 +538,34 @@ def _timings(manifest: dict[str, Any]) -> dict[str, Any]:
     chunk_s = sum(c["seconds"] for c in done)
     wall = sum(a["seconds"] or 0.0 for a in manifest["attempts"])
     trials = sum(c["trials"] for c in done)
-    return {"chunk_seconds_total": round(chunk_s, 3), "wall_seconds_total": round(wall, 3),
-            "trials_done": trials,
-            "trials_per_chunk_second": round(trials / chunk_s, 1) if chunk_s > 0 else None}
+    return {
+        "chunk_seconds_total": round(chunk_s, 3),
+        "wall_seconds_total": round(wall, 3),
+        "trials_done": trials,
+        "trials_per_chunk_second": round(trials / chunk_s, 1) if chunk_s > 0 else None,
+    }
 
 
-def _report(progress: ProgressCallback | None, chunks: dict[str, dict[str, Any]],
-            trials_total: int, trials_run: int, resumed: int, t_start: float) -> None:
+def _report(
+    progress: ProgressCallback | None,
+    chunks: dict[str, dict[str, Any]],
+    trials_total: int,
+    trials_run: int,
+    resumed: int,
+    t_start: float,
+) -> None:
     if progress is None:
         return
     done = [c for c in chunks.values() if c["done"]]
     elapsed = time.time() - t_start
-    progress(SweepProgress(
-        chunks_done=len(done), chunks_total=len(chunks),
-        trials_done=sum(c["trials"] for c in done), trials_total=trials_total,
-        resumed_chunks=resumed, elapsed=elapsed,
-        trials_per_second=trials_run / elapsed if elapsed > 0 and trials_run else 0.0))
+    progress(
+        SweepProgress(
+            chunks_done=len(done),
+            chunks_total=len(chunks),
+            trials_done=sum(c["trials"] for c in done),
+            trials_total=trials_total,
+            resumed_chunks=resumed,
+            elapsed=elapsed,
+            trials_per_second=trials_run / elapsed if elapsed > 0 and trials_run else 0.0,
+        )
+    )

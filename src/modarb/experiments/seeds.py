@@ -15,8 +15,10 @@ import numpy as np
 from modarb.domain.config import check_int
 from modarb.domain.rng import MAX_SEED
 
-SEED_RULE = ("SeedSequence(entropy=root_seed, spawn_key=(i_obstacle, i_chase, map_index))"
-             ".generate_state(1, uint64)[0] >> 1")
+SEED_RULE = (
+    "SeedSequence(entropy=root_seed, spawn_key=(i_obstacle, i_chase, map_index))"
+    ".generate_state(1, uint64)[0] >> 1"
+)
 """How :func:`trial_seeds` derives a trial seed (recorded in each run's manifest)."""
 
 

@@ -19,12 +19,13 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import pyarrow as pa
 import pyarrow.parquet as pq
+
+from modarb._atomic import atomic_write
 
 MANIFEST = "manifest.json"
 CONFIG_TOML = "config.toml"
@@ -35,23 +36,25 @@ FORMAT = "modarb-sweep"
 FORMAT_VERSION = 1
 CHUNK_META_KEY = b"modarb.chunk"
 
-TRIAL_SCHEMA = pa.schema([
-    ("arbitrator", pa.string()),
-    ("p_obstacle", pa.float64()),
-    ("p_chase", pa.float64()),
-    ("map_index", pa.int64()),
-    ("seed", pa.int64()),
-    ("n_prizes", pa.int64()),
-    ("n_obstacles", pa.int64()),
-    ("success", pa.bool_()),
-    ("captured", pa.bool_()),
-    ("truncated", pa.bool_()),
-    ("steps", pa.int64()),
-    ("cum_reward", pa.float64()),
-    ("collected", pa.int64()),
-    ("perc_collected", pa.float64()),
-    ("obstacle_hits", pa.int64()),
-])
+TRIAL_SCHEMA = pa.schema(
+    [
+        ("arbitrator", pa.string()),
+        ("p_obstacle", pa.float64()),
+        ("p_chase", pa.float64()),
+        ("map_index", pa.int64()),
+        ("seed", pa.int64()),
+        ("n_prizes", pa.int64()),
+        ("n_obstacles", pa.int64()),
+        ("success", pa.bool_()),
+        ("captured", pa.bool_()),
+        ("truncated", pa.bool_()),
+        ("steps", pa.int64()),
+        ("cum_reward", pa.float64()),
+        ("collected", pa.int64()),
+        ("perc_collected", pa.float64()),
+        ("obstacle_hits", pa.int64()),
+    ]
+)
 """Columns of ``trials.parquet`` and of every chunk: the setting and map of a trial, its
 seed, and the engine's metrics (thesis Chapter 3 section 1; steps in agent moves,
 perc_collected in percent of the map's prizes)."""
@@ -59,30 +62,12 @@ perc_collected in percent of the map's prizes)."""
 
 def write_atomic(path: Path, data: bytes) -> None:
     """Write ``data`` to ``path`` through a temporary file and a rename."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    atomic_write(path, lambda fh: fh.write(data))
 
 
 def write_table_atomic(path: Path, table: pa.Table) -> None:
     """Write ``table`` as Parquet to ``path`` through a temporary file and a rename."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            pq.write_table(table, fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    atomic_write(path, lambda fh: pq.write_table(table, fh))
 
 
 def remove_temporaries(folder: Path) -> None:
@@ -133,8 +118,10 @@ def load_manifest(run_dir: str | os.PathLike[str]) -> dict[str, Any]:
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise ValueError(f"{str(path)!r} is not a modarb sweep manifest")
     if data.get("format_version") != FORMAT_VERSION:
-        raise ValueError(f"{str(path)!r} has format version {data.get('format_version')!r}; "
-                         f"this modarb reads version {FORMAT_VERSION}")
+        raise ValueError(
+            f"{str(path)!r} has format version {data.get('format_version')!r}; "
+            f"this modarb reads version {FORMAT_VERSION}"
+        )
     return data
 
 
@@ -149,8 +136,10 @@ def load_trials(run_dir: str | os.PathLike[str]) -> pa.Table:
     if manifest.get("status") != "complete":
         chunks = manifest.get("chunks", [])
         done = sum(1 for c in chunks if c.get("done"))
-        raise ValueError(f"run {str(run_dir)!r} is incomplete ({done} of {len(chunks)} "
-                         f"chunks); run the same sweep command again to finish it")
+        raise ValueError(
+            f"run {str(run_dir)!r} is incomplete ({done} of {len(chunks)} "
+            f"chunks); run the same sweep command again to finish it"
+        )
     table = pq.read_table(run_dir / TRIALS)
     if table.schema.remove_metadata() != TRIAL_SCHEMA:
         raise ValueError(f"{str(run_dir / TRIALS)!r} does not have the trial columns")

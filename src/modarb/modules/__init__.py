@@ -4,6 +4,17 @@ from modarb.modules.artifact import ModuleSet, ModulesFileError, load_modules, q
 from modarb.modules.classes import OBSTACLE, PREDATOR, PRIZE, THESIS_CLASSES, ModuleClass
 from modarb.modules.training import TrainConfig, train_class, train_modules
 
-__all__ = ["OBSTACLE", "PREDATOR", "PRIZE", "THESIS_CLASSES", "ModuleClass", "ModuleSet",
-           "ModulesFileError", "TrainConfig", "load_modules", "q_weights", "train_class",
-           "train_modules"]
+__all__ = [
+    "OBSTACLE",
+    "PREDATOR",
+    "PRIZE",
+    "THESIS_CLASSES",
+    "ModuleClass",
+    "ModuleSet",
+    "ModulesFileError",
+    "TrainConfig",
+    "load_modules",
+    "q_weights",
+    "train_class",
+    "train_modules",
+]

@@ -13,7 +13,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import tempfile
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,9 +20,10 @@ from typing import Any
 
 import numpy as np
 
+from modarb._atomic import atomic_write
 from modarb._version import __version__
 from modarb.domain.rules import N_ACTIONS
-from modarb.modules.classes import PLANES, ModuleClass
+from modarb.modules.classes import ModuleClass
 from modarb.modules.relstate import n_states
 from modarb.modules.training import TrainConfig
 
@@ -75,8 +75,10 @@ class ModuleSet:
                 raise ValueError(f"no Q table for module class {c.name!r}")
             t = np.ascontiguousarray(self.tables[c.name], dtype=np.float64)
             if t.shape != expected:
-                raise ValueError(f"Q table of {c.name!r} has shape {t.shape}, expected "
-                                 f"{expected} for size {self.config.size}")
+                raise ValueError(
+                    f"Q table of {c.name!r} has shape {t.shape}, expected "
+                    f"{expected} for size {self.config.size}"
+                )
             if not np.isfinite(t).all():
                 raise ValueError(f"Q table of {c.name!r} holds non-finite values")
             t.flags.writeable = False
@@ -117,14 +119,18 @@ class ModuleSet:
     def replace(self, other: ModuleSet, name: str, replaces: str) -> ModuleSet:
         """A copy where class ``replaces`` gives way to class ``name`` of ``other``."""
         if other.size != self.size:
-            raise ValueError(f"cannot combine modules trained at size {other.size} and "
-                             f"{self.size}")
+            raise ValueError(f"cannot combine modules trained at size {other.size} and {self.size}")
         new = other.by_name(name)
         classes = tuple(new if c.name == replaces else c for c in self.classes)
-        tables = {c.name: (other.tables[name] if c.name == name else self.tables[c.name])
-                  for c in classes}
-        return ModuleSet(classes=classes, tables=tables, config=self.config,
-                         train_seconds=dict(self.train_seconds))
+        tables = {
+            c.name: (other.tables[name] if c.name == name else self.tables[c.name]) for c in classes
+        }
+        return ModuleSet(
+            classes=classes,
+            tables=tables,
+            config=self.config,
+            train_seconds=dict(self.train_seconds),
+        )
 
     def metadata(self) -> dict[str, Any]:
         return {
@@ -149,16 +155,7 @@ class ModuleSet:
         meta["checksum"] = self.checksum
         arrays = {f"q/{n}": self.tables[n] for n in self.names}
         arrays["meta"] = np.frombuffer(json.dumps(meta, sort_keys=True).encode(), dtype=np.uint8)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                np.savez(fh, **arrays)
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
-        return path
+        return atomic_write(path, lambda fh: np.savez(fh, **arrays))  # type: ignore[arg-type]
 
 
 def _checksum(meta: dict[str, Any], tables: dict[str, np.ndarray], names: tuple[str, ...]) -> str:
@@ -205,8 +202,9 @@ def load_modules(path: str | os.PathLike[str]) -> ModuleSet:
         raise ModulesFileError(f"{where} is not a modarb modules file")
     version = meta.get("format_version")
     if version != FORMAT_VERSION:
-        raise ModulesFileError(f"{where} has format version {version!r}; this modarb reads "
-                               f"version {FORMAT_VERSION}")
+        raise ModulesFileError(
+            f"{where} has format version {version!r}; this modarb reads version {FORMAT_VERSION}"
+        )
     try:
         classes = tuple(ModuleClass.from_dict(d) for d in meta["classes"])
         config = TrainConfig(**meta["train"])
@@ -218,10 +216,15 @@ def load_modules(path: str | os.PathLike[str]) -> ModuleSet:
             raise ModulesFileError(f"{where}: table {name!r} has dtype {t.dtype}, expected float64")
     names = tuple(c.name for c in classes)
     if _checksum(meta, tables, names) != meta.get("checksum"):
-        raise ModulesFileError(f"{where} fails its checksum: the tables or metadata were "
-                               f"changed after it was written")
+        raise ModulesFileError(
+            f"{where} fails its checksum: the tables or metadata were changed after it was written"
+        )
     try:
-        return ModuleSet(classes=classes, tables=tables, config=config,
-                         train_seconds=dict(meta.get("train_seconds", {})))
+        return ModuleSet(
+            classes=classes,
+            tables=tables,
+            config=config,
+            train_seconds=dict(meta.get("train_seconds", {})),
+        )
     except ValueError as exc:
         raise ModulesFileError(f"{where}: {exc}") from None

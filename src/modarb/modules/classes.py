@@ -43,19 +43,24 @@ class ModuleClass:
     """For motion='chase': the chase probability used in training (thesis: 1.0)."""
 
     def __post_init__(self) -> None:
-        if not isinstance(self.name, str) or not self.name or not all(
-            ch.isalnum() or ch in "_-" for ch in self.name
+        if (
+            not isinstance(self.name, str)
+            or not self.name
+            or not all(ch.isalnum() or ch in "_-" for ch in self.name)
         ):
             raise ValueError(f"name must be a non-empty identifier, got {self.name!r}")
         if not math.isfinite(float(self.reward)):
             raise ValueError(f"reward of module class {self.name!r} must be finite")
         if not 0.0 <= float(self.gamma) < 1.0:
-            raise ValueError(f"gamma of module class {self.name!r} must be in [0, 1), "
-                             f"got {self.gamma}")
+            raise ValueError(
+                f"gamma of module class {self.name!r} must be in [0, 1), got {self.gamma}"
+            )
         for field, allowed in (("plane", PLANES), ("contact", CONTACTS), ("motion", MOTIONS)):
             if getattr(self, field) not in allowed:
-                raise ValueError(f"{field} of module class {self.name!r} must be one of "
-                                 f"{allowed}, got {getattr(self, field)!r}")
+                raise ValueError(
+                    f"{field} of module class {self.name!r} must be one of "
+                    f"{allowed}, got {getattr(self, field)!r}"
+                )
         if not 0.0 <= float(self.p_chase) <= 1.0:
             raise ValueError(f"p_chase of module class {self.name!r} must be in [0, 1]")
         object.__setattr__(self, "reward", float(self.reward))
@@ -71,14 +76,30 @@ class ModuleClass:
         return cls(**d)
 
 
-PRIZE = ModuleClass("prize", reward=10.0, gamma=0.7, plane="prize", contact="enter",
-                    terminal=True, motion="static")
+PRIZE = ModuleClass(
+    "prize", reward=10.0, gamma=0.7, plane="prize", contact="enter", terminal=True, motion="static"
+)
 """Collect one prize: +10 on entering its cell, the episode ends there (gamma 0.7)."""
-OBSTACLE = ModuleClass("obstacle", reward=-10.0, gamma=0.0, plane="obstacle", contact="enter",
-                       terminal=False, motion="static")
+OBSTACLE = ModuleClass(
+    "obstacle",
+    reward=-10.0,
+    gamma=0.0,
+    plane="obstacle",
+    contact="enter",
+    terminal=False,
+    motion="static",
+)
 """Avoid one obstacle: -10 for every step that ends on it; episodes run to their cap."""
-PREDATOR = ModuleClass("predator", reward=-100.0, gamma=0.1, plane="predator",
-                       contact="capture", terminal=True, motion="chase", p_chase=1.0)
+PREDATOR = ModuleClass(
+    "predator",
+    reward=-100.0,
+    gamma=0.1,
+    plane="predator",
+    contact="capture",
+    terminal=True,
+    motion="chase",
+    p_chase=1.0,
+)
 """Escape one predator that always chases: -100 on capture, which ends the episode."""
 
 THESIS_CLASSES = (PRIZE, OBSTACLE, PREDATOR)

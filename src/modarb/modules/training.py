@@ -73,11 +73,30 @@ def _epsilon_greedy(q: np.ndarray, s: int, eps: float, rng: np.ndarray) -> int:
 
 
 @njit(cache=True)
-def _episode(q: np.ndarray, trace: np.ndarray, trace_action: np.ndarray, visited: np.ndarray,
-             in_list: np.ndarray, m: int, ar: int, ac: int, orow: int, ocol: int,
-             reward: float, gamma: float, lam: float, capture: bool, terminal: bool,
-             chase: bool, p_chase: float, max_steps: int, eps: float, alpha: float,
-             rng: np.ndarray, scratch: np.ndarray) -> int:
+def _episode(
+    q: np.ndarray,
+    trace: np.ndarray,
+    trace_action: np.ndarray,
+    visited: np.ndarray,
+    in_list: np.ndarray,
+    m: int,
+    ar: int,
+    ac: int,
+    orow: int,
+    ocol: int,
+    reward: float,
+    gamma: float,
+    lam: float,
+    capture: bool,
+    terminal: bool,
+    chase: bool,
+    p_chase: float,
+    max_steps: int,
+    eps: float,
+    alpha: float,
+    rng: np.ndarray,
+    scratch: np.ndarray,
+) -> int:
     """One SARSA(lambda) episode with replacing traces; returns the steps taken."""
     s = state_index(orow - ar, ocol - ac, m)
     a = _epsilon_greedy(q, s, eps, rng)
@@ -132,9 +151,21 @@ def _episode(q: np.ndarray, trace: np.ndarray, trace_action: np.ndarray, visited
 
 
 @njit(cache=True)
-def train_table(m: int, reward: float, gamma: float, lam: float, capture: bool, terminal: bool,
-                chase: bool, p_chase: float, episodes: int, max_steps: int, global_schedule: bool,
-                rng: np.ndarray, progress: np.ndarray) -> np.ndarray:
+def train_table(
+    m: int,
+    reward: float,
+    gamma: float,
+    lam: float,
+    capture: bool,
+    terminal: bool,
+    chase: bool,
+    p_chase: float,
+    episodes: int,
+    max_steps: int,
+    global_schedule: bool,
+    rng: np.ndarray,
+    progress: np.ndarray,
+) -> np.ndarray:
     """Train one module class; returns its Q table ``float64[(2m-1)**2, 4]``.
 
     Placements where agent and object share a cell are skipped when contact there ends the
@@ -164,7 +195,7 @@ def train_table(m: int, reward: float, gamma: float, lam: float, capture: bool, 
     k = 0
     order = np.arange(n_place)
     if global_schedule:
-        for ep in range(episodes):
+        for _round in range(episodes):
             # A fresh random order of placements every round, so no part of the grid is
             # systematically trained last (with the smallest learning rate).
             for i in range(n_place - 1, 0, -1):
@@ -173,20 +204,60 @@ def train_table(m: int, reward: float, gamma: float, lam: float, capture: bool, 
             for pi in range(n_place):
                 p = order[pi]
                 frac = 1.0 - k / total
-                progress[1] += _episode(q, trace, trace_action, visited, in_list, m,
-                                        placements[p, 0], placements[p, 1], placements[p, 2],
-                                        placements[p, 3], reward, gamma, lam, capture, terminal,
-                                        chase, p_chase, max_steps, frac, frac, rng, scratch)
+                progress[1] += _episode(
+                    q,
+                    trace,
+                    trace_action,
+                    visited,
+                    in_list,
+                    m,
+                    placements[p, 0],
+                    placements[p, 1],
+                    placements[p, 2],
+                    placements[p, 3],
+                    reward,
+                    gamma,
+                    lam,
+                    capture,
+                    terminal,
+                    chase,
+                    p_chase,
+                    max_steps,
+                    frac,
+                    frac,
+                    rng,
+                    scratch,
+                )
                 k += 1
                 progress[0] = k
     else:
         for p in range(n_place):
             for ep in range(episodes):
                 frac = 1.0 - ep / episodes
-                progress[1] += _episode(q, trace, trace_action, visited, in_list, m,
-                                        placements[p, 0], placements[p, 1], placements[p, 2],
-                                        placements[p, 3], reward, gamma, lam, capture, terminal,
-                                        chase, p_chase, max_steps, frac, frac, rng, scratch)
+                progress[1] += _episode(
+                    q,
+                    trace,
+                    trace_action,
+                    visited,
+                    in_list,
+                    m,
+                    placements[p, 0],
+                    placements[p, 1],
+                    placements[p, 2],
+                    placements[p, 3],
+                    reward,
+                    gamma,
+                    lam,
+                    capture,
+                    terminal,
+                    chase,
+                    p_chase,
+                    max_steps,
+                    frac,
+                    frac,
+                    rng,
+                    scratch,
+                )
                 k += 1
                 progress[0] = k
     return q
@@ -196,14 +267,29 @@ def train_class(cls: ModuleClass, config: TrainConfig, class_index: int = 0) -> 
     """Train one module class under ``config``; returns its Q table."""
     rng = new_rng(config.seed + class_index, STREAM_TRAIN)
     progress = np.zeros(2, dtype=np.int64)
-    return train_table(config.size, cls.reward, cls.gamma, config.lam, cls.contact == "capture",
-                       cls.terminal, cls.motion == "chase", cls.p_chase, config.episodes,
-                       config.max_episode_steps, config.schedule == "global", rng, progress)
+    return train_table(
+        config.size,
+        cls.reward,
+        cls.gamma,
+        config.lam,
+        cls.contact == "capture",
+        cls.terminal,
+        cls.motion == "chase",
+        cls.p_chase,
+        config.episodes,
+        config.max_episode_steps,
+        config.schedule == "global",
+        rng,
+        progress,
+    )
 
 
-def train_modules(classes: tuple[ModuleClass, ...] | list[ModuleClass] = THESIS_CLASSES,
-                  config: TrainConfig | None = None,
-                  on_class: Callable[[str, float], None] | None = None, **options: Any):
+def train_modules(
+    classes: tuple[ModuleClass, ...] | list[ModuleClass] = THESIS_CLASSES,
+    config: TrainConfig | None = None,
+    on_class: Callable[[str, float], None] | None = None,
+    **options: Any,
+):
     """Train every class and return a :class:`~modarb.modules.artifact.ModuleSet`.
 
     ``options`` are :class:`TrainConfig` fields (``size``, ``episodes``, ``lam``,
@@ -229,5 +315,4 @@ def train_modules(classes: tuple[ModuleClass, ...] | list[ModuleClass] = THESIS_
         if on_class is not None:
             on_class(cls.name, seconds[cls.name])
     assert all(t.shape == (n_states(config.size), N_ACTIONS) for t in tables.values())
-    return ModuleSet(classes=classes, tables=tables, config=config,
-                     train_seconds=seconds)
+    return ModuleSet(classes=classes, tables=tables, config=config, train_seconds=seconds)
