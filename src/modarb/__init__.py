@@ -5,12 +5,17 @@ Train module classes once (:func:`train_modules`), load them from a safe file
 many trials in compiled code with :func:`modarb.engine.run_trials`.
 """
 
-from modarb._version import __version__
-from modarb.arbitration import ARBITRATORS
-from modarb.arbitration.agent import ModularAgent
-from modarb.domain import Map, WorldConfig, draw_map, parse_layout
-from modarb.env import PredatorPrizeEnv, PredatorPrizeMOEnv, register_envs
-from modarb.modules import (
+from modarb import _jitcache
+
+_previous_cache = _jitcache.use_code_keyed_cache()
+
+import modarb.engine  # noqa: E402, F401  (declare every compiled function under the cache)
+from modarb._version import __version__  # noqa: E402
+from modarb.arbitration import ARBITRATORS  # noqa: E402
+from modarb.arbitration.agent import ModularAgent  # noqa: E402
+from modarb.domain import Map, WorldConfig, draw_map, parse_layout  # noqa: E402
+from modarb.env import PredatorPrizeEnv, PredatorPrizeMOEnv, register_envs  # noqa: E402
+from modarb.modules import (  # noqa: E402
     ModuleClass,
     ModuleSet,
     ModulesFileError,
@@ -19,6 +24,7 @@ from modarb.modules import (
     train_modules,
 )
 
+_jitcache.restore(_previous_cache)
 register_envs()
 
 __all__ = [

@@ -25,13 +25,13 @@ from collections.abc import Callable
 from contextlib import ExitStack, suppress
 from dataclasses import dataclass
 from datetime import UTC, datetime
-from functools import cache
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pyarrow as pa
 
+from modarb._jitcache import COMPILED_PACKAGES, code_fingerprint
 from modarb._version import __version__
 from modarb.experiments import storage
 from modarb.experiments.backends import ChunkResult, ChunkTask, LocalBackend, RayBackend
@@ -133,23 +133,6 @@ def _versions(backend: str) -> dict[str, str]:
     return v
 
 
-RESULT_PACKAGES = ("domain", "modules", "arbitration", "engine")
-"""Subpackages of modarb whose code decides a trial's outcome."""
-
-
-@cache
-def code_fingerprint() -> str:
-    """SHA-256 over the source of :data:`RESULT_PACKAGES`: a run resumes only under the
-    code it started with, so no table mixes chunks from two versions of the rules."""
-    root = Path(__file__).resolve().parents[1]
-    h = hashlib.sha256()
-    for pkg in RESULT_PACKAGES:
-        for path in sorted((root / pkg).rglob("*.py")):
-            h.update(path.relative_to(root).as_posix().encode())
-            h.update(path.read_bytes())
-    return h.hexdigest()
-
-
 def _identity(config: SweepConfig, modules: ModuleSet) -> dict[str, Any]:
     return {
         "config": config.identity(),
@@ -185,7 +168,7 @@ def _differences(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
         )
     elif old.get("code_sha256") != new["code_sha256"]:
         out.append(
-            f"modarb code of {', '.join(RESULT_PACKAGES)} (run: "
+            f"modarb code of {', '.join(COMPILED_PACKAGES)} (run: "
             f"{str(old.get('code_sha256'))[:12]}, now: {new['code_sha256'][:12]})"
         )
     return out

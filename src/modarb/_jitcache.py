@@ -1,0 +1,73 @@
+"""Where numba caches modarb's compiled core, keyed by the code that is compiled.
+
+numba's on-disk cache checks the file that defines a function, not the files of the
+functions it inlines: after an edit to, say, ``domain/rules.py``, a cached engine in
+``engine/rollout.py`` would still run the old rules. modarb therefore keeps its cache in a
+folder named after :func:`code_fingerprint`, a hash of the source of every compiled
+subpackage, so a changed rule can never meet a stale compiled caller. The folder lives under
+``$NUMBA_CACHE_DIR`` when that is set, else under ``$XDG_CACHE_HOME/modarb`` (``~/.cache``).
+Only modarb's own functions are affected: numba's setting is restored after they are
+declared.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import sys
+from functools import cache
+from pathlib import Path
+
+COMPILED_PACKAGES = ("domain", "modules", "arbitration", "engine")
+"""Subpackages of modarb whose code is compiled and decides a trial's outcome."""
+
+
+@cache
+def code_fingerprint() -> str:
+    """SHA-256 over the source of :data:`COMPILED_PACKAGES` (paths and contents)."""
+    root = Path(__file__).resolve().parent
+    h = hashlib.sha256()
+    for pkg in COMPILED_PACKAGES:
+        for path in sorted((root / pkg).rglob("*.py")):
+            h.update(path.relative_to(root).as_posix().encode())
+            h.update(path.read_bytes())
+    return h.hexdigest()
+
+
+def cache_dir() -> Path:
+    """The cache folder for this code, numba and Python."""
+    import numba
+
+    base = os.environ.get("NUMBA_CACHE_DIR")
+    if base:
+        root = Path(base)
+    else:
+        root = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "modarb"
+    tag = (
+        f"{code_fingerprint()[:16]}-numba{numba.__version__}-py{sys.version_info[0]}"
+        f"{sys.version_info[1]}"
+    )
+    return root / tag
+
+
+def use_code_keyed_cache() -> tuple[str, str]:
+    """Point numba's cache at :func:`cache_dir` and return the previous setting, to be given
+    back to :func:`restore` once modarb's compiled functions are declared. When the folder
+    cannot be created, numba's own default is kept."""
+    import numba.core.config as config
+
+    previous = (config.CACHE_DIR, os.environ.get("NUMBA_CACHE_DIR", ""))
+    try:
+        path = cache_dir()
+        path.mkdir(parents=True, exist_ok=True)
+        if os.access(path, os.W_OK):
+            config.CACHE_DIR = str(path)
+    except OSError:
+        pass
+    return previous
+
+
+def restore(previous: tuple[str, str]) -> None:
+    import numba.core.config as config
+
+    config.CACHE_DIR = previous[0]
