@@ -192,74 +192,48 @@ def train_table(
             placements[n_place, 3] = obj_cell % m
             n_place += 1
     total = episodes * n_place
-    k = 0
     order = np.arange(n_place)
-    if global_schedule:
-        for _round in range(episodes):
-            # A fresh random order of placements every round, so no part of the grid is
-            # systematically trained last (with the smallest learning rate).
-            for i in range(n_place - 1, 0, -1):
-                j = randint(rng, i + 1)
-                order[i], order[j] = order[j], order[i]
-            for pi in range(n_place):
-                p = order[pi]
-                frac = 1.0 - k / total
-                progress[1] += _episode(
-                    q,
-                    trace,
-                    trace_action,
-                    visited,
-                    in_list,
-                    m,
-                    placements[p, 0],
-                    placements[p, 1],
-                    placements[p, 2],
-                    placements[p, 3],
-                    reward,
-                    gamma,
-                    lam,
-                    capture,
-                    terminal,
-                    chase,
-                    p_chase,
-                    max_steps,
-                    frac,
-                    frac,
-                    rng,
-                    scratch,
-                )
-                k += 1
-                progress[0] = k
-    else:
-        for p in range(n_place):
-            for ep in range(episodes):
-                frac = 1.0 - ep / episodes
-                progress[1] += _episode(
-                    q,
-                    trace,
-                    trace_action,
-                    visited,
-                    in_list,
-                    m,
-                    placements[p, 0],
-                    placements[p, 1],
-                    placements[p, 2],
-                    placements[p, 3],
-                    reward,
-                    gamma,
-                    lam,
-                    capture,
-                    terminal,
-                    chase,
-                    p_chase,
-                    max_steps,
-                    frac,
-                    frac,
-                    rng,
-                    scratch,
-                )
-                k += 1
-                progress[0] = k
+    for k in range(total):
+        if global_schedule:
+            # Rounds of one episode per placement; a fresh random order of placements every
+            # round, so no part of the grid is systematically trained last (with the smallest
+            # learning rate). The counter of eqs. 9-10 runs over the whole training.
+            pi = k % n_place
+            if pi == 0:
+                for i in range(n_place - 1, 0, -1):
+                    j = randint(rng, i + 1)
+                    order[i], order[j] = order[j], order[i]
+            p = order[pi]
+            frac = 1.0 - k / total
+        else:
+            # Algorithm 1's loops literally: every placement in turn, the counter restarting.
+            p = k // episodes
+            frac = 1.0 - (k % episodes) / episodes
+        progress[1] += _episode(
+            q,
+            trace,
+            trace_action,
+            visited,
+            in_list,
+            m,
+            placements[p, 0],
+            placements[p, 1],
+            placements[p, 2],
+            placements[p, 3],
+            reward,
+            gamma,
+            lam,
+            capture,
+            terminal,
+            chase,
+            p_chase,
+            max_steps,
+            frac,
+            frac,
+            rng,
+            scratch,
+        )
+        progress[0] = k + 1
     return q
 
 
