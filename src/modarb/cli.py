@@ -236,8 +236,7 @@ def bench(
     repeats: Annotated[int, typer.Option("--repeats", help="Timed runs per figure.")] = 3,
     maps: Annotated[int, typer.Option("--maps", help="Maps per setting.")] = 300,
 ) -> None:
-    """Measure the engine: agent-steps/s per arbitrator, the full thesis experiment, and the
-    cost per step against the number of objects."""
+    """Measure the engine: agent-steps/s per arbitrator, the thesis experiment's wall time and the cost per step against the number of objects."""  # noqa: E501
     import json
 
     from modarb.engine.bench import run_benchmark

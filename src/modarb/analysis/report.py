@@ -338,7 +338,7 @@ def _values(run: Run, summary: pa.Table) -> list:
     blocks: list = [
         _Heading(2, "The thesis's numbers beside ours"),
         _Para(
-            "Chapter 3, 3 states these results for Module Combination. 'ours' is our "
+            "Chapter 3, section 3 states these results for Module Combination. 'ours' is our "
             "estimate with its 95% interval (Wilson for a rate, Student t for a mean); n "
             "counts the trials behind it (all trials, the successful ones, or the failed "
             "ones). An exact number agrees when it lies inside our interval; 'at least' "
@@ -478,7 +478,7 @@ def build_report(run: Run, extra: dict[str, Any] | None = None) -> list:
     blocks: list = [
         _Heading(1, TITLE),
         _Para(
-            f"Run {run.path.name}: {run.trials.num_rows} trials of "
+            f"Run folder `{run.path.name}`: {run.trials.num_rows} trials of "
             f"{', '.join(display_name(a) for a in run.arbitrators)}. The thesis's stated "
             f"numbers are at (p_obstacle, p_chase) = {thesis_settings}."
         ),

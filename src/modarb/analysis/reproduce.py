@@ -124,10 +124,17 @@ def reproduce(
         f"{config.maps} maps = {config.n_trials} trials into {run_dir}"
     )
 
+    from modarb.engine import warm_up
+
+    for arb in config.arbitrators:
+        say(f"engine: compiling for {arb} (first run only; numba caches it on disk) ...")
+        seconds = warm_up(modules, arb, config.world)
+        say(f"engine: {arb} ready in {seconds:.1f} s")
+
     def sweep_progress(p) -> None:
         say(
             f"sweep: {p.chunks_done}/{p.chunks_total} chunks, {p.trials_done}/"
-            f"{p.trials_total} trials, {p.elapsed:.1f} s"
+            f"{p.trials_total} trials, {p.elapsed:.1f} s, {p.trials_per_second:,.0f} trials/s"
         )
 
     t0 = time.perf_counter()

@@ -1,5 +1,5 @@
 """Compiled batched rollouts over many trials."""
 
-from modarb.engine.rollout import TrialResults, plan, record_trial, run_trials
+from modarb.engine.rollout import TrialResults, plan, record_trial, run_trials, warm_up
 
-__all__ = ["TrialResults", "plan", "record_trial", "run_trials"]
+__all__ = ["TrialResults", "plan", "record_trial", "run_trials", "warm_up"]

@@ -69,7 +69,8 @@ def run_benchmark(
             run_trials(modules, arb, seeds, po, pc)
         full.append(time.perf_counter() - t0)
     full_s = statistics.median(full)
-    log(f"  full thesis experiment ({3 * len(seeds)} trials): {full_s:.3f} s")
+    label = "full thesis experiment" if maps == 300 else f"experiment at {maps} maps per setting"
+    log(f"  {label} (3 x 121 x {maps} = {3 * len(seeds)} trials): {full_s:.3f} s")
 
     per_object: dict[str, dict[str, float]] = {}
     log(

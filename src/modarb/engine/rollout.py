@@ -534,3 +534,16 @@ def record_trial(
         True,
     )
     return rec[: out_i[I_STEPS]].copy()
+
+
+def warm_up(
+    modules: ModuleSet, arbitrator: str, world: WorldConfig | None = None, tau: float | None = None
+) -> float:
+    """Compile (or load from numba's disk cache) the engine for ``arbitrator`` by playing one
+    short trial; returns the seconds it took. Long-running callers use it to say that they
+    are compiling, and so that worker processes find the compiled engine on disk."""
+    import time
+
+    t0 = time.perf_counter()
+    run_trials(modules, arbitrator, np.zeros(1, dtype=np.int64), world=world, tau=tau)
+    return time.perf_counter() - t0

@@ -176,6 +176,9 @@ def load_modules(path: str | os.PathLike[str]) -> ModuleSet:
         raise ModulesFileError(f"{where} does not exist")
     if not p.is_file():
         raise ModulesFileError(f"{where} is not a file")
+    with open(p, "rb") as fh:
+        if fh.read(4) != b"PK\x03\x04":
+            raise ModulesFileError(f"{where} is not an .npz archive (not a modules file)")
     try:
         with np.load(p, allow_pickle=False) as npz:
             files = set(npz.files)
