@@ -53,6 +53,11 @@ def unique_greedy(q: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(np.where(ties == 1, q.argmax(axis=1), -1).astype(np.int64))
 
 
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a.flags.writeable = False
+    return a
+
+
 @dataclass(frozen=True)
 class ModuleSet:
     """Trained module classes: each class's Q table and its precomputed weights."""
@@ -84,18 +89,11 @@ class ModuleSet:
             t.flags.writeable = False
             tables[c.name] = t
         object.__setattr__(self, "tables", tables)
-        ws = {}
-        for name, t in tables.items():
-            w = q_weights(t)
-            w.flags.writeable = False
-            ws[name] = w
-        object.__setattr__(self, "weights", ws)
-        gs = {}
-        for name, t in tables.items():
-            g = unique_greedy(t)
-            g.flags.writeable = False
-            gs[name] = g
-        object.__setattr__(self, "greedy", gs)
+        # Derived per-state data, computed once here (never stored in files).
+        object.__setattr__(self, "weights", {n: _frozen(q_weights(t)) for n, t in tables.items()})
+        object.__setattr__(
+            self, "greedy", {n: _frozen(unique_greedy(t)) for n, t in tables.items()}
+        )
 
     @property
     def size(self) -> int:
