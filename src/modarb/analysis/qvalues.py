@@ -42,7 +42,10 @@ def plot_qvalues(modules: ModuleSet, out: str | os.PathLike[str]) -> Path:
                 grid_w[i, j] = w[s]
                 row = q[s]
                 best = np.flatnonzero(row == row.max())
-                if len(best) == 4 or (dr == 0 and dc == 0 and cls.terminal):
+                # Near-flat rows (weight under 1 % of the class's largest) have no greedy action
+                # worth drawing: their arrows would only show noise.
+                flat = w[s] < 0.01 * w.max()
+                if flat or len(best) == 4 or (dr == 0 and dc == 0 and cls.terminal):
                     ax_g.plot(dc, dr, ".", color="0.6", ms=3)
                     continue
                 for a in best:
@@ -61,7 +64,8 @@ def plot_qvalues(modules: ModuleSet, out: str | os.PathLike[str]) -> Path:
         ax_g.set_ylim(m, -m)
         ax_g.set_aspect("equal")
         ax_g.set_title(
-            f"{cls.name}: greedy action by object offset\n(agent at the red square; dot: all tied)"
+            f"{cls.name}: greedy action by object offset\n"
+            "(agent: red square; dot: flat Q row, weight < 1% of max)"
         )
         ax_g.set_xlabel("object column - agent column")
         ax_g.set_ylabel("object row - agent row")
