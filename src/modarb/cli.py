@@ -300,6 +300,14 @@ def reproduce(
         ),
     ] = None,
     seed: Annotated[int, typer.Option("--seed", help="Root seed of the sweep's maps.")] = 0,
+    train_seed: Annotated[
+        int,
+        typer.Option(
+            "--train-seed",
+            help="Seed of module training (results vary between training seeds; "
+            "see docs/modules.md).",
+        ),
+    ] = 0,
     p_obstacle: Annotated[
         str | None,
         typer.Option("--p-obstacle", hidden=True, help="Override the p_obstacle grid (for tests)."),
@@ -327,6 +335,7 @@ def reproduce(
             progress=lambda line: typer.echo(line, err=True),
             p_obstacle=p_obstacle,
             p_chase=p_chase,
+            train_seed=train_seed,
         )
     except ValueError as exc:
         _fail(str(exc))

@@ -6,7 +6,7 @@ from typer.testing import CliRunner
 
 from modarb.analysis.reproduce import reproduce
 from modarb.cli import app
-from modarb.modules import train_modules
+from modarb.modules import load_modules, train_modules
 
 runner = CliRunner()
 TINY = ["--maps", "3", "--p-obstacle", "0,0.5", "--p-chase", "0.5,1.0"]
@@ -84,3 +84,14 @@ def test_other_modules_are_retrained_unless_a_run_uses_them(tmp_path):
     result = reproduce(out, maps=1, p_obstacle="0.5", p_chase="1.0", progress=lines.append)
     assert not result.modules_reused and any("retraining" in line for line in lines)
     assert result.headline.num_rows == 3
+
+
+def test_train_seed_is_used_and_changes_the_modules(tmp_path):
+    a = reproduce(tmp_path / "a", maps=1, p_obstacle="0.5", p_chase="1.0", train_seed=1)
+    b = reproduce(tmp_path / "b", maps=1, p_obstacle="0.5", p_chase="1.0")
+    ma, mb = load_modules(a.modules_path), load_modules(b.modules_path)
+    assert ma.config.seed == 1 and mb.config.seed == 0
+    assert ma.checksum != mb.checksum
+    # Asking the first folder for another training seed retrains only while no run uses it.
+    with pytest.raises(ValueError, match="other training options"):
+        reproduce(tmp_path / "a", maps=1, p_obstacle="0.5", p_chase="1.0", train_seed=2)

@@ -52,11 +52,12 @@ class ReproduceResult:
     """Per arbitrator over all settings (see :func:`modarb.analysis.summary.headline`)."""
 
 
-def _modules(path: Path, run_dir: Path, say: Progress):
-    """Reuse ``path`` when it matches the default training, else train (and save)."""
+def _modules(path: Path, run_dir: Path, say: Progress, train_seed: int = 0):
+    """Reuse ``path`` when it matches the default training (with ``train_seed``), else train
+    (and save)."""
     from modarb.modules import THESIS_CLASSES, TrainConfig, load_modules, train_modules
 
-    wanted = TrainConfig()
+    wanted = TrainConfig(seed=train_seed)
     if path.exists():
         found = load_modules(path)  # ValueError (ModulesFileError) if it fails its checksum
         same_classes = tuple(found.classes) == tuple(THESIS_CLASSES)
@@ -92,6 +93,7 @@ def reproduce(
     progress: Progress | None = None,
     p_obstacle: Any = None,
     p_chase: Any = None,
+    train_seed: int = 0,
 ) -> ReproduceResult:
     """Train (or reuse) the modules, run the thesis sweep, then summarize, draw and report.
 
@@ -117,7 +119,7 @@ def reproduce(
     out.mkdir(parents=True, exist_ok=True)
     modules_path = out / "modules.npz"
     run_dir = out / "run"
-    modules, reused, train_seconds = _modules(modules_path, run_dir, say)
+    modules, reused, train_seconds = _modules(modules_path, run_dir, say, train_seed)
 
     say(
         f"sweep: {len(config.arbitrators)} arbitrators x {config.n_settings} settings x "
