@@ -120,3 +120,15 @@ def test_console_entry_point_in_a_subprocess():
         [sys.executable, "-c", code, "show", "--p-chase", "2"], capture_output=True, text=True
     )
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "p_chase" in bad.stderr
+
+
+def test_train_errors_name_the_option(tmp_path):
+    from typer.testing import CliRunner
+
+    from modarb.cli import app
+
+    for args, flag in ((["--episodes", "0"], "--episodes"), (["--lambda", "2"], "--lambda")):
+        res = CliRunner().invoke(app, ["train", "--out", str(tmp_path / "m.npz"), *args])
+        assert res.exit_code == 2
+        assert f"error: {flag}:" in res.output
+        assert not (tmp_path / "m.npz").exists()

@@ -193,7 +193,7 @@ def train(
             seed=seed,
         )
     except ValueError as exc:
-        _fail(str(exc))
+        _fail(_with_flag(str(exc), _TRAIN_FLAGS))
     _check_writable(out)
     typer.echo(
         f"training 3 module classes on a {size} x {size} world, {episodes} episodes "
@@ -258,6 +258,24 @@ def bench(
     result = run_benchmark(ms, repeats=repeats, maps=maps, log=say)
     if json_out:
         typer.echo(json.dumps(result, indent=2))
+
+
+_TRAIN_FLAGS = {
+    "size": "--size",
+    "episodes": "--episodes",
+    "lam": "--lambda",
+    "max_episode_steps": "--max-episode-steps",
+    "schedule": "--schedule",
+    "seed": "--seed",
+}
+
+
+def _with_flag(message: str, flags: dict[str, str]) -> str:
+    """Prefix a library message that starts with a field name with the option that set it."""
+    for field, flag in flags.items():
+        if message.startswith(f"{field} ") or message.startswith(f"{field}:"):
+            return f"{flag}: {message}"
+    return message
 
 
 def _check_writable(path: Path) -> None:
