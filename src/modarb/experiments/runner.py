@@ -360,6 +360,14 @@ def run_sweep(
                 time.time(),
             )
             return out
+        if missing:
+            # Compile each arbitrator's engine here first, so worker processes on this machine
+            # load it from numba's disk cache instead of compiling it side by side (numba's
+            # cache index is not safe against concurrent writers of different specialisations).
+            from modarb.engine import warm_up
+
+            for arb in dict.fromkeys(s.arbitrator for s in missing):
+                warm_up(modules, arb, config.world)
         try:
             backend = stack.enter_context(_open_backend(config, modules)) if missing else None
         except BaseException:
