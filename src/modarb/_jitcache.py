@@ -57,13 +57,13 @@ def use_code_keyed_cache() -> tuple[str, str]:
     import numba.core.config as config
 
     previous = (config.CACHE_DIR, os.environ.get("NUMBA_CACHE_DIR", ""))
+    path = cache_dir()
     try:
-        path = cache_dir()
         path.mkdir(parents=True, exist_ok=True)
-        if os.access(path, os.W_OK):
-            config.CACHE_DIR = str(path)
     except OSError:
-        pass
+        return previous  # e.g. a read-only home: numba then caches beside the sources
+    if os.access(path, os.W_OK):
+        config.CACHE_DIR = str(path)
     return previous
 
 
