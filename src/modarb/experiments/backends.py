@@ -187,6 +187,9 @@ class LocalBackend:
                 p.terminate()
         for p in procs:
             p.join(timeout=5)
+        # Let the pool's management thread see the stopped workers and finish now; left
+        # running, it races the interpreter's exit hook over the pool's wake-up pipe.
+        pool.shutdown(wait=True)
 
     def run(self, tasks: Iterable[ChunkTask]) -> Iterator[ChunkResult]:
         if self._pool is None:
