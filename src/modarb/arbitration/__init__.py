@@ -8,7 +8,9 @@ Each arbitrator is one file with the same four members:
     :class:`~modarb.arbitration.agent.ModularAgent` uses it.
 ``prepare(...)`` and ``decide(...)``
     the same decision for the rollout engine, with the static obstacles' share precomputed
-    per agent cell of a map. The engine's tests check both paths step for step.
+    per agent cell of a map. ``decide`` receives ``tabs``, the nine arrays
+    ``(q, w, g)`` of the obstacle, predator and prize classes in that order: Q table,
+    weights and unique greedy actions. The engine's tests check both paths step for step.
 ``DEFAULT_TAU``, ``SUMMARY``
     the default temperature (0 = greedy) and a one-line description.
 

@@ -67,16 +67,8 @@ def decide(
     field: np.ndarray,
     slot: np.ndarray,
     count: int,
-    q_obs: np.ndarray,
-    w_obs: np.ndarray,
-    g_obs: np.ndarray,
-    q_pred: np.ndarray,
-    w_pred: np.ndarray,
-    g_pred: np.ndarray,
+    tabs: tuple,
     pred_row: int,
-    q_prize: np.ndarray,
-    w_prize: np.ndarray,
-    g_prize: np.ndarray,
     prize_rows: np.ndarray,
     n_prize: int,
     tau: float,
@@ -84,6 +76,7 @@ def decide(
     buf: np.ndarray,
 ) -> int:
     """The decision of :func:`choose`, from the agent cell's precomputed ``field``."""
+    _, _, _, q_pred, _, _, q_prize, _, _ = tabs
     for a in range(4):
         buf[a] = field[a] + q_pred[pred_row, a]
     for i in range(n_prize):

@@ -66,16 +66,8 @@ def decide(
     field: np.ndarray,
     slot: np.ndarray,
     count: int,
-    q_obs: np.ndarray,
-    w_obs: np.ndarray,
-    g_obs: np.ndarray,
-    q_pred: np.ndarray,
-    w_pred: np.ndarray,
-    g_pred: np.ndarray,
+    tabs: tuple,
     pred_row: int,
-    q_prize: np.ndarray,
-    w_prize: np.ndarray,
-    g_prize: np.ndarray,
     prize_rows: np.ndarray,
     n_prize: int,
     tau: float,
@@ -83,6 +75,7 @@ def decide(
     buf: np.ndarray,
 ) -> int:
     """The decision of :func:`choose`, from the agent cell's precomputed obstacle winners."""
+    q_obs, _, g_obs, q_pred, w_pred, g_pred, q_prize, w_prize, g_prize = tabs
     best = field[0]
     wp = w_pred[pred_row]
     if wp > best:

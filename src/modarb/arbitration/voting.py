@@ -69,16 +69,8 @@ def decide(
     field: np.ndarray,
     slot: np.ndarray,
     count: int,
-    q_obs: np.ndarray,
-    w_obs: np.ndarray,
-    g_obs: np.ndarray,
-    q_pred: np.ndarray,
-    w_pred: np.ndarray,
-    g_pred: np.ndarray,
+    tabs: tuple,
     pred_row: int,
-    q_prize: np.ndarray,
-    w_prize: np.ndarray,
-    g_prize: np.ndarray,
     prize_rows: np.ndarray,
     n_prize: int,
     tau: float,
@@ -86,6 +78,7 @@ def decide(
     buf: np.ndarray,
 ) -> int:
     """The decision of :func:`choose`, from the agent cell's precomputed obstacle voters."""
+    q_obs, w_obs, g_obs, q_pred, w_pred, g_pred, q_prize, w_prize, g_prize = tabs
     for a in range(4):
         buf[a] = 0.0
     for j in range(count):

@@ -72,69 +72,15 @@ def _prepare(kind: int, q_obs, w_obs, obs_rows, field, slot) -> int:
 def _decide(
     kind: int, field, slot, count, tabs, pred_row, prize_rows, n_prize, tau, rng, buf
 ) -> int:
-    q_obs, w_obs, g_obs, q_pred, w_pred, g_pred, q_prize, w_prize, g_prize = tabs
     if kind == 0:
         return combination.decide(
-            field,
-            slot,
-            count,
-            q_obs,
-            w_obs,
-            g_obs,
-            q_pred,
-            w_pred,
-            g_pred,
-            pred_row,
-            q_prize,
-            w_prize,
-            g_prize,
-            prize_rows,
-            n_prize,
-            tau,
-            rng,
-            buf,
+            field, slot, count, tabs, pred_row, prize_rows, n_prize, tau, rng, buf
         )
     if kind == 1:
         return selection.decide(
-            field,
-            slot,
-            count,
-            q_obs,
-            w_obs,
-            g_obs,
-            q_pred,
-            w_pred,
-            g_pred,
-            pred_row,
-            q_prize,
-            w_prize,
-            g_prize,
-            prize_rows,
-            n_prize,
-            tau,
-            rng,
-            buf,
+            field, slot, count, tabs, pred_row, prize_rows, n_prize, tau, rng, buf
         )
-    return voting.decide(
-        field,
-        slot,
-        count,
-        q_obs,
-        w_obs,
-        g_obs,
-        q_pred,
-        w_pred,
-        g_pred,
-        pred_row,
-        q_prize,
-        w_prize,
-        g_prize,
-        prize_rows,
-        n_prize,
-        tau,
-        rng,
-        buf,
-    )
+    return voting.decide(field, slot, count, tabs, pred_row, prize_rows, n_prize, tau, rng, buf)
 
 
 @njit(cache=True)
