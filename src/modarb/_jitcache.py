@@ -56,18 +56,18 @@ def use_code_keyed_cache() -> tuple[str, str]:
     cannot be created, numba's own default is kept."""
     import numba.core.config as config
 
-    previous = (config.CACHE_DIR, os.environ.get("NUMBA_CACHE_DIR", ""))
+    previous = (config.CACHE_DIR, os.environ.get("NUMBA_CACHE_DIR", ""))  # type: ignore[attr-defined]
     path = cache_dir()
     try:
         path.mkdir(parents=True, exist_ok=True)
     except OSError:
         return previous  # e.g. a read-only home: numba then caches beside the sources
     if os.access(path, os.W_OK):
-        config.CACHE_DIR = str(path)
+        config.CACHE_DIR = str(path)  # type: ignore[attr-defined]
     return previous
 
 
 def restore(previous: tuple[str, str]) -> None:
     import numba.core.config as config
 
-    config.CACHE_DIR = previous[0]
+    config.CACHE_DIR = previous[0]  # type: ignore[attr-defined]
