@@ -20,9 +20,6 @@ from modarb.domain.rng import MAX_SEED, STREAM_WORLD, check_seed, new_rng
 from modarb.domain.rules import (
     AC,
     AR,
-    C_OBSTACLE,
-    C_PREDATOR,
-    C_PRIZE,
     F_CAPTURED,
     F_COLLECTED,
     F_DONE,
@@ -286,9 +283,6 @@ def register_envs() -> None:
 
 
 __all__ = [
-    "C_OBSTACLE",
-    "C_PREDATOR",
-    "C_PRIZE",
     "PredatorPrizeEnv",
     "PredatorPrizeMOEnv",
     "register_envs",

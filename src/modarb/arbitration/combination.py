@@ -15,18 +15,11 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from modarb.domain.rng import argmax_random_tie, sample_softmax
+from modarb.domain.rng import greedy_or_softmax
 
 NAME = "combination"
 DEFAULT_TAU = 1.0
 SUMMARY = "sum the Q rows of all instances; softmax (tau > 0) or greedy (tau = 0)"
-
-
-@njit(cache=True, inline="always")
-def _finish(total: np.ndarray, tau: float, rng: np.ndarray) -> int:
-    if tau == 0.0:
-        return argmax_random_tie(total, rng)
-    return sample_softmax(total, tau, rng)
 
 
 @njit(cache=True)
@@ -45,7 +38,7 @@ def choose(
             total[a] += q[i, a]
     for a in range(4):
         trace[n + a] = total[a]
-    return _finish(total, tau, rng)
+    return greedy_or_softmax(total, tau, rng)
 
 
 @njit(cache=True, inline="always")
@@ -83,4 +76,4 @@ def decide(
         r = prize_rows[i]
         for a in range(4):
             buf[a] += q_prize[r, a]
-    return _finish(buf, tau, rng)
+    return greedy_or_softmax(buf, tau, rng)

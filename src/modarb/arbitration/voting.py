@@ -15,18 +15,11 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from modarb.domain.rng import argmax_random_tie, greedy_action, sample_softmax
+from modarb.domain.rng import argmax_random_tie, greedy_action, greedy_or_softmax
 
 NAME = "voting"
 DEFAULT_TAU = 0.0
 SUMMARY = "each instance votes its greedy action with its weight; most weight wins"
-
-
-@njit(cache=True, inline="always")
-def _finish(votes: np.ndarray, tau: float, rng: np.ndarray) -> int:
-    if tau == 0.0:
-        return argmax_random_tie(votes, rng)
-    return sample_softmax(votes, tau, rng)
 
 
 @njit(cache=True)
@@ -47,7 +40,7 @@ def choose(
             trace[i] = a
     for a in range(4):
         trace[n + a] = votes[a]
-    return _finish(votes, tau, rng)
+    return greedy_or_softmax(votes, tau, rng)
 
 
 @njit(cache=True, inline="always")
@@ -92,4 +85,4 @@ def decide(
         v = w_prize[r]
         if v > 0.0:
             buf[greedy_action(q_prize, g_prize, r, rng)] += v
-    return _finish(buf, tau, rng)
+    return greedy_or_softmax(buf, tau, rng)

@@ -147,6 +147,15 @@ def sample_softmax(values: np.ndarray, tau: float, rng: np.ndarray) -> int:
     return n - 1
 
 
+@njit(cache=True, inline="always")
+def greedy_or_softmax(values: np.ndarray, tau: float, rng: np.ndarray) -> int:
+    """modarb's temperature convention: ``tau == 0`` takes the largest entry (ties uniform),
+    ``tau > 0`` draws from the softmax of ``values / tau`` (``values`` is then overwritten)."""
+    if tau == 0.0:
+        return argmax_random_tie(values, rng)
+    return sample_softmax(values, tau, rng)
+
+
 def new_rng(seed: int, stream: int) -> np.ndarray:
     """A fresh ``uint64[1]`` generator for ``(seed, stream)``, checked from Python."""
     check_seed(seed)
