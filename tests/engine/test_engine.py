@@ -11,10 +11,11 @@ import pytest
 
 from modarb.arbitration.agent import ModularAgent
 from modarb.domain.config import WorldConfig
+from modarb.domain.layout import parse_layout
 from modarb.engine import record_trial, run_trials
 
 
-def play_env(modules, arbitrator, seed, world):
+def play_env(modules, arbitrator, seed, world, layout=None):
     env = gym.make(
         "modarb/PredatorPrize-v0",
         size=world.size,
@@ -22,7 +23,7 @@ def play_env(modules, arbitrator, seed, world):
         p_chase=world.p_chase,
         max_steps=world.max_steps,
     ).unwrapped
-    obs, info = env.reset(seed=seed)
+    obs, info = env.reset(seed=seed, options=None if layout is None else {"layout": layout})
     agent = ModularAgent(modules, arbitrator=arbitrator, seed=seed)
     traj, cum = [], 0.0
     while True:
@@ -52,6 +53,43 @@ def test_engine_trials_equal_env_episodes(modules9, arbitrator):
         assert res.captured[s] == info["captured"]
         assert res.truncated[s] == trunc
         assert res.perc_collected[s] == pytest.approx(100 * info["collected"] / info["n_prizes"])
+
+
+LAYOUT6 = """
+X....*
+.#..*.
+..*#..
+*..A.#
+.#...*
+*...#.
+"""
+
+
+@pytest.mark.parametrize("arbitrator", ["combination", "selection", "voting"])
+def test_engine_on_a_fixed_layout_equals_env_episodes(modules5, arbitrator):
+    world = WorldConfig(size=6, p_chase=0.7, max_steps=80)
+    layout = parse_layout(LAYOUT6)
+    seeds = np.arange(60)
+    res = run_trials(modules5, arbitrator, seeds, world=world, layout=layout)
+    assert np.all(res.n_prizes == 6) and np.all(res.n_obstacles == 5)
+    assert np.isnan(res.p_obstacle).all()
+    for s in seeds:
+        traj, cum, info, _term, _trunc = play_env(modules5, arbitrator, int(s), world, LAYOUT6)
+        rec = record_trial(modules5, arbitrator, int(s), world=world, layout=layout)
+        np.testing.assert_array_equal(traj, rec)
+        assert res.cum_reward[s] == cum and res.steps[s] == info["steps"]
+    # Different seeds play the same map differently.
+    assert len(set(res.steps.tolist())) > 1
+
+
+def test_layout_errors_name_the_problem(modules5):
+    layout = parse_layout(LAYOUT6)
+    with pytest.raises(ValueError, match="world.size"):
+        run_trials(modules5, "voting", [0], layout=layout)
+    with pytest.raises(ValueError, match="p_obstacle must be left out"):
+        run_trials(modules5, "voting", [0], 0.1, world=WorldConfig(size=6), layout=layout)
+    with pytest.raises(ValueError, match="layout must be a modarb"):
+        run_trials(modules5, "voting", [0], world=WorldConfig(size=6), layout=LAYOUT6)
 
 
 def test_greedy_combination_and_softmax_voting_also_match(modules9):

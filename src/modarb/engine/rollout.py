@@ -20,6 +20,7 @@ from numba import literally, njit, prange, typeof, types
 
 from modarb.arbitration import check_tau, combination, get_arbitrator, selection, voting
 from modarb.domain.config import WorldConfig, check_probability
+from modarb.domain.layout import Map
 from modarb.domain.rng import STREAM_AGENT, STREAM_WORLD, check_seed, stream_state
 from modarb.domain.rules import (
     AC,
@@ -100,11 +101,19 @@ def run_trial(
     out_f: np.ndarray,
     rec: np.ndarray,
     record: bool,
+    fixed: bool,
+    fix_state: np.ndarray,
+    fix_prize: np.ndarray,
+    fix_obstacle: np.ndarray,
 ) -> None:
     """Play one trial; write its metrics to ``out_i`` (int64[N_INT]), ``out_f`` (float64[2]).
 
     ``tabs`` is the tuple ``(q, w, g)`` of the obstacle, predator and prize classes: Q table,
     weights and unique greedy actions (see :class:`EnginePlan`).
+
+    With ``fixed``, the trial plays the map ``(fix_state, fix_prize, fix_obstacle)`` instead
+    of drawing one, and the predator's draws start at the beginning of the world stream (as
+    ``env.reset(seed=seed, options={"layout": ...})`` does); ``p_obstacle`` is then unused.
 
     With ``record``, ``rec[k]`` receives step k's action and the positions after it.
     """
@@ -118,7 +127,15 @@ def run_trial(
     state = np.zeros(N_STATE, dtype=np.int64)
     prize = np.zeros((m, m), dtype=np.uint8)
     obstacle = np.zeros((m, m), dtype=np.uint8)
-    random_map(m, p_prize, p_obstacle, wrng, state, prize, obstacle)
+    if fixed:
+        for i in range(N_STATE):
+            state[i] = fix_state[i]
+        for r in range(m):
+            for c in range(m):
+                prize[r, c] = fix_prize[r, c]
+                obstacle[r, c] = fix_obstacle[r, c]
+    else:
+        random_map(m, p_prize, p_obstacle, wrng, state, prize, obstacle)
 
     cells = m * m
     n_obs = 0
@@ -223,7 +240,23 @@ def run_trial(
 
 @njit(cache=True, parallel=True)
 def _run_many(
-    kind, seeds, p_obstacle, p_chase, m, p_prize, max_steps, rewards, tau, lut, tabs, out_i, out_f
+    kind,
+    seeds,
+    p_obstacle,
+    p_chase,
+    m,
+    p_prize,
+    max_steps,
+    rewards,
+    tau,
+    lut,
+    tabs,
+    out_i,
+    out_f,
+    fixed,
+    fix_state,
+    fix_prize,
+    fix_obstacle,
 ):
     # One compiled specialisation per arbitrator: with ``kind`` a compile-time constant, the
     # dispatch in _prepare/_decide folds away and only that arbitrator's code is inlined.
@@ -246,6 +279,10 @@ def _run_many(
             out_f[t],
             rec,
             False,
+            fixed,
+            fix_state,
+            fix_prize,
+            fix_obstacle,
         )
 
 
@@ -330,7 +367,6 @@ def plan(
     arb = get_arbitrator(arbitrator)
     tau = arb.default_tau if tau is None else check_tau(tau)
     world = world or WorldConfig()
-    world.require_random_maps()
     per_plane = {}
     for plane in ("prize", "obstacle", "predator"):
         classes = modules.on_plane(plane)
@@ -347,6 +383,31 @@ def plan(
         name = per_plane[plane]
         tabs += [modules.tables[name], modules.weights[name], modules.greedy[name]]
     return EnginePlan(arb.kind, tau, world, lut, tuple(tabs))
+
+
+_NO_MAP = (np.zeros(N_STATE, dtype=np.int64), np.zeros((1, 1), np.uint8), np.zeros((1, 1), np.uint8))
+
+
+def _map_arrays(layout: Map | None, world: WorldConfig) -> tuple:
+    """``(fixed, state, prize, obstacle)`` for the engine: the layout's arrays, or
+    placeholders when maps are drawn at random (which needs ``p_prize > 0``)."""
+    if layout is None:
+        world.require_random_maps()
+        return (False, *_NO_MAP)
+    if not isinstance(layout, Map):
+        raise ValueError(
+            f"layout must be a modarb.domain.layout.Map (see parse_layout), got "
+            f"{type(layout).__name__}"
+        )
+    if layout.size != world.size:
+        raise ValueError(
+            f"layout is {layout.size} x {layout.size} but world.size is {world.size}; "
+            f"pass WorldConfig(size={layout.size})"
+        )
+    if layout.n_prizes < 1:
+        raise ValueError("layout must hold at least one prize")
+    state, prize, obstacle = layout.arrays()
+    return (True, state, np.ascontiguousarray(prize), np.ascontiguousarray(obstacle))
 
 
 def _settings(seeds, p_obstacle, p_chase, world: WorldConfig):
@@ -387,22 +448,37 @@ def run_trials(
     world: WorldConfig | None = None,
     tau: float | None = None,
     size_policy: str = "clip",
+    layout: Map | None = None,
 ) -> TrialResults:
     """Run one trial per seed under ``arbitrator``; returns the per-trial metrics.
 
     ``p_obstacle`` and ``p_chase`` are numbers or one value per seed (default: ``world``'s).
     ``world`` fixes size, p_prize, max_steps and the rewards. All checks happen here,
     before compiled code runs.
+
+    With ``layout`` (a :class:`~modarb.domain.layout.Map` of ``world.size``), every trial
+    plays that map, its predator and arbitrator drawing from the seed's streams: trial
+    ``s`` is the episode of ``env.reset(seed=s, options={"layout": ...})``. ``p_obstacle``
+    must then be left out; its column holds NaN.
     """
     p = plan(modules, arbitrator, world, tau, size_policy)
+    if layout is not None and p_obstacle is not None:
+        raise ValueError("p_obstacle must be left out when a layout is given (the map is fixed)")
     seeds, p_obstacle, p_chase = _settings(seeds, p_obstacle, p_chase, p.world)
-    return execute(p, seeds, p_obstacle, p_chase)
+    if layout is not None:
+        p_obstacle = np.full(len(seeds), np.nan)
+    return execute(p, seeds, p_obstacle, p_chase, layout)
 
 
 def execute(
-    p: EnginePlan, seeds: np.ndarray, p_obstacle: np.ndarray, p_chase: np.ndarray
+    p: EnginePlan,
+    seeds: np.ndarray,
+    p_obstacle: np.ndarray,
+    p_chase: np.ndarray,
+    layout: Map | None = None,
 ) -> TrialResults:
     """Run checked settings under a checked plan (see :func:`run_trials`)."""
+    fixed = _map_arrays(layout, p.world)
     n = len(seeds)
     out_i = np.zeros((n, N_INT), dtype=np.int64)
     out_f = np.zeros((n, N_FLOAT), dtype=np.float64)
@@ -423,6 +499,7 @@ def execute(
             p.tabs,
             out_i,
             out_f,
+            *fixed,
         )
     return TrialResults(
         seed=seeds.copy(),
@@ -451,12 +528,17 @@ def record_trial(
     world: WorldConfig | None = None,
     tau: float | None = None,
     size_policy: str = "clip",
+    layout: Map | None = None,
 ) -> np.ndarray:
     """The trajectory of one engine trial: ``int64[steps, 5]`` rows of
-    (action, agent row, agent col, predator row, predator col) after each step."""
+    (action, agent row, agent col, predator row, predator col) after each step.
+    ``layout`` as in :func:`run_trials`."""
     p = plan(modules, arbitrator, world, tau, size_policy)
     check_seed(seed)
+    if layout is not None and p_obstacle is not None:
+        raise ValueError("p_obstacle must be left out when a layout is given (the map is fixed)")
     seeds, po, pc = _settings([seed], p_obstacle, p_chase, p.world)
+    fixed = _map_arrays(layout, p.world)
     w = p.world
     rec = np.zeros((w.max_steps, 5), dtype=np.int64)
     out_i = np.zeros(N_INT, dtype=np.int64)
@@ -478,6 +560,7 @@ def record_trial(
         out_f,
         rec,
         True,
+        *fixed,
     )
     return rec[: out_i[I_STEPS]].copy()
 
