@@ -84,7 +84,7 @@ def test_engine_on_a_fixed_layout_equals_env_episodes(modules5, arbitrator):
 
 def test_layout_errors_name_the_problem(modules5):
     layout = parse_layout(LAYOUT6)
-    with pytest.raises(ValueError, match="world.size"):
+    with pytest.raises(ValueError, match=r"world\.size"):
         run_trials(modules5, "voting", [0], layout=layout)
     with pytest.raises(ValueError, match="p_obstacle must be left out"):
         run_trials(modules5, "voting", [0], 0.1, world=WorldConfig(size=6), layout=layout)

@@ -385,7 +385,11 @@ def plan(
     return EnginePlan(arb.kind, tau, world, lut, tuple(tabs))
 
 
-_NO_MAP = (np.zeros(N_STATE, dtype=np.int64), np.zeros((1, 1), np.uint8), np.zeros((1, 1), np.uint8))
+_NO_MAP = (
+    np.zeros(N_STATE, dtype=np.int64),
+    np.zeros((1, 1), np.uint8),
+    np.zeros((1, 1), np.uint8),
+)
 
 
 def _map_arrays(layout: Map | None, world: WorldConfig) -> tuple:
