@@ -4,10 +4,11 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
+from modarb.arbitration import ARBITRATORS
 from modarb.arbitration.agent import ModularAgent
 
 
-@pytest.mark.parametrize("arbitrator", ["combination", "selection", "voting"])
+@pytest.mark.parametrize("arbitrator", [a for a in ARBITRATORS if a != "w-learning"])
 def test_explain_predicts_the_next_action_and_lists_every_object(modules5, arbitrator):
     env = gym.make("modarb/PredatorPrize-v0", size=5, max_steps=30)
     obs, _info = env.reset(seed=4)

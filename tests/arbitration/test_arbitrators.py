@@ -101,8 +101,17 @@ def test_voting_softmax_over_totals():
 
 
 def test_registry_and_errors():
-    assert list(ARBITRATORS) == ["combination", "selection", "voting"]
-    assert [a.kind for a in ARBITRATORS.values()] == [0, 1, 2]
+    assert list(ARBITRATORS) == [
+        "combination",
+        "selection",
+        "voting",
+        "greatest-mass",
+        "top-q",
+        "negotiated-w",
+        "w-learning",
+    ]
+    # Engine ids: greatest-mass runs combination's code, top-q and w-learning selection's.
+    assert [a.kind for a in ARBITRATORS.values()] == [0, 1, 2, 0, 1, 3, 1]
     with pytest.raises(ValueError, match="arbitrator must be one of combination"):
         get_arbitrator("majority")
     for bad in (-1.0, float("nan"), "1", True):

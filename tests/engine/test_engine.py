@@ -9,6 +9,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
+from modarb.arbitration import ARBITRATORS
 from modarb.arbitration.agent import ModularAgent
 from modarb.domain.config import WorldConfig
 from modarb.domain.layout import parse_layout
@@ -36,8 +37,9 @@ def play_env(modules, arbitrator, seed, world, layout=None):
             return np.array(traj), cum, info, term, trunc
 
 
-@pytest.mark.parametrize("arbitrator", ["combination", "selection", "voting"])
-def test_engine_trials_equal_env_episodes(modules9, arbitrator):
+@pytest.mark.parametrize("arbitrator", list(ARBITRATORS))
+def test_engine_trials_equal_env_episodes(modules9, modules9_w, arbitrator):
+    modules9 = modules9_w if arbitrator == "w-learning" else modules9
     world = WorldConfig(p_obstacle=0.3, p_chase=0.8, max_steps=150)
     seeds = np.arange(300)
     res = run_trials(modules9, arbitrator, seeds, world=world)
@@ -65,7 +67,7 @@ X....*
 """
 
 
-@pytest.mark.parametrize("arbitrator", ["combination", "selection", "voting"])
+@pytest.mark.parametrize("arbitrator", [a for a in ARBITRATORS if a != "w-learning"])
 def test_engine_on_a_fixed_layout_equals_env_episodes(modules5, arbitrator):
     world = WorldConfig(size=6, p_chase=0.7, max_steps=80)
     layout = parse_layout(LAYOUT6)

@@ -14,7 +14,15 @@ Each arbitrator is one file with the same four members:
 ``DEFAULT_TAU``, ``SUMMARY``
     the default temperature (0 = greedy) and a one-line description.
 
-:data:`ARBITRATORS` lists them by name; its order gives each its engine id.
+Optional members: ``FIXED_TAU = True`` (the arbitrator is greedy; only ``tau = 0`` is
+accepted), ``WEIGHTS`` (the per-state strength it reads as ``w``: ``"std"``, the thesis's
+module weight, the default; ``"max_q"``; ``"learned_w"``, W-learning's learned W) and
+``ENGINE`` (another arbitrator's file whose ``prepare``/``decide`` it runs, when it is that
+arbitrator on other weights or at a fixed temperature; then it needs no code of its own in
+the engine).
+
+:data:`ARBITRATORS` lists them by name; :data:`ENGINES` lists the files with engine code,
+whose order gives the engine ids.
 """
 
 from __future__ import annotations
@@ -22,8 +30,21 @@ from __future__ import annotations
 from dataclasses import dataclass
 from types import ModuleType
 
-from modarb.arbitration import combination, selection, voting
+import numpy as np
+
+from modarb.arbitration import (
+    combination,
+    greatest_mass,
+    negotiated_w,
+    selection,
+    top_q,
+    voting,
+    w_learning,
+)
 from modarb.domain.rng import argmax_random_tie
+
+ENGINES: tuple[ModuleType, ...] = (combination, selection, voting, negotiated_w)
+WEIGHT_KINDS = ("std", "max_q", "learned_w")
 
 
 @dataclass(frozen=True)
@@ -31,22 +52,66 @@ class Arbitrator:
     """A registered arbitrator: its name, engine id and implementation module."""
 
     name: str
-    kind: int
     impl: ModuleType
+
+    @property
+    def kind(self) -> int:
+        """Engine id: the index in :data:`ENGINES` of the code that runs it."""
+        return ENGINES.index(getattr(self.impl, "ENGINE", self.impl))
 
     @property
     def default_tau(self) -> float:
         return float(self.impl.DEFAULT_TAU)
 
     @property
+    def fixed_tau(self) -> bool:
+        return bool(getattr(self.impl, "FIXED_TAU", False))
+
+    @property
+    def weight_kind(self) -> str:
+        return str(getattr(self.impl, "WEIGHTS", "std"))
+
+    @property
     def summary(self) -> str:
         return str(self.impl.SUMMARY)
 
+    def tau(self, tau: object = None) -> float:
+        """The temperature to use: ``tau`` checked, or the default when ``None``."""
+        if tau is None:
+            return self.default_tau
+        t = check_tau(tau)
+        if self.fixed_tau and t != self.default_tau:
+            raise ValueError(
+                f"tau of arbitrator {self.name!r} is fixed at {self.default_tau:g} "
+                f"(it is greedy), got {t:g}"
+            )
+        return t
 
-ARBITRATORS: dict[str, Arbitrator] = {
-    m.NAME: Arbitrator(m.NAME, k, m) for k, m in enumerate((combination, selection, voting))
-}
+    def weights(self, modules, name: str) -> np.ndarray:
+        """The per-state strengths ``w`` this arbitrator reads for module class ``name``."""
+        kind = self.weight_kind
+        if kind == "max_q":
+            return np.ascontiguousarray(modules.tables[name].max(axis=1))
+        if kind == "learned_w":
+            if name not in modules.learned_w:
+                raise ValueError(
+                    f"arbitrator {self.name!r} needs learned W values, and these modules have "
+                    f"none for class {name!r}: run 'modarb wlearn' on the modules file first"
+                )
+            return modules.learned_w[name]
+        return modules.weights[name]
+
+    def ready(self, modules) -> bool:
+        """Whether ``modules`` carry what this arbitrator needs (learned W, if it uses W)."""
+        if self.weight_kind != "learned_w":
+            return True
+        return all(n in modules.learned_w for n in modules.names)
+
+
+ALL = (combination, selection, voting, greatest_mass, top_q, negotiated_w, w_learning)
+ARBITRATORS: dict[str, Arbitrator] = {m.NAME: Arbitrator(m.NAME, m) for m in ALL}
 THESIS_ARBITRATORS = ("combination", "selection", "voting")
+LITERATURE_ARBITRATORS = ("greatest-mass", "top-q", "negotiated-w", "w-learning")
 
 
 def get_arbitrator(name: str) -> Arbitrator:
@@ -71,6 +136,8 @@ def check_tau(tau: object) -> float:
 
 __all__ = [
     "ARBITRATORS",
+    "ENGINES",
+    "LITERATURE_ARBITRATORS",
     "THESIS_ARBITRATORS",
     "Arbitrator",
     "argmax_random_tie",

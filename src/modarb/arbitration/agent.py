@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from modarb.arbitration import check_tau, get_arbitrator
+from modarb.arbitration import get_arbitrator
 from modarb.domain.rng import MAX_SEED, STREAM_AGENT, new_rng
 from modarb.domain.rules import ACTION_NAMES
 from modarb.modules.artifact import ModuleSet
@@ -103,9 +103,11 @@ class ModularAgent:
             )
         self.modules = modules
         self.arbitrator = get_arbitrator(arbitrator)
-        self.tau = self.arbitrator.default_tau if tau is None else check_tau(tau)
+        self.tau = self.arbitrator.tau(tau)
         self.size_policy = size_policy
         index_lut(modules.size, modules.size, size_policy)  # validates the policy
+        # The per-state strength the arbitrator reads (std of Q, max Q or learned W).
+        self._w = {n: self.arbitrator.weights(modules, n) for n in modules.names}
         self._luts: dict[int, np.ndarray] = {}
         self.reset(seed)
 
@@ -135,7 +137,7 @@ class ModularAgent:
         for plane in INSTANCE_ORDER:
             cells = np.argwhere(obs[PLANE_INDEX[plane]])
             for cls in self.modules.on_plane(plane):
-                table, weight = self.modules.tables[cls.name], self.modules.weights[cls.name]
+                table, weight = self.modules.tables[cls.name], self._w[cls.name]
                 for r, c in cells:
                     dr, dc = int(r) - ar, int(c) - ac
                     row = lut[dr + m - 1, dc + m - 1]
@@ -177,6 +179,24 @@ class ModularAgent:
                 f"{advice[winner].cls} at {advice[winner].position} has the highest "
                 f"weight {w[winner]:.3f} and takes its greedy action"
             )
+        elif name in ("top-q", "w-learning"):
+            label = "winner's W"
+            winner = next(i for i in range(n) if trace[i] >= 0)
+            what = "largest Q-value" if name == "top-q" else "highest learned W"
+            reason = (
+                f"{advice[winner].cls} at {advice[winner].position} has the {what} "
+                f"{w[winner]:.3f} and takes its greedy action"
+            )
+        elif name == "negotiated-w":
+            label = "leader's W"
+            leader = next(i for i in range(n) if trace[i] >= 0)
+            reason = (
+                f"after negotiation {advice[leader].cls} at {advice[leader].position} leads "
+                f"with W {trace[n + action]:.3f}; no other instance would lose more"
+            )
+        elif name == "greatest-mass":
+            label = "sum of Q"
+            reason = "greedy on the sum of Q"
         elif name == "voting":
             label = "weighted votes"
             reason = f"{mode} on the vote totals"

@@ -18,7 +18,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 from numba import literally, njit, prange, typeof, types
 
-from modarb.arbitration import check_tau, combination, get_arbitrator, selection, voting
+from modarb.arbitration import combination, get_arbitrator, negotiated_w, selection, voting
 from modarb.domain.config import WorldConfig, check_probability
 from modarb.domain.layout import Map
 from modarb.domain.rng import STREAM_AGENT, STREAM_WORLD, check_seed, stream_state
@@ -66,7 +66,9 @@ def _prepare(kind: int, q_obs, w_obs, obs_rows, field, slot) -> int:
         return combination.prepare(q_obs, w_obs, obs_rows, field, slot)
     if kind == 1:
         return selection.prepare(q_obs, w_obs, obs_rows, field, slot)
-    return voting.prepare(q_obs, w_obs, obs_rows, field, slot)
+    if kind == 2:
+        return voting.prepare(q_obs, w_obs, obs_rows, field, slot)
+    return negotiated_w.prepare(q_obs, w_obs, obs_rows, field, slot)
 
 
 @njit(cache=True, inline="always")
@@ -81,7 +83,11 @@ def _decide(
         return selection.decide(
             field, slot, count, tabs, pred_row, prize_rows, n_prize, tau, rng, buf
         )
-    return voting.decide(field, slot, count, tabs, pred_row, prize_rows, n_prize, tau, rng, buf)
+    if kind == 2:
+        return voting.decide(field, slot, count, tabs, pred_row, prize_rows, n_prize, tau, rng, buf)
+    return negotiated_w.decide(
+        field, slot, count, tabs, pred_row, prize_rows, n_prize, tau, rng, buf
+    )
 
 
 @njit(cache=True)
@@ -365,7 +371,7 @@ def plan(
     if not isinstance(modules, ModuleSet):
         raise ValueError(f"modules must be a ModuleSet, got {type(modules).__name__}")
     arb = get_arbitrator(arbitrator)
-    tau = arb.default_tau if tau is None else check_tau(tau)
+    tau = arb.tau(tau)
     world = world or WorldConfig()
     per_plane = {}
     for plane in ("prize", "obstacle", "predator"):
@@ -381,7 +387,7 @@ def plan(
     tabs = []
     for plane in ("obstacle", "predator", "prize"):
         name = per_plane[plane]
-        tabs += [modules.tables[name], modules.weights[name], modules.greedy[name]]
+        tabs += [modules.tables[name], arb.weights(modules, name), modules.greedy[name]]
     return EnginePlan(arb.kind, tau, world, lut, tuple(tabs))
 
 

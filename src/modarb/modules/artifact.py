@@ -1,11 +1,12 @@
 """Trained module sets and their files.
 
 A modules file is a NumPy ``.npz`` archive holding only numeric arrays: one Q table per
-class (``q/<name>``, ``float64[(2M-1)**2, 4]``) and ``meta``, a ``uint8`` array with UTF-8 JSON
-metadata (format version, class definitions, training options, seed, modarb version and a
-SHA-256 checksum). It is read with ``allow_pickle=False``: loading never runs code from the
-file. Any missing, truncated, tampered or mismatched file gives a :class:`ModulesFileError`
-with a one-line message.
+class (``q/<name>``, ``float64[(2M-1)**2, 4]``), optionally learned W values per class
+(``w/<name>``, ``float64[(2M-1)**2]``, from W-learning) and ``meta``, a ``uint8`` array
+with UTF-8 JSON metadata (format version, class definitions, training options, seed,
+what was done after training, modarb version and a SHA-256 checksum). It is read with
+``allow_pickle=False``: loading never runs code from the file. Any missing, truncated,
+tampered or mismatched file gives a :class:`ModulesFileError` with a one-line message.
 """
 
 from __future__ import annotations
@@ -66,6 +67,11 @@ class ModuleSet:
     tables: dict[str, np.ndarray]
     config: TrainConfig
     train_seconds: dict[str, float] = field(default_factory=dict)
+    learned_w: dict[str, np.ndarray] = field(default_factory=dict)
+    """W-learning's learned W per relative state, by class (empty until ``modarb wlearn``)."""
+    history: tuple[dict[str, Any], ...] = ()
+    """What was done to the tables after training, in order (e.g. on-policy refinement,
+    W-learning): one JSON-able record each, kept in the file's metadata."""
     weights: dict[str, np.ndarray] = field(init=False)
     greedy: dict[str, np.ndarray] = field(init=False)
 
@@ -89,6 +95,20 @@ class ModuleSet:
             t.flags.writeable = False
             tables[c.name] = t
         object.__setattr__(self, "tables", tables)
+        learned = {}
+        for name, wv in self.learned_w.items():
+            if name not in tables:
+                raise ValueError(f"learned W for unknown module class {name!r}")
+            wv = np.ascontiguousarray(wv, dtype=np.float64)
+            if wv.shape != expected[:1]:
+                raise ValueError(
+                    f"learned W of {name!r} has shape {wv.shape}, expected {expected[:1]}"
+                )
+            if not np.isfinite(wv).all():
+                raise ValueError(f"learned W of {name!r} holds non-finite values")
+            learned[name] = _frozen(wv)
+        object.__setattr__(self, "learned_w", learned)
+        object.__setattr__(self, "history", tuple(dict(h) for h in self.history))
         # Derived per-state data, computed once here (never stored in files).
         object.__setattr__(self, "weights", {n: _frozen(q_weights(t)) for n, t in tables.items()})
         object.__setattr__(
@@ -130,8 +150,27 @@ class ModuleSet:
             train_seconds=dict(self.train_seconds),
         )
 
+    def evolve(
+        self,
+        tables: dict[str, np.ndarray] | None = None,
+        learned_w: dict[str, np.ndarray] | None = None,
+        record: dict[str, Any] | None = None,
+    ) -> ModuleSet:
+        """A copy with new ``tables`` and/or ``learned_w`` and ``record`` appended to the
+        history. New tables invalidate learned W (it was learned on the old ones)."""
+        if tables is not None and learned_w is None:
+            learned_w = {}
+        return ModuleSet(
+            classes=self.classes,
+            tables=dict(self.tables if tables is None else tables),
+            config=self.config,
+            train_seconds=dict(self.train_seconds),
+            learned_w=dict(self.learned_w if learned_w is None else learned_w),
+            history=self.history + ((record,) if record is not None else ()),
+        )
+
     def metadata(self) -> dict[str, Any]:
-        return {
+        meta: dict[str, Any] = {
             "format": FORMAT,
             "format_version": FORMAT_VERSION,
             "modarb_version": __version__,
@@ -140,11 +179,16 @@ class ModuleSet:
             "train": self.config.to_dict(),
             "train_seconds": self.train_seconds,
         }
+        if self.history:
+            meta["history"] = list(self.history)
+        if self.learned_w:
+            meta["learned_w"] = [n for n in self.names if n in self.learned_w]
+        return meta
 
     @property
     def checksum(self) -> str:
-        """SHA-256 over the tables (in class order) and the metadata."""
-        return _checksum(self.metadata(), self.tables, self.names)
+        """SHA-256 over the tables (in class order), learned W and the metadata."""
+        return _checksum(self.metadata(), self.tables, self.names, self.learned_w)
 
     def save(self, path: str | os.PathLike[str]) -> Path:
         """Write the set to ``path`` atomically (a temporary file, then a rename)."""
@@ -152,17 +196,27 @@ class ModuleSet:
         meta = self.metadata()
         meta["checksum"] = self.checksum
         arrays = {f"q/{n}": self.tables[n] for n in self.names}
+        arrays.update({f"w/{n}": w for n, w in self.learned_w.items()})
         arrays["meta"] = np.frombuffer(json.dumps(meta, sort_keys=True).encode(), dtype=np.uint8)
         return atomic_write(path, lambda fh: np.savez(fh, **arrays))  # type: ignore[arg-type]
 
 
-def _checksum(meta: dict[str, Any], tables: dict[str, np.ndarray], names: tuple[str, ...]) -> str:
+def _checksum(
+    meta: dict[str, Any],
+    tables: dict[str, np.ndarray],
+    names: tuple[str, ...],
+    learned_w: dict[str, np.ndarray],
+) -> str:
     h = hashlib.sha256()
     body = {k: v for k, v in meta.items() if k not in ("checksum", "train_seconds")}
     h.update(json.dumps(body, sort_keys=True).encode())
     for n in names:
         h.update(n.encode())
         h.update(np.ascontiguousarray(tables[n], dtype="<f8").tobytes())
+    for n in names:
+        if n in learned_w:
+            h.update(b"w/" + n.encode())
+            h.update(np.ascontiguousarray(learned_w[n], dtype="<f8").tobytes())
     return h.hexdigest()
 
 
@@ -186,7 +240,7 @@ def load_modules(path: str | os.PathLike[str]) -> ModuleSet:
             if raw.dtype != np.uint8 or raw.ndim != 1:
                 raise ModulesFileError(f"{where} has malformed metadata")
             meta = json.loads(raw.tobytes().decode())
-            arrays = {k: npz[k] for k in files if k.startswith("q/")}
+            arrays = {k: npz[k] for k in files if k.startswith(("q/", "w/"))}
     except ModulesFileError:
         raise
     except (zipfile.BadZipFile, EOFError, OSError) as exc:
@@ -210,13 +264,17 @@ def load_modules(path: str | os.PathLike[str]) -> ModuleSet:
         classes = tuple(ModuleClass.from_dict(d) for d in meta["classes"])
         config = TrainConfig(**meta["train"])
         tables = {c.name: arrays[f"q/{c.name}"] for c in classes}
+        learned_w = {n: arrays[f"w/{n}"] for n in meta.get("learned_w", [])}
+        history = tuple(meta.get("history", []))
+        if not all(isinstance(h, dict) for h in history):
+            raise TypeError("history must be a list of records")
     except (KeyError, TypeError, ValueError) as exc:
         raise ModulesFileError(f"{where} has inconsistent metadata ({exc})") from None
-    for name, t in tables.items():
+    for name, t in (*tables.items(), *learned_w.items()):
         if t.dtype != np.float64:
-            raise ModulesFileError(f"{where}: table {name!r} has dtype {t.dtype}, expected float64")
+            raise ModulesFileError(f"{where}: array {name!r} has dtype {t.dtype}, expected float64")
     names = tuple(c.name for c in classes)
-    if _checksum(meta, tables, names) != meta.get("checksum"):
+    if _checksum(meta, tables, names, learned_w) != meta.get("checksum"):
         raise ModulesFileError(
             f"{where} fails its checksum: the tables or metadata were changed after it was written"
         )
@@ -226,6 +284,8 @@ def load_modules(path: str | os.PathLike[str]) -> ModuleSet:
             tables=tables,
             config=config,
             train_seconds=dict(meta.get("train_seconds", {})),
+            learned_w=learned_w,
+            history=history,
         )
     except ValueError as exc:
         raise ModulesFileError(f"{where}: {exc}") from None

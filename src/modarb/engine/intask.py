@@ -1,0 +1,509 @@
+"""Learning inside the full task, under an arbitrator: on-policy refinement and W-learning.
+
+Modules are trained alone, each assuming it controls the next action. Inside the task an
+arbitrator decides, so a module's Q-values are those of a policy it does not follow (the
+"illusion of control"; Russell and Zimdars 2003). Two learners here play whole episodes of
+the task with the rules of :mod:`modarb.domain.rules` and learn from what happened:
+
+:func:`refine`
+    continues every module class's SARSA updates with the target computed on the
+    arbitrator's *actual* next action (local SARSA, as in Russell and Zimdars's proof for
+    the sum arbitrator, and Sprague and Ballard's GM-Sarsa):
+    ``Q_i(x_i, a) += alpha * (r_i + gamma_i * Q_i(y_i, a') - Q_i(x_i, a))`` for every
+    instance ``i``, where ``a`` and ``a'`` are the actions the arbitrator took at this step
+    and the next one. Instances of one class share its table.
+:func:`learn_w`
+    learns Humphrys's W values for the ``w-learning`` arbitrator, choosing actions by the
+    current W as that arbitrator does (see :mod:`modarb.arbitration.w_learning`).
+
+Per instance, the reward and the end of its module episode follow its class: a prize
+instance is paid and ends when the agent enters its cell, an obstacle instance is paid every
+step the agent ends on it and never ends, the predator instance is paid and ends on capture.
+The last step of a trial that was cut short (all prizes collected, or the step cap) gives
+no update to the instances it did not end, for lack of a next action.
+
+Episodes run one after another (learning is sequential) on random maps; episode ``e`` draws
+its map and predator from stream ``STREAM_WORLD`` of its seed and the arbitrator from
+``STREAM_AGENT``, its seed being ``SeedSequence(entropy=seed, spawn_key=(7, e))`` (disjoint
+from a sweep's trial seeds, which have three-part spawn keys). ``p_obstacle`` and
+``p_chase`` of each episode are drawn from the given grids. Results depend on the seed only.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from numba import literally, njit
+
+from modarb.arbitration import combination, get_arbitrator, negotiated_w, selection, voting
+from modarb.domain.config import WorldConfig, check_int, check_probability
+from modarb.domain.rng import STREAM_AGENT, STREAM_WORLD, check_seed, stream_state
+from modarb.domain.rules import (
+    AC,
+    AR,
+    F_CAPTURED,
+    F_COLLECTED,
+    F_DONE,
+    F_SUCCESS,
+    N_STATE,
+    PC,
+    PR,
+    random_map,
+    step,
+)
+from modarb.modules.artifact import ModuleSet
+from modarb.modules.relstate import index_lut
+
+MODE_REFINE, MODE_LEARN_W = 0, 1
+W_STD, W_MAX_Q, W_LEARNED = 0, 1, 2
+_WEIGHT_CODE = {"std": W_STD, "max_q": W_MAX_Q, "learned_w": W_LEARNED}
+# Module classes in the engine's canonical instance order.
+C_OBS, C_PRED, C_PRIZE = 0, 1, 2
+_SPAWN = 7
+THESIS_P_OBSTACLE = tuple(round(0.05 * i, 2) for i in range(11))
+THESIS_P_CHASE = tuple(round(0.5 + 0.05 * i, 2) for i in range(11))
+
+
+@dataclass(frozen=True)
+class InTaskConfig:
+    """Options of :func:`refine` and :func:`learn_w` (recorded in the modules' history)."""
+
+    episodes: int = 3000
+    """Task episodes to play (each on a fresh random map)."""
+    alpha: float = 0.05
+    """Step size. Refinement: constant. W-learning: ``max(1/n, alpha)`` with n the visits
+    of the (class, relative state) being updated, so early W values are sample means."""
+    max_steps: int = 300
+    """Step cap of a learning episode (shorter than the thesis's 1000 to spend the budget
+    on more maps; escape loops under a chasing predator rarely teach anything after it)."""
+    p_obstacle: tuple[float, ...] = THESIS_P_OBSTACLE
+    """p_obstacle of each episode, drawn uniformly from these values (thesis grid)."""
+    p_chase: tuple[float, ...] = THESIS_P_CHASE
+    """p_chase of each episode, drawn uniformly from these values (thesis grid)."""
+    seed: int = 0
+    """Root seed of the episodes."""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "episodes", check_int(self.episodes, "episodes", 1))
+        a = check_probability(self.alpha, "alpha")
+        if a <= 0.0:
+            raise ValueError(f"alpha must be a number in (0, 1], got {a!r}")
+        object.__setattr__(self, "alpha", a)
+        object.__setattr__(self, "max_steps", check_int(self.max_steps, "max_steps", 1))
+        for name in ("p_obstacle", "p_chase"):
+            values = getattr(self, name)
+            if isinstance(values, int | float):
+                values = (values,)
+            values = tuple(check_probability(v, name) for v in values)
+            if not values:
+                raise ValueError(f"{name} must hold at least one value")
+            object.__setattr__(self, name, values)
+        object.__setattr__(self, "seed", check_seed(self.seed))
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["p_obstacle"] = list(self.p_obstacle)
+        d["p_chase"] = list(self.p_chase)
+        return d
+
+
+@njit(cache=True)
+def _choose(kind, q, w, n, tau, rng, trace) -> int:
+    literally(kind)
+    if kind == 0:
+        return combination.choose(q, w, n, tau, rng, trace)
+    if kind == 1:
+        return selection.choose(q, w, n, tau, rng, trace)
+    if kind == 2:
+        return voting.choose(q, w, n, tau, rng, trace)
+    return negotiated_w.choose(q, w, n, tau, rng, trace)
+
+
+@njit(cache=True, inline="always")
+def _strength(wkind: int, q: np.ndarray, wtab: np.ndarray, row: int) -> float:
+    if wkind == W_LEARNED:
+        return wtab[row]
+    if wkind == W_MAX_Q:
+        best = q[row, 0]
+        for b in range(1, 4):
+            if q[row, b] > best:
+                best = q[row, b]
+        return best
+    mean = 0.25 * (q[row, 0] + q[row, 1] + q[row, 2] + q[row, 3])
+    var = 0.0
+    for b in range(4):
+        var += (q[row, b] - mean) ** 2
+    return np.sqrt(0.25 * var)
+
+
+@njit(cache=True, inline="always")
+def w_loss(q_x: np.ndarray, r: float, gamma: float, q_y: np.ndarray, end: bool) -> float:
+    """What an instance lost by not being obeyed (Humphrys): ``max_a Q(x, a)`` minus the
+    one-step return ``r + gamma * max_b Q(y, b)`` it got instead (``0`` future at ``end``)."""
+    best_x = q_x[0]
+    best_y = q_y[0]
+    for b in range(1, 4):
+        if q_x[b] > best_x:
+            best_x = q_x[b]
+        if q_y[b] > best_y:
+            best_y = q_y[b]
+    return best_x - (r + (0.0 if end else gamma * best_y))
+
+
+@njit(cache=True, inline="always")
+def w_update(w: np.ndarray, visits: np.ndarray, row: int, loss: float, alpha: float) -> None:
+    """``W[row] += max(1/n, alpha) * (loss - W[row])``, ``n`` counting this visit."""
+    visits[row] += 1
+    size = max(1.0 / visits[row], alpha)
+    w[row] += size * (loss - w[row])
+
+
+@njit(cache=True)
+def _gather(state, obs_r, obs_c, n_obs, prize_r, prize_c, n_prize, m, lut, cls, rows, pos):
+    """Instances in canonical order: class, table row and object cell of each; returns n."""
+    off = m - 1
+    ar = state[AR]
+    ac = state[AC]
+    n = 0
+    for j in range(n_obs):
+        cls[n] = C_OBS
+        rows[n] = lut[obs_r[j] - ar + off, obs_c[j] - ac + off]
+        pos[n, 0] = obs_r[j]
+        pos[n, 1] = obs_c[j]
+        n += 1
+    cls[n] = C_PRED
+    rows[n] = lut[state[PR] - ar + off, state[PC] - ac + off]
+    pos[n, 0] = state[PR]
+    pos[n, 1] = state[PC]
+    n += 1
+    for i in range(n_prize):
+        cls[n] = C_PRIZE
+        rows[n] = lut[prize_r[i] - ar + off, prize_c[i] - ac + off]
+        pos[n, 0] = prize_r[i]
+        pos[n, 1] = prize_c[i]
+        n += 1
+    return n
+
+
+@njit(cache=True)
+def _in_task(
+    kind,
+    mode,
+    wkind,
+    seeds,
+    p_obstacle,
+    p_chase,
+    m,
+    p_prize,
+    max_steps,
+    rewards,
+    tau,
+    alpha,
+    lut,
+    qs,
+    ws,
+    visits,
+    class_reward,
+    class_gamma,
+    stats,
+):
+    """Play ``len(seeds)`` episodes, updating ``qs`` (refine) or ``ws`` (learn W) in place.
+
+    ``qs``/``ws``/``visits``: tuples of the obstacle, predator and prize classes' Q tables,
+    W tables and W visit counts. ``stats[e]`` receives (success, steps, cum_reward).
+    """
+    literally(kind)
+    cells = m * m
+    nmax = cells + 1
+    state = np.zeros(N_STATE, dtype=np.int64)
+    prize = np.zeros((m, m), dtype=np.uint8)
+    obstacle = np.zeros((m, m), dtype=np.uint8)
+    obs_r = np.empty(cells, dtype=np.int64)
+    obs_c = np.empty(cells, dtype=np.int64)
+    prize_r = np.empty(cells, dtype=np.int64)
+    prize_c = np.empty(cells, dtype=np.int64)
+    cls = np.empty(nmax, dtype=np.int64)
+    rows = np.empty(nmax, dtype=np.int64)
+    pos = np.empty((nmax, 2), dtype=np.int64)
+    q = np.empty((nmax, 4))
+    w = np.empty(nmax)
+    trace = np.empty(nmax + 4)
+    # The previous step's transitions awaiting the next action (refinement).
+    p_cls = np.empty(nmax, dtype=np.int64)
+    p_x = np.empty(nmax, dtype=np.int64)
+    p_y = np.empty(nmax, dtype=np.int64)
+    p_r = np.empty(nmax)
+    p_end = np.empty(nmax, dtype=np.bool_)
+    comp = np.zeros(3)
+    buf = np.zeros(4)
+    off = m - 1
+    for e in range(seeds.shape[0]):
+        wrng = np.empty(1, dtype=np.uint64)
+        wrng[0] = stream_state(seeds[e], STREAM_WORLD)
+        arng = np.empty(1, dtype=np.uint64)
+        arng[0] = stream_state(seeds[e], STREAM_AGENT)
+        random_map(m, p_prize, p_obstacle[e], wrng, state, prize, obstacle)
+        n_obs = 0
+        n_prize = 0
+        for r in range(m):
+            for c in range(m):
+                if obstacle[r, c]:
+                    obs_r[n_obs] = r
+                    obs_c[n_obs] = c
+                    n_obs += 1
+                if prize[r, c]:
+                    prize_r[n_prize] = r
+                    prize_c[n_prize] = c
+                    n_prize += 1
+        n_pending = 0
+        cum = 0.0
+        flags = 0
+        prev_a = 0
+        while True:
+            n = _gather(
+                state, obs_r, obs_c, n_obs, prize_r, prize_c, n_prize, m, lut, cls, rows, pos
+            )
+            for i in range(n):
+                t = qs[cls[i]]
+                for b in range(4):
+                    q[i, b] = t[rows[i], b]
+                w[i] = _strength(wkind, t, ws[cls[i]], rows[i])
+            a = _choose(kind, q, w, n, tau, arng, trace)
+            if mode == MODE_REFINE:
+                for k in range(n_pending):
+                    t = qs[p_cls[k]]
+                    target = p_r[k]
+                    if not p_end[k]:
+                        target += class_gamma[p_cls[k]] * t[p_y[k], a]
+                    t[p_x[k], prev_a] += alpha * (target - t[p_x[k], prev_a])
+            flags = step(state, prize, obstacle, a, p_chase[e], max_steps, rewards, wrng, comp, buf)
+            cum += comp[0] + comp[1] + comp[2]
+            nar = state[AR]
+            nac = state[AC]
+            captured = (flags & F_CAPTURED) != 0
+            winner = -1
+            if mode == MODE_LEARN_W:
+                for i in range(n):
+                    if trace[i] >= 0.0:
+                        winner = i
+            n_pending = 0
+            for i in range(n):
+                c = cls[i]
+                r_i = 0.0
+                end = False
+                if c == C_OBS:
+                    if pos[i, 0] == nar and pos[i, 1] == nac:
+                        r_i = class_reward[c]
+                    yr = pos[i, 0]
+                    yc = pos[i, 1]
+                elif c == C_PRED:
+                    if captured:
+                        r_i = class_reward[c]
+                        end = True
+                    yr = state[PR]
+                    yc = state[PC]
+                else:
+                    if (flags & F_COLLECTED) != 0 and pos[i, 0] == nar and pos[i, 1] == nac:
+                        r_i = class_reward[c]
+                        end = True
+                    yr = pos[i, 0]
+                    yc = pos[i, 1]
+                y = lut[yr - nar + off, yc - nac + off]
+                if mode == MODE_LEARN_W:
+                    if i != winner:
+                        t = qs[c]
+                        d = w_loss(t[rows[i]], r_i, class_gamma[c], t[y], end)
+                        w_update(ws[c], visits[c], rows[i], d, alpha)
+                elif end or (flags & F_DONE) == 0:
+                    p_cls[n_pending] = c
+                    p_x[n_pending] = rows[i]
+                    p_y[n_pending] = y
+                    p_r[n_pending] = r_i
+                    p_end[n_pending] = end
+                    n_pending += 1
+            prev_a = a
+            if flags & F_COLLECTED:
+                k = 0
+                for i in range(n_prize):
+                    if prize_r[i] != nar or prize_c[i] != nac:
+                        prize_r[k] = prize_r[i]
+                        prize_c[k] = prize_c[i]
+                        k += 1
+                n_prize = k
+            if flags & F_DONE:
+                break
+        if mode == MODE_REFINE:
+            # The trial ended: only instances whose module episode ended learn (target r).
+            for k in range(n_pending):
+                t = qs[p_cls[k]]
+                t[p_x[k], prev_a] += alpha * (p_r[k] - t[p_x[k], prev_a])
+        stats[e, 0] = 1.0 if flags & F_SUCCESS else 0.0
+        stats[e, 1] = state[5]
+        stats[e, 2] = cum
+
+
+@dataclass(frozen=True)
+class InTaskResult:
+    """What a learner produced: the new module set and per-episode statistics."""
+
+    modules: ModuleSet
+    success: np.ndarray  # bool[episodes]
+    steps: np.ndarray  # int64[episodes]
+    cum_reward: np.ndarray  # float64[episodes]
+    seconds: float
+
+    @property
+    def env_steps(self) -> int:
+        return int(self.steps.sum())
+
+
+def _classes(modules: ModuleSet) -> tuple[str, str, str]:
+    names = []
+    for plane in ("obstacle", "predator", "prize"):
+        on = modules.on_plane(plane)
+        if len(on) != 1:
+            raise ValueError(
+                f"in-task learning needs exactly one module class on plane {plane!r}, "
+                f"the modules have {[c.name for c in on]}"
+            )
+        names.append(on[0].name)
+    return names[0], names[1], names[2]
+
+
+def _episode_settings(config: InTaskConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    e = config.episodes
+    seeds = np.empty(e, dtype=np.int64)
+    for k in range(e):
+        ss = np.random.SeedSequence(entropy=config.seed, spawn_key=(_SPAWN, k))
+        seeds[k] = int(ss.generate_state(1, np.uint64)[0] >> np.uint64(1))
+    gen = np.random.default_rng(np.random.SeedSequence(entropy=config.seed, spawn_key=(_SPAWN,)))
+    po = np.asarray(config.p_obstacle)[gen.integers(0, len(config.p_obstacle), e)]
+    pc = np.asarray(config.p_chase)[gen.integers(0, len(config.p_chase), e)]
+    return seeds, np.ascontiguousarray(po, dtype=np.float64), np.ascontiguousarray(pc, float)
+
+
+def _run(
+    modules: ModuleSet,
+    arbitrator: str,
+    mode: int,
+    config: InTaskConfig,
+    world: WorldConfig,
+    tau: float | None,
+    progress: Callable[[int, int], None] | None,
+) -> tuple[dict, dict, np.ndarray, float]:
+    if not isinstance(modules, ModuleSet):
+        raise ValueError(f"modules must be a ModuleSet, got {type(modules).__name__}")
+    arb = get_arbitrator(arbitrator)
+    t = arb.tau(tau)
+    names = _classes(modules)
+    if world.p_prize + max(config.p_obstacle) > 1.0 + 1e-12:
+        raise ValueError("p_prize + p_obstacle must be at most 1 for every p_obstacle value")
+    world.require_random_maps()
+    lut = index_lut(world.size, modules.size, "clip")
+    rows = modules.tables[names[0]].shape[0]
+    qs = {n: np.array(modules.tables[n]) for n in names}
+    if mode == MODE_LEARN_W:
+        ws = {n: np.zeros(rows) for n in names}
+    elif arb.weight_kind == "learned_w":
+        ws = {n: np.array(arb.weights(modules, n)) for n in names}
+    else:
+        ws = {n: np.zeros(1) for n in names}
+    visits = tuple(np.zeros(rows, dtype=np.int64) for _ in names)
+    reward = np.array([modules.by_name(n).reward for n in names])
+    gamma = np.array([modules.by_name(n).gamma for n in names])
+    seeds, po, pc = _episode_settings(config)
+    stats = np.zeros((config.episodes, 3))
+    wkind = W_LEARNED if mode == MODE_LEARN_W else _WEIGHT_CODE[arb.weight_kind]
+    kind = arb.kind
+    t0 = time.perf_counter()
+    chunk = max(1, min(500, config.episodes // 20 or 1))
+    for lo in range(0, config.episodes, chunk):
+        hi = min(lo + chunk, config.episodes)
+        _in_task(
+            kind,
+            mode,
+            wkind,
+            seeds[lo:hi],
+            po[lo:hi],
+            pc[lo:hi],
+            world.size,
+            world.p_prize,
+            config.max_steps,
+            world.rewards,
+            t,
+            config.alpha,
+            lut,
+            tuple(qs[n] for n in names),
+            tuple(ws[n] for n in names),
+            visits,
+            reward,
+            gamma,
+            stats[lo:hi],
+        )
+        if progress is not None:
+            progress(hi, config.episodes)
+    return qs, ws, stats, time.perf_counter() - t0
+
+
+def refine(
+    modules: ModuleSet,
+    arbitrator: str,
+    config: InTaskConfig | None = None,
+    world: WorldConfig | None = None,
+    tau: float | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> InTaskResult:
+    """Refine every class's Q table by local SARSA inside the task under ``arbitrator``.
+
+    ``world`` gives size, p_prize and rewards (default: the thesis world at the modules'
+    size). The result's module set has the new tables (learned W, if any, is dropped: it
+    was learned on the old tables) and a history record of the refinement.
+    """
+    config = config or InTaskConfig()
+    world = world or WorldConfig(size=modules.size)
+    qs, _, stats, secs = _run(modules, arbitrator, MODE_REFINE, config, world, tau, progress)
+    record = {
+        "step": "refine",
+        "arbitrator": arbitrator,
+        "tau": get_arbitrator(arbitrator).tau(tau),
+        "world_size": world.size,
+        **config.to_dict(),
+        "env_steps": int(stats[:, 1].sum()),
+    }
+    return InTaskResult(
+        modules.evolve(tables=qs, record=record),
+        stats[:, 0].astype(bool),
+        stats[:, 1].astype(np.int64),
+        stats[:, 2].copy(),
+        secs,
+    )
+
+
+def learn_w(
+    modules: ModuleSet,
+    config: InTaskConfig | None = None,
+    world: WorldConfig | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> InTaskResult:
+    """Learn W-learning's W values in the task (Q tables unchanged); see
+    :mod:`modarb.arbitration.w_learning`. W starts at 0 for every state, so early winners
+    are drawn uniformly: the exploration W-learning needs comes from its own ties."""
+    config = config or InTaskConfig()
+    world = world or WorldConfig(size=modules.size)
+    _, ws, stats, secs = _run(modules, "w-learning", MODE_LEARN_W, config, world, None, progress)
+    record = {
+        "step": "wlearn",
+        "world_size": world.size,
+        **config.to_dict(),
+        "env_steps": int(stats[:, 1].sum()),
+    }
+    return InTaskResult(
+        modules.evolve(learned_w=ws, record=record),
+        stats[:, 0].astype(bool),
+        stats[:, 1].astype(np.int64),
+        stats[:, 2].copy(),
+        secs,
+    )
