@@ -542,6 +542,185 @@ def sweep(
 # --- end sweep command ---
 
 
+_INTASK_FLAGS = {
+    "episodes": "--episodes",
+    "alpha": "--alpha",
+    "max_steps": "--max-steps",
+    "p_obstacle": "--p-obstacle",
+    "p_chase": "--p-chase",
+    "seed": "--seed",
+}
+
+
+def _intask_config(episodes, alpha, max_steps, p_obstacle, p_chase, seed):
+    from modarb.engine.intask import InTaskConfig
+    from modarb.experiments.config import parse_grid
+
+    try:
+        return InTaskConfig(
+            episodes=episodes,
+            alpha=alpha,
+            max_steps=max_steps,
+            p_obstacle=parse_grid(p_obstacle, "p_obstacle"),
+            p_chase=parse_grid(p_chase, "p_chase"),
+            seed=seed,
+        )
+    except ValueError as exc:
+        _fail(_with_flag(str(exc), _INTASK_FLAGS))
+
+
+def _load_modules_or_fail(path: Path):
+    from modarb.modules import load_modules
+
+    try:
+        return load_modules(path)
+    except ValueError as exc:
+        _fail(str(exc))
+
+
+def _episode_progress(label: str):
+    def say(done: int, total: int) -> None:
+        typer.echo(f"  {label}: {done}/{total} episodes", err=True)
+
+    return say
+
+
+_EPISODES_HELP = "Task episodes to play, each on a fresh random map."
+_GRID_HELP = "values drawn per episode: START:STOP:STEP or a comma list"
+
+
+@app.command()
+def wlearn(
+    modules: Annotated[Path, typer.Argument(help="Modules file from 'modarb train'.")],
+    out: Annotated[Path, typer.Option("--out", help="Modules file to write, with W.")] = Path(
+        "modules-w.npz"
+    ),
+    episodes: Annotated[int, typer.Option("--episodes", help=_EPISODES_HELP)] = 3000,
+    alpha: Annotated[
+        float, typer.Option("--alpha", help="Floor of the step size max(1/visits, alpha).")
+    ] = 0.05,
+    max_steps: Annotated[
+        int, typer.Option("--max-steps", help="Step cap of a learning episode.")
+    ] = 300,
+    p_obstacle: Annotated[
+        str, typer.Option("--p-obstacle", help=f"p_obstacle {_GRID_HELP}.")
+    ] = "0:0.5:0.05",
+    p_chase: Annotated[str, typer.Option("--p-chase", help=f"p_chase {_GRID_HELP}.")] = (
+        "0.5:1:0.05"
+    ),
+    seed: Annotated[int, typer.Option("--seed", help="Root seed of the episodes.")] = 0,
+) -> None:
+    """Learn W-learning's W values in the task, for the 'w-learning' arbitrator."""
+    from modarb.engine.intask import learn_w
+
+    config = _intask_config(episodes, alpha, max_steps, p_obstacle, p_chase, seed)
+    ms = _load_modules_or_fail(modules)
+    _check_writable(out)
+    typer.echo(
+        f"W-learning: {episodes} episodes on random {ms.size} x {ms.size} maps "
+        f"(the first call compiles for about 20 s)",
+        err=True,
+    )
+    try:
+        res = learn_w(ms, config, progress=_episode_progress("wlearn"))
+    except ValueError as exc:
+        _fail(str(exc))
+    path = res.modules.save(out)
+    typer.echo(
+        f"learned W in {res.seconds:.1f} s over {res.env_steps:,} steps "
+        f"(success while learning {100 * res.success.mean():.1f}%)"
+    )
+    typer.echo(f"wrote {path} (checksum {res.modules.checksum[:12]})")
+
+
+@app.command()
+def refine(
+    modules: Annotated[Path, typer.Argument(help="Modules file from 'modarb train'.")],
+    arbitrator: Annotated[
+        str, typer.Option("--arbitrator", help="Arbitrator whose actions the updates follow.")
+    ] = "combination",
+    out: Annotated[Path, typer.Option("--out", help="Refined modules file to write.")] = Path(
+        "modules-refined.npz"
+    ),
+    episodes: Annotated[int, typer.Option("--episodes", help=_EPISODES_HELP)] = 3000,
+    alpha: Annotated[float, typer.Option("--alpha", help="SARSA step size.")] = 0.05,
+    max_steps: Annotated[
+        int, typer.Option("--max-steps", help="Step cap of a learning episode.")
+    ] = 300,
+    p_obstacle: Annotated[
+        str, typer.Option("--p-obstacle", help=f"p_obstacle {_GRID_HELP}.")
+    ] = "0:0.5:0.05",
+    p_chase: Annotated[str, typer.Option("--p-chase", help=f"p_chase {_GRID_HELP}.")] = (
+        "0.5:1:0.05"
+    ),
+    seed: Annotated[int, typer.Option("--seed", help="Root seed of the episodes.")] = 0,
+) -> None:
+    """Refine the modules by SARSA inside the task, on the arbitrator's actual actions."""
+    from modarb.arbitration import get_arbitrator
+    from modarb.engine.intask import refine as run_refine
+
+    config = _intask_config(episodes, alpha, max_steps, p_obstacle, p_chase, seed)
+    try:
+        get_arbitrator(arbitrator)
+    except ValueError as exc:
+        _fail(f"--arbitrator: {exc}")
+    ms = _load_modules_or_fail(modules)
+    _check_writable(out)
+    typer.echo(f"refining under {arbitrator}: {episodes} episodes", err=True)
+    try:
+        res = run_refine(ms, arbitrator, config, progress=_episode_progress("refine"))
+    except ValueError as exc:
+        _fail(str(exc))
+    path = res.modules.save(out)
+    typer.echo(f"refined in {res.seconds:.1f} s over {res.env_steps:,} steps")
+    typer.echo(f"wrote {path} (checksum {res.modules.checksum[:12]})")
+
+
+@app.command("refine-study")
+def refine_study(
+    modules: Annotated[
+        Path | None,
+        typer.Option("--modules", help="Modules file (default: train with the defaults)."),
+    ] = None,
+    out: Annotated[Path, typer.Option("--out", help="Folder for the table and report.")] = Path(
+        "runs/refine"
+    ),
+    arbitrators: Annotated[
+        str | None,
+        typer.Option("--arbitrators", help="Comma list (default: all but w-learning)."),
+    ] = None,
+    episodes: Annotated[int, typer.Option("--episodes", help=_EPISODES_HELP)] = 3000,
+    alpha: Annotated[float, typer.Option("--alpha", help="SARSA step size.")] = 0.05,
+    maps: Annotated[int, typer.Option("--maps", help="Evaluation maps per setting.")] = 100,
+    seed: Annotated[int, typer.Option("--seed", help="Root seed (episodes and maps).")] = 0,
+) -> None:
+    """Refine under each arbitrator and measure, on paired maps, what it changes."""
+    from modarb.analysis.refinement import run_study
+    from modarb.modules import train_modules
+
+    config = _intask_config(episodes, alpha, 300, "0:0.5:0.05", "0.5:1:0.05", seed)
+    names = None
+    if arbitrators is not None:
+        names = tuple(a.strip() for a in arbitrators.split(",") if a.strip())
+    ms = _load_modules_or_fail(modules) if modules is not None else None
+    if ms is None:
+        typer.echo("training modules with the defaults", err=True)
+        ms = train_modules()
+    try:
+        _, report = run_study(
+            ms,
+            out,
+            names,
+            config,
+            maps=maps,
+            seed=seed,
+            progress=lambda msg: typer.echo(f"  {msg}", err=True),
+        )
+    except ValueError as exc:
+        _fail(str(exc))
+    typer.echo(f"wrote {report}")
+
+
 def main() -> None:
     """Entry point of the ``modarb`` console script."""
     app()

@@ -418,31 +418,15 @@ def _run(
     stats = np.zeros((config.episodes, 3))
     wkind = W_LEARNED if mode == MODE_LEARN_W else _WEIGHT_CODE[arb.weight_kind]
     kind = arb.kind
+    args = (world.size, world.p_prize, config.max_steps, world.rewards, t, config.alpha, lut)
+    tabs = (tuple(qs[n] for n in names), tuple(ws[n] for n in names), visits, reward, gamma)
+    # Compile (or load) first, on no episodes, so that the timing is the learning's alone.
+    _in_task(kind, mode, wkind, seeds[:0], po[:0], pc[:0], *args, *tabs, stats[:0])
     t0 = time.perf_counter()
     chunk = max(1, min(500, config.episodes // 20 or 1))
     for lo in range(0, config.episodes, chunk):
         hi = min(lo + chunk, config.episodes)
-        _in_task(
-            kind,
-            mode,
-            wkind,
-            seeds[lo:hi],
-            po[lo:hi],
-            pc[lo:hi],
-            world.size,
-            world.p_prize,
-            config.max_steps,
-            world.rewards,
-            t,
-            config.alpha,
-            lut,
-            tuple(qs[n] for n in names),
-            tuple(ws[n] for n in names),
-            visits,
-            reward,
-            gamma,
-            stats[lo:hi],
-        )
+        _in_task(kind, mode, wkind, seeds[lo:hi], po[lo:hi], pc[lo:hi], *args, *tabs, stats[lo:hi])
         if progress is not None:
             progress(hi, config.episodes)
     return qs, ws, stats, time.perf_counter() - t0

@@ -1,0 +1,71 @@
+"""`modarb wlearn`, `modarb refine` and `modarb refine-study` on tiny budgets."""
+
+import pyarrow.parquet as pq
+from typer.testing import CliRunner
+
+from modarb.cli import app
+from modarb.modules import load_modules
+
+runner = CliRunner()
+
+
+def test_wlearn_then_play_and_refine_study(tmp_path, modules5):
+    src = modules5.save(tmp_path / "m.npz")
+    out = tmp_path / "w.npz"
+    r = runner.invoke(
+        app, ["wlearn", str(src), "--out", str(out), "--episodes", "40", "--max-steps", "50"]
+    )
+    assert r.exit_code == 0, r.output
+    assert "learned W" in r.output and out.exists()
+    ms = load_modules(out)
+    assert set(ms.learned_w) == set(ms.names)
+    r = runner.invoke(
+        app,
+        ["play", "--modules", str(out), "--arbitrator", "w-learning", "--size", "5", "--seed", "1"],
+    )
+    assert r.exit_code == 0, r.output
+
+    refined = tmp_path / "r.npz"
+    r = runner.invoke(
+        app,
+        [
+            *("refine", str(src), "--arbitrator", "greatest-mass", "--out", str(refined)),
+            *("--episodes", "30", "--max-steps", "50"),
+        ],
+    )
+    assert r.exit_code == 0, r.output
+    assert load_modules(refined).history[-1]["arbitrator"] == "greatest-mass"
+
+    study = tmp_path / "study"
+    r = runner.invoke(
+        app,
+        [
+            *("refine-study", "--modules", str(src), "--out", str(study)),
+            *("--arbitrators", "greatest-mass,top-q", "--episodes", "30", "--maps", "3"),
+        ],
+    )
+    assert r.exit_code == 0, r.output
+    table = pq.read_table(study / "refine.parquet")
+    assert table.column("arbitrator").to_pylist() == ["greatest-mass", "top-q"]
+    assert table.column("trials").to_pylist() == [108, 108]
+    text = (study / "report.md").read_text()
+    assert "On-policy refinement" in text and "| top-q |" in text
+
+
+def test_in_task_commands_refuse_bad_options(tmp_path, modules5):
+    src = modules5.save(tmp_path / "m.npz")
+    cases = [
+        (["wlearn", str(src), "--episodes", "0"], "--episodes"),
+        (["wlearn", str(src), "--alpha", "2"], "--alpha"),
+        (["refine", str(src), "--arbitrator", "dictator"], "--arbitrator"),
+        (["refine", str(src), "--p-chase", "0.5:1.5:0.5"], "--p-chase"),
+        (["wlearn", str(tmp_path / "missing.npz")], "does not exist"),
+        (["refine-study", "--modules", str(src), "--arbitrators", "w-learning"], "w-learning"),
+    ]
+    for args, needle in cases:
+        r = runner.invoke(
+            app, [*args, "--out", str(tmp_path / "o")] if args[0] != "refine-study" else args
+        )
+        assert r.exit_code == 2, (args, r.output)
+        assert needle in r.output, (args, r.output)
+    assert not (tmp_path / "o").exists()
