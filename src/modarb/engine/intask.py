@@ -54,6 +54,7 @@ from modarb.domain.rules import (
     random_map,
     step,
 )
+from modarb.engine.rollout import _call_specialised
 from modarb.modules.artifact import ModuleSet
 from modarb.modules.relstate import index_lut
 
@@ -421,12 +422,25 @@ def _run(
     args = (world.size, world.p_prize, config.max_steps, world.rewards, t, config.alpha, lut)
     tabs = (tuple(qs[n] for n in names), tuple(ws[n] for n in names), visits, reward, gamma)
     # Compile (or load) first, on no episodes, so that the timing is the learning's alone.
-    _in_task(kind, mode, wkind, seeds[:0], po[:0], pc[:0], *args, *tabs, stats[:0])
+    _call_specialised(
+        _in_task, kind, mode, wkind, seeds[:0], po[:0], pc[:0], *args, *tabs, stats[:0]
+    )
     t0 = time.perf_counter()
     chunk = max(1, min(500, config.episodes // 20 or 1))
     for lo in range(0, config.episodes, chunk):
         hi = min(lo + chunk, config.episodes)
-        _in_task(kind, mode, wkind, seeds[lo:hi], po[lo:hi], pc[lo:hi], *args, *tabs, stats[lo:hi])
+        _call_specialised(
+            _in_task,
+            kind,
+            mode,
+            wkind,
+            seeds[lo:hi],
+            po[lo:hi],
+            pc[lo:hi],
+            *args,
+            *tabs,
+            stats[lo:hi],
+        )
         if progress is not None:
             progress(hi, config.episodes)
     return qs, ws, stats, time.perf_counter() - t0
