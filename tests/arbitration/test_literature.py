@@ -3,6 +3,8 @@ hand-made Q rows, including ties, and W-learning's update worked out by hand."""
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from modarb.arbitration import get_arbitrator, greatest_mass, negotiated_w, top_q, w_learning
 from modarb.domain.rng import new_rng
@@ -118,3 +120,24 @@ def test_fixed_temperature_and_missing_w_are_refused(modules5):
         get_arbitrator("w-learning").weights(modules5, "prize")
     assert not get_arbitrator("w-learning").ready(modules5)
     assert get_arbitrator("top-q").ready(modules5)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(
+        st.lists(st.integers(-20, 20).map(float), min_size=4, max_size=4), min_size=1, max_size=8
+    ),
+    st.integers(0, 2**32),
+)
+def test_winner_takes_all_arbitrators_take_some_instances_greedy_action(rows_, seed):
+    q = q_rows(*rows_)
+    greedy = {a for row in q for a in np.flatnonzero(row == row.max())}
+    rng = new_rng(seed, 1)
+    for fn, w in (
+        (top_q.choose, q.max(axis=1)),
+        (negotiated_w.choose, np.zeros(len(q))),
+        (w_learning.choose, np.arange(len(q), dtype=np.float64)),
+    ):
+        assert pick(fn, q, w, rng) in greedy
+    total = q.sum(axis=0)
+    assert total[pick(greatest_mass.choose, q, np.zeros(len(q)), rng)] == total.max()
