@@ -334,6 +334,14 @@ def reproduce(
         str | None,
         typer.Option("--p-chase", hidden=True, help="Override the p_chase grid (for tests)."),
     ] = None,
+    with_baseline: Annotated[
+        list[Path] | None,
+        typer.Option(
+            "--with-baseline",
+            help="Baseline run folder from 'modarb baseline', evaluated on this sweep's maps, "
+            "shown beside the arbitrators with a cost table (repeatable).",
+        ),
+    ] = None,
 ) -> None:
     """Reproduce the thesis end to end: modules, sweep, summary, figures and report.
 
@@ -354,6 +362,7 @@ def reproduce(
             p_obstacle=p_obstacle,
             p_chase=p_chase,
             train_seed=train_seed,
+            baselines=list(with_baseline or []),
         )
     except ValueError as exc:
         _fail(str(exc))
@@ -395,6 +404,255 @@ def plot(
 
 
 # --- end analysis commands ---
+
+
+# --- baseline commands (deep RL beside the arbitrators; docs/baselines.md) ---
+def _eval_sweep(like: Path | None, maps, p_obstacle, p_chase, seed, max_steps):
+    """The sweep whose maps a baseline plays: a run folder's (--like), else the options'."""
+    from dataclasses import replace
+
+    from modarb.experiments import SweepConfig, load_manifest, parse_grid
+
+    base = SweepConfig()
+    if like is not None:
+        cfg = dict(load_manifest(like).get("config", {}))
+        keep = ("maps", "p_obstacle", "p_chase", "p_prize", "max_steps", "size", "seed")
+        base = SweepConfig(**{k: cfg[k] for k in keep if k in cfg})
+    given: dict[str, Any] = {"maps": maps, "seed": seed, "max_steps": max_steps}
+    given = {k: v for k, v in given.items() if v is not None}
+    if p_obstacle is not None:
+        given["p_obstacle"] = parse_grid(p_obstacle, "--p-obstacle")
+    if p_chase is not None:
+        given["p_chase"] = parse_grid(p_chase, "--p-chase")
+    return replace(base, **given)
+
+
+@app.command()
+def baseline(
+    out: Annotated[
+        Path,
+        typer.Option(
+            "--out",
+            help="Baseline run folder: new (train, then evaluate) or one that holds a trained "
+            "baseline (evaluate it again, e.g. on another sweep's maps).",
+        ),
+    ],
+    algo: Annotated[
+        str | None,
+        typer.Option("--algo", help="'ppo' or 'dqn', Stable-Baselines3 (default: ppo)."),
+    ] = None,
+    timesteps: Annotated[
+        int | None,
+        typer.Option("--timesteps", help="Env steps of training (default: 300000)."),
+    ] = None,
+    name: Annotated[
+        str | None,
+        typer.Option("--name", help="Name in the results' arbitrator column (default: the algo)."),
+    ] = None,
+    train_seed: Annotated[
+        int, typer.Option("--train-seed", help="Seed of the network, SB3 and the training maps.")
+    ] = 0,
+    train_p_obstacle: Annotated[
+        str,
+        typer.Option("--train-p-obstacle", help="p_obstacle grid drawn from per training episode."),
+    ] = "0:0.5:0.05",
+    train_p_chase: Annotated[
+        str, typer.Option("--train-p-chase", help="p_chase grid drawn from per training episode.")
+    ] = "0.5:1.0:0.05",
+    train_max_steps: Annotated[
+        int, typer.Option("--train-max-steps", help="Step cap of a training episode.")
+    ] = 200,
+    checkpoint_every: Annotated[
+        int, typer.Option("--checkpoint-every", help="Save a checkpoint every N env steps (0: no).")
+    ] = 50_000,
+    progress_every: Annotated[
+        int, typer.Option("--progress-every", help="Print progress every N env steps.")
+    ] = 10_000,
+    like: Annotated[
+        Path | None,
+        typer.Option(
+            "--like", help="Sweep run folder whose maps and seeds to evaluate on (its config)."
+        ),
+    ] = None,
+    maps: Annotated[
+        int | None, typer.Option("--maps", help="Evaluation maps per setting (default: 300).")
+    ] = None,
+    p_obstacle: Annotated[
+        str | None,
+        typer.Option("--p-obstacle", help="Evaluation p_obstacle grid (default: 0:0.5:0.05)."),
+    ] = None,
+    p_chase: Annotated[
+        str | None,
+        typer.Option("--p-chase", help="Evaluation p_chase grid (default: 0.5:1.0:0.05)."),
+    ] = None,
+    seed: Annotated[
+        int | None, typer.Option("--seed", help="Root seed of the evaluation sweep (default: 0).")
+    ] = None,
+    max_steps: Annotated[
+        int | None,
+        typer.Option("--max-steps", help="Step limit of an evaluation trial (default: 1000)."),
+    ] = None,
+    eval_policy: Annotated[
+        str | None,
+        typer.Option(
+            "--eval-policy",
+            help="'greedy' (best action) or 'sample' (PPO only: its action distribution, "
+            "seeded per trial); default: greedy.",
+        ),
+    ] = None,
+    trust: Annotated[
+        bool,
+        typer.Option(
+            "--trust",
+            help="Load the model even without modarb's signed sidecar. SB3 files can run "
+            "pickled code: only for files you vouch for.",
+        ),
+    ] = False,
+) -> None:
+    """Train a flat deep RL baseline (PPO or DQN) and evaluate it on a sweep's maps.
+
+    Trains on random maps of the thesis's settings, printing progress and saving checkpoints
+    in --out, then plays every map and seed of the sweep (--like RUN, or the options) and
+    writes trials.parquet in the sweep's columns, for 'modarb report RUN --baseline OUT'.
+    """
+    try:
+        from modarb.baselines.deep import (
+            BaselineConfig,
+            BaselinesUnavailable,
+            evaluate_baseline,
+            load_baseline_manifest,
+            require_sb3,
+            train_baseline,
+        )
+
+        require_sb3()
+    except ImportError as exc:
+        _fail(str(exc))
+    flags = {
+        "algo": "--algo",
+        "timesteps": "--timesteps",
+        "name": "--name",
+        "seed": "--train-seed",
+        "train_p_obstacle": "--train-p-obstacle",
+        "train_p_chase": "--train-p-chase",
+        "train_max_steps": "--train-max-steps",
+        "checkpoint_every": "--checkpoint-every",
+        "progress_every": "--progress-every",
+    }
+    from modarb.experiments import parse_grid
+
+    try:
+        sweep_cfg = _eval_sweep(like, maps, p_obstacle, p_chase, seed, max_steps)
+        trained = (out / "manifest.json").is_file()
+        if trained:
+            found = load_baseline_manifest(out)
+            for key, value in (("algo", algo), ("timesteps", timesteps), ("name", name)):
+                if value is not None and found["config"].get(key) != value:
+                    raise ValueError(
+                        f"{flags[key]}: {out} holds a baseline trained with {key} "
+                        f"{found['config'].get(key)!r}; use a new --out to train another"
+                    )
+        else:
+            config = BaselineConfig(
+                algo=algo or "ppo",
+                timesteps=300_000 if timesteps is None else timesteps,
+                name=name,
+                seed=train_seed,
+                train_p_obstacle=parse_grid(train_p_obstacle, "--train-p-obstacle"),
+                train_p_chase=parse_grid(train_p_chase, "--train-p-chase"),
+                train_max_steps=train_max_steps,
+                checkpoint_every=checkpoint_every,
+                progress_every=progress_every,
+            )
+    except ValueError as exc:
+        _fail(_with_flag(str(exc), flags))
+    try:
+        if not trained:
+            typer.echo(
+                f"training {config.algo} for {config.timesteps} env steps on random maps "
+                f"(p_obstacle {train_p_obstacle}, p_chase {train_p_chase}) into {out}",
+                err=True,
+            )
+
+            def show(p) -> None:
+                eta = (p.total - p.timesteps) * p.elapsed / max(p.timesteps, 1)
+                line = (
+                    f"  {p.timesteps}/{p.total} steps, {p.elapsed:.0f} s, {p.episodes} episodes; "
+                    f"last 200: success {100 * p.recent_success:.1f}%, cum_reward "
+                    f"{p.recent_reward:.1f}, length {p.recent_length:.1f}"
+                )
+                if p.timesteps < p.total:
+                    line += f"; about {eta:.0f} s left"
+                if p.checkpoint is not None:
+                    line += f"; checkpoint {p.checkpoint.name}"
+                typer.echo(line, err=True)
+
+            train_baseline(config, out, progress=show)
+        else:
+            typer.echo(f"{out} holds a trained baseline; evaluating it", err=True)
+        typer.echo(
+            f"evaluating on {sweep_cfg.n_settings} settings x {sweep_cfg.maps} maps "
+            f"(sweep seed {sweep_cfg.seed})",
+            err=True,
+        )
+        path = evaluate_baseline(
+            out,
+            sweep_cfg,
+            policy=eval_policy,
+            trust=trust,
+            progress=lambda d, n: typer.echo(f"  {d}/{n} trials", err=True),
+        )
+    except BaselinesUnavailable as exc:
+        _fail(str(exc))
+    except ValueError as exc:
+        _fail(str(exc))
+    except KeyboardInterrupt:
+        typer.echo(f"interrupted: checkpoints so far are in {out / 'checkpoints'}", err=True)
+        raise typer.Exit(code=130) from None
+    typer.echo(f"wrote {path}")
+
+
+@app.command()
+def report(
+    run: Annotated[Path, typer.Argument(help="Run folder of a finished sweep (runs/NAME).")],
+    with_baseline: Annotated[
+        list[Path] | None,
+        typer.Option(
+            "--baseline",
+            "--with-baseline",
+            help="Baseline run folder from 'modarb baseline', evaluated on RUN's maps "
+            "(repeatable).",
+        ),
+    ] = None,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", help="Folder for summary, figures and report (default: RUN)."),
+    ] = None,
+) -> None:
+    """Write the summary, figures and report of a sweep run, with deep baselines beside the
+    arbitrators and a cost table when --baseline is given (no trial is rerun)."""
+    from modarb.analysis.figures import draw_run
+    from modarb.analysis.report import write_report
+    from modarb.analysis.summary import write_summary
+
+    baselines = list(with_baseline or [])
+    try:
+        from modarb.analysis.joint import join_baselines
+        from modarb.analysis.run import load_run
+
+        joint = join_baselines(load_run(run), baselines)
+        summary = write_summary(run, baselines, out)
+        figures = draw_run(joint.combined, out)
+        written = write_report(run, baselines=baselines, out_dir=out, redraw=False)
+    except ValueError as exc:
+        _fail(str(exc))
+    typer.echo(f"summary: {summary}")
+    for path in figures:
+        typer.echo(f"figure:  {path}")
+    typer.echo(f"report:  {written} and {written.with_suffix('.html')}")
+
+
+# --- end baseline commands ---
 
 
 # --- sweep command (experiments) ---
@@ -540,6 +798,127 @@ def sweep(
 
 
 # --- end sweep command ---
+
+
+# --- optimal-gap command (exact optimum on small worlds; docs/optimal.md) ---
+def _gap_opt(flag: str, field: str):
+    """An optimal-gap option whose help is the OptimalGapConfig field's docstring."""
+    from modarb.analysis.optimal_gap import field_docs
+
+    return typer.Option(flag, help=field_docs().get(field, ""))
+
+
+_GAP_FLAGS = {
+    "size": "--size",
+    "maps": "--maps",
+    "rollouts": "--rollouts",
+    "p_obstacle": "--p-obstacle",
+    "p_chase": "--p-chase",
+    "p_prize": "--p-prize",
+    "max_steps": "--max-steps",
+    "gamma": "--gamma",
+    "min_prizes": "--min-prizes",
+    "max_prizes": "--max-prizes",
+    "seed": "--seed",
+    "arbitrators": "--arbitrators",
+    "flat_maps": "--flat-maps",
+    "flat_steps": "--flat-steps",
+}
+
+
+@app.command("optimal-gap")
+def optimal_gap(
+    modules: Annotated[
+        Path | None,
+        typer.Option(
+            "--modules", help="Modules file (default: train and learn W with the defaults)."
+        ),
+    ] = None,
+    out: Annotated[
+        Path, typer.Option("--out", help="Folder for the tables, figure and report.")
+    ] = Path("runs/optimal-gap"),
+    size: Annotated[int, _gap_opt("--size", "size")] = 5,
+    maps: Annotated[int, _gap_opt("--maps", "maps")] = 200,
+    rollouts: Annotated[int, _gap_opt("--rollouts", "rollouts")] = 100,
+    p_obstacle: Annotated[float, _gap_opt("--p-obstacle", "p_obstacle")] = 0.2,
+    p_chase: Annotated[float, _gap_opt("--p-chase", "p_chase")] = 1.0,
+    p_prize: Annotated[float, _gap_opt("--p-prize", "p_prize")] = 0.2,
+    max_steps: Annotated[int, _gap_opt("--max-steps", "max_steps")] = 100,
+    gamma: Annotated[float, _gap_opt("--gamma", "gamma")] = 1.0,
+    min_prizes: Annotated[int, _gap_opt("--min-prizes", "min_prizes")] = 1,
+    max_prizes: Annotated[int, _gap_opt("--max-prizes", "max_prizes")] = 8,
+    seed: Annotated[int, _gap_opt("--seed", "seed")] = 0,
+    arbitrators: Annotated[
+        str | None,
+        typer.Option(
+            "--arbitrators", help="Comma-separated arbitrators (default: every registered one)."
+        ),
+    ] = None,
+    flat_maps: Annotated[int, _gap_opt("--flat-maps", "flat_maps")] = 10,
+    flat_steps: Annotated[int, _gap_opt("--flat-steps", "flat_steps")] = 200_000,
+) -> None:
+    """Compare every arbitrator with the exact optimum on many small random maps.
+
+    Builds each map's full MDP from the rules, solves it exactly, plays every arbitrator on
+    the same map in the engine, learns a few maps with flat tabular Q-learning, and writes
+    maps/arbitrators/flat tables (.parquet, .csv), gap.csv, optimal_gap.png and report.md/.html.
+    """
+    from modarb.analysis.optimal_gap import (
+        OptimalGapConfig,
+        draw_figure,
+        gap_rows,
+        load,
+        run_optimal_gap,
+        write_report,
+    )
+    from modarb.modules import load_modules, train_modules
+
+    try:
+        cfg = OptimalGapConfig(
+            size=size,
+            maps=maps,
+            rollouts=rollouts,
+            p_obstacle=p_obstacle,
+            p_chase=p_chase,
+            p_prize=p_prize,
+            max_steps=max_steps,
+            gamma=gamma,
+            min_prizes=min_prizes,
+            max_prizes=max_prizes,
+            seed=seed,
+            arbitrators=tuple(a.strip() for a in (arbitrators or "").split(",") if a.strip()),
+            flat_maps=flat_maps,
+            flat_steps=flat_steps,
+        )
+    except ValueError as exc:
+        _fail(_with_flag(str(exc), _GAP_FLAGS))
+    if out.exists() and not out.is_dir():
+        _fail(f"--out: {out} is a file, expected a folder")
+    say = lambda line: typer.echo(line, err=True)  # noqa: E731
+    try:
+        if modules is not None:
+            ms = load_modules(modules)
+        else:
+            from modarb.engine.intask import learn_w
+
+            say("optimal-gap: training the modules and learning W with the default options")
+            ms = learn_w(train_modules()).modules
+        run_optimal_gap(cfg, ms, out, progress=say, modules_path=str(modules) if modules else None)
+        figure = draw_figure(out)
+        report, page = write_report(out)
+    except ValueError as exc:
+        _fail(str(exc))
+    for r in gap_rows(load(out)):
+        typer.echo(
+            f"{r.policy:<24} cum_reward {r.cum_reward[0]:8.2f}  success {100 * r.success[0]:5.1f}%"
+            f"  gap {r.gap[0]:8.2f} [{r.gap[1]:.2f}, {r.gap[2]:.2f}]"
+        )
+    typer.echo(f"tables:  {out}/maps, arbitrators, flat, gap (.parquet, .csv)")
+    typer.echo(f"figure:  {figure}")
+    typer.echo(f"report:  {report} and {page}")
+
+
+# --- end optimal-gap command ---
 
 
 _INTASK_FLAGS = {

@@ -54,6 +54,12 @@ NAMES = {
     "combination": "Module Combination",
     "voting": "Module Voting",
     "selection": "Module Selection",
+    "greatest-mass": "Greatest Mass",
+    "top-q": "Top Q",
+    "negotiated-w": "Negotiated W",
+    "w-learning": "W-learning",
+    "ppo": "PPO (deep RL baseline)",
+    "dqn": "DQN (deep RL baseline)",
 }
 
 EASY_P_OBSTACLE = 0.2
@@ -451,8 +457,15 @@ def draw_all(run_dir: str | os.PathLike[str]) -> list[Path]:
     in thesis order. Raises ``ValueError`` for a missing or malformed run (see
     :func:`~modarb.analysis.run.load_run`).
     """
-    run = load_run(run_dir)
-    out = run.path / "figures"
+    return draw_run(load_run(run_dir))
+
+
+def draw_run(run: Run, out_dir: str | os.PathLike[str] | None = None) -> list[Path]:
+    """Draw every figure of :data:`FIGURES` from ``run``'s trials into ``out_dir/figures/``
+    (default: the run folder's), as :func:`draw_all` does; ``run`` may hold more rows than
+    its folder's trials (e.g. deep baselines beside the arbitrators,
+    :func:`modarb.analysis.joint.join_baselines`)."""
+    out = (run.path if out_dir is None else Path(out_dir)) / "figures"
     summary = summarize(run.trials)
     by_difficulty = summarize_by_difficulty(run.trials)
     paths = [figure_tasks(run, out / f"{FIG4.stem}.png")]
@@ -470,6 +483,7 @@ __all__ = [
     "FigureSpec",
     "colour",
     "draw_all",
+    "draw_run",
     "figure_combination",
     "figure_metric",
     "figure_tasks",

@@ -15,9 +15,10 @@ import html
 import json
 import math
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pyarrow as pa
@@ -31,7 +32,7 @@ from modarb.analysis.claims import (
     corner_region,
 )
 from modarb.analysis.compare import ALPHA
-from modarb.analysis.figures import FIG5, FIGURES, display_name, draw_all
+from modarb.analysis.figures import FIG5, FIGURES, display_name, draw_run
 from modarb.analysis.metrics import (
     CUM_REWARD,
     PERC_COLLECTED_FAILED,
@@ -41,6 +42,9 @@ from modarb.analysis.metrics import (
 )
 from modarb.analysis.run import Run, load_run
 from modarb.analysis.summary import headline, summarize
+
+if TYPE_CHECKING:
+    from modarb.analysis.joint import Joint
 
 TITLE = "Reproduction of 'Action Selection in Modular Reinforcement Learning'"
 
@@ -441,11 +445,12 @@ def _verdict_sentence(verdict: str) -> str:
     }[verdict]
 
 
-def _figures(run: Run) -> list:
-    out = run.path / "figures"
+def _figures(run: Run, out_dir: Path | None = None, redraw: bool = False) -> list:
+    base = run.path if out_dir is None else out_dir
+    out = base / "figures"
     expected = [s for s in FIGURES if s is not FIG5 or "combination" in run.arbitrators]
-    if not all((out / f"{s.stem}.png").is_file() for s in expected):
-        draw_all(run.path)
+    if redraw or not all((out / f"{s.stem}.png").is_file() for s in expected):
+        draw_run(run, base)
     blocks: list = [_Heading(2, "Figures")]
     for s in expected:
         blocks.append(_Image(out / f"{s.stem}.png", f"{s.thesis} (ours): {s.caption}"))
@@ -468,18 +473,139 @@ def _method() -> list:
     ]
 
 
-def build_report(run: Run, extra: dict[str, Any] | None = None) -> list:
-    """The report's blocks (headings, paragraphs, tables, images) for ``run``."""
+def _int(n: Any) -> str:
+    return f"{int(n):,}" if isinstance(n, int | float) and math.isfinite(n) else "n/a"
+
+
+def _secs(x: Any) -> str:
+    return f"{float(x):.2f}" if isinstance(x, int | float) and math.isfinite(x) else "n/a"
+
+
+def cost_rows(joint: Joint, cost: dict[str, Any] | None) -> tuple[list[str], list[list[str]]]:
+    """Header and rows of the cost table: each agent's training wall time and env steps
+    beside its success rate and cum_reward on the sweep's maps (all settings pooled)."""
+    table = headline(joint.combined.trials)
+    at = {table.column("arbitrator")[r].as_py(): r for r in range(table.num_rows)}
+    header = [
+        "agent",
+        "what is trained",
+        "train wall time (s)",
+        "env steps to train",
+        "success rate [95% CI]",
+        "cum_reward [95% CI]",
+        "trials",
+    ]
+
+    def results(name: str) -> list[str]:
+        r = at[name]
+        return [
+            estimate(
+                m,
+                _value(table, r, m.mean_col),
+                _value(table, r, m.lo_col),
+                _value(table, r, m.hi_col),
+            )
+            for m in (SUCCESS, CUM_REWARD)
+        ] + [str(table.column("n")[r].as_py())]
+
+    rows = []
+    ok = cost is not None and "why" not in cost
+    classes = ", ".join(cost["classes"]) if ok and cost else "the modules"
+    for k, arb in enumerate(joint.sweep.arbitrators):
+        if k == 0:
+            what = f"{len(cost['classes']) if ok and cost else 3} module classes ({classes}), "
+            what += "SARSA(lambda), shared by every arbitrator"
+            secs = _secs(cost["total_seconds"]) if ok and cost else "n/a"
+            steps = _int(cost["total_steps"]) + " (training-world steps)" if ok and cost else "n/a"
+        else:
+            what, secs, steps = "the same modules", "(shared)", "(shared)"
+        rows.append([display_name(arb), what, secs, steps, *results(arb)])
+    for b in joint.baselines:
+        cfg = b.manifest.get("config", {})
+        tr = b.manifest.get("training", {})
+        what = (
+            f"{str(cfg.get('algo', '?')).upper()} MLP {cfg.get('hidden')}, "
+            f"{b.manifest.get('policy', {}).get('parameters', '?')} parameters"
+        )
+        rows.append(
+            [
+                display_name(b.name),
+                what,
+                _secs(tr.get("seconds")),
+                _int(tr.get("env_steps")),
+                *results(b.name),
+            ]
+        )
+    return header, rows
+
+
+def _baselines_section(joint: Joint, cost: dict[str, Any] | None) -> list:
+    header, rows = cost_rows(joint, cost)
+    blocks: list = [
+        _Heading(2, "Deep RL baselines and what each agent costs"),
+        _Para(
+            "What a user who does not know modular RL would train instead: one network on the "
+            "whole grid world (Stable-Baselines3; docs/baselines.md gives the observation "
+            "encoding, network and tuning budget). Each baseline trained on the thesis's task "
+            "distribution (a random map per episode, p_obstacle and p_chase drawn from the "
+            "training grids) and then played exactly the maps and seeds of this sweep, so its "
+            "rows sit beside the arbitrators' in the headline, the summary and Figures 7-10. "
+            "The claims above are tested on the arbitrators only."
+        ),
+        _Table(header, rows),
+    ]
+    notes = []
+    if cost is not None and "why" in cost:
+        notes.append(f"Module training cost unknown: {cost['why']}.")
+    elif cost is not None:
+        notes.append(
+            "Module training steps are steps of each class's two-object training world "
+            "(agent and one object), counted by replaying the recorded training and checked "
+            "bit for bit against the stored Q tables; its wall time is the replay's, with "
+            "the compiled trainer warm (as recorded at training, including any compiling: "
+            f"{_plain(cost.get('stored_seconds'))} s)."
+        )
+    for b in joint.baselines:
+        cfg = b.manifest.get("config", {})
+        tr = b.manifest.get("training", {})
+        ev = b.manifest.get("eval", {})
+        notes.append(
+            f"{display_name(b.name)}: {cfg.get('algo')} trained for {_int(tr.get('env_steps'))} "
+            f"env steps ({_int(tr.get('episodes'))} episodes capped at "
+            f"{cfg.get('train_max_steps')} steps, {cfg.get('n_envs')} envs, "
+            f"{tr.get('threads', 1)} CPU thread) in {_secs(tr.get('seconds'))} s; evaluated "
+            f"with the {ev.get('policy')} policy on {_int(ev.get('trials'))} trials in "
+            f"{_secs(ev.get('seconds'))} s; hyperparameters "
+            f"{_plain(b.manifest.get('hyperparameters'))}."
+        )
+    blocks += [_Para(n) for n in notes]
+    return blocks
+
+
+def build_report(
+    run: Run,
+    extra: dict[str, Any] | None = None,
+    joint: Joint | None = None,
+    cost: dict[str, Any] | None = None,
+    out_dir: Path | None = None,
+    redraw: bool = True,
+) -> list:
+    """The report's blocks (headings, paragraphs, tables, images) for ``run``; with
+    ``joint`` (the run and baselines evaluated on its maps) the baselines join the headline
+    and the figures, and a cost table (``cost``: :func:`~modarb.analysis.joint.module_cost`)
+    is added. Figures go to ``out_dir/figures`` (default: the run folder's); with ``joint``
+    they are redrawn unless ``redraw`` is False (the caller just drew them)."""
+    shown = run if joint is None else joint.combined
     summary = summarize(run.trials)
-    header, rows = headline_rows(headline(run.trials))
+    header, rows = headline_rows(headline(shown.trials))
     thesis_settings = ", ".join(
         sorted({f"({v.p_obstacle:g}, {v.p_chase:g})" for v in THESIS_VALUES})
     )
     blocks: list = [
         _Heading(1, TITLE),
         _Para(
-            f"Run folder `{run.path.name}`: {run.trials.num_rows} trials of "
-            f"{', '.join(display_name(a) for a in run.arbitrators)}. The thesis's stated "
+            f"Run folder `{run.path.name}`: {shown.trials.num_rows} trials of "
+            f"{', '.join(display_name(a) for a in shown.arbitrators)}. The thesis's stated "
             f"numbers are at (p_obstacle, p_chase) = {thesis_settings}."
         ),
         *_setup(run, extra),
@@ -491,24 +617,45 @@ def build_report(run: Run, extra: dict[str, Any] | None = None) -> list:
         _Table(header, rows),
         *_values(run, summary),
         *_claims(run),
-        *_figures(run),
+        *(_baselines_section(joint, cost) if joint is not None else []),
+        *_figures(shown, out_dir, redraw=joint is not None and redraw),
         *_method(),
     ]
     return blocks
 
 
-def write_report(run_dir: str | os.PathLike[str], extra: dict[str, Any] | None = None) -> Path:
-    """Write ``report.md`` and ``report.html`` into ``run_dir``; returns the Markdown path.
+def write_report(
+    run_dir: str | os.PathLike[str],
+    extra: dict[str, Any] | None = None,
+    baselines: Sequence[str | os.PathLike[str]] = (),
+    out_dir: str | os.PathLike[str] | None = None,
+    redraw: bool = True,
+) -> Path:
+    """Write ``report.md`` and ``report.html`` into ``out_dir`` (default ``run_dir``);
+    returns the Markdown path.
 
     ``extra`` holds facts the run folder does not know (e.g. module training time and
-    options), printed in the Setup section. Figures missing from ``run_dir/figures/`` are
-    drawn first. Raises ``ValueError`` for a missing or malformed run.
+    options), printed in the Setup section. ``baselines`` are baseline run folders
+    (``modarb baseline``) evaluated on the run's maps: they join the headline and Figures
+    7-10, the report gains a cost table, and ``cost.json`` (the module training cost) is
+    written beside it. Figures missing from ``figures/`` are drawn first (all of them, with
+    baselines, unless ``redraw`` is False). Raises ``ValueError`` for a missing or
+    malformed run or baseline.
     """
     if extra is not None and not isinstance(extra, dict):
         raise ValueError(f"extra must be a dict of facts to print, got {type(extra).__name__}")
     run = load_run(run_dir)
-    blocks = build_report(run, extra)
-    md = _to_markdown(blocks, run.path)
+    out = run.path if out_dir is None else Path(out_dir)
+    joint = cost = None
+    if baselines:
+        from modarb.analysis.joint import join_baselines, module_cost
+
+        joint = join_baselines(run, list(baselines))
+        cost = module_cost(run)
+        text = json.dumps(cost, indent=2) + "\n"
+        atomic_write(out / "cost.json", lambda fh: fh.write(text.encode()))
+    blocks = build_report(run, extra, joint, cost, out, redraw)
+    md = _to_markdown(blocks, out)
     page = _to_html(blocks)
-    atomic_write(run.path / "report.html", lambda fh: fh.write(page.encode("utf-8")))
-    return atomic_write(run.path / "report.md", lambda fh: fh.write(md.encode("utf-8")))
+    atomic_write(out / "report.html", lambda fh: fh.write(page.encode("utf-8")))
+    return atomic_write(out / "report.md", lambda fh: fh.write(md.encode("utf-8")))

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -94,6 +94,7 @@ def reproduce(
     p_obstacle: Any = None,
     p_chase: Any = None,
     train_seed: int = 0,
+    baselines: Sequence[str | os.PathLike[str]] = (),
 ) -> ReproduceResult:
     """Train (or reuse) the modules, run the thesis sweep, then summarize, draw and report.
 
@@ -101,10 +102,13 @@ def reproduce(
     worker processes (default: 1, the engine itself uses every core), ``seed`` the sweep's
     root seed. ``p_obstacle`` / ``p_chase`` override the thesis grids (grid text such as
     ``"0:0.5:0.25"`` or a sequence of numbers), for quick checks. ``progress`` receives one
-    line of text per step. Raises ``ValueError`` for bad options, a modules file that fails
-    its checksum, or an output folder holding a different run.
+    line of text per step. ``baselines`` are baseline run folders (``modarb baseline``)
+    evaluated on this sweep's maps: they join the summary, the headline and Figures 7-10,
+    and the report gains a cost table. Raises ``ValueError`` for bad options, a modules file
+    that fails its checksum, an output folder holding a different run, or a baseline
+    evaluated on other maps (checked after the sweep, before the analysis writes anything).
     """
-    from modarb.analysis.figures import draw_all
+    from modarb.analysis.figures import draw_all, draw_run
     from modarb.analysis.report import write_report
     from modarb.analysis.run import load_run
     from modarb.analysis.summary import headline, write_summary
@@ -143,10 +147,15 @@ def reproduce(
     run_sweep(config, modules, run_dir, modules_path=modules_path, progress=sweep_progress)
     sweep_seconds = time.perf_counter() - t0
 
+    if baselines:
+        from modarb.analysis.joint import join_baselines
+
+        joint = join_baselines(load_run(run_dir), list(baselines))
+        say(f"baselines: {', '.join(b.name for b in joint.baselines)} played this sweep's maps")
     say("analysis: summary")
-    summary = write_summary(run_dir)
+    summary = write_summary(run_dir, baselines)
     say("analysis: figures")
-    figures = draw_all(run_dir)
+    figures = draw_run(joint.combined) if baselines else draw_all(run_dir)
     say("analysis: report")
     extra = {
         "modules": (
@@ -156,8 +165,8 @@ def reproduce(
         ),
         "sweep call seconds": round(sweep_seconds, 3),
     }
-    report = write_report(run_dir, extra=extra)
-    table = headline(load_run(run_dir).trials)
+    report = write_report(run_dir, extra=extra, baselines=baselines, redraw=False)
+    table = headline(joint.combined.trials if baselines else load_run(run_dir).trials)
     return ReproduceResult(
         out_dir=out,
         modules_path=modules_path,

@@ -24,6 +24,7 @@ Columns (rates are fractions in [0, 1], ``perc_*`` in percent, steps in agent st
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -157,14 +158,26 @@ def headline(trials: pa.Table) -> pa.Table:
     return _aggregate(trials, ("arbitrator",))
 
 
-def write_summary(run_dir: str | os.PathLike[str]) -> Path:
-    """Write ``summary.parquet`` and ``summary.csv`` (same table) into ``run_dir``.
+def write_summary(
+    run_dir: str | os.PathLike[str],
+    baselines: Sequence[str | os.PathLike[str]] = (),
+    out_dir: str | os.PathLike[str] | None = None,
+) -> Path:
+    """Write ``summary.parquet`` and ``summary.csv`` (same table) into ``out_dir`` (default
+    ``run_dir``); ``baselines`` are baseline run folders evaluated on the run's maps, whose
+    rows join the arbitrators' (:func:`modarb.analysis.joint.join_baselines`).
 
-    Returns the parquet path. Reads only the stored ``trials.parquet``.
+    Returns the parquet path. Reads only the stored ``trials.parquet`` files.
     """
     from modarb.analysis.run import load_run
 
     run = load_run(run_dir)
-    table = summarize(run.trials)
-    atomic_write(run.path / "summary.csv", lambda fh: pacsv.write_csv(table, fh))
-    return atomic_write(run.path / "summary.parquet", lambda fh: pq.write_table(table, fh))
+    trials = run.trials
+    if baselines:
+        from modarb.analysis.joint import join_baselines
+
+        trials = join_baselines(run, list(baselines)).combined.trials
+    out = run.path if out_dir is None else Path(out_dir)
+    table = summarize(trials)
+    atomic_write(out / "summary.csv", lambda fh: pacsv.write_csv(table, fh))
+    return atomic_write(out / "summary.parquet", lambda fh: pq.write_table(table, fh))

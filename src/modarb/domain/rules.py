@@ -88,14 +88,48 @@ def predator_action(
     uniformly at random; otherwise a uniformly random action. It ignores prizes and
     obstacles. Draw order: one uniform for the chase decision, then (for a chase with tied
     best actions, or for a random move) one more draw. ``scratch`` is a ``float64[4]``
-    work array (the hot path allocates nothing).
+    work array (the hot path allocates nothing). :func:`predator_distribution` gives the
+    probabilities of this draw, for exact enumeration.
     """
     if uniform(rng) < p_chase:
-        for a in range(N_ACTIONS):
-            nr, nc = move(pr, pc, a, m)
-            scratch[a] = -float(abs(nr - ar) + abs(nc - ac))
+        chase_scores(pr, pc, ar, ac, m, scratch)
         return argmax_random_tie(scratch, rng)
     return randint(rng, N_ACTIONS)
+
+
+@njit(cache=True, inline="always")
+def chase_scores(pr: int, pc: int, ar: int, ac: int, m: int, scores: np.ndarray) -> None:
+    """Write into ``scores`` (``float64[4]``) how good each predator action is for a chase:
+    minus the Manhattan distance from the cell it reaches to the agent's cell ``(ar, ac)``.
+
+    The chasing predator takes a best-scoring action, ties uniform (:func:`predator_action`).
+    """
+    for a in range(N_ACTIONS):
+        nr, nc = move(pr, pc, a, m)
+        scores[a] = -float(abs(nr - ar) + abs(nc - ac))
+
+
+@njit(cache=True)
+def predator_distribution(
+    pr: int, pc: int, ar: int, ac: int, m: int, p_chase: float, probs: np.ndarray
+) -> None:
+    """Write into ``probs`` (``float64[4]``) the probability of each predator action, the
+    law of :func:`predator_action`'s draw: ``p_chase / k`` for each of the ``k`` tied best
+    actions of :func:`chase_scores` (``argmax_random_tie`` picks a tied entry uniformly),
+    plus ``(1 - p_chase) / 4`` for every action (the random move). The entries sum to 1.
+    """
+    chase_scores(pr, pc, ar, ac, m, probs)
+    best = probs[0]
+    for a in range(1, N_ACTIONS):
+        if probs[a] > best:
+            best = probs[a]
+    k = 0
+    for a in range(N_ACTIONS):
+        if probs[a] == best:
+            k += 1
+    rand = (1.0 - p_chase) / N_ACTIONS
+    for a in range(N_ACTIONS):
+        probs[a] = rand + (p_chase / k if probs[a] == best else 0.0)
 
 
 @njit(cache=True, inline="always")
@@ -133,12 +167,33 @@ def step(
     ``[prize, obstacle, predator]``; the step's reward is their sum. ``scratch`` is a
     ``float64[4]`` work array for the predator's choice.
     """
+    pa = predator_action(
+        state[PR], state[PC], state[AR], state[AC], prize.shape[0], p_chase, rng, scratch
+    )
+    return step_given(state, prize, obstacle, action, pa, max_steps, rewards, components)
+
+
+@njit(cache=True, inline="always")
+def step_given(
+    state: np.ndarray,
+    prize: np.ndarray,
+    obstacle: np.ndarray,
+    action: int,
+    predator: int,
+    max_steps: int,
+    rewards: np.ndarray,
+    components: np.ndarray,
+) -> int:
+    """:func:`step` once the predator's action ``predator`` is known (drawn by
+    :func:`predator_action`, or enumerated with :func:`predator_distribution`): the moves,
+    capture, prize, obstacle and truncation, in place; returns the outcome flags.
+    """
     m = prize.shape[0]
     ar0 = state[AR]
     ac0 = state[AC]
     pr0 = state[PR]
     pc0 = state[PC]
-    pa = predator_action(pr0, pc0, ar0, ac0, m, p_chase, rng, scratch)
+    pa = predator
     ar1, ac1 = move(ar0, ac0, action, m)
     pr1, pc1 = move(pr0, pc0, pa, m)
     state[AR] = ar1

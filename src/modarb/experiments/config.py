@@ -12,7 +12,6 @@ reads both. A config can come from a TOML file of the same field names
 
 from __future__ import annotations
 
-import ast
 import itertools
 import math
 import tomllib
@@ -22,6 +21,7 @@ from functools import cache
 from pathlib import Path
 from typing import Any
 
+from modarb._fielddocs import field_docs as _field_docs
 from modarb.arbitration import THESIS_ARBITRATORS, get_arbitrator
 from modarb.domain.config import WorldConfig, check_int
 from modarb.domain.rng import MAX_SEED
@@ -345,21 +345,4 @@ def to_toml(config: SweepConfig) -> str:
 @cache
 def field_docs() -> dict[str, str]:
     """Each :class:`SweepConfig` field's docstring, as one line (the CLI's help texts)."""
-    try:
-        tree = ast.parse(Path(__file__).read_text())
-    except OSError:
-        return {}
-    docs: dict[str, str] = {}
-    for node in tree.body:
-        if isinstance(node, ast.ClassDef) and node.name == "SweepConfig":
-            body = node.body
-            for a, b in itertools.pairwise(body):
-                if (
-                    isinstance(a, ast.AnnAssign)
-                    and isinstance(a.target, ast.Name)
-                    and isinstance(b, ast.Expr)
-                    and isinstance(b.value, ast.Constant)
-                    and isinstance(b.value.value, str)
-                ):
-                    docs[a.target.id] = " ".join(b.value.value.split())
-    return docs
+    return _field_docs(SweepConfig)

@@ -237,11 +237,18 @@ def train_table(
     return q
 
 
-def train_class(cls: ModuleClass, config: TrainConfig, class_index: int = 0) -> np.ndarray:
-    """Train one module class under ``config``; returns its Q table."""
+def train_class_counted(
+    cls: ModuleClass, config: TrainConfig, class_index: int = 0
+) -> tuple[np.ndarray, int, int]:
+    """Train one module class under ``config``; returns ``(Q table, episodes, env steps)``.
+
+    An env step is one move of the agent (and of a chasing object) in the class's
+    two-object training world. Training is deterministic, so calling this again on a
+    trained set's classes and config replays its training exactly (and counts its cost).
+    """
     rng = new_rng(config.seed + class_index, STREAM_TRAIN)
     progress = np.zeros(2, dtype=np.int64)
-    return train_table(
+    q = train_table(
         config.size,
         cls.reward,
         cls.gamma,
@@ -256,6 +263,12 @@ def train_class(cls: ModuleClass, config: TrainConfig, class_index: int = 0) -> 
         rng,
         progress,
     )
+    return q, int(progress[0]), int(progress[1])
+
+
+def train_class(cls: ModuleClass, config: TrainConfig, class_index: int = 0) -> np.ndarray:
+    """Train one module class under ``config``; returns its Q table."""
+    return train_class_counted(cls, config, class_index)[0]
 
 
 def train_modules(

@@ -1,0 +1,118 @@
+"""A sweep run together with deep-baseline runs evaluated on its maps.
+
+:func:`join_baselines` reads baseline run folders (:mod:`modarb.baselines.deep`), checks that
+each played exactly the sweep's trials (same settings, map indices and seeds, same world),
+and returns a :class:`~modarb.analysis.run.Run` whose trials hold the arbitrators' rows and
+the baselines' rows side by side, so summaries and figures show them together.
+:func:`module_cost` measures what the modules cost to train, for the report's cost table
+(:func:`modarb.analysis.report.cost_rows`). Nothing here needs
+Stable-Baselines3 or PyTorch: it reads stored files only (and replays the compiled module
+training to count its steps, :func:`modarb.baselines.cost.module_training_cost`).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+
+from modarb.analysis.run import Run
+from modarb.baselines.deep import BaselineRun, load_baseline
+
+KEYS = ("p_obstacle", "p_chase", "map_index", "seed")
+"""Columns that identify a trial of a sweep (for one arbitrator)."""
+WORLD_KEYS = ("size", "p_prize", "max_steps")
+
+
+@dataclass(frozen=True)
+class Joint:
+    """A sweep run, the baselines evaluated on its maps, and both together."""
+
+    sweep: Run
+    baselines: tuple[BaselineRun, ...]
+    combined: Run
+    """The sweep's manifest with the arbitrators' and the baselines' trials."""
+
+
+def _keys(trials: pa.Table) -> dict[str, np.ndarray]:
+    """The :data:`KEYS` columns, rows sorted by them."""
+    cols = {k: trials.column(k).to_numpy(zero_copy_only=False) for k in KEYS}
+    order = np.lexsort([cols[k] for k in reversed(KEYS)])
+    return {k: v[order] for k, v in cols.items()}
+
+
+def _sweep_keys(run: Run) -> dict[str, np.ndarray]:
+    arb = np.asarray(run.trials.column("arbitrator").to_pylist(), dtype=object)
+    first = run.arbitrators[0]
+    return _keys(run.trials.filter(pa.array(arb == first)))
+
+
+def join_baselines(run: Run, paths: Sequence[str | os.PathLike[str]]) -> Joint:
+    """The sweep ``run`` with the baseline runs at ``paths`` (see the module docstring).
+
+    Raises ``ValueError`` naming the baseline when it played other maps or another world
+    than the sweep, or when its name is already an arbitrator of the run.
+    """
+    want = _sweep_keys(run)
+    names = set(run.arbitrators)
+    loaded = []
+    for p in paths:
+        b = load_baseline(p)
+        where = f"baseline run {str(Path(p))!r}"
+        if b.name in names:
+            raise ValueError(
+                f"{where} is named {b.name!r}, like an arbitrator or another baseline of this "
+                f"report; train it with another --name"
+            )
+        names.add(b.name)
+        spec = b.manifest.get("eval", {}).get("sweep", {})
+        for k in WORLD_KEYS:
+            ours = run.setting(k)
+            if ours is not None and spec.get(k) is not None and float(spec[k]) != float(ours):
+                raise ValueError(f"{where} was evaluated with {k} {spec[k]}, the sweep has {ours}")
+        got = _keys(b.trials)
+        if not all(np.array_equal(got[k], want[k]) for k in KEYS):
+            raise ValueError(
+                f"{where} was evaluated on other maps than the sweep {str(run.path)!r} "
+                f"({b.trials.num_rows} trials against the sweep's {len(want['seed'])} per "
+                f"arbitrator); "
+                f"evaluate it on the sweep's maps with: modarb baseline --out {p} --like "
+                f"{run.path}"
+            )
+        loaded.append(b)
+    tables = [run.trials.replace_schema_metadata(None)]
+    tables += [b.trials.cast(tables[0].schema) for b in loaded]
+    combined = Run(path=run.path, trials=pa.concat_tables(tables), manifest=run.manifest)
+    return Joint(sweep=run, baselines=tuple(loaded), combined=combined)
+
+
+def module_cost(run: Run) -> dict[str, Any] | None:
+    """The module set's training cost (:func:`~modarb.baselines.cost.module_training_cost`)
+    for the modules file the run's manifest names, or None with the reason in ``"why"``
+    when that file is gone or holds other modules."""
+    from modarb.baselines.cost import module_training_cost
+    from modarb.modules import load_modules
+
+    found_mods = run.manifest.get("modules")
+    mods: dict[str, Any] = found_mods if isinstance(found_mods, dict) else {}
+    path = mods.get("path")
+    if not path or not Path(path).is_file():
+        return {"why": f"the modules file {path!r} the run names is not there"}
+    try:
+        found = load_modules(path)
+    except ValueError as exc:
+        return {"why": f"{path} does not load ({exc})"}
+    if found.checksum != mods.get("checksum"):
+        return {"why": f"{path} now holds other modules than the run's"}
+    try:
+        return module_training_cost(found).to_dict()
+    except ValueError as exc:
+        return {"why": str(exc)}
+
+
+__all__ = ["KEYS", "Joint", "join_baselines", "module_cost"]

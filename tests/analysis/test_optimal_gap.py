@@ -1,0 +1,122 @@
+"""The optimality-gap study: options, determinism, stored results and the CLI end to end."""
+
+from __future__ import annotations
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+from typer.testing import CliRunner
+
+from modarb.analysis import optimal_gap as og
+from modarb.cli import app
+from modarb.domain.layout import draw_map
+from modarb.engine import run_trials
+from modarb.exact import mdp
+
+TINY = dict(
+    maps=3, rollouts=8, max_steps=30, flat_maps=1, flat_steps=3_000, arbitrators=("combination",)
+)
+
+
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [
+        ("size", 2),
+        ("maps", 0),
+        ("rollouts", 0),
+        ("p_chase", 1.5),
+        ("gamma", -0.1),
+        ("max_steps", 0),
+        ("min_prizes", 0),
+        ("flat_maps", 300),
+        ("arbitrators", ("nope",)),
+        ("max_prizes", 30),
+    ],
+)
+def test_bad_options_name_their_field(field, value):
+    with pytest.raises(ValueError, match=f"^{field}"):
+        og.OptimalGapConfig(**{field: value})
+
+
+def test_maps_are_drawn_as_the_engine_draws_them_and_filtered_by_prizes():
+    cfg = og.OptimalGapConfig(maps=20, min_prizes=4, max_prizes=5)
+    kept, skipped = og.select_maps(cfg)
+    assert len(kept) == 20 and skipped > 0
+    assert kept[-1][0] == 20 + skipped - 1  # candidates are tried in order
+    for j, s, layout in kept:
+        assert s == og.map_seed(0, j)
+        assert 4 <= layout.n_prizes <= 5
+        assert np.array_equal(layout.prize, draw_map(5, 0.2, 0.2, s).prize)
+
+
+def test_rollouts_on_a_fixed_map_never_beat_the_optimum(modules5):
+    """The engine's mean cum_reward on one map stays below the exact optimum (gamma 1)."""
+    layout = draw_map(5, 0.2, 0.2, og.map_seed(0, 0))
+    cfg = og.OptimalGapConfig(max_steps=40)
+    model = mdp.build_model(layout, 1.0, cfg.world)
+    opt = mdp.solve(model, 40).cum_reward[model.start]
+    r = run_trials(
+        modules5, "combination", np.arange(400), p_chase=1.0, world=cfg.world, layout=layout
+    )
+    se = r.cum_reward.std(ddof=1) / np.sqrt(len(r))
+    assert r.cum_reward.mean() <= opt + 3 * se
+
+
+def test_study_is_deterministic_and_reports_from_stored_tables(tmp_path, modules5):
+    cfg = og.OptimalGapConfig(**TINY)
+    a = og.run_optimal_gap(cfg, modules5, tmp_path / "a")
+    b = og.run_optimal_gap(cfg, modules5, tmp_path / "b")
+    for t in (*og.TABLES, "gap"):
+        assert pq.read_table(a / f"{t}.parquet").equals(pq.read_table(b / f"{t}.parquet")), t
+    rows = og.gap_rows(og.load(a))
+    assert [r.policy for r in rows] == ["optimum (exact)", "combination", "uniform random (exact)"]
+    assert rows[0].gap[0] == 0.0 and rows[0].closed == 1.0 and rows[-1].closed == 0.0
+    assert all(r.cum_reward[0] <= rows[0].cum_reward[0] + 1e-9 for r in rows[-1:])
+    section = og.render_section(a)
+    assert "| optimum (exact) |" in section and "tabular Q-learning" in section
+    with pytest.raises(ValueError, match="not a finished optimal-gap study"):
+        og.load(tmp_path / "nothing")
+
+
+def test_cli_end_to_end_on_a_tiny_budget(tmp_path, modules5):
+    path = modules5.save(tmp_path / "m.npz")
+    out = tmp_path / "gap"
+    res = CliRunner().invoke(
+        app,
+        [
+            "optimal-gap",
+            "--modules",
+            str(path),
+            "--out",
+            str(out),
+            "--maps",
+            "3",
+            "--rollouts",
+            "8",
+            "--max-steps",
+            "30",
+            "--flat-maps",
+            "1",
+            "--flat-steps",
+            "3000",
+            "--arbitrators",
+            "combination,voting",
+        ],
+    )
+    assert res.exit_code == 0, res.output
+    for name in (
+        "maps.parquet",
+        "arbitrators.csv",
+        "flat.parquet",
+        "gap.csv",
+        "manifest.json",
+        "optimal_gap.png",
+        "report.md",
+        "report.html",
+    ):
+        assert (out / name).is_file(), name
+    report = (out / "report.md").read_text()
+    assert "gap to optimum" in report and "optimal_gap.png" in report
+    assert "combination" in res.output and "optimum" in res.output
+    bad = CliRunner().invoke(app, ["optimal-gap", "--modules", str(path), "--gamma", "2"])
+    assert bad.exit_code == 2 and "--gamma" in bad.output
