@@ -966,6 +966,11 @@ def _episode_progress(label: str):
 
 _EPISODES_HELP = "Task episodes to play, each on a fresh random map."
 _GRID_HELP = "values drawn per episode: START:STOP:STEP or a comma list"
+EpisodesOpt = Annotated[int, typer.Option("--episodes", help=_EPISODES_HELP)]
+EpisodeCapOpt = Annotated[int, typer.Option("--max-steps", help="Step cap of a learning episode.")]
+EpisodePObsOpt = Annotated[str, typer.Option("--p-obstacle", help=f"p_obstacle {_GRID_HELP}.")]
+EpisodePChaseOpt = Annotated[str, typer.Option("--p-chase", help=f"p_chase {_GRID_HELP}.")]
+EpisodeSeedOpt = Annotated[int, typer.Option("--seed", help="Root seed of the episodes.")]
 
 
 @app.command()
@@ -974,20 +979,14 @@ def wlearn(
     out: Annotated[Path, typer.Option("--out", help="Modules file to write, with W.")] = Path(
         "modules-w.npz"
     ),
-    episodes: Annotated[int, typer.Option("--episodes", help=_EPISODES_HELP)] = 3000,
+    episodes: EpisodesOpt = 3000,
     alpha: Annotated[
         float, typer.Option("--alpha", help="Floor of the step size max(1/visits, alpha).")
     ] = 0.05,
-    max_steps: Annotated[
-        int, typer.Option("--max-steps", help="Step cap of a learning episode.")
-    ] = 300,
-    p_obstacle: Annotated[
-        str, typer.Option("--p-obstacle", help=f"p_obstacle {_GRID_HELP}.")
-    ] = "0:0.5:0.05",
-    p_chase: Annotated[str, typer.Option("--p-chase", help=f"p_chase {_GRID_HELP}.")] = (
-        "0.5:1:0.05"
-    ),
-    seed: Annotated[int, typer.Option("--seed", help="Root seed of the episodes.")] = 0,
+    max_steps: EpisodeCapOpt = 300,
+    p_obstacle: EpisodePObsOpt = "0:0.5:0.05",
+    p_chase: EpisodePChaseOpt = "0.5:1:0.05",
+    seed: EpisodeSeedOpt = 0,
 ) -> None:
     """Learn W-learning's W values in the task, for the 'w-learning' arbitrator."""
     from modarb.engine.intask import learn_w
@@ -1021,18 +1020,12 @@ def refine(
     out: Annotated[Path, typer.Option("--out", help="Refined modules file to write.")] = Path(
         "modules-refined.npz"
     ),
-    episodes: Annotated[int, typer.Option("--episodes", help=_EPISODES_HELP)] = 3000,
+    episodes: EpisodesOpt = 3000,
     alpha: Annotated[float, typer.Option("--alpha", help="SARSA step size.")] = 0.05,
-    max_steps: Annotated[
-        int, typer.Option("--max-steps", help="Step cap of a learning episode.")
-    ] = 300,
-    p_obstacle: Annotated[
-        str, typer.Option("--p-obstacle", help=f"p_obstacle {_GRID_HELP}.")
-    ] = "0:0.5:0.05",
-    p_chase: Annotated[str, typer.Option("--p-chase", help=f"p_chase {_GRID_HELP}.")] = (
-        "0.5:1:0.05"
-    ),
-    seed: Annotated[int, typer.Option("--seed", help="Root seed of the episodes.")] = 0,
+    max_steps: EpisodeCapOpt = 300,
+    p_obstacle: EpisodePObsOpt = "0:0.5:0.05",
+    p_chase: EpisodePChaseOpt = "0.5:1:0.05",
+    seed: EpisodeSeedOpt = 0,
 ) -> None:
     """Refine the modules by SARSA inside the task, on the arbitrator's actual actions."""
     from modarb.arbitration import get_arbitrator

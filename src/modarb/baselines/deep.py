@@ -46,7 +46,7 @@ from modarb.domain.config import WorldConfig, check_int
 from modarb.domain.rng import MAX_SEED
 from modarb.experiments.config import THESIS_P_CHASE, THESIS_P_OBSTACLE, SweepConfig, parse_grid
 from modarb.experiments.seeds import trial_seeds
-from modarb.experiments.storage import TRIAL_SCHEMA
+from modarb.experiments.storage import TRIAL_SCHEMA, read_manifest
 
 ALGOS = ("ppo", "dqn")
 EVAL_POLICIES = ("greedy", "sample")
@@ -234,21 +234,7 @@ def _save_manifest(out: Path, manifest: dict[str, Any]) -> None:
 
 def load_baseline_manifest(out: str | os.PathLike[str]) -> dict[str, Any]:
     """The manifest of a baseline run folder, or ``ValueError`` saying why not."""
-    path = Path(out) / MANIFEST
-    try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise ValueError(f"{str(out)!r} is not a baseline run folder (no {MANIFEST})") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ValueError(f"{str(path)!r} is not a readable manifest ({exc})") from None
-    if not isinstance(data, dict) or data.get("format") != FORMAT:
-        raise ValueError(f"{str(path)!r} is not a modarb baseline manifest")
-    if data.get("format_version") != FORMAT_VERSION:
-        raise ValueError(
-            f"{str(path)!r} has format version {data.get('format_version')!r}; this modarb "
-            f"reads version {FORMAT_VERSION}"
-        )
-    return data
+    return read_manifest(out, MANIFEST, FORMAT, FORMAT_VERSION, "baseline run")
 
 
 def save_model(model: Any, path: Path, algo: str, **facts: Any) -> Path:

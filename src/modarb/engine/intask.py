@@ -54,7 +54,7 @@ from modarb.domain.rules import (
     random_map,
     step,
 )
-from modarb.engine.rollout import _call_specialised
+from modarb.engine.rollout import _call_specialised, drop_prize, list_objects
 from modarb.modules.artifact import ModuleSet
 from modarb.modules.relstate import index_lut
 
@@ -247,18 +247,7 @@ def _in_task(
         arng = np.empty(1, dtype=np.uint64)
         arng[0] = stream_state(seeds[e], STREAM_AGENT)
         random_map(m, p_prize, p_obstacle[e], wrng, state, prize, obstacle)
-        n_obs = 0
-        n_prize = 0
-        for r in range(m):
-            for c in range(m):
-                if obstacle[r, c]:
-                    obs_r[n_obs] = r
-                    obs_c[n_obs] = c
-                    n_obs += 1
-                if prize[r, c]:
-                    prize_r[n_prize] = r
-                    prize_c[n_prize] = c
-                    n_prize += 1
+        n_obs, n_prize = list_objects(prize, obstacle, obs_r, obs_c, prize_r, prize_c)
         n_pending = 0
         cum = 0.0
         flags = 0
@@ -327,13 +316,7 @@ def _in_task(
                     n_pending += 1
             prev_a = a
             if flags & F_COLLECTED:
-                k = 0
-                for i in range(n_prize):
-                    if prize_r[i] != nar or prize_c[i] != nac:
-                        prize_r[k] = prize_r[i]
-                        prize_c[k] = prize_c[i]
-                        k += 1
-                n_prize = k
+                n_prize = drop_prize(prize_r, prize_c, n_prize, nar, nac)
             if flags & F_DONE:
                 break
         if mode == MODE_REFINE:

@@ -61,6 +61,39 @@ REC_ACTION, REC_AR, REC_AC, REC_PR, REC_PC = range(5)
 
 
 @njit(cache=True, inline="always")
+def list_objects(prize, obstacle, obs_r, obs_c, prize_r, prize_c) -> tuple[int, int]:
+    """Write the cells of the obstacles and of the prizes, row-major, into ``obs_r/obs_c``
+    and ``prize_r/prize_c`` (each at least ``m * m`` long); returns both counts."""
+    m = prize.shape[0]
+    n_obs = 0
+    n_prize = 0
+    for r in range(m):
+        for c in range(m):
+            if obstacle[r, c]:
+                obs_r[n_obs] = r
+                obs_c[n_obs] = c
+                n_obs += 1
+            if prize[r, c]:
+                prize_r[n_prize] = r
+                prize_c[n_prize] = c
+                n_prize += 1
+    return n_obs, n_prize
+
+
+@njit(cache=True, inline="always")
+def drop_prize(prize_r, prize_c, n_prize: int, r: int, c: int) -> int:
+    """Remove the prize at ``(r, c)`` from the first ``n_prize`` entries, keeping row-major
+    order; returns the new count."""
+    k = 0
+    for i in range(n_prize):
+        if prize_r[i] != r or prize_c[i] != c:
+            prize_r[k] = prize_r[i]
+            prize_c[k] = prize_c[i]
+            k += 1
+    return k
+
+
+@njit(cache=True, inline="always")
 def _prepare(kind: int, q_obs, w_obs, obs_rows, field, slot) -> int:
     if kind == 0:
         return combination.prepare(q_obs, w_obs, obs_rows, field, slot)
@@ -144,28 +177,11 @@ def run_trial(
         random_map(m, p_prize, p_obstacle, wrng, state, prize, obstacle)
 
     cells = m * m
-    n_obs = 0
-    n_prize = 0
-    for r in range(m):
-        for c in range(m):
-            n_obs += obstacle[r, c]
-            n_prize += prize[r, c]
-    obs_r = np.empty(n_obs, dtype=np.int64)
-    obs_c = np.empty(n_obs, dtype=np.int64)
-    prize_r = np.empty(n_prize, dtype=np.int64)
-    prize_c = np.empty(n_prize, dtype=np.int64)
-    j = 0
-    k = 0
-    for r in range(m):
-        for c in range(m):
-            if obstacle[r, c]:
-                obs_r[j] = r
-                obs_c[j] = c
-                j += 1
-            if prize[r, c]:
-                prize_r[k] = r
-                prize_c[k] = c
-                k += 1
+    obs_r = np.empty(cells, dtype=np.int64)
+    obs_c = np.empty(cells, dtype=np.int64)
+    prize_r = np.empty(cells, dtype=np.int64)
+    prize_c = np.empty(cells, dtype=np.int64)
+    n_obs, n_prize = list_objects(prize, obstacle, obs_r, obs_c, prize_r, prize_c)
     n_prizes0 = n_prize
     field = np.empty((cells, 4))
     slots = np.empty((cells, max(n_obs, 1)), dtype=np.int64)
@@ -217,16 +233,7 @@ def run_trial(
             rec[t, REC_PC] = state[PC]
         if flags & F_COLLECTED:
             collected += 1
-            # Remove the collected prize, keeping row-major order.
-            nar = state[AR]
-            nac = state[AC]
-            w = 0
-            for i in range(n_prize):
-                if prize_r[i] != nar or prize_c[i] != nac:
-                    prize_r[w] = prize_r[i]
-                    prize_c[w] = prize_c[i]
-                    w += 1
-            n_prize = w
+            n_prize = drop_prize(prize_r, prize_c, n_prize, state[AR], state[AC])
         if flags & F_ON_OBSTACLE:
             hits += 1
         if flags & F_DONE:

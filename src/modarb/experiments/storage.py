@@ -106,23 +106,31 @@ def save_manifest(run_dir: Path, manifest: dict[str, Any]) -> None:
     write_atomic(run_dir / MANIFEST, (json.dumps(manifest, indent=2) + "\n").encode())
 
 
-def load_manifest(run_dir: str | os.PathLike[str]) -> dict[str, Any]:
-    """The manifest of a run folder, or ``ValueError`` if there is none or it is not one."""
-    path = Path(run_dir) / MANIFEST
+def read_manifest(
+    folder: str | os.PathLike[str], name: str, fmt: str, version: int, kind: str
+) -> dict[str, Any]:
+    """The JSON manifest ``folder/name`` of format ``fmt`` and ``version``, or ``ValueError``
+    saying why not (``kind`` names the folder in the message, e.g. ``"sweep run"``)."""
+    path = Path(folder) / name
     try:
         data = json.loads(path.read_text())
     except FileNotFoundError:
-        raise ValueError(f"{str(run_dir)!r} is not a sweep run folder (no {MANIFEST})") from None
+        raise ValueError(f"{str(folder)!r} is not a {kind} folder (no {name})") from None
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise ValueError(f"{str(path)!r} is not a readable manifest ({exc})") from None
-    if not isinstance(data, dict) or data.get("format") != FORMAT:
-        raise ValueError(f"{str(path)!r} is not a modarb sweep manifest")
-    if data.get("format_version") != FORMAT_VERSION:
+    if not isinstance(data, dict) or data.get("format") != fmt:
+        raise ValueError(f"{str(path)!r} is not a modarb {kind.split()[0]} manifest")
+    if data.get("format_version") != version:
         raise ValueError(
             f"{str(path)!r} has format version {data.get('format_version')!r}; "
-            f"this modarb reads version {FORMAT_VERSION}"
+            f"this modarb reads version {version}"
         )
     return data
+
+
+def load_manifest(run_dir: str | os.PathLike[str]) -> dict[str, Any]:
+    """The manifest of a run folder, or ``ValueError`` if there is none or it is not one."""
+    return read_manifest(run_dir, MANIFEST, FORMAT, FORMAT_VERSION, "sweep run")
 
 
 def load_trials(run_dir: str | os.PathLike[str]) -> pa.Table:
