@@ -50,7 +50,9 @@ class PredatorPrizeEnv(gym.Env[np.ndarray, np.int64]):
         ``Discrete(4)``: 0 Up, 1 Down, 2 Left, 3 Right. A move off the grid stays put.
 
     Observation Space
-        ``Box(0, 1, (4, m, m), uint8)``: planes agent, predator, prizes, obstacles.
+        ``MultiBinary((4, m, m))`` (``int8`` arrays): planes agent, predator, prizes,
+        obstacles, 1 where the object is. (A binary space rather than a ``uint8`` box, so
+        that libraries do not take the planes for a camera image.)
 
     Reward
         ``r_prize`` (+10) per prize collected, ``r_obstacle`` (-10) for every step that ends
@@ -73,7 +75,7 @@ class PredatorPrizeEnv(gym.Env[np.ndarray, np.int64]):
         >>> env = gym.make("modarb/PredatorPrize-v0", size=5)
         >>> obs, info = env.reset(seed=0)
         >>> obs.shape, obs.dtype.name
-        ((4, 5, 5), 'uint8')
+        ((4, 5, 5), 'int8')
     """
 
     metadata = {"render_modes": ["ansi", "rgb_array"], "render_fps": 4}  # noqa: RUF012
@@ -108,7 +110,7 @@ class PredatorPrizeEnv(gym.Env[np.ndarray, np.int64]):
         m = self.config.size
         self.size = m
         self.action_space = spaces.Discrete(N_ACTIONS)
-        self.observation_space = spaces.Box(0, 1, shape=(N_PLANES, m, m), dtype=np.uint8)
+        self.observation_space = spaces.MultiBinary((N_PLANES, m, m))
         self._rewards = self.config.rewards
         self._state = np.zeros(N_STATE, dtype=np.int64)
         self._prize = np.zeros((m, m), dtype=np.uint8)
@@ -226,7 +228,7 @@ class PredatorPrizeEnv(gym.Env[np.ndarray, np.int64]):
 
     def _observation(self) -> np.ndarray:
         m = self.size
-        obs = np.zeros((N_PLANES, m, m), dtype=np.uint8)
+        obs = np.zeros((N_PLANES, m, m), dtype=np.int8)
         obs[PLANE_AGENT, self._state[AR], self._state[AC]] = 1
         obs[PLANE_PREDATOR, self._state[PR], self._state[PC]] = 1
         obs[PLANE_PRIZE] = self._prize

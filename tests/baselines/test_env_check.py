@@ -23,17 +23,11 @@ def test_sb3_checks_the_env_the_baselines_train_on():
     _check(make_env(size=5))
 
 
-def test_sb3_checks_the_raw_env_api():
-    """The raw planes pass SB3's API checks; its extra advice concerns SB3's CnnPolicy only
-    (a 4 x 9 x 9 uint8 box in [0, 1] looks to it like a too-small image), which is why the
-    baselines feed the egocentric vector to an MLP."""
+def test_sb3_checks_the_raw_env_without_a_warning():
+    """The raw planes (a MultiBinary space) pass SB3's checker with warnings as errors."""
     register_envs()
-    env = gym.make(ENV_ID).unwrapped
-    _check(env, warn=False)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        check_env(env)
-    assert all("image" in str(w.message) for w in caught), [str(w.message) for w in caught]
+    _check(gym.make(ENV_ID).unwrapped)
+    _check(gym.make(ENV_ID, size=5).unwrapped)
 
 
 def test_egocentric_window_is_centred_on_the_agent():

@@ -37,7 +37,7 @@ def egocentric_size(size: int) -> int:
 
 def egocentric(obs: np.ndarray) -> np.ndarray:
     """The egocentric ``uint8[4 * (2m-1)**2]`` vector of one env observation
-    ``uint8[4, m, m]`` (see :class:`EgocentricObservation`).
+    ``int8[4, m, m]`` (see :class:`EgocentricObservation`).
 
     >>> from modarb.env import PredatorPrizeEnv
     >>> env = PredatorPrizeEnv(size=5)
@@ -48,7 +48,7 @@ def egocentric(obs: np.ndarray) -> np.ndarray:
     """
     planes = np.asarray(obs)
     if planes.ndim != 3 or planes.shape[0] != N_PLANES or planes.shape[1] != planes.shape[2]:
-        raise ValueError(f"obs must be the env's uint8[4, m, m] planes, got shape {planes.shape}")
+        raise ValueError(f"obs must be the env's [4, m, m] planes, got shape {planes.shape}")
     m = planes.shape[1]
     w = 2 * m - 1
     where = np.flatnonzero(planes[PLANE_AGENT])
