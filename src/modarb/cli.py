@@ -292,6 +292,30 @@ def _check_writable(path: Path) -> None:
             parent.mkdir(parents=True)
         except OSError as exc:
             _fail(f"cannot create {parent}: {exc.strerror}")
+    _probe_folder(parent)
+
+
+def _probe_folder(folder: Path) -> None:
+    """Fail (exit 2) unless a file can really be created in ``folder`` (permission bits do
+    not tell, e.g. for root or on special file systems)."""
+    import tempfile
+
+    try:
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".modarb-probe-"):
+            pass
+    except OSError as exc:
+        _fail(f"cannot write to {folder}: {exc.strerror or exc}")
+
+
+def _check_out_folder(folder: Path) -> None:
+    """Fail (exit 2) unless ``folder`` is, or can be made, a writable folder."""
+    if folder.exists() and not folder.is_dir():
+        _fail(f"--out: {folder} exists and is not a folder")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        _fail(f"--out: cannot create {folder}: {exc.strerror or exc}")
+    _probe_folder(folder)
 
 
 # --- analysis commands ---
@@ -443,7 +467,11 @@ def baseline(
     ] = None,
     timesteps: Annotated[
         int | None,
-        typer.Option("--timesteps", help="Env steps of training (default: 300000)."),
+        typer.Option(
+            "--timesteps",
+            help="Env steps of training (default: 300000). PPO trains in whole rollouts "
+            "(8 envs x 256 steps = 2048), so it stops at the first that reaches this count.",
+        ),
     ] = None,
     name: Annotated[
         str | None,
@@ -538,10 +566,16 @@ def baseline(
         "train_max_steps": "--train-max-steps",
         "checkpoint_every": "--checkpoint-every",
         "progress_every": "--progress-every",
+        "maps": "--maps",
+        "max_steps": "--max-steps",
+        "policy": "--eval-policy",
     }
+    from modarb.baselines.deep import EVAL_POLICIES
     from modarb.experiments import parse_grid
 
     try:
+        if like is not None and not (like / "manifest.json").is_file():
+            raise ValueError(f"--like: {str(like)!r} is not a sweep run folder (no manifest.json)")
         sweep_cfg = _eval_sweep(like, maps, p_obstacle, p_chase, seed, max_steps)
         trained = (out / "manifest.json").is_file()
         if trained:
@@ -564,6 +598,13 @@ def baseline(
                 checkpoint_every=checkpoint_every,
                 progress_every=progress_every,
             )
+        will_be = found["config"].get("algo") if trained else config.algo
+        if eval_policy is not None and eval_policy not in EVAL_POLICIES:
+            raise ValueError(
+                f"--eval-policy must be one of {', '.join(EVAL_POLICIES)}, got {eval_policy!r}"
+            )
+        if eval_policy == "sample" and will_be == "dqn":
+            raise ValueError("--eval-policy 'sample' needs a stochastic policy (ppo); use 'greedy'")
     except ValueError as exc:
         _fail(_with_flag(str(exc), flags))
     try:
@@ -768,7 +809,14 @@ def sweep(
         _fail(str(exc))
     display = _SweepDisplay()
     try:
-        run_dir = run_sweep(cfg, ms, out, modules_path=modules, progress=display)
+        run_dir = run_sweep(
+            cfg,
+            ms,
+            out,
+            modules_path=modules,
+            progress=display,
+            log=lambda line: typer.echo(line, err=True),
+        )
     except ValueError as exc:
         display.close()
         _fail(str(exc))
@@ -996,7 +1044,7 @@ def wlearn(
     _check_writable(out)
     typer.echo(
         f"W-learning: {episodes} episodes on random {ms.size} x {ms.size} maps "
-        f"(the first call compiles for about 20 s)",
+        f"(compiled once, about 20 s, then cached on disk)",
         err=True,
     )
     try:
@@ -1029,6 +1077,7 @@ def refine(
 ) -> None:
     """Refine the modules by SARSA inside the task, on the arbitrator's actual actions."""
     from modarb.arbitration import get_arbitrator
+    from modarb.engine.intask import check_refinable
     from modarb.engine.intask import refine as run_refine
 
     config = _intask_config(episodes, alpha, max_steps, p_obstacle, p_chase, seed)
@@ -1038,6 +1087,10 @@ def refine(
         _fail(f"--arbitrator: {exc}")
     ms = _load_modules_or_fail(modules)
     _check_writable(out)
+    try:
+        check_refinable(ms, arbitrator)
+    except ValueError as exc:
+        _fail(f"--arbitrator: {exc}")
     typer.echo(f"refining under {arbitrator}: {episodes} episodes", err=True)
     try:
         res = run_refine(ms, arbitrator, config, progress=_episode_progress("refine"))
@@ -1068,13 +1121,26 @@ def refine_study(
 ) -> None:
     """Refine under each arbitrator and measure, on paired maps, what it changes."""
     from modarb.analysis.refinement import run_study
+    from modarb.arbitration import get_arbitrator
     from modarb.modules import train_modules
 
     config = _intask_config(episodes, alpha, 300, "0:0.5:0.05", "0.5:1:0.05", seed)
     names = None
     if arbitrators is not None:
         names = tuple(a.strip() for a in arbitrators.split(",") if a.strip())
+        if not names:
+            _fail("--arbitrators must name at least one arbitrator")
+        for a in names:
+            try:
+                get_arbitrator(a)
+            except ValueError as exc:
+                _fail(f"--arbitrators: {exc}")
+            if get_arbitrator(a).weight_kind == "learned_w":
+                _fail(f"--arbitrators: {a!r} cannot be refined (refinement would drop its W)")
+    if maps < 1:
+        _fail(f"--maps must be an integer >= 1, got {maps}")
     ms = _load_modules_or_fail(modules) if modules is not None else None
+    _check_out_folder(out)
     if ms is None:
         typer.echo("training modules with the defaults", err=True)
         ms = train_modules()

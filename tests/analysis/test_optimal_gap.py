@@ -120,3 +120,9 @@ def test_cli_end_to_end_on_a_tiny_budget(tmp_path, modules5):
     assert "combination" in res.output and "optimum" in res.output
     bad = CliRunner().invoke(app, ["optimal-gap", "--modules", str(path), "--gamma", "2"])
     assert bad.exit_code == 2 and "--gamma" in bad.output
+
+
+def test_naming_w_learning_without_learned_w_is_an_error(tmp_path, modules5):
+    cfg = og.OptimalGapConfig(**{**TINY, "arbitrators": ("w-learning",)})
+    with pytest.raises(ValueError, match="needs learned W"):
+        og.run_optimal_gap(cfg, modules5, tmp_path / "gap")

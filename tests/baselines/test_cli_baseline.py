@@ -104,6 +104,16 @@ def test_cli_errors_name_the_option(tmp_path):
     assert result.exit_code == 2 and "--algo" in result.stderr
     result = invoke("baseline", "--out", tmp_path / "x", "--timesteps", 0)
     assert result.exit_code == 2 and "--timesteps" in result.stderr
+    # Evaluation options are checked before any training starts, and nothing is written.
+    result = invoke("baseline", "--out", tmp_path / "y", "--eval-policy", "foo")
+    assert result.exit_code == 2 and "--eval-policy" in result.stderr
+    result = invoke("baseline", "--out", tmp_path / "y", "--algo", "dqn", "--eval-policy", "sample")
+    assert result.exit_code == 2 and "--eval-policy" in result.stderr
+    result = invoke("baseline", "--out", tmp_path / "y", "--maps", 0)
+    assert result.exit_code == 2 and "--maps" in result.stderr
+    result = invoke("baseline", "--out", tmp_path / "y", "--like", tmp_path / "nothing")
+    assert result.exit_code == 2 and "--like" in result.stderr
+    assert not (tmp_path / "y").exists()
 
 
 def test_reproduce_with_baseline(tiny_baseline, tmp_path):

@@ -60,12 +60,20 @@ def test_in_task_commands_refuse_bad_options(tmp_path, modules5):
         (["refine", str(src), "--arbitrator", "dictator"], "--arbitrator"),
         (["refine", str(src), "--p-chase", "0.5:1.5:0.5"], "--p-chase"),
         (["wlearn", str(tmp_path / "missing.npz")], "does not exist"),
-        (["refine-study", "--modules", str(src), "--arbitrators", "w-learning"], "w-learning"),
+        (
+            ["refine-study", "--modules", str(src), "--arbitrators", "w-learning"],
+            "cannot be refined",
+        ),
+        (["refine-study", "--modules", str(src), "--arbitrators", ""], "--arbitrators"),
+        (["refine-study", "--modules", str(src), "--arbitrators", "x,voting"], "--arbitrators"),
+        (["refine-study", "--modules", str(src), "--maps", "0"], "--maps"),
+        (["refine-study", "--modules", str(src), "--out", str(src)], "not a folder"),
+        (["refine", str(src), "--arbitrator", "w-learning"], "cannot be refined"),
     ]
     for args, needle in cases:
-        r = runner.invoke(
-            app, [*args, "--out", str(tmp_path / "o")] if args[0] != "refine-study" else args
-        )
+        if "--out" not in args:
+            args = [*args, "--out", str(tmp_path / "o")]
+        r = runner.invoke(app, args)
         assert r.exit_code == 2, (args, r.output)
         assert needle in r.output, (args, r.output)
     assert not (tmp_path / "o").exists()

@@ -300,6 +300,11 @@ def run_optimal_gap(
         arb = get_arbitrator(name)
         ready = getattr(arb, "ready", None)
         if ready is not None and not ready(modules):
+            if config.arbitrators:
+                raise ValueError(
+                    f"arbitrators: {name!r} needs learned W and these modules have none; "
+                    f"run 'modarb wlearn' on the modules file first, or leave it out"
+                )
             skipped_arbs[name] = "the modules carry no learned W (run 'modarb wlearn' first)"
             say(f"optimal-gap: skipping {name}: {skipped_arbs[name]}")
             continue
@@ -874,7 +879,16 @@ def write_report(out: str | os.PathLike[str]) -> tuple[Path, Path]:
             f"rollouts, {s['flat']:.1f} flat learning). Rerun: modarb optimal-gap --size "
             f"{c['size']} --maps {c['maps']} --rollouts {c['rollouts']} --p-obstacle "
             f"{c['p_obstacle']:g} --p-chase {c['p_chase']:g} --max-steps {c['max_steps']} "
-            f"--gamma {c['gamma']:g} --seed {c['seed']}."
+            f"--gamma {c['gamma']:g} --seed {c['seed']} --p-prize {c['p_prize']:g} "
+            f"--min-prizes {c['min_prizes']} --max-prizes {c['max_prizes']} --flat-maps "
+            f"{c['flat_maps']} --flat-steps {c['flat_steps']}"
+            + (f" --arbitrators {','.join(c['arbitrators'])}" if c.get("arbitrators") else "")
+            + (
+                f" --modules {study.manifest['modules']['path']}"
+                if study.manifest["modules"].get("path")
+                else " (modules trained and W learned with the defaults)"
+            )
+            + "."
         ),
         *section_blocks(out, level=2),
     ]

@@ -4,7 +4,7 @@ For every arbitrator, the modules are refined inside the task under that arbitra
 (:func:`modarb.engine.intask.refine`, one budget for all), and the original and the refined
 modules play the same maps with the same seeds (a sweep's paired trial seeds). Each trial
 is a pair, so the change is measured pair by pair: success by McNemar's exact test, cumulative
-reward by a paired t interval and Wilcoxon's signed-rank test.
+reward by a paired t interval and test on the mean change.
 
 ``w-learning`` is left out: refinement changes the Q tables its W was learned on.
 """
@@ -25,13 +25,13 @@ from modarb._atomic import atomic_write
 from modarb.analysis.stats import (
     mcnemar_exact,
     mean_interval,
-    wilcoxon_signed_rank,
+    paired_t_test,
     wilson_interval,
 )
-from modarb.arbitration import ARBITRATORS, get_arbitrator
+from modarb.arbitration import ARBITRATORS
 from modarb.domain.config import WorldConfig, check_int, check_probability
 from modarb.engine import run_trials
-from modarb.engine.intask import InTaskConfig, refine
+from modarb.engine.intask import InTaskConfig, check_refinable, refine
 from modarb.experiments.seeds import trial_seeds
 from modarb.modules.artifact import ModuleSet
 
@@ -84,13 +84,13 @@ def study(
         raise ValueError(f"modules must be a ModuleSet, got {type(modules).__name__}")
     if arbitrators is None:
         arbitrators = tuple(a for a in ARBITRATORS if a != "w-learning")
+    if not arbitrators:
+        raise ValueError("arbitrators must name at least one arbitrator")
     for a in arbitrators:
-        get_arbitrator(a)
-        if a == "w-learning":
-            raise ValueError(
-                "arbitrators: 'w-learning' cannot be refined (its W was learned on the "
-                "unrefined Q tables); leave it out"
-            )
+        try:
+            check_refinable(modules, a)
+        except ValueError as exc:
+            raise ValueError(f"arbitrators: {exc}") from None
     config = config or InTaskConfig()
     po_grid = _check_grid(p_obstacle, "p_obstacle")
     pc_grid = _check_grid(p_chase, "p_chase")
@@ -108,7 +108,7 @@ def study(
         before = run_trials(modules, a, seeds, po, pc, world=world)
         after = run_trials(res.modules, a, seeds, po, pc, world=world)
         s_test = mcnemar_exact(after.success, before.success)
-        r_test = wilcoxon_signed_rank(after.cum_reward, before.cum_reward)
+        r_test = paired_t_test(after.cum_reward, before.cum_reward)
         diff, lo, hi = mean_interval(after.cum_reward - before.cum_reward)
         n = len(seeds)
         rows.append(
@@ -162,7 +162,7 @@ def markdown(rows: list[RefineRow], meta: dict) -> str:
         f"then the original and the refined modules played the same "
         f"{rows[0].trials if rows else 0} trials ({meta['maps']} maps in each of "
         f"{meta['settings']} settings, paired seeds). p-values: McNemar exact (success), "
-        f"Wilcoxon signed-rank (cum_reward); intervals 95 %.",
+        f"paired t (cum_reward, the same mean difference as the interval); intervals 95 %.",
         "",
         "| arbitrator | success before | success after | p | cum_reward before | "
         "cum_reward after | change [95% CI] | p | refine time | env steps |",

@@ -429,6 +429,17 @@ def _run(
     return qs, ws, stats, time.perf_counter() - t0
 
 
+def check_refinable(modules: ModuleSet, arbitrator: str) -> None:
+    """Raise ``ValueError`` unless the modules can be refined under ``arbitrator``."""
+    arb = get_arbitrator(arbitrator)
+    if arb.weight_kind == "learned_w":
+        raise ValueError(
+            f"{arb.name!r} cannot be refined: its W was learned on the unrefined Q tables and "
+            f"refinement would drop it; refine under another arbitrator, then run 'modarb wlearn'"
+        )
+    _classes(modules)
+
+
 def refine(
     modules: ModuleSet,
     arbitrator: str,
@@ -443,6 +454,9 @@ def refine(
     size). The result's module set has the new tables (learned W, if any, is dropped: it
     was learned on the old tables) and a history record of the refinement.
     """
+    if not isinstance(modules, ModuleSet):
+        raise ValueError(f"modules must be a ModuleSet, got {type(modules).__name__}")
+    check_refinable(modules, arbitrator)
     config = config or InTaskConfig()
     world = world or WorldConfig(size=modules.size)
     qs, _, stats, secs = _run(modules, arbitrator, MODE_REFINE, config, world, tau, progress)

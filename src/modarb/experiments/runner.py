@@ -307,8 +307,12 @@ def run_sweep(
     out_dir: str | os.PathLike[str],
     modules_path: str | os.PathLike[str] | None = None,
     progress: ProgressCallback | None = None,
+    log: Callable[[str], None] | None = None,
 ) -> Path:
     """Run (or resume) a sweep into the run folder ``out_dir``; returns its path.
+
+    ``log`` receives a line when the engine of an arbitrator is being compiled (or loaded
+    from numba's disk cache) before the chunks run, which can take tens of seconds.
 
     Everything is checked before any chunk runs: the config, the modules against each
     arbitrator and the world, and the folder, which must be new, empty, or hold an earlier
@@ -367,7 +371,11 @@ def run_sweep(
             from modarb.engine import warm_up
 
             for arb in dict.fromkeys(s.arbitrator for s in missing):
-                warm_up(modules, arb, config.world)
+                if log is not None:
+                    log(f"engine: preparing {arb} (compiled on first use, then cached) ...")
+                seconds = warm_up(modules, arb, config.world)
+                if log is not None:
+                    log(f"engine: {arb} ready in {seconds:.1f} s")
         try:
             backend = stack.enter_context(_open_backend(config, modules)) if missing else None
         except BaseException:
