@@ -315,6 +315,14 @@ def _setup(run: Run, extra: dict[str, Any] | None) -> list:
 
 
 def _values(run: Run, summary: pa.Table) -> list:
+    if "combination" not in run.arbitrators:
+        return [
+            _Heading(2, "The thesis's numbers beside ours"),
+            _Para(
+                "The thesis states its numbers for Module Combination, which this run does "
+                "not include; add 'combination' to the sweep's arbitrators to compare them."
+            ),
+        ]
     checks = check_values(summary)
     rows = []
     for c in checks:
@@ -430,8 +438,14 @@ def _claims(run: Run) -> list:
                 + "; ".join(f"{p.statement}: {p.verdict}" for p in c.parts if p.primary)
                 + "."
             )
+        untestable = all(p.test == "none" for p in c.parts)
+        sentence = (
+            "Not testable on this run: it lacks the arbitrators the claim is about."
+            if untestable
+            else _verdict_sentence(c.verdict)
+        )
         blocks += [
-            _Para(f"Verdict: {c.verdict}. " + _verdict_sentence(c.verdict) + parts),
+            _Para(f"Verdict: {c.verdict}. " + sentence + parts),
             _Para("What could explain a difference: " + c.explanation),
         ]
     return blocks
