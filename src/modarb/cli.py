@@ -15,6 +15,8 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    # Help texts are Markdown: a docstring's paragraphs are rewrapped to the terminal.
+    rich_markup_mode="markdown",
 )
 
 

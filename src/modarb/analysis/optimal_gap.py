@@ -63,7 +63,7 @@ class OptimalGapConfig:
     """Settings of the optimality-gap study (``modarb optimal-gap``)."""
 
     size: int = 5
-    """Side m of the small worlds (the exact model has (m*m)**2 * 2**n_prizes states)."""
+    """Side m of the small worlds (the exact model has (m^2)^2 x 2^n_prizes states)."""
     maps: int = 200
     """Random maps kept (those with min_prizes..max_prizes prizes)."""
     rollouts: int = 100
