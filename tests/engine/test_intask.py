@@ -66,7 +66,7 @@ def test_refine_changes_the_tables_deterministically(modules5):
     assert a.modules.learned_w == {}
 
 
-def test_refine_target_uses_the_next_action_on_a_known_case(modules5):
+def test_refined_obstacle_values_stay_between_their_rewards(modules5):
     # The obstacle class has gamma 0: its SARSA target is the immediate reward alone, so
     # refinement can only move its values towards 0 or -10, never outside [-10, 0].
     out = refine(modules5, "selection", InTaskConfig(episodes=200, max_steps=60, seed=2)).modules

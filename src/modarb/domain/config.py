@@ -7,6 +7,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+THESIS_P_OBSTACLE = tuple(round(0.05 * i, 2) for i in range(11))
+"""The thesis's grid of obstacle probabilities, 0, 0.05, ..., 0.5 (Chapter 4, section 5)."""
+THESIS_P_CHASE = tuple(round(0.5 + 0.05 * i, 2) for i in range(11))
+"""The thesis's grid of chase probabilities, 0.5, 0.55, ..., 1.0."""
+
 
 def check_probability(value: object, field: str) -> float:
     """Return ``value`` as a float in [0, 1], or raise ``ValueError`` naming ``field``."""

@@ -18,18 +18,18 @@ import numpy as np
 
 from modarb._version import __version__
 from modarb.arbitration import THESIS_ARBITRATORS
-from modarb.domain.config import WorldConfig
+from modarb.domain.config import THESIS_P_CHASE, THESIS_P_OBSTACLE, WorldConfig
 from modarb.engine.rollout import plan, run_trials
 from modarb.modules.artifact import ModuleSet
 
-THESIS_P_OBSTACLE = np.round(np.arange(11) * 0.05, 10)
-THESIS_P_CHASE = np.round(0.5 + np.arange(11) * 0.05, 10)
 SCALING_SIZES = (9, 15, 25, 50)
 
 
 def thesis_workload(maps: int = 300, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Seeds, p_obstacle and p_chase of the 11 x 11 x ``maps`` thesis trials."""
-    po, pc, _ = np.meshgrid(THESIS_P_OBSTACLE, THESIS_P_CHASE, np.arange(maps), indexing="ij")
+    po, pc, _ = np.meshgrid(
+        np.asarray(THESIS_P_OBSTACLE), np.asarray(THESIS_P_CHASE), np.arange(maps), indexing="ij"
+    )
     n = po.size
     seeds = np.arange(seed * n, seed * n + n, dtype=np.int64)
     return seeds, po.ravel().copy(), pc.ravel().copy()

@@ -39,7 +39,13 @@ import numpy as np
 from numba import literally, njit
 
 from modarb.arbitration import combination, get_arbitrator, negotiated_w, selection, voting
-from modarb.domain.config import WorldConfig, check_int, check_probability
+from modarb.domain.config import (
+    THESIS_P_CHASE,
+    THESIS_P_OBSTACLE,
+    WorldConfig,
+    check_int,
+    check_probability,
+)
 from modarb.domain.rng import STREAM_AGENT, STREAM_WORLD, check_seed, stream_state
 from modarb.domain.rules import (
     AC,
@@ -54,7 +60,7 @@ from modarb.domain.rules import (
     random_map,
     step,
 )
-from modarb.engine.rollout import _call_specialised, drop_prize, list_objects
+from modarb.engine.rollout import _call_specialised, drop_prize, list_objects, thesis_classes
 from modarb.modules.artifact import ModuleSet
 from modarb.modules.relstate import index_lut
 
@@ -64,8 +70,6 @@ _WEIGHT_CODE = {"std": W_STD, "max_q": W_MAX_Q, "learned_w": W_LEARNED}
 # Module classes in the engine's canonical instance order.
 C_OBS, C_PRED, C_PRIZE = 0, 1, 2
 _SPAWN = 7
-THESIS_P_OBSTACLE = tuple(round(0.05 * i, 2) for i in range(11))
-THESIS_P_CHASE = tuple(round(0.5 + 0.05 * i, 2) for i in range(11))
 
 
 @dataclass(frozen=True)
@@ -344,19 +348,6 @@ class InTaskResult:
         return int(self.steps.sum())
 
 
-def _classes(modules: ModuleSet) -> tuple[str, str, str]:
-    names = []
-    for plane in ("obstacle", "predator", "prize"):
-        on = modules.on_plane(plane)
-        if len(on) != 1:
-            raise ValueError(
-                f"in-task learning needs exactly one module class on plane {plane!r}, "
-                f"the modules have {[c.name for c in on]}"
-            )
-        names.append(on[0].name)
-    return names[0], names[1], names[2]
-
-
 def _episode_settings(config: InTaskConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     e = config.episodes
     seeds = np.empty(e, dtype=np.int64)
@@ -382,7 +373,7 @@ def _run(
         raise ValueError(f"modules must be a ModuleSet, got {type(modules).__name__}")
     arb = get_arbitrator(arbitrator)
     t = arb.tau(tau)
-    names = _classes(modules)
+    names = thesis_classes(modules)
     if world.p_prize + max(config.p_obstacle) > 1.0 + 1e-12:
         raise ValueError("p_prize + p_obstacle must be at most 1 for every p_obstacle value")
     world.require_random_maps()
@@ -437,7 +428,7 @@ def check_refinable(modules: ModuleSet, arbitrator: str) -> None:
             f"{arb.name!r} cannot be refined: its W was learned on the unrefined Q tables and "
             f"refinement would drop it; refine under another arbitrator, then run 'modarb wlearn'"
         )
-    _classes(modules)
+    thesis_classes(modules)
 
 
 def refine(

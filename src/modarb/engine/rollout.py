@@ -363,6 +363,23 @@ class EnginePlan:
     classes, in that order (9 arrays)."""
 
 
+def thesis_classes(modules: ModuleSet) -> tuple[str, str, str]:
+    """The names of the obstacle, predator and prize classes, in the engine's instance order,
+    or ``ValueError`` unless there is exactly one class per observation plane (the thesis
+    world that the compiled engine and the in-task learners play)."""
+    names = []
+    for plane in ("obstacle", "predator", "prize"):
+        classes = modules.on_plane(plane)
+        if len(classes) != 1:
+            raise ValueError(
+                f"the rollout engine needs exactly one module class on plane "
+                f"{plane!r}, the modules have {[c.name for c in classes]}; "
+                f"use ModularAgent for other sets"
+            )
+        names.append(classes[0].name)
+    return names[0], names[1], names[2]
+
+
 def plan(
     modules: ModuleSet,
     arbitrator: str,
@@ -380,20 +397,10 @@ def plan(
     arb = get_arbitrator(arbitrator)
     tau = arb.tau(tau)
     world = world or WorldConfig()
-    per_plane = {}
-    for plane in ("prize", "obstacle", "predator"):
-        classes = modules.on_plane(plane)
-        if len(classes) != 1:
-            raise ValueError(
-                f"the rollout engine needs exactly one module class on plane "
-                f"{plane!r}, the modules have {[c.name for c in classes]}; "
-                f"use ModularAgent for other sets"
-            )
-        per_plane[plane] = classes[0].name
+    names = thesis_classes(modules)
     lut = index_lut(world.size, modules.size, size_policy)
     tabs = []
-    for plane in ("obstacle", "predator", "prize"):
-        name = per_plane[plane]
+    for name in names:
         tabs += [modules.tables[name], arb.weights(modules, name), modules.greedy[name]]
     return EnginePlan(arb.kind, tau, world, lut, tuple(tabs))
 
