@@ -41,6 +41,10 @@ class ModuleClass:
     """'static' objects never move; 'chase' objects move by the predator's policy."""
     p_chase: float = 1.0
     """For motion='chase': the chase probability used in training (thesis: 1.0)."""
+    vision: int | None = None
+    """How far the agent sees this class's objects: an object is an instance only while
+    ``|dr| <= vision`` and ``|dc| <= vision`` (``None``: the whole map). The original
+    experiment's classes see prizes and obstacles within 9, the predator within 3."""
 
     def __post_init__(self) -> None:
         if (
@@ -67,9 +71,20 @@ class ModuleClass:
         object.__setattr__(self, "gamma", float(self.gamma))
         object.__setattr__(self, "p_chase", float(self.p_chase))
         object.__setattr__(self, "terminal", bool(self.terminal))
+        if self.vision is not None:
+            if isinstance(self.vision, bool) or not isinstance(self.vision, int) or self.vision < 0:
+                raise ValueError(
+                    f"vision of module class {self.name!r} must be None or an integer >= 0, "
+                    f"got {self.vision!r}"
+                )
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        """The class as JSON-able fields (``vision`` only when set, so that files written
+        before it existed keep their checksum)."""
+        d = asdict(self)
+        if d["vision"] is None:
+            del d["vision"]
+        return d
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> ModuleClass:
