@@ -52,3 +52,27 @@ def index_lut(world_size: int, trained_size: int, policy: str = "clip") -> np.nd
     rows = (dc[:, None] + big_m - 1) * (2 * big_m - 1)
     cols = dc[None, :] + big_m - 1
     return np.ascontiguousarray(rows + cols)
+
+
+def embed_table(table: np.ndarray, vision: int, trained_size: int) -> np.ndarray:
+    """A table over the offsets ``{-vision .. vision}**2`` (``float64[(2*vision+1)**2, k]``,
+    row-major as above) placed in a table of a ``trained_size`` world, zeros elsewhere.
+
+    A module set stores every class's table at the set's one size; a class that sees only
+    ``vision`` cells (:attr:`~modarb.modules.classes.ModuleClass.vision`) never reads the rows
+    outside its range, so the zeros there are never used.
+    """
+    table = np.asarray(table, dtype=np.float64)
+    side = 2 * vision + 1
+    if table.ndim != 2 or table.shape[0] != side * side:
+        raise ValueError(
+            f"a table of vision {vision} must have {side * side} rows, got shape {table.shape}"
+        )
+    if vision > trained_size - 1:
+        raise ValueError(f"vision {vision} does not fit a table of size {trained_size}")
+    full = np.zeros((n_states(trained_size), table.shape[1]), dtype=np.float64)
+    for dr in range(-vision, vision + 1):
+        for dc in range(-vision, vision + 1):
+            small = (dr + vision) * side + (dc + vision)
+            full[state_index(dr, dc, trained_size)] = table[small]
+    return full
