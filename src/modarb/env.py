@@ -27,13 +27,16 @@ from modarb.domain.rules import (
     F_SUCCESS,
     F_TRUNCATED,
     LEFT,
+    MAX_REDRAWS,
     N_ACTIONS,
     N_STATE,
     PC,
     PR,
     STEPS,
+    WorldRules,
     random_map,
     step,
+    world_rules,
 )
 
 PLANE_AGENT, PLANE_PREDATOR, PLANE_PRIZE, PLANE_OBSTACLE = 0, 1, 2, 3
@@ -63,6 +66,14 @@ class PredatorPrizeEnv(gym.Env[np.ndarray, np.int64]):
         Terminated on capture (failure) or when the last prize is collected (success);
         truncated after ``max_steps`` steps (failure).
 
+    Rules
+        ``rules="standard"`` (the default) plays the thesis's text; ``rules="original"`` the
+        rules its experiment ran: a capture is the same cell only (a swap passes), the
+        capture step still pays the agent's cell (a success if it takes the last prize),
+        maps draw every cell twice and keep maps without prizes, and one step more than
+        ``max_steps`` is played. A :class:`~modarb.domain.rules.WorldRules` switches single
+        rules (docs/domain.md). Under both, a capture pays ``r_predator``.
+
     Starting State
         ``reset(seed=s)`` draws a random map from seed ``s`` exactly as the rollout engine
         does for trial seed ``s``: agent at the centre, predator at ``(0, 0)``, each other cell
@@ -91,6 +102,7 @@ class PredatorPrizeEnv(gym.Env[np.ndarray, np.int64]):
         r_obstacle: float = -10.0,
         r_predator: float = -100.0,
         render_mode: str | None = None,
+        rules: str | WorldRules = "standard",
     ) -> None:
         self.config = WorldConfig(
             size=size,
@@ -101,6 +113,7 @@ class PredatorPrizeEnv(gym.Env[np.ndarray, np.int64]):
             r_prize=r_prize,
             r_obstacle=r_obstacle,
             r_predator=r_predator,
+            rules=world_rules(rules),
         )
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
@@ -111,14 +124,13 @@ class PredatorPrizeEnv(gym.Env[np.ndarray, np.int64]):
         self.size = m
         self.action_space = spaces.Discrete(N_ACTIONS)
         self.observation_space = spaces.MultiBinary((N_PLANES, m, m))
-        self._rewards = self.config.rewards
+        self._params = self.config.params()
         self._state = np.zeros(N_STATE, dtype=np.int64)
         self._prize = np.zeros((m, m), dtype=np.uint8)
         self._obstacle = np.zeros((m, m), dtype=np.uint8)
         self._components = np.zeros(3, dtype=np.float64)
         self._scratch = np.zeros(4, dtype=np.float64)
         self._rng: np.ndarray | None = None
-        self._p_chase = self.config.p_chase
         self._n_prizes = 0
         self._collected = 0
         self._obstacle_hits = 0
@@ -144,9 +156,10 @@ class PredatorPrizeEnv(gym.Env[np.ndarray, np.int64]):
             p_obstacle = check_probability(options["p_obstacle"], "p_obstacle")
             if self.config.p_prize + p_obstacle > 1.0 + 1e-12:
                 raise ValueError("p_prize + p_obstacle must be at most 1")
-        self._p_chase = self.config.p_chase
+        p_chase = self.config.p_chase
         if "p_chase" in options:
-            self._p_chase = check_probability(options["p_chase"], "p_chase")
+            p_chase = check_probability(options["p_chase"], "p_chase")
+        self._params = self.config.params(p_chase)
         if seed is not None:
             self._rng = new_rng(check_seed(seed), STREAM_WORLD)
         elif self._rng is None:
@@ -158,15 +171,20 @@ class PredatorPrizeEnv(gym.Env[np.ndarray, np.int64]):
             self._state, self._prize, self._obstacle = start.arrays()
         else:
             self.config.require_random_maps()
-            random_map(
+            if not random_map(
                 self.size,
                 self.config.p_prize,
                 p_obstacle,
+                self.config.rules.map_code,
                 self._rng,
                 self._state,
                 self._prize,
                 self._obstacle,
-            )
+            ):
+                raise ValueError(
+                    f"no map with a prize in {MAX_REDRAWS} draws: p_prize "
+                    f"{self.config.p_prize} is too small for size {self.size}"
+                )
         self._n_prizes = int(self._state[LEFT])
         self._collected = 0
         self._obstacle_hits = 0
@@ -189,9 +207,7 @@ class PredatorPrizeEnv(gym.Env[np.ndarray, np.int64]):
             self._prize,
             self._obstacle,
             int(action),
-            self._p_chase,
-            self.config.max_steps,
-            self._rewards,
+            self._params,
             self._rng,
             self._components,
             self._scratch,

@@ -7,14 +7,17 @@ from dataclasses import dataclass
 import numpy as np
 
 from modarb.arbitration import get_arbitrator
+from modarb.arbitration.rules import VISION_PLANES, AgentRules, agent_rules
 from modarb.domain.rng import MAX_SEED, STREAM_AGENT, new_rng
 from modarb.domain.rules import ACTION_NAMES
 from modarb.modules.artifact import ModuleSet
 from modarb.modules.relstate import index_lut
 
 PLANE_INDEX = {"prize": 2, "obstacle": 3, "predator": 1}
-INSTANCE_ORDER = ("obstacle", "predator", "prize")
+INSTANCE_ORDER = VISION_PLANES
 """Canonical order of instances: obstacles, predators, prizes; row-major within a plane."""
+ORIGINAL_ORDER = ("prize", "obstacle", "predator")
+"""The original experiment's order of instances (its selection's 'last' tie rule)."""
 
 
 @dataclass(frozen=True)
@@ -95,6 +98,7 @@ class ModularAgent:
         seed: int | None = None,
         tau: float | None = None,
         size_policy: str = "clip",
+        rules: object = "standard",
     ) -> None:
         if not isinstance(modules, ModuleSet):
             raise ValueError(
@@ -103,6 +107,10 @@ class ModularAgent:
             )
         self.modules = modules
         self.arbitrator = get_arbitrator(arbitrator)
+        self.rules: AgentRules = agent_rules(rules, "rules")
+        self._ap = self.rules.params()
+        if tau is None:
+            tau = self.rules.default_tau(self.arbitrator.name)
         self.tau = self.arbitrator.tau(tau)
         self.size_policy = size_policy
         index_lut(modules.size, modules.size, size_policy)  # validates the policy
@@ -133,34 +141,43 @@ class ModularAgent:
             raise ValueError("obs must hold exactly one agent in plane 0")
         ar, ac = (int(v) for v in agent[0])
         lut = self._lut(m)
-        meta, qs, ws = [], [], []
-        for plane in INSTANCE_ORDER:
+        meta, qs, ws, rank = [], [], [], []
+        for k, plane in enumerate(INSTANCE_ORDER):
             cells = np.argwhere(obs[PLANE_INDEX[plane]])
             for cls in self.modules.on_plane(plane):
                 table, weight = self.modules.tables[cls.name], self._w[cls.name]
+                v = self.rules.vision[k] if self.rules.vision is not None else cls.vision
                 for r, c in cells:
                     dr, dc = int(r) - ar, int(c) - ac
+                    if v is not None and (abs(dr) > v or abs(dc) > v):
+                        continue  # beyond the class's vision: no instance
                     row = lut[dr + m - 1, dc + m - 1]
                     meta.append((cls.name, (int(r), int(c)), (dr, dc)))
                     qs.append(table[row])
                     ws.append(weight[row])
+                    rank.append((ORIGINAL_ORDER.index(plane), len(rank)))
         q = np.array(qs, dtype=np.float64).reshape(-1, 4)
         w = np.array(ws, dtype=np.float64)
-        return (ar, ac), meta, q, w
+        # order[i]: instance i's rank in the original order (prizes, obstacles, predator).
+        order = np.empty(len(rank), dtype=np.int64)
+        order[sorted(range(len(rank)), key=rank.__getitem__)] = np.arange(len(rank))
+        return (ar, ac), meta, q, w, order
 
     def act(self, obs: np.ndarray) -> int:
         """The action for observation ``obs`` (advances the agent's generator)."""
-        _, _, q, w = self._instances(obs)
+        _, _, q, w, order = self._instances(obs)
         trace = np.empty(len(w) + 4)
-        return int(self.arbitrator.impl.choose(q, w, len(w), self.tau, self._rng, trace))
+        impl = self.arbitrator.impl
+        return int(impl.choose(q, w, len(w), self.tau, self._rng, trace, self._ap, order))
 
     def explain(self, obs: np.ndarray) -> Explanation:
         """The trace of the decision :meth:`act` would make now (the generator is not
         advanced: the next ``act(obs)`` returns ``explanation.action``)."""
-        agent, meta, q, w = self._instances(obs)
+        agent, meta, q, w, order = self._instances(obs)
         n = len(w)
         trace = np.empty(n + 4)
-        action = int(self.arbitrator.impl.choose(q, w, n, self.tau, self._rng.copy(), trace))
+        impl = self.arbitrator.impl
+        action = int(impl.choose(q, w, n, self.tau, self._rng.copy(), trace, self._ap, order))
         advice = []
         for i, ((cls, pos, off), qrow, weight) in enumerate(zip(meta, q, w, strict=True)):
             greedy = tuple(int(a) for a in np.flatnonzero(qrow == qrow.max()))

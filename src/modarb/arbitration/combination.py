@@ -2,7 +2,7 @@
 
 ``Q_global(a) = sum_i Q_i(s_i, a)`` over every instance of every class; the action is drawn
 with probability ``exp(Q_global(a) / tau) / sum_b exp(Q_global(b) / tau)`` (the thesis writes
-``exp(Q)``: ``tau = 1``), or taken greedily when ``tau == 0`` (ties uniform).
+``exp(Q)``: ``tau = 1``), or taken greedily when ``tau == 0`` (ties by the rules' tie rule).
 
 Fast path: obstacles never move, so their summed Q rows are precomputed for every agent
 cell of a map (``field``); per step only the predator and the remaining prizes are added.
@@ -23,10 +23,8 @@ SUMMARY = "sum the Q rows of all instances; softmax (tau > 0) or greedy (tau = 0
 
 
 @njit(cache=True)
-def choose(
-    q: np.ndarray, w: np.ndarray, n: int, tau: float, rng: np.ndarray, trace: np.ndarray
-) -> int:
-    """Action from per-instance Q rows ``q[:n]`` (weights unused).
+def choose(q, w, n, tau, rng, trace, ap, order) -> int:
+    """Action from per-instance Q rows ``q[:n]`` (weights and ``order`` unused).
 
     ``trace`` (``float64[n + 4]``) receives -1 per instance (no instance is singled out) and
     then ``Q_global``.
@@ -38,42 +36,32 @@ def choose(
             total[a] += q[i, a]
     for a in range(4):
         trace[n + a] = total[a]
-    return greedy_or_softmax(total, tau, rng)
+    return greedy_or_softmax(total, tau, rng, ap.tie)
 
 
-@njit(cache=True, inline="always")
-def prepare(
-    q_obs: np.ndarray, w_obs: np.ndarray, obs_rows: np.ndarray, field: np.ndarray, slot: np.ndarray
-) -> int:
-    """For one agent cell: ``field = sum over obstacles of q_obs[obs_rows[j]]`` (in order)."""
+@njit(cache=True)
+def prepare(Q, W, obs_rows, n_obs, field, slot) -> int:
+    """For one agent cell: ``field = sum over the seen obstacles of Q[0, obs_rows[j]]``."""
     for a in range(4):
         field[a] = 0.0
-    for j in range(obs_rows.shape[0]):
+    for j in range(n_obs):
         r = obs_rows[j]
         for a in range(4):
-            field[a] += q_obs[r, a]
+            field[a] += Q[0, r, a]
     return 0
 
 
-@njit(cache=True, inline="always")
-def decide(
-    field: np.ndarray,
-    slot: np.ndarray,
-    count: int,
-    tabs: tuple,
-    pred_row: int,
-    prize_rows: np.ndarray,
-    n_prize: int,
-    tau: float,
-    rng: np.ndarray,
-    buf: np.ndarray,
-) -> int:
-    """The decision of :func:`choose`, from the agent cell's precomputed ``field``."""
-    _, _, _, q_pred, _, _, q_prize, _, _ = tabs
+@njit(cache=True)
+def decide(field, slot, count, Q, W, G, pred_row, prize_rows, n_prize, tau, ap, rng, buf) -> int:
+    """The decision of :func:`choose`, from the agent cell's precomputed ``field``
+    (``pred_row < 0``: no predator instance)."""
     for a in range(4):
-        buf[a] = field[a] + q_pred[pred_row, a]
+        buf[a] = field[a]
+    if pred_row >= 0:
+        for a in range(4):
+            buf[a] += Q[1, pred_row, a]
     for i in range(n_prize):
         r = prize_rows[i]
         for a in range(4):
-            buf[a] += q_prize[r, a]
-    return greedy_or_softmax(buf, tau, rng)
+            buf[a] += Q[2, r, a]
+    return greedy_or_softmax(buf, tau, rng, ap.tie)

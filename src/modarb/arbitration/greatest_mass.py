@@ -8,7 +8,6 @@ an arbitrator of its own. Its temperature is fixed at 0.
 
 from __future__ import annotations
 
-import numpy as np
 from numba import njit
 
 from modarb.arbitration import combination
@@ -22,8 +21,6 @@ WEIGHTS = "std"
 
 
 @njit(cache=True)
-def choose(
-    q: np.ndarray, w: np.ndarray, n: int, tau: float, rng: np.ndarray, trace: np.ndarray
-) -> int:
+def choose(q, w, n, tau, rng, trace, ap, order) -> int:
     """Action from per-instance Q rows ``q[:n]``; the trace is combination's."""
-    return combination.choose(q, w, n, 0.0, rng, trace)
+    return combination.choose(q, w, n, 0.0, rng, trace, ap, order)

@@ -59,14 +59,17 @@ def negotiate(q: np.ndarray, n: int, rng: np.ndarray, loss: np.ndarray) -> tuple
 
 
 @njit(cache=True)
-def choose(
-    q: np.ndarray, w: np.ndarray, n: int, tau: float, rng: np.ndarray, trace: np.ndarray
-) -> int:
-    """Action from per-instance Q rows ``q[:n]`` (weights unused).
+def choose(q, w, n, tau, rng, trace, ap, order) -> int:
+    """Action from per-instance Q rows ``q[:n]`` (weights, rules and ``order`` unused; with
+    no instance all four actions tie).
 
     ``trace`` (``float64[n + 4]``) receives the final leader's action at its index and -1
     elsewhere, then the leader's ``W`` at the chosen action (0 elsewhere).
     """
+    if n == 0:
+        for b in range(4):
+            trace[b] = 0.0
+        return argmax_random_tie(np.zeros(4), rng)
     loss = np.empty(max(n, 1))
     a, k, wk = negotiate(q, n, rng, loss)
     for i in range(n + 4):
@@ -76,41 +79,34 @@ def choose(
     return a
 
 
-@njit(cache=True, inline="always")
-def prepare(
-    q_obs: np.ndarray, w_obs: np.ndarray, obs_rows: np.ndarray, field: np.ndarray, slot: np.ndarray
-) -> int:
-    """For one agent cell: ``slot[:count]`` = the obstacles' table rows, in order."""
-    for j in range(obs_rows.shape[0]):
+@njit(cache=True)
+def prepare(Q, W, obs_rows, n_obs, field, slot) -> int:
+    """For one agent cell: ``slot[:count]`` = the seen obstacles' table rows, in order."""
+    for j in range(n_obs):
         slot[j] = obs_rows[j]
-    return obs_rows.shape[0]
+    return n_obs
 
 
-@njit(cache=True, inline="always")
-def decide(
-    field: np.ndarray,
-    slot: np.ndarray,
-    count: int,
-    tabs: tuple,
-    pred_row: int,
-    prize_rows: np.ndarray,
-    n_prize: int,
-    tau: float,
-    rng: np.ndarray,
-    buf: np.ndarray,
-) -> int:
-    """The decision of :func:`choose`, on the rows gathered in the canonical order."""
-    q_obs, _, _, q_pred, _, _, q_prize, _, _ = tabs
-    n = count + 1 + n_prize
+@njit(cache=True)
+def decide(field, slot, count, Q, W, G, pred_row, prize_rows, n_prize, tau, ap, rng, buf) -> int:
+    """The decision of :func:`choose`, on the rows gathered in the canonical order
+    (``pred_row < 0``: no predator instance)."""
+    has_pred = 1 if pred_row >= 0 else 0
+    n = count + has_pred + n_prize
+    if n == 0:
+        for b in range(4):
+            buf[b] = 0.0
+        return argmax_random_tie(buf, rng)
     q = np.empty((n, 4))
     for j in range(count):
         for b in range(4):
-            q[j, b] = q_obs[slot[j], b]
-    for b in range(4):
-        q[count, b] = q_pred[pred_row, b]
+            q[j, b] = Q[0, slot[j], b]
+    if has_pred:
+        for b in range(4):
+            q[count, b] = Q[1, pred_row, b]
     for i in range(n_prize):
         for b in range(4):
-            q[count + 1 + i, b] = q_prize[prize_rows[i], b]
+            q[count + has_pred + i, b] = Q[2, prize_rows[i], b]
     loss = np.empty(n)
     a, _, _ = negotiate(q, n, rng, loss)
     return a

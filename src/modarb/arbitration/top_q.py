@@ -10,7 +10,6 @@ the same code (:mod:`~modarb.arbitration.selection`) on per-state weights ``W = 
 
 from __future__ import annotations
 
-import numpy as np
 from numba import njit
 
 from modarb.arbitration import selection
@@ -24,9 +23,7 @@ WEIGHTS = "max_q"
 
 
 @njit(cache=True)
-def choose(
-    q: np.ndarray, w: np.ndarray, n: int, tau: float, rng: np.ndarray, trace: np.ndarray
-) -> int:
+def choose(q, w, n, tau, rng, trace, ap, order) -> int:
     """Action from per-instance Q rows ``q[:n]``; ``w[:n]`` must be ``max_a q[i, a]``
     (the agent and the engine pass it so); the trace is selection's."""
-    return selection.choose(q, w, n, 0.0, rng, trace)
+    return selection.choose(q, w, n, 0.0, rng, trace, ap, order)

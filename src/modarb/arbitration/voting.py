@@ -4,9 +4,9 @@ Every instance votes for its greedy action with its weight (the standard deviati
 Q row); the action with the most weight wins (greedy, ``tau == 0``, as the thesis found best)
 or is drawn by a softmax over the vote totals (``tau > 0``). An instance of weight 0 has all
 four actions tied and casts no vote. Ties, within an instance and between totals, are broken
-uniformly at random.
+by the rules' tie rule (uniform under the standard rules, coin flips under the original).
 
-Fast path: for every agent cell of a map, the obstacles of non-zero weight are listed in
+Fast path: for every agent cell of a map, the seen obstacles of non-zero weight are listed in
 row-major order; voters are taken obstacles, predator, prizes, as in :func:`choose`.
 """
 
@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from modarb.domain.rng import argmax_random_tie, greedy_action, greedy_or_softmax
+from modarb.domain.rng import argmax_tie, greedy_action, greedy_or_softmax
 
 NAME = "voting"
 DEFAULT_TAU = 0.0
@@ -23,10 +23,8 @@ SUMMARY = "each instance votes its greedy action with its weight; most weight wi
 
 
 @njit(cache=True)
-def choose(
-    q: np.ndarray, w: np.ndarray, n: int, tau: float, rng: np.ndarray, trace: np.ndarray
-) -> int:
-    """Action from per-instance Q rows ``q[:n]`` and weights ``w[:n]``.
+def choose(q, w, n, tau, rng, trace, ap, order) -> int:
+    """Action from per-instance Q rows ``q[:n]`` and weights ``w[:n]`` (``order`` unused).
 
     ``trace`` (``float64[n + 4]``) receives each instance's vote (-1: no vote), then the
     vote totals.
@@ -35,54 +33,42 @@ def choose(
     for i in range(n):
         trace[i] = -1.0
         if w[i] > 0.0:
-            a = argmax_random_tie(q[i], rng)
+            a = argmax_tie(q[i], rng, ap.tie)
             votes[a] += w[i]
             trace[i] = a
     for a in range(4):
         trace[n + a] = votes[a]
-    return greedy_or_softmax(votes, tau, rng)
+    return greedy_or_softmax(votes, tau, rng, ap.tie)
 
 
-@njit(cache=True, inline="always")
-def prepare(
-    q_obs: np.ndarray, w_obs: np.ndarray, obs_rows: np.ndarray, field: np.ndarray, slot: np.ndarray
-) -> int:
-    """For one agent cell: ``slot[:count]`` = rows of the obstacles of non-zero weight."""
+@njit(cache=True)
+def prepare(Q, W, obs_rows, n_obs, field, slot) -> int:
+    """For one agent cell: ``slot[:count]`` = rows of the seen obstacles of non-zero weight."""
     k = 0
-    for j in range(obs_rows.shape[0]):
+    for j in range(n_obs):
         r = obs_rows[j]
-        if w_obs[r] > 0.0:
+        if W[0, r] > 0.0:
             slot[k] = r
             k += 1
     return k
 
 
-@njit(cache=True, inline="always")
-def decide(
-    field: np.ndarray,
-    slot: np.ndarray,
-    count: int,
-    tabs: tuple,
-    pred_row: int,
-    prize_rows: np.ndarray,
-    n_prize: int,
-    tau: float,
-    rng: np.ndarray,
-    buf: np.ndarray,
-) -> int:
-    """The decision of :func:`choose`, from the agent cell's precomputed obstacle voters."""
-    q_obs, w_obs, g_obs, q_pred, w_pred, g_pred, q_prize, w_prize, g_prize = tabs
+@njit(cache=True)
+def decide(field, slot, count, Q, W, G, pred_row, prize_rows, n_prize, tau, ap, rng, buf) -> int:
+    """The decision of :func:`choose`, from the agent cell's precomputed obstacle voters
+    (``pred_row < 0``: no predator instance)."""
     for a in range(4):
         buf[a] = 0.0
     for j in range(count):
         r = slot[j]
-        buf[greedy_action(q_obs, g_obs, r, rng)] += w_obs[r]
-    wp = w_pred[pred_row]
-    if wp > 0.0:
-        buf[greedy_action(q_pred, g_pred, pred_row, rng)] += wp
+        buf[greedy_action(Q[0], G[0], r, rng, ap.tie)] += W[0, r]
+    if pred_row >= 0:
+        wp = W[1, pred_row]
+        if wp > 0.0:
+            buf[greedy_action(Q[1], G[1], pred_row, rng, ap.tie)] += wp
     for i in range(n_prize):
         r = prize_rows[i]
-        v = w_prize[r]
+        v = W[2, r]
         if v > 0.0:
-            buf[greedy_action(q_prize, g_prize, r, rng)] += v
-    return greedy_or_softmax(buf, tau, rng)
+            buf[greedy_action(Q[2], G[2], r, rng, ap.tie)] += v
+    return greedy_or_softmax(buf, tau, rng, ap.tie)

@@ -17,7 +17,6 @@ same code (:mod:`~modarb.arbitration.selection`).
 
 from __future__ import annotations
 
-import numpy as np
 from numba import njit
 
 from modarb.arbitration import selection
@@ -31,8 +30,6 @@ WEIGHTS = "learned_w"
 
 
 @njit(cache=True)
-def choose(
-    q: np.ndarray, w: np.ndarray, n: int, tau: float, rng: np.ndarray, trace: np.ndarray
-) -> int:
+def choose(q, w, n, tau, rng, trace, ap, order) -> int:
     """Action from per-instance Q rows ``q[:n]`` and learned strengths ``w[:n]``."""
-    return selection.choose(q, w, n, 0.0, rng, trace)
+    return selection.choose(q, w, n, 0.0, rng, trace, ap, order)

@@ -7,10 +7,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from modarb.domain.rules import Params, WorldRules, world_rules
+
+STANDARD_RULES = WorldRules()
+
 THESIS_P_OBSTACLE = tuple(round(0.05 * i, 2) for i in range(11))
 """The thesis's grid of obstacle probabilities, 0, 0.05, ..., 0.5 (Chapter 4, section 5)."""
 THESIS_P_CHASE = tuple(round(0.5 + 0.05 * i, 2) for i in range(11))
-"""The thesis's grid of chase probabilities, 0.5, 0.55, ..., 1.0."""
+"""The thesis's grid of chase probabilities as its text gives them, 0.5, 0.55, ..., 1.0."""
+ORIGINAL_P_CHASE = tuple(round(0.05 * i, 2) for i in range(11))
+"""The chase probabilities the original experiment ran, 0, 0.05, ..., 0.5 (main.py's loop),
+which the thesis's figures label 0.5 ... 1.0 (:data:`THESIS_AXIS_OFFSET` added)."""
+THESIS_AXIS_OFFSET = 0.5
+"""What the thesis's p_chase axis adds to the original experiment's chase probability."""
 
 
 def check_probability(value: object, field: str) -> float:
@@ -67,6 +76,9 @@ class WorldConfig:
     """Reward for every step that ends on an obstacle. Thesis: -10."""
     r_predator: float = -100.0
     """Reward for being captured. Thesis: -100."""
+    rules: WorldRules = STANDARD_RULES
+    """The rule set: 'standard' (the thesis's text, the default), 'original' (the rules its
+    experiment ran) or a WorldRules with single rules switched (docs/domain.md)."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "size", check_int(self.size, "size", 3))
@@ -79,15 +91,33 @@ class WorldConfig:
         object.__setattr__(self, "max_steps", check_int(self.max_steps, "max_steps", 1))
         for name in ("r_prize", "r_obstacle", "r_predator"):
             object.__setattr__(self, name, check_finite(getattr(self, name), name))
+        object.__setattr__(self, "rules", world_rules(self.rules))
 
     @property
     def rewards(self) -> np.ndarray:
         """``float64[3]``: ``[r_prize, r_obstacle, r_predator]`` as the rules take them."""
         return np.array([self.r_prize, self.r_obstacle, self.r_predator], dtype=np.float64)
 
+    def params(self, p_chase: float | None = None, limit: int | None = None) -> Params:
+        """The compiled rules' :class:`~modarb.domain.rules.Params` for one trial at
+        ``p_chase`` (default: this config's); ``limit`` replaces the step limit (default:
+        ``max_steps``, plus one under ``rules.extra_step``)."""
+        if limit is None:
+            limit = self.max_steps + (1 if self.rules.extra_step else 0)
+        return Params(
+            float(self.p_chase if p_chase is None else p_chase),
+            int(limit),
+            self.r_prize,
+            self.r_obstacle,
+            self.r_predator,
+            self.rules.capture_code,
+            self.rules.score_capture_step,
+        )
+
     def require_random_maps(self) -> None:
-        """Raise unless random maps can be drawn (they need ``p_prize > 0``)."""
-        if self.p_prize <= 0.0:
+        """Raise unless random maps can be drawn (under the exclusive draw, which redraws a
+        map without a prize, they need ``p_prize > 0``)."""
+        if self.rules.map_draw == "exclusive" and self.p_prize <= 0.0:
             raise ValueError(
                 "p_prize must be > 0 to draw random maps (a map with no prize is redrawn); "
                 "pass a layout instead"

@@ -8,7 +8,7 @@ import numpy as np
 
 from modarb.domain.config import WorldConfig
 from modarb.domain.rng import STREAM_WORLD, new_rng
-from modarb.domain.rules import AC, AR, LEFT, N_STATE, PC, PR, STEPS, random_map
+from modarb.domain.rules import AC, AR, LEFT, MAX_REDRAWS, N_STATE, PC, PR, STEPS, random_map
 
 EMPTY, AGENT, PREDATOR, PRIZE, OBSTACLE = ".", "A", "X", "*", "#"
 LAYOUT_CHARS = (EMPTY, AGENT, PREDATOR, PRIZE, OBSTACLE)
@@ -114,16 +114,22 @@ def parse_layout(text: str, size: int | None = None) -> Map:
     return Map(state, prize, obstacle)
 
 
-def draw_map(size: int, p_prize: float, p_obstacle: float, seed: int) -> Map:
-    """The random map of trial seed ``seed`` (stream ``STREAM_WORLD``), as the engine draws it.
+def draw_map(
+    size: int, p_prize: float, p_obstacle: float, seed: int, rules: object = "standard"
+) -> Map:
+    """The random map of trial seed ``seed`` (stream ``STREAM_WORLD``) under ``rules`` (a rule
+    set's name or a :class:`~modarb.domain.rules.WorldRules`), as the env and the engine
+    draw it: the one entry point of the map generator.
 
-    Raises ``ValueError`` naming the field for a bad size, probability or seed (``p_prize``
-    must be > 0: a map with no prize is redrawn, so 0 would never return).
+    Raises ``ValueError`` naming the field for a bad size, probability or seed (under the
+    standard rules ``p_prize`` must be > 0: a map with no prize is redrawn).
     """
-    WorldConfig(size=size, p_prize=p_prize, p_obstacle=p_obstacle).require_random_maps()
+    world = WorldConfig(size=size, p_prize=p_prize, p_obstacle=p_obstacle, rules=rules)
+    world.require_random_maps()
     rng = new_rng(seed, STREAM_WORLD)
     state = np.zeros(N_STATE, dtype=np.int64)
     prize = np.zeros((size, size), dtype=np.uint8)
     obstacle = np.zeros((size, size), dtype=np.uint8)
-    random_map(size, p_prize, p_obstacle, rng, state, prize, obstacle)
+    if not random_map(size, p_prize, p_obstacle, world.rules.map_code, rng, state, prize, obstacle):
+        raise ValueError(f"no map with a prize in {MAX_REDRAWS} draws: p_prize {p_prize} too small")
     return Map(state, prize, obstacle)

@@ -74,7 +74,7 @@ def randint(rng: np.ndarray, n: int) -> int:
     return k if k < n else n - 1
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def argmax_random_tie(values: np.ndarray, rng: np.ndarray) -> int:
     """Index of the largest entry of ``values``; ties broken uniformly at random.
 
@@ -105,15 +105,59 @@ def argmax_random_tie(values: np.ndarray, rng: np.ndarray) -> int:
     return n - 1  # unreachable
 
 
-@njit(cache=True, inline="always")
-def greedy_action(q: np.ndarray, unique: np.ndarray, row: int, rng: np.ndarray) -> int:
-    """``argmax_random_tie(q[row], rng)``, reading the answer from ``unique[row]`` (the argmax
+TIE_UNIFORM, TIE_COIN = 0, 1
+TIE_RULES = ("uniform", "coin")
+"""Tie rules of a greedy choice: 'uniform' (:func:`argmax_random_tie`, modarb's) or 'coin'
+(:func:`argmax_coin`, the original experiment's)."""
+
+
+@njit(cache=True)
+def argmax_coin(values: np.ndarray, rng: np.ndarray) -> int:
+    """Index of the largest entry of ``values`` by the original experiment's sequential
+    coin flips (its ``optimalActionSelect``): scanning in order, an entry equal to the best so
+    far takes over with probability 1/2. Among ``k`` tied entries the last is taken with
+    probability 1/2, the one before with 1/4, ..., the first two with ``2**-(k-1)`` each.
+
+    Draws only when two or more entries tie (``k - 1`` draws), like :func:`argmax_random_tie`.
+    """
+    n = values.shape[0]
+    best = values[0]
+    first = 0
+    count = 1
+    for i in range(1, n):
+        v = values[i]
+        if v > best:
+            best = v
+            first = i
+            count = 1
+        elif v == best:
+            count += 1
+    if count == 1:
+        return first
+    a = first
+    for i in range(first + 1, n):
+        if values[i] == best and uniform(rng) >= 0.5:
+            a = i
+    return a
+
+
+@njit(cache=True)
+def argmax_tie(values: np.ndarray, rng: np.ndarray, rule: int) -> int:
+    """Index of the largest entry of ``values``, ties broken by ``rule`` (:data:`TIE_RULES`)."""
+    if rule == TIE_COIN:
+        return argmax_coin(values, rng)
+    return argmax_random_tie(values, rng)
+
+
+@njit(cache=True)
+def greedy_action(q: np.ndarray, unique: np.ndarray, row: int, rng: np.ndarray, rule: int) -> int:
+    """``argmax_tie(q[row], rng, rule)``, reading the answer from ``unique[row]`` (the argmax
     when it is unique, else -1) so that only tied rows are scanned. Same result, same draws.
     """
     a = unique[row]
     if a >= 0:
         return a
-    return argmax_random_tie(q[row], rng)
+    return argmax_tie(q[row], rng, rule)
 
 
 @njit(cache=True)
@@ -147,12 +191,13 @@ def sample_softmax(values: np.ndarray, tau: float, rng: np.ndarray) -> int:
     return n - 1
 
 
-@njit(cache=True, inline="always")
-def greedy_or_softmax(values: np.ndarray, tau: float, rng: np.ndarray) -> int:
-    """modarb's temperature convention: ``tau == 0`` takes the largest entry (ties uniform),
-    ``tau > 0`` draws from the softmax of ``values / tau`` (``values`` is then overwritten)."""
+@njit(cache=True)
+def greedy_or_softmax(values: np.ndarray, tau: float, rng: np.ndarray, rule: int) -> int:
+    """modarb's temperature convention: ``tau == 0`` takes the largest entry (ties by
+    ``rule``, :data:`TIE_RULES`), ``tau > 0`` draws from the softmax of ``values / tau``
+    (``values`` is then overwritten)."""
     if tau == 0.0:
-        return argmax_random_tie(values, rng)
+        return argmax_tie(values, rng, rule)
     return sample_softmax(values, tau, rng)
 
 

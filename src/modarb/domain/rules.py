@@ -1,8 +1,16 @@
 """The rules of the predator-prize grid world (thesis Chapter 3, section 1), written once.
 
 Every rule is a small compiled function over plain arrays. The Gymnasium env, the module
-trainers and the batched rollout engine all call these functions; nothing else in modarb
-moves an agent, moves the predator, decides a capture or pays a reward.
+trainers, the in-task learners, the exact model and the batched rollout engine all call these
+functions; nothing else in modarb moves an agent, moves the predator, decides a capture or
+pays a reward.
+
+Two rule sets
+-------------
+:class:`WorldRules` names every rule on which the thesis's text and the code that ran its
+experiment differ (docs/domain.md gives each with its source). ``"standard"`` is the text as
+modarb reads it; ``"original"`` is the experiment as it was run. Rules are runtime values of
+the one set of functions below (integer codes in :class:`Params`), never a second copy.
 
 State of one trial
 ------------------
@@ -18,10 +26,14 @@ State of one trial
 ``prize``, ``obstacle``: ``uint8[m, m]`` masks, 1 where the cell holds a prize / an obstacle.
 A cell never holds both. Obstacles never change; a collected prize is cleared.
 
-``rewards``: ``float64[3]``, ``[R_prize, R_obstacle, R_predator]``.
+``params``: a :class:`Params`, one trial's world parameters (chase probability, step limit,
+rewards, rule codes), as gymnax's ``EnvParams``.
 """
 
 from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -39,8 +51,130 @@ ACTION_DC = np.array([0, 0, -1, 1], dtype=np.int64)
 AR, AC, PR, PC, LEFT, STEPS = 0, 1, 2, 3, 4, 5
 N_STATE = 6
 
-# Components of a step's reward: index into ``rewards`` and into the component vector.
+# Components of a step's reward: index into the component vector.
 C_PRIZE, C_OBSTACLE, C_PREDATOR = 0, 1, 2
+
+# Rule codes (fields of :class:`Params` and arguments of :func:`random_map`).
+CAPTURE_SWAP, CAPTURE_CELL = 0, 1
+MAP_EXCLUSIVE, MAP_INDEPENDENT = 0, 1
+CAPTURES = ("swap", "cell")
+MAP_DRAWS = ("exclusive", "independent")
+MAX_REDRAWS = 1_000_000
+"""Most draws of a random map before :func:`random_map` gives up (it then reports failure;
+:meth:`~modarb.domain.config.WorldConfig.require_random_maps` refuses such settings first)."""
+
+
+@dataclass(frozen=True)
+class WorldRules:
+    """The world's rules where the thesis's text and its experiment's code differ.
+
+    Each field switches one difference alone; :data:`RULE_SETS` names the two coherent sets.
+    Sources of the original rules: docs/domain.md.
+    """
+
+    capture: str = "swap"
+    """'swap': a capture is the same cell after the simultaneous moves, or the two pieces
+    swapping cells; 'cell': the same cell only (two pieces that swap pass each other)."""
+    score_capture_step: bool = False
+    """Whether the capture step still pays the agent's cell: its prize (collected, and a
+    success if it was the last) or its obstacle. Otherwise a capture pays R_predator alone."""
+    map_draw: str = "exclusive"
+    """'exclusive': every cell but the two start cells gets one draw u, a prize if
+    u < p_prize, an obstacle if p_prize <= u < p_prize + p_obstacle, and a map without a
+    prize is drawn again; 'independent': every cell, start cells included, is a prize if a
+    first draw is below p_prize, otherwise an obstacle if a second draw is below p_obstacle,
+    and a map without prizes is kept (its trial succeeds after the first step)."""
+    extra_step: bool = False
+    """Whether one step more than max_steps is played (the original loop runs while the
+    step count is <= max_steps: up to max_steps + 1 steps)."""
+
+    def __post_init__(self) -> None:
+        for name, allowed in (("capture", CAPTURES), ("map_draw", MAP_DRAWS)):
+            if getattr(self, name) not in allowed:
+                raise ValueError(
+                    f"rules.{name} must be one of {', '.join(allowed)}; got {getattr(self, name)!r}"
+                )
+        for name in ("score_capture_step", "extra_step"):
+            if not isinstance(getattr(self, name), bool | np.bool_):
+                raise ValueError(f"rules.{name} must be true or false, got {getattr(self, name)!r}")
+            object.__setattr__(self, name, bool(getattr(self, name)))
+
+    @property
+    def capture_code(self) -> int:
+        return CAPTURES.index(self.capture)
+
+    @property
+    def map_code(self) -> int:
+        return MAP_DRAWS.index(self.map_draw)
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @property
+    def name(self) -> str:
+        """The rule set's name if it is one of :data:`RULE_SETS`, else ``"custom"``."""
+        for name, rules in RULE_SETS.items():
+            if rules == self:
+                return name
+        return "custom"
+
+    def differences(self, other: WorldRules) -> tuple[str, ...]:
+        """Names of the fields on which ``self`` and ``other`` differ."""
+        return tuple(
+            f.name for f in fields(self) if getattr(self, f.name) != getattr(other, f.name)
+        )
+
+
+RULE_SETS: dict[str, WorldRules] = {
+    "standard": WorldRules(),
+    "original": WorldRules(
+        capture="cell", score_capture_step=True, map_draw="independent", extra_step=True
+    ),
+}
+"""The named rule sets: 'standard' (the thesis's text as modarb reads it, the default) and
+'original' (the rules of the code that produced the thesis's result tables)."""
+
+
+def world_rules(value: object, field: str = "rules") -> WorldRules:
+    """``value`` as :class:`WorldRules`: a rule set's name, a ``WorldRules``, or a mapping of
+    its fields (optionally with ``"base"``, a rule set's name); ``ValueError`` otherwise."""
+    if isinstance(value, WorldRules):
+        return value
+    if isinstance(value, str):
+        if value not in RULE_SETS:
+            raise ValueError(f"{field} must be one of {', '.join(RULE_SETS)}; got {value!r}")
+        return RULE_SETS[value]
+    if isinstance(value, dict):
+        d = dict(value)
+        base = world_rules(d.pop("base", "standard"), field)
+        known = {f.name for f in fields(WorldRules)}
+        unknown = set(d) - known
+        if unknown:
+            raise ValueError(
+                f"{field} has unknown fields {sorted(unknown)}; allowed: {sorted(known)}"
+            )
+        return WorldRules(**{**base.to_dict(), **d})
+    raise ValueError(
+        f"{field} must be one of {', '.join(RULE_SETS)} or a WorldRules, got {value!r}"
+    )
+
+
+class Params(NamedTuple):
+    """One trial's world parameters, as the compiled rules take them (gymnax's
+    ``EnvParams``); built by :meth:`~modarb.domain.config.WorldConfig.params`."""
+
+    p_chase: float
+    """Probability that the predator chases rather than moves at random."""
+    limit: int
+    """Steps after which a trial that has not ended is truncated."""
+    r_prize: float
+    r_obstacle: float
+    r_predator: float
+    capture: int
+    """CAPTURE_SWAP or CAPTURE_CELL."""
+    score_capture: bool
+    """Whether a capture step still pays the agent's cell."""
+
 
 # Outcome flags returned by :func:`step`.
 F_CAPTURED = 1
@@ -77,7 +211,7 @@ def move(r: int, c: int, a: int, m: int) -> tuple[int, int]:
     return nr, nc
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def predator_action(
     pr: int, pc: int, ar: int, ac: int, m: int, p_chase: float, rng: np.ndarray, scratch: np.ndarray
 ) -> int:
@@ -134,54 +268,57 @@ def predator_distribution(
 
 @njit(cache=True, inline="always")
 def is_capture(
-    ar0: int, ac0: int, ar1: int, ac1: int, pr0: int, pc0: int, pr1: int, pc1: int
+    ar0: int, ac0: int, ar1: int, ac1: int, pr0: int, pc0: int, pr1: int, pc1: int, rule: int
 ) -> bool:
-    """Capture after a simultaneous move: same cell, or agent and predator swapped cells."""
+    """Capture after both moves: the same cell; under ``CAPTURE_SWAP`` also agent and predator
+    swapping cells (under ``CAPTURE_CELL`` they pass each other)."""
     if ar1 == pr1 and ac1 == pc1:
         return True
+    if rule == CAPTURE_CELL:
+        return False
     return ar1 == pr0 and ac1 == pc0 and pr1 == ar0 and pc1 == ac0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def step(
     state: np.ndarray,
     prize: np.ndarray,
     obstacle: np.ndarray,
     action: int,
-    p_chase: float,
-    max_steps: int,
-    rewards: np.ndarray,
+    params: Params,
     rng: np.ndarray,
     components: np.ndarray,
     scratch: np.ndarray,
 ) -> int:
     """Play one step of the trial in place and return its outcome flags.
 
-    Agent and predator move simultaneously. Then: capture (same cell or swap) pays
-    ``R_predator`` and ends the trial; otherwise a prize on the agent's cell is collected
-    (``R_prize``, the prize disappears, the last one ends the trial as a success), and an
-    obstacle under the agent pays ``R_obstacle`` (every step it ends there). When the step
-    count reaches ``max_steps`` and the trial has not ended, it is truncated.
+    Agent and predator both decide from the positions before the step (the predator by
+    :func:`predator_action`), then both move. A capture (:func:`is_capture` under
+    ``params.capture``) pays ``R_predator`` and ends the trial; unless
+    ``params.score_capture``, nothing else is paid then. Otherwise (and on a scored capture
+    step) a prize on the agent's cell is collected (``R_prize``, the prize disappears; no
+    prize left ends the trial as a success) and an obstacle under the agent pays
+    ``R_obstacle`` (every step it ends there). When the step count reaches ``params.limit``
+    and the trial has not ended, it is truncated.
 
     ``components`` (``float64[3]``) receives this step's reward split into
     ``[prize, obstacle, predator]``; the step's reward is their sum. ``scratch`` is a
     ``float64[4]`` work array for the predator's choice.
     """
     pa = predator_action(
-        state[PR], state[PC], state[AR], state[AC], prize.shape[0], p_chase, rng, scratch
+        state[PR], state[PC], state[AR], state[AC], prize.shape[0], params.p_chase, rng, scratch
     )
-    return step_given(state, prize, obstacle, action, pa, max_steps, rewards, components)
+    return step_given(state, prize, obstacle, action, pa, params, components)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def step_given(
     state: np.ndarray,
     prize: np.ndarray,
     obstacle: np.ndarray,
     action: int,
     predator: int,
-    max_steps: int,
-    rewards: np.ndarray,
+    params: Params,
     components: np.ndarray,
 ) -> int:
     """:func:`step` once the predator's action ``predator`` is known (drawn by
@@ -193,9 +330,8 @@ def step_given(
     ac0 = state[AC]
     pr0 = state[PR]
     pc0 = state[PC]
-    pa = predator
     ar1, ac1 = move(ar0, ac0, action, m)
-    pr1, pc1 = move(pr0, pc0, pa, m)
+    pr1, pc1 = move(pr0, pc0, predator, m)
     state[AR] = ar1
     state[AC] = ac1
     state[PR] = pr1
@@ -204,21 +340,23 @@ def step_given(
     components[0] = 0.0
     components[1] = 0.0
     components[2] = 0.0
-    if is_capture(ar0, ac0, ar1, ac1, pr0, pc0, pr1, pc1):
-        components[C_PREDATOR] = rewards[C_PREDATOR]
-        return F_CAPTURED
     flags = 0
+    if is_capture(ar0, ac0, ar1, ac1, pr0, pc0, pr1, pc1, params.capture):
+        components[C_PREDATOR] = params.r_predator
+        if not params.score_capture:
+            return F_CAPTURED
+        flags = F_CAPTURED
     if prize[ar1, ac1] != 0:
         prize[ar1, ac1] = 0
         state[LEFT] -= 1
-        components[C_PRIZE] = rewards[C_PRIZE]
+        components[C_PRIZE] = params.r_prize
         flags |= F_COLLECTED
-        if state[LEFT] == 0:
-            flags |= F_SUCCESS
+    if state[LEFT] == 0:
+        flags |= F_SUCCESS
     if obstacle[ar1, ac1] != 0:
-        components[C_OBSTACLE] = rewards[C_OBSTACLE]
+        components[C_OBSTACLE] = params.r_obstacle
         flags |= F_ON_OBSTACLE
-    if (flags & F_SUCCESS) == 0 and state[STEPS] >= max_steps:
+    if (flags & (F_SUCCESS | F_CAPTURED)) == 0 and state[STEPS] >= params.limit:
         flags |= F_TRUNCATED
     return flags
 
@@ -228,26 +366,39 @@ def random_map(
     m: int,
     p_prize: float,
     p_obstacle: float,
+    draw: int,
     rng: np.ndarray,
     state: np.ndarray,
     prize: np.ndarray,
     obstacle: np.ndarray,
-) -> None:
-    """Draw a random map in place (thesis Chapter 3, section 3).
+) -> bool:
+    """Draw a random map in place (thesis Chapter 3, section 3); ``False`` if it failed.
 
-    The agent starts at the centre ``(m//2, m//2)``, the predator at ``(0, 0)``. Every other
-    cell, in row-major order, gets one uniform draw ``u``: a prize if ``u < p_prize``, an
-    obstacle if ``p_prize <= u < p_prize + p_obstacle``, else empty. A map with no prize is
-    drawn again from the same generator. Requires ``p_prize > 0``.
+    The agent starts at the centre ``(m//2, m//2)``, the predator at ``(0, 0)``. Under
+    ``MAP_EXCLUSIVE`` every other cell, in row-major order, gets one uniform draw ``u``: a
+    prize if ``u < p_prize``, an obstacle if ``p_prize <= u < p_prize + p_obstacle``, else
+    empty; a map with no prize is drawn again from the same generator, at most
+    :data:`MAX_REDRAWS` times (then ``False``: callers refuse such settings before). Under
+    ``MAP_INDEPENDENT`` every cell, the start cells included, in row-major order: a prize
+    if a first draw is below ``p_prize``, else an obstacle if a second draw is below
+    ``p_obstacle``; the map is kept even without a prize.
     """
     ar = m // 2
     ac = m // 2
-    while True:
+    n = 0
+    for _ in range(MAX_REDRAWS):
         n = 0
         for r in range(m):
             for c in range(m):
                 prize[r, c] = 0
                 obstacle[r, c] = 0
+                if draw == MAP_INDEPENDENT:
+                    if uniform(rng) < p_prize:
+                        prize[r, c] = 1
+                        n += 1
+                    elif uniform(rng) < p_obstacle:
+                        obstacle[r, c] = 1
+                    continue
                 if (r == ar and c == ac) or (r == 0 and c == 0):
                     continue
                 u = uniform(rng)
@@ -256,7 +407,7 @@ def random_map(
                     n += 1
                 elif u < p_prize + p_obstacle:
                     obstacle[r, c] = 1
-        if n > 0:
+        if n > 0 or draw == MAP_INDEPENDENT:
             break
     state[AR] = ar
     state[AC] = ac
@@ -264,3 +415,4 @@ def random_map(
     state[PC] = 0
     state[LEFT] = n
     state[STEPS] = 0
+    return n > 0 or draw == MAP_INDEPENDENT

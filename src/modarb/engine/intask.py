@@ -33,12 +33,13 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
-from numba import literally, njit
+from numba import njit
 
 from modarb.arbitration import combination, get_arbitrator, negotiated_w, selection, voting
+from modarb.arbitration.rules import AGENT_RULES
 from modarb.domain.config import (
     THESIS_P_CHASE,
     THESIS_P_OBSTACLE,
@@ -57,10 +58,11 @@ from modarb.domain.rules import (
     N_STATE,
     PC,
     PR,
+    Params,
     random_map,
     step,
 )
-from modarb.engine.rollout import _call_specialised, drop_prize, list_objects, thesis_classes
+from modarb.engine.rollout import drop_prize, list_objects, thesis_classes
 from modarb.modules.artifact import ModuleSet
 from modarb.modules.relstate import index_lut
 
@@ -116,15 +118,14 @@ class InTaskConfig:
 
 
 @njit(cache=True)
-def _choose(kind, q, w, n, tau, rng, trace) -> int:
-    literally(kind)
+def _choose(kind, q, w, n, tau, rng, trace, ap, order) -> int:
     if kind == 0:
-        return combination.choose(q, w, n, tau, rng, trace)
+        return combination.choose(q, w, n, tau, rng, trace, ap, order)
     if kind == 1:
-        return selection.choose(q, w, n, tau, rng, trace)
+        return selection.choose(q, w, n, tau, rng, trace, ap, order)
     if kind == 2:
-        return voting.choose(q, w, n, tau, rng, trace)
-    return negotiated_w.choose(q, w, n, tau, rng, trace)
+        return voting.choose(q, w, n, tau, rng, trace, ap, order)
+    return negotiated_w.choose(q, w, n, tau, rng, trace, ap, order)
 
 
 @njit(cache=True, inline="always")
@@ -203,8 +204,9 @@ def _in_task(
     p_chase,
     m,
     p_prize,
-    max_steps,
-    rewards,
+    map_draw,
+    base,
+    ap,
     tau,
     alpha,
     lut,
@@ -220,7 +222,6 @@ def _in_task(
     ``qs``/``ws``/``visits``: tuples of the obstacle, predator and prize classes' Q tables,
     W tables and W visit counts. ``stats[e]`` receives (success, steps, cum_reward).
     """
-    literally(kind)
     cells = m * m
     nmax = cells + 1
     state = np.zeros(N_STATE, dtype=np.int64)
@@ -244,13 +245,23 @@ def _in_task(
     p_end = np.empty(nmax, dtype=np.bool_)
     comp = np.zeros(3)
     buf = np.zeros(4)
+    order = np.arange(nmax)  # the selection 'last' tie is not used here (standard rules)
     off = m - 1
     for e in range(seeds.shape[0]):
         wrng = np.empty(1, dtype=np.uint64)
         wrng[0] = stream_state(seeds[e], STREAM_WORLD)
         arng = np.empty(1, dtype=np.uint64)
         arng[0] = stream_state(seeds[e], STREAM_AGENT)
-        random_map(m, p_prize, p_obstacle[e], wrng, state, prize, obstacle)
+        random_map(m, p_prize, p_obstacle[e], map_draw, wrng, state, prize, obstacle)
+        params = Params(
+            p_chase[e],
+            base.limit,
+            base.r_prize,
+            base.r_obstacle,
+            base.r_predator,
+            base.capture,
+            base.score_capture,
+        )
         n_obs, n_prize = list_objects(prize, obstacle, obs_r, obs_c, prize_r, prize_c)
         n_pending = 0
         cum = 0.0
@@ -265,7 +276,7 @@ def _in_task(
                 for b in range(4):
                     q[i, b] = t[rows[i], b]
                 w[i] = _strength(wkind, t, ws[cls[i]], rows[i])
-            a = _choose(kind, q, w, n, tau, arng, trace)
+            a = _choose(kind, q, w, n, tau, arng, trace, ap, order[:n])
             if mode == MODE_REFINE:
                 for k in range(n_pending):
                     t = qs[p_cls[k]]
@@ -273,7 +284,7 @@ def _in_task(
                     if not p_end[k]:
                         target += class_gamma[p_cls[k]] * t[p_y[k], a]
                     t[p_x[k], prev_a] += alpha * (target - t[p_x[k], prev_a])
-            flags = step(state, prize, obstacle, a, p_chase[e], max_steps, rewards, wrng, comp, buf)
+            flags = step(state, prize, obstacle, a, params, wrng, comp, buf)
             cum += comp[0] + comp[1] + comp[2]
             nar = state[AR]
             nac = state[AC]
@@ -393,18 +404,18 @@ def _run(
     stats = np.zeros((config.episodes, 3))
     wkind = W_LEARNED if mode == MODE_LEARN_W else _WEIGHT_CODE[arb.weight_kind]
     kind = arb.kind
-    args = (world.size, world.p_prize, config.max_steps, world.rewards, t, config.alpha, lut)
+    world = replace(world, max_steps=config.max_steps)
+    ap = AGENT_RULES["standard"].params()
+    base = world.params()
+    args = (world.size, world.p_prize, world.rules.map_code, base, ap, t, config.alpha, lut)
     tabs = (tuple(qs[n] for n in names), tuple(ws[n] for n in names), visits, reward, gamma)
     # Compile (or load) first, on no episodes, so that the timing is the learning's alone.
-    _call_specialised(
-        _in_task, kind, mode, wkind, seeds[:0], po[:0], pc[:0], *args, *tabs, stats[:0]
-    )
+    _in_task(kind, mode, wkind, seeds[:0], po[:0], pc[:0], *args, *tabs, stats[:0])
     t0 = time.perf_counter()
     chunk = max(1, min(500, config.episodes // 20 or 1))
     for lo in range(0, config.episodes, chunk):
         hi = min(lo + chunk, config.episodes)
-        _call_specialised(
-            _in_task,
+        _in_task(
             kind,
             mode,
             wkind,

@@ -13,12 +13,15 @@ the agent's first visit to the cell (see each arbitrator's ``prepare``).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
-from numba import literally, njit, prange, typeof, types
+import numba
+from numba import njit
 
 from modarb.arbitration import combination, get_arbitrator, negotiated_w, selection, voting
+from modarb.arbitration.rules import AGENT_RULES, VISION_PLANES, AgentRules, ArbParams, agent_rules
 from modarb.domain.config import WorldConfig, check_probability
 from modarb.domain.layout import Map
 from modarb.domain.rng import STREAM_AGENT, STREAM_WORLD, check_seed, stream_state
@@ -34,8 +37,11 @@ from modarb.domain.rules import (
     N_STATE,
     PC,
     PR,
+    STEPS,
+    Params,
     random_map,
     step,
+    world_rules,
 )
 from modarb.modules.artifact import ModuleSet
 from modarb.modules.relstate import index_lut
@@ -60,7 +66,7 @@ N_FLOAT = 2
 REC_ACTION, REC_AR, REC_AC, REC_PR, REC_PC = range(5)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def list_objects(prize, obstacle, obs_r, obs_c, prize_r, prize_c) -> tuple[int, int]:
     """Write the cells of the obstacles and of the prizes, row-major, into ``obs_r/obs_c``
     and ``prize_r/prize_c`` (each at least ``m * m`` long); returns both counts."""
@@ -80,7 +86,7 @@ def list_objects(prize, obstacle, obs_r, obs_c, prize_r, prize_c) -> tuple[int, 
     return n_obs, n_prize
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def drop_prize(prize_r, prize_c, n_prize: int, r: int, c: int) -> int:
     """Remove the prize at ``(r, c)`` from the first ``n_prize`` entries, keeping row-major
     order; returns the new count."""
@@ -93,49 +99,23 @@ def drop_prize(prize_r, prize_c, n_prize: int, r: int, c: int) -> int:
     return k
 
 
-@njit(cache=True, inline="always")
-def _prepare(kind: int, q_obs, w_obs, obs_rows, field, slot) -> int:
-    if kind == 0:
-        return combination.prepare(q_obs, w_obs, obs_rows, field, slot)
-    if kind == 1:
-        return selection.prepare(q_obs, w_obs, obs_rows, field, slot)
-    if kind == 2:
-        return voting.prepare(q_obs, w_obs, obs_rows, field, slot)
-    return negotiated_w.prepare(q_obs, w_obs, obs_rows, field, slot)
-
-
-@njit(cache=True, inline="always")
-def _decide(
-    kind: int, field, slot, count, tabs, pred_row, prize_rows, n_prize, tau, rng, buf
-) -> int:
-    if kind == 0:
-        return combination.decide(
-            field, slot, count, tabs, pred_row, prize_rows, n_prize, tau, rng, buf
-        )
-    if kind == 1:
-        return selection.decide(
-            field, slot, count, tabs, pred_row, prize_rows, n_prize, tau, rng, buf
-        )
-    if kind == 2:
-        return voting.decide(field, slot, count, tabs, pred_row, prize_rows, n_prize, tau, rng, buf)
-    return negotiated_w.decide(
-        field, slot, count, tabs, pred_row, prize_rows, n_prize, tau, rng, buf
-    )
-
-
 @njit(cache=True)
 def run_trial(
     kind: int,
     seed: int,
     p_obstacle: float,
     p_chase: float,
+    base: Params,
     m: int,
     p_prize: float,
-    max_steps: int,
-    rewards: np.ndarray,
+    map_draw: int,
     tau: float,
+    ap: ArbParams,
+    vision: np.ndarray,
     lut: np.ndarray,
-    tabs,
+    Q: np.ndarray,
+    W: np.ndarray,
+    G: np.ndarray,
     out_i: np.ndarray,
     out_f: np.ndarray,
     rec: np.ndarray,
@@ -147,8 +127,10 @@ def run_trial(
 ) -> None:
     """Play one trial; write its metrics to ``out_i`` (int64[N_INT]), ``out_f`` (float64[2]).
 
-    ``tabs`` is the tuple ``(q, w, g)`` of the obstacle, predator and prize classes: Q table,
-    weights and unique greedy actions (see :class:`EnginePlan`).
+    ``kind`` is the arbitrator's engine id (a runtime value: one compiled kernel serves
+    every arbitrator). ``Q``, ``W``, ``G`` stack the obstacle, predator and prize classes'
+    Q tables, weights and unique greedy actions (see :class:`EnginePlan`); ``vision``
+    (``int64[3]``, same order) how far each class is seen.
 
     With ``fixed``, the trial plays the map ``(fix_state, fix_prize, fix_obstacle)`` instead
     of drawing one, and the predator's draws start at the beginning of the world stream (as
@@ -156,9 +138,15 @@ def run_trial(
 
     With ``record``, ``rec[k]`` receives step k's action and the positions after it.
     """
-    literally(kind)
-    q_obs = tabs[0]
-    w_obs = tabs[1]
+    params = Params(
+        p_chase,
+        base.limit,
+        base.r_prize,
+        base.r_obstacle,
+        base.r_predator,
+        base.capture,
+        base.score_capture,
+    )
     wrng = np.empty(1, dtype=np.uint64)
     wrng[0] = stream_state(seed, STREAM_WORLD)
     arng = np.empty(1, dtype=np.uint64)
@@ -174,7 +162,7 @@ def run_trial(
                 prize[r, c] = fix_prize[r, c]
                 obstacle[r, c] = fix_obstacle[r, c]
     else:
-        random_map(m, p_prize, p_obstacle, wrng, state, prize, obstacle)
+        random_map(m, p_prize, p_obstacle, map_draw, wrng, state, prize, obstacle)
 
     cells = m * m
     obs_r = np.empty(cells, dtype=np.int64)
@@ -186,11 +174,14 @@ def run_trial(
     field = np.empty((cells, 4))
     slots = np.empty((cells, max(n_obs, 1)), dtype=np.int64)
     counts = np.full(cells, -1, dtype=np.int64)
-    obs_rows = np.empty(n_obs, dtype=np.int64)
+    obs_rows = np.empty(max(n_obs, 1), dtype=np.int64)
     prize_rows = np.empty(max(n_prize, 1), dtype=np.int64)
     buf = np.zeros(4)
     comp = np.zeros(3)
     off = m - 1
+    v_obs = vision[0]
+    v_pred = vision[1]
+    v_prize = vision[2]
 
     cum = 0.0
     collected = 0
@@ -198,34 +189,63 @@ def run_trial(
     prize_steps = 0
     flags = 0
     while True:
-        prize_steps += n_prize
         ar = state[AR]
         ac = state[AC]
         cell = ar * m + ac
         if counts[cell] < 0:
+            k = 0
             for jj in range(n_obs):
-                obs_rows[jj] = lut[obs_r[jj] - ar + off, obs_c[jj] - ac + off]
-            counts[cell] = _prepare(kind, q_obs, w_obs, obs_rows, field[cell], slots[cell])
-        pred_row = lut[state[PR] - ar + off, state[PC] - ac + off]
+                dr = obs_r[jj] - ar
+                dc = obs_c[jj] - ac
+                if abs(dr) <= v_obs and abs(dc) <= v_obs:
+                    obs_rows[k] = lut[dr + off, dc + off]
+                    k += 1
+            fc = field[cell]
+            sc = slots[cell]
+            if kind == 0:
+                counts[cell] = combination.prepare(Q, W, obs_rows, k, fc, sc)
+            elif kind == 1:
+                counts[cell] = selection.prepare(Q, W, obs_rows, k, fc, sc)
+            elif kind == 2:
+                counts[cell] = voting.prepare(Q, W, obs_rows, k, fc, sc)
+            else:
+                counts[cell] = negotiated_w.prepare(Q, W, obs_rows, k, fc, sc)
+        dr = state[PR] - ar
+        dc = state[PC] - ac
+        pred_row = -1
+        if abs(dr) <= v_pred and abs(dc) <= v_pred:
+            pred_row = lut[dr + off, dc + off]
+        n_seen = 0
         for i in range(n_prize):
-            prize_rows[i] = lut[prize_r[i] - ar + off, prize_c[i] - ac + off]
-        a = _decide(
-            kind,
-            field[cell],
-            slots[cell],
-            counts[cell],
-            tabs,
-            pred_row,
-            prize_rows,
-            n_prize,
-            tau,
-            arng,
-            buf,
-        )
-        flags = step(state, prize, obstacle, a, p_chase, max_steps, rewards, wrng, comp, buf)
+            dr = prize_r[i] - ar
+            dc = prize_c[i] - ac
+            if abs(dr) <= v_prize and abs(dc) <= v_prize:
+                prize_rows[n_seen] = lut[dr + off, dc + off]
+                n_seen += 1
+        prize_steps += n_seen
+        fc = field[cell]
+        sc = slots[cell]
+        cnt = counts[cell]
+        if kind == 0:
+            a = combination.decide(
+                fc, sc, cnt, Q, W, G, pred_row, prize_rows, n_seen, tau, ap, arng, buf
+            )
+        elif kind == 1:
+            a = selection.decide(
+                fc, sc, cnt, Q, W, G, pred_row, prize_rows, n_seen, tau, ap, arng, buf
+            )
+        elif kind == 2:
+            a = voting.decide(
+                fc, sc, cnt, Q, W, G, pred_row, prize_rows, n_seen, tau, ap, arng, buf
+            )
+        else:
+            a = negotiated_w.decide(
+                fc, sc, cnt, Q, W, G, pred_row, prize_rows, n_seen, tau, ap, arng, buf
+            )
+        flags = step(state, prize, obstacle, a, params, wrng, comp, buf)
         cum += comp[0] + comp[1] + comp[2]
         if record:
-            t = state[5] - 1
+            t = state[STEPS] - 1
             rec[t, REC_ACTION] = a
             rec[t, REC_AR] = state[AR]
             rec[t, REC_AC] = state[AC]
@@ -243,27 +263,33 @@ def run_trial(
     out_i[I_SUCCESS] = 1 if flags & F_SUCCESS else 0
     out_i[I_CAPTURED] = 1 if flags & F_CAPTURED else 0
     out_i[I_TRUNCATED] = 1 if flags & F_TRUNCATED else 0
-    out_i[I_STEPS] = state[5]
+    out_i[I_STEPS] = state[STEPS]
     out_i[I_COLLECTED] = collected
     out_i[I_HITS] = hits
     out_i[I_PRIZE_STEPS] = prize_steps
     out_f[F_CUM_REWARD] = cum
-    out_f[F_PERC] = 100.0 * collected / n_prizes0
+    out_f[F_PERC] = 100.0 * collected / n_prizes0 if n_prizes0 > 0 else 100.0
 
 
-@njit(cache=True, parallel=True)
-def _run_many(
+@njit(cache=True, nogil=True)
+def _run_chunk(
+    lo,
+    hi,
     kind,
     seeds,
     p_obstacle,
     p_chase,
+    base,
     m,
     p_prize,
-    max_steps,
-    rewards,
+    map_draw,
     tau,
+    ap,
+    vision,
     lut,
-    tabs,
+    Q,
+    W,
+    G,
     out_i,
     out_f,
     fixed,
@@ -271,23 +297,25 @@ def _run_many(
     fix_prize,
     fix_obstacle,
 ):
-    # One compiled specialisation per arbitrator: with ``kind`` a compile-time constant, the
-    # dispatch in _prepare/_decide folds away and only that arbitrator's code is inlined.
-    literally(kind)
+    """Trials ``lo .. hi - 1``, without the GIL (threads run chunks side by side)."""
     rec = np.zeros((1, 5), dtype=np.int64)
-    for t in prange(seeds.shape[0]):
+    for t in range(lo, hi):
         run_trial(
             kind,
             seeds[t],
             p_obstacle[t],
             p_chase[t],
+            base,
             m,
             p_prize,
-            max_steps,
-            rewards,
+            map_draw,
             tau,
+            ap,
+            vision,
             lut,
-            tabs,
+            Q,
+            W,
+            G,
             out_i[t],
             out_f[t],
             rec,
@@ -299,19 +327,22 @@ def _run_many(
         )
 
 
-def _call_specialised(dispatcher, kind: int, *args):
-    """Call ``dispatcher(kind, *args)`` through its compiled specialisation for the literal
-    ``kind``.
-
-    Functions that ask for ``literally(kind)`` are typed twice on every call from Python
-    (first with an ordinary int, which fails on purpose); going to the literal
-    specialisation's entry point directly skips that, which matters for many small calls.
-    """
-    sig = (types.literal(kind), *(typeof(a) for a in args))
-    cres = dispatcher.overloads.get(sig)
-    if cres is None:
-        return dispatcher(kind, *args)
-    return cres.entry_point(kind, *args)
+def _run_many(*args) -> None:
+    """All trials of ``args`` (those of :func:`_run_chunk` after ``lo, hi``), split into
+    chunks over ``numba.get_num_threads()`` threads. One kernel serves every arbitrator and
+    rule set: ``kind`` and the rule codes are runtime values, the same for every step of a
+    run. Trials share no state, so the split never changes a result."""
+    n = len(args[1])
+    threads = max(1, min(numba.get_num_threads(), n))
+    if threads == 1:
+        _run_chunk(0, n, *args)
+        return
+    # Small chunks balance the load (trial lengths vary by three orders of magnitude).
+    size = max(1, min(256, n // (threads * 8) or 1))
+    bounds = [(lo, min(lo + size, n)) for lo in range(0, n, size)]
+    with ThreadPoolExecutor(threads) as pool:
+        for f in [pool.submit(_run_chunk, lo, hi, *args) for lo, hi in bounds]:
+            f.result()
 
 
 @dataclass(frozen=True)
@@ -331,7 +362,11 @@ class TrialResults:
     collected: np.ndarray  # int64
     perc_collected: np.ndarray  # float64, percent of the map's prizes
     obstacle_hits: np.ndarray  # int64
-    prize_steps: np.ndarray  # int64: sum over steps of the prizes left before the step
+    cum_reward_published: np.ndarray
+    """float64: cum_reward as the original experiment's tables count it, a capture +R_predator
+    instead of -R_predator's penalty (its ``cumReward -= R_PREDATOR``): cum_reward + 200 per
+    capture at the thesis's rewards."""
+    prize_steps: np.ndarray  # int64: sum over steps of the prizes seen before the step
 
     def __len__(self) -> int:
         return int(self.seed.shape[0])
@@ -357,10 +392,20 @@ class EnginePlan:
     kind: int
     tau: float
     world: WorldConfig
+    agent: AgentRules
     lut: np.ndarray
-    tabs: tuple[np.ndarray, ...]
-    """Q table, weights and unique greedy actions of the obstacle, predator and prize
-    classes, in that order (9 arrays)."""
+    Q: np.ndarray
+    """``float64[3, S, 4]``: Q tables of the obstacle, predator and prize classes."""
+    W: np.ndarray
+    """``float64[3, S]``: the per-state strengths the arbitrator reads, same order."""
+    G: np.ndarray
+    """``int64[3, S]``: unique greedy actions (-1 where tied), same order."""
+    vision: np.ndarray
+    """``int64[3]``: how far each class is seen (the world's size: everything)."""
+
+    @property
+    def base(self) -> Params:
+        return self.world.params()
 
 
 def thesis_classes(modules: ModuleSet) -> tuple[str, str, str]:
@@ -368,7 +413,7 @@ def thesis_classes(modules: ModuleSet) -> tuple[str, str, str]:
     or ``ValueError`` unless there is exactly one class per observation plane (the thesis
     world that the compiled engine and the in-task learners play)."""
     names = []
-    for plane in ("obstacle", "predator", "prize"):
+    for plane in VISION_PLANES:
         classes = modules.on_plane(plane)
         if len(classes) != 1:
             raise ValueError(
@@ -380,14 +425,45 @@ def thesis_classes(modules: ModuleSet) -> tuple[str, str, str]:
     return names[0], names[1], names[2]
 
 
+def resolve_rules(
+    world: WorldConfig | None, rules: object = None, agent: object = None
+) -> tuple[WorldConfig, AgentRules]:
+    """The world and the agent's rules of a run: ``rules`` (a rule set's name or
+    :class:`~modarb.domain.rules.WorldRules`) replaces ``world.rules``; ``agent`` (a name,
+    :class:`~modarb.arbitration.rules.AgentRules` or mapping) overrides the agent's rules,
+    which default to the rule set of the same name as the world's (standard otherwise)."""
+    world = world or WorldConfig()
+    if not isinstance(world, WorldConfig):
+        raise ValueError(f"world must be a WorldConfig, got {type(world).__name__}")
+    if rules is not None:
+        world = replace(world, rules=world_rules(rules))
+    if agent is None:
+        name = rules if isinstance(rules, str) else world.rules.name
+        agent = name if name in AGENT_RULES else "standard"
+    return world, agent_rules(agent)
+
+
+def class_vision(modules: ModuleSet, names, agent: AgentRules, size: int) -> np.ndarray:
+    """``int64[3]``: how far the obstacle, predator and prize classes are seen: the agent
+    rules' override, else each class's own vision, else the whole map (``size``)."""
+    out = []
+    for i, name in enumerate(names):
+        v = agent.vision[i] if agent.vision is not None else modules.by_name(name).vision
+        out.append(size if v is None else min(int(v), size))
+    return np.array(out, dtype=np.int64)
+
+
 def plan(
     modules: ModuleSet,
     arbitrator: str,
     world: WorldConfig | None = None,
     tau: float | None = None,
     size_policy: str = "clip",
+    rules: object = None,
+    agent_rules: object = None,
 ) -> EnginePlan:
-    """Check the arbitrator, the modules and the world, and gather the engine's arrays.
+    """Check the arbitrator, the modules, the world and the rules, and gather the engine's
+    arrays (see :func:`run_trials` for the arguments).
 
     The engine plays the thesis world: exactly one module class per observation plane
     (prize, obstacle, predator), all four actions.
@@ -395,14 +471,17 @@ def plan(
     if not isinstance(modules, ModuleSet):
         raise ValueError(f"modules must be a ModuleSet, got {type(modules).__name__}")
     arb = get_arbitrator(arbitrator)
+    world, agent = resolve_rules(world, rules, agent_rules)
+    if tau is None:
+        tau = agent.default_tau(arb.name)
     tau = arb.tau(tau)
-    world = world or WorldConfig()
     names = thesis_classes(modules)
     lut = index_lut(world.size, modules.size, size_policy)
-    tabs = []
-    for name in names:
-        tabs += [modules.tables[name], arb.weights(modules, name), modules.greedy[name]]
-    return EnginePlan(arb.kind, tau, world, lut, tuple(tabs))
+    Q = np.ascontiguousarray(np.stack([modules.tables[n] for n in names]))
+    W = np.ascontiguousarray(np.stack([arb.weights(modules, n) for n in names]))
+    G = np.ascontiguousarray(np.stack([modules.greedy[n] for n in names]))
+    vision = class_vision(modules, names, agent, world.size)
+    return EnginePlan(arb.kind, tau, world, agent, lut, Q, W, G, vision)
 
 
 _NO_MAP = (
@@ -473,25 +552,47 @@ def run_trials(
     tau: float | None = None,
     size_policy: str = "clip",
     layout: Map | None = None,
+    rules: object = None,
+    agent_rules: object = None,
 ) -> TrialResults:
     """Run one trial per seed under ``arbitrator``; returns the per-trial metrics.
 
     ``p_obstacle`` and ``p_chase`` are numbers or one value per seed (default: ``world``'s).
-    ``world`` fixes size, p_prize, max_steps and the rewards. All checks happen here,
-    before compiled code runs.
+    ``world`` fixes size, p_prize, max_steps, the rewards and the world's rules. ``rules``
+    (``"standard"``, ``"original"`` or a :class:`~modarb.domain.rules.WorldRules`) replaces
+    ``world.rules`` and, when it is a name, selects the agent's rules of that name too
+    (vision, tie rules, default temperatures; :mod:`modarb.arbitration.rules`), which
+    ``agent_rules`` overrides. All checks happen here, before compiled code runs.
 
     With ``layout`` (a :class:`~modarb.domain.layout.Map` of ``world.size``), every trial
     plays that map, its predator and arbitrator drawing from the seed's streams: trial
     ``s`` is the episode of ``env.reset(seed=s, options={"layout": ...})``. ``p_obstacle``
     must then be left out; its column holds NaN.
     """
-    p = plan(modules, arbitrator, world, tau, size_policy)
+    p = plan(modules, arbitrator, world, tau, size_policy, rules, agent_rules)
     if layout is not None and p_obstacle is not None:
         raise ValueError("p_obstacle must be left out when a layout is given (the map is fixed)")
     seeds, p_obstacle, p_chase = _settings(seeds, p_obstacle, p_chase, p.world)
     if layout is not None:
         p_obstacle = np.full(len(seeds), np.nan)
     return execute(p, seeds, p_obstacle, p_chase, layout)
+
+
+def _kernel_args(p: EnginePlan) -> tuple:
+    w = p.world
+    return (
+        w.params(),
+        w.size,
+        w.p_prize,
+        w.rules.map_code,
+        p.tau,
+        p.agent.params(),
+        p.vision,
+        p.lut,
+        p.Q,
+        p.W,
+        p.G,
+    )
 
 
 def execute(
@@ -506,25 +607,10 @@ def execute(
     n = len(seeds)
     out_i = np.zeros((n, N_INT), dtype=np.int64)
     out_f = np.zeros((n, N_FLOAT), dtype=np.float64)
-    w = p.world
     if n:
-        _call_specialised(
-            _run_many,
-            p.kind,
-            seeds,
-            p_obstacle,
-            p_chase,
-            w.size,
-            w.p_prize,
-            w.max_steps,
-            w.rewards,
-            p.tau,
-            p.lut,
-            p.tabs,
-            out_i,
-            out_f,
-            *fixed,
-        )
+        _run_many(p.kind, seeds, p_obstacle, p_chase, *_kernel_args(p), out_i, out_f, *fixed)
+    captured = out_i[:, I_CAPTURED].astype(bool)
+    cum = out_f[:, F_CUM_REWARD].copy()
     return TrialResults(
         seed=seeds.copy(),
         p_obstacle=p_obstacle.copy(),
@@ -532,13 +618,14 @@ def execute(
         n_prizes=out_i[:, I_N_PRIZES].copy(),
         n_obstacles=out_i[:, I_N_OBSTACLES].copy(),
         success=out_i[:, I_SUCCESS].astype(bool),
-        captured=out_i[:, I_CAPTURED].astype(bool),
+        captured=captured,
         truncated=out_i[:, I_TRUNCATED].astype(bool),
         steps=out_i[:, I_STEPS].copy(),
-        cum_reward=out_f[:, F_CUM_REWARD].copy(),
+        cum_reward=cum,
         collected=out_i[:, I_COLLECTED].copy(),
         perc_collected=out_f[:, F_PERC].copy(),
         obstacle_hits=out_i[:, I_HITS].copy(),
+        cum_reward_published=cum - 2.0 * p.world.r_predator * captured,
         prize_steps=out_i[:, I_PRIZE_STEPS].copy(),
     )
 
@@ -553,33 +640,27 @@ def record_trial(
     tau: float | None = None,
     size_policy: str = "clip",
     layout: Map | None = None,
+    rules: object = None,
+    agent_rules: object = None,
 ) -> np.ndarray:
     """The trajectory of one engine trial: ``int64[steps, 5]`` rows of
     (action, agent row, agent col, predator row, predator col) after each step.
-    ``layout`` as in :func:`run_trials`."""
-    p = plan(modules, arbitrator, world, tau, size_policy)
+    Arguments as in :func:`run_trials`."""
+    p = plan(modules, arbitrator, world, tau, size_policy, rules, agent_rules)
     check_seed(seed)
     if layout is not None and p_obstacle is not None:
         raise ValueError("p_obstacle must be left out when a layout is given (the map is fixed)")
     seeds, po, pc = _settings([seed], p_obstacle, p_chase, p.world)
     fixed = _map_arrays(layout, p.world)
-    w = p.world
-    rec = np.zeros((w.max_steps, 5), dtype=np.int64)
+    rec = np.zeros((p.world.params().limit, 5), dtype=np.int64)
     out_i = np.zeros(N_INT, dtype=np.int64)
     out_f = np.zeros(N_FLOAT)
-    _call_specialised(
-        run_trial,
+    run_trial(
         p.kind,
         int(seeds[0]),
         float(po[0]),
         float(pc[0]),
-        w.size,
-        w.p_prize,
-        w.max_steps,
-        w.rewards,
-        p.tau,
-        p.lut,
-        p.tabs,
+        *_kernel_args(p),
         out_i,
         out_f,
         rec,
@@ -590,13 +671,18 @@ def record_trial(
 
 
 def warm_up(
-    modules: ModuleSet, arbitrator: str, world: WorldConfig | None = None, tau: float | None = None
+    modules: ModuleSet,
+    arbitrator: str,
+    world: WorldConfig | None = None,
+    tau: float | None = None,
+    rules: object = None,
 ) -> float:
-    """Compile (or load from numba's disk cache) the engine for ``arbitrator`` by playing one
-    short trial; returns the seconds it took. Long-running callers use it to say that they
-    are compiling, and so that worker processes find the compiled engine on disk."""
+    """Compile (or load from numba's disk cache) the engine by playing one short trial;
+    returns the seconds it took. One kernel serves every arbitrator and rule set, so only
+    the first call compiles. Long-running callers use it to say that they are compiling,
+    and so that worker processes find the compiled engine on disk."""
     import time
 
     t0 = time.perf_counter()
-    run_trials(modules, arbitrator, np.zeros(1, dtype=np.int64), world=world, tau=tau)
+    run_trials(modules, arbitrator, np.zeros(1, dtype=np.int64), world=world, tau=tau, rules=rules)
     return time.perf_counter() - t0

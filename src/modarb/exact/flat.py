@@ -35,7 +35,18 @@ from modarb.domain.rng import (
     randint,
     uniform,
 )
-from modarb.domain.rules import AC, AR, F_CAPTURED, F_COLLECTED, F_DONE, F_SUCCESS, PC, PR, step
+from modarb.domain.rules import (
+    AC,
+    AR,
+    F_CAPTURED,
+    F_COLLECTED,
+    F_DONE,
+    F_SUCCESS,
+    PC,
+    PR,
+    Params,
+    step,
+)
 from modarb.exact import mdp
 
 
@@ -89,9 +100,7 @@ def _learn(
     start_mask: int,
     obstacle: np.ndarray,
     cell_prize: np.ndarray,
-    p_chase: float,
-    max_steps: int,
-    rewards: np.ndarray,
+    params: Params,
     epsilon: float,
     alpha: float,
     gamma: float,
@@ -111,7 +120,7 @@ def _learn(
             a = randint(arng, 4)
         else:
             a = argmax_random_tie(q[s], arng)
-        flags = step(state, prize, obstacle, a, p_chase, max_steps, rewards, wrng, comp, scratch)
+        flags = step(state, prize, obstacle, a, params, wrng, comp, scratch)
         r = comp[0] + comp[1] + comp[2]
         if flags & F_COLLECTED:
             mask[0] &= ~(1 << cell_prize[state[AR] * m + state[AC]])
@@ -189,9 +198,7 @@ def q_learning(
             start_mask,
             obstacle,
             cell_prize,
-            model.p_chase,
-            world.max_steps,
-            world.rewards,
+            world.params(model.p_chase),
             config.epsilon,
             config.alpha,
             config.gamma,

@@ -55,6 +55,7 @@ from modarb.domain.rules import (
     PC,
     PR,
     STEPS,
+    Params,
     predator_distribution,
     step_given,
 )
@@ -92,7 +93,7 @@ def _build(
     m: int,
     prize_cells: np.ndarray,
     obstacle: np.ndarray,
-    rewards: np.ndarray,
+    params: Params,
     nxt: np.ndarray,
     rew: np.ndarray,
 ) -> None:
@@ -129,9 +130,7 @@ def _build(
                         state[PC] = p_cell % m
                         state[LEFT] = left
                         state[STEPS] = 0
-                        flags = step_given(
-                            state, prize, obstacle, a, b, _NO_TRUNCATION, rewards, comp
-                        )
+                        flags = step_given(state, prize, obstacle, a, b, params, comp)
                         rew[s, a, b] = comp[0] + comp[1] + comp[2]
                         if flags & F_CAPTURED:
                             nxt[s, a, b] = CAPTURED
@@ -222,7 +221,8 @@ def build_model(layout: Map, p_chase: float, world: WorldConfig | None = None) -
     rew = np.empty((n_states, N_ACTIONS, N_ACTIONS), dtype=np.float64)
     prob = np.empty((m**4, N_ACTIONS), dtype=np.float64)
     _positions(m, p_chase, prob)
-    _build(m, prize_cells, obstacle, rewards, nxt, rew)
+    params = world.params(p_chase, limit=_NO_TRUNCATION)
+    _build(m, prize_cells, obstacle, params, nxt, rew)
     for a in (nxt, rew, prob, prize_cells, obstacle, rewards):
         a.flags.writeable = False
     model = Model(m, prize_cells, obstacle, p_chase, rewards, 0, nxt, rew, prob)

@@ -24,7 +24,7 @@ from numba import njit
 
 from modarb.domain.config import check_int
 from modarb.domain.rng import STREAM_TRAIN, argmax_random_tie, check_seed, new_rng, randint, uniform
-from modarb.domain.rules import N_ACTIONS, is_capture, move, predator_action
+from modarb.domain.rules import CAPTURE_SWAP, N_ACTIONS, is_capture, move, predator_action
 from modarb.modules.classes import THESIS_CLASSES, ModuleClass
 from modarb.modules.relstate import n_states, state_index
 
@@ -111,7 +111,7 @@ def _episode(
             nor, noc = orow, ocol
         nar, nac = move(ar, ac, a, m)
         if capture:
-            contact = is_capture(ar, ac, nar, nac, orow, ocol, nor, noc)
+            contact = is_capture(ar, ac, nar, nac, orow, ocol, nor, noc, CAPTURE_SWAP)
         else:
             contact = nar == nor and nac == noc
         r = reward if contact else 0.0
