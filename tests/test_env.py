@@ -9,6 +9,7 @@ from gymnasium.utils.env_checker import check_env
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from modarb.domain.config import WorldConfig
 from modarb.domain.layout import draw_map
 from modarb.domain.rng import MAX_SEED, STREAM_WORLD, new_rng
 from modarb.domain.rules import AC, AR, DOWN, LEFT_ACTION, N_STATE, PC, PR, RIGHT, UP
@@ -251,13 +252,13 @@ def test_reset_seed_replays_the_rules_on_stream_world():
     state = np.zeros(N_STATE, dtype=np.int64)
     prize = np.zeros((m, m), dtype=np.uint8)
     obstacle = np.zeros((m, m), dtype=np.uint8)
-    rules_random_map(m, 0.2, 0.3, rng, state, prize, obstacle)
-    rewards = np.array([10.0, -10.0, -100.0])
+    rules_random_map(m, 0.2, 0.3, 0, rng, state, prize, obstacle)
+    params = WorldConfig(p_chase=p_chase).params()
     comp = np.zeros(3)
     scratch = np.zeros(4)
     actions = np.random.default_rng(1234).integers(0, 4, len(steps) - 1)
     for a, (obs, reward, *_rest) in zip(actions, steps[1:], strict=True):
-        rules_step(state, prize, obstacle, int(a), p_chase, 1000, rewards, rng, comp, scratch)
+        rules_step(state, prize, obstacle, int(a), params, rng, comp, scratch)
         assert cell(obs, PLANE_AGENT) == (state[AR], state[AC])
         assert cell(obs, PLANE_PREDATOR) == (state[PR], state[PC])
         assert reward == comp.sum()

@@ -11,8 +11,10 @@ from modarb.arbitration import (
     selection,
     voting,
 )
+from modarb.arbitration.rules import AGENT_RULES
 from modarb.domain.rng import new_rng
 
+STD = AGENT_RULES["standard"].params()
 UP, DOWN, LEFT, RIGHT = range(4)
 
 
@@ -22,7 +24,7 @@ def rows(*qs):
 
 
 def pick(fn, q, w, tau, rng):
-    return fn(q, w, len(w), tau, rng, np.empty(len(w) + 4))
+    return fn(q, w, len(w), tau, rng, np.empty(len(w) + 4), STD, np.arange(len(w)))
 
 
 def freq(fn, q, w, tau, n=20000, seed=0):
@@ -123,11 +125,11 @@ def test_registry_and_errors():
 def test_trace_records_votes_and_totals():
     q, w = rows([10, 0, 0, 0], [0, 0, 1, 0], [3, 3, 3, 3])
     trace = np.empty(7)
-    a = voting.choose(q, w, 3, 0.0, new_rng(0, 1), trace)
+    a = voting.choose(q, w, 3, 0.0, new_rng(0, 1), trace, STD, np.arange(3))
     assert a == UP
     assert list(trace[:3]) == [UP, LEFT, -1]
     np.testing.assert_allclose(trace[3:], [w[0], 0, w[1], 0])
-    a = selection.choose(q, w, 3, 0.0, new_rng(0, 1), trace)
+    a = selection.choose(q, w, 3, 0.0, new_rng(0, 1), trace, STD, np.arange(3))
     assert list(trace[:3]) == [UP, -1, -1] and trace[3 + UP] == w[0]
-    combination.choose(q, w, 3, 0.0, new_rng(0, 1), trace)
+    combination.choose(q, w, 3, 0.0, new_rng(0, 1), trace, STD, np.arange(3))
     np.testing.assert_allclose(trace[3:], q.sum(axis=0))

@@ -7,9 +7,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from modarb.arbitration import get_arbitrator, greatest_mass, negotiated_w, top_q, w_learning
+from modarb.arbitration.rules import AGENT_RULES
 from modarb.domain.rng import new_rng
 from modarb.engine.intask import w_loss, w_update
 
+STD = AGENT_RULES["standard"].params()
 UP, DOWN, LEFT, RIGHT = range(4)
 
 
@@ -19,7 +21,7 @@ def q_rows(*qs):
 
 def pick(fn, q, w, rng, trace=None):
     trace = np.empty(len(q) + 4) if trace is None else trace
-    return fn(q, w, len(q), 0.0, rng, trace)
+    return fn(q, w, len(q), 0.0, rng, trace, STD, np.arange(len(q)))
 
 
 def freq(fn, q, w, n=20000, seed=0):

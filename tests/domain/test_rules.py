@@ -27,6 +27,7 @@ from modarb.domain.rules import (
     RIGHT,
     STEPS,
     UP,
+    Params,
     is_capture,
     move,
     predator_action,
@@ -37,6 +38,12 @@ from modarb.domain.rules import (
 REWARDS = np.array([10.0, -10.0, -100.0])
 
 
+def params(p_chase=1.0, max_steps=1000, rewards=REWARDS, capture=0, score_capture=False):
+    """The rules' parameters of one trial (standard rules unless told)."""
+    r = [float(x) for x in rewards]
+    return Params(float(p_chase), int(max_steps), r[0], r[1], r[2], capture, score_capture)
+
+
 def play(layout, actions, p_chase=1.0, max_steps=1000, rewards=REWARDS, seed=0):
     """Run ``actions`` on ``layout`` with the rules; return the arrays and each step's
     ``(flags, components)``."""
@@ -45,7 +52,9 @@ def play(layout, actions, p_chase=1.0, max_steps=1000, rewards=REWARDS, seed=0):
     out = []
     for a in actions:
         comp = np.zeros(3)
-        flags = step(state, prize, obstacle, a, p_chase, max_steps, rewards, rng, comp, np.zeros(4))
+        flags = step(
+            state, prize, obstacle, a, params(p_chase, max_steps, rewards), rng, comp, np.zeros(4)
+        )
         out.append((flags, comp))
     return state, prize, obstacle, out
 
@@ -65,11 +74,11 @@ def test_move_every_cell_and_action(m):
 
 def test_capture_on_the_same_cell_or_by_swapping_cells():
     # args: agent before, agent after, predator before, predator after
-    assert is_capture(2, 2, 3, 2, 4, 2, 3, 2)  # both enter (3,2)
-    assert is_capture(2, 2, 3, 2, 3, 2, 2, 2)  # swap along a column
-    assert is_capture(0, 0, 0, 0, 0, 1, 0, 0)  # agent blocked by the edge, predator enters
-    assert not is_capture(2, 2, 2, 3, 3, 2, 2, 2)  # predator enters the cell the agent left
-    assert not is_capture(2, 2, 2, 3, 3, 3, 3, 2)  # adjacent, no crossing
+    assert is_capture(2, 2, 3, 2, 4, 2, 3, 2, 0)  # both enter (3,2)
+    assert is_capture(2, 2, 3, 2, 3, 2, 2, 2, 0)  # swap along a column
+    assert is_capture(0, 0, 0, 0, 0, 1, 0, 0, 0)  # agent blocked by the edge, predator enters
+    assert not is_capture(2, 2, 2, 3, 3, 2, 2, 2, 0)  # predator enters the cell the agent left
+    assert not is_capture(2, 2, 2, 3, 3, 3, 3, 2, 0)  # adjacent, no crossing
 
 
 def test_collecting_a_prize_clears_it_and_decrements_left():
@@ -168,7 +177,7 @@ def test_a_step_draws_only_the_predators_randomness():
     state, prize, obstacle = parse_layout(layout).arrays()
     rng_step = new_rng(21, STREAM_WORLD)
     rng_pred = rng_step.copy()
-    step(state, prize, obstacle, UP, 0.7, 1000, REWARDS, rng_step, np.zeros(3), np.zeros(4))
+    step(state, prize, obstacle, UP, params(0.7), rng_step, np.zeros(3), np.zeros(4))
     pa = predator_action(0, 0, 2, 2, 5, 0.7, rng_pred, np.zeros(4))
     assert rng_step[0] == rng_pred[0]
     assert (state[PR], state[PC]) == move(0, 0, pa, 5)
@@ -205,7 +214,7 @@ def test_random_map_matches_the_plain_loop(m, p_prize, p_obstacle):
         state = np.zeros(N_STATE, dtype=np.int64)
         prize = np.zeros((m, m), dtype=np.uint8)
         obstacle = np.zeros((m, m), dtype=np.uint8)
-        random_map(m, p_prize, p_obstacle, new_rng(seed, STREAM_WORLD), state, prize, obstacle)
+        random_map(m, p_prize, p_obstacle, 0, new_rng(seed, STREAM_WORLD), state, prize, obstacle)
         ref_prize, ref_obstacle, attempts = reference_map(m, p_prize, p_obstacle, seed)
         redrawn |= attempts > 1
         np.testing.assert_array_equal(prize, ref_prize)
@@ -219,7 +228,7 @@ def test_random_map_matches_the_plain_loop(m, p_prize, p_obstacle):
 TRAJECTORY = """
 import numpy as np
 from modarb.domain.rng import STREAM_WORLD, new_rng
-from modarb.domain.rules import N_STATE, random_map, step
+from modarb.domain.rules import N_STATE, Params, random_map, step
 
 def trajectory():
     out = []
@@ -229,13 +238,13 @@ def trajectory():
         state = np.zeros(N_STATE, dtype=np.int64)
         prize = np.zeros((m, m), dtype=np.uint8)
         obstacle = np.zeros((m, m), dtype=np.uint8)
-        random_map(m, 0.2, 0.3, rng, state, prize, obstacle)
+        random_map(m, 0.2, 0.3, 0, rng, state, prize, obstacle)
         rows = [prize.tolist(), obstacle.tolist()]
         comp = np.zeros(3)
         scratch = np.zeros(4)
-        rewards = np.array([10.0, -10.0, -100.0])
+        par = Params(0.6, 200, 10.0, -10.0, -100.0, 0, False)
         for a in actions:
-            flags = step(state, prize, obstacle, int(a), 0.6, 200, rewards, rng, comp, scratch)
+            flags = step(state, prize, obstacle, int(a), par, rng, comp, scratch)
             rows.append([int(flags), state.tolist(), comp.tolist()])
             if flags & (1 | 8 | 16):
                 break

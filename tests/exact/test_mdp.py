@@ -129,7 +129,7 @@ def test_the_model_matches_sampled_rules_step(seed, p_chase):
     layout = draw_map(5, 0.2, 0.2, seed)
     world = WorldConfig(size=5)
     model = mdp.build_model(layout, p_chase, world)
-    rewards = world.rewards
+    params = world.params(p_chase, limit=10**9)
     comp, scratch = np.zeros(3), np.zeros(4)
     walk = np.random.default_rng(seed)
     wrng = new_rng(seed, 0)
@@ -147,7 +147,7 @@ def test_the_model_matches_sampled_rules_step(seed, p_chase):
         seen: dict[tuple[int, float], int] = {}
         for _ in range(n):
             st, pz = state.copy(), prize.copy()
-            flags = step(st, pz, obstacle, a, p_chase, 10**9, rewards, wrng, comp, scratch)
+            flags = step(st, pz, obstacle, a, params, wrng, comp, scratch)
             key = (_outcome(model, st, pz, flags), float(comp.sum()))
             seen[key] = seen.get(key, 0) + 1
         expected = {k: p for k, p in expected.items() if p > 0}
@@ -155,6 +155,6 @@ def test_the_model_matches_sampled_rules_step(seed, p_chase):
         for key, p in expected.items():
             assert abs(seen[key] - n * p) <= 5 * np.sqrt(n * p * (1 - p)) + 1
         checked += 1
-        flags = step(state, prize, obstacle, a, p_chase, 10**9, rewards, wrng, comp, scratch)
+        flags = step(state, prize, obstacle, a, params, wrng, comp, scratch)
         if flags & (F_CAPTURED | F_SUCCESS):
             state, prize, obstacle = layout.arrays()

@@ -16,8 +16,8 @@ from __future__ import annotations
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, fields, replace
 
-import numpy as np
 import numba
+import numpy as np
 from numba import njit
 
 from modarb.arbitration import combination, get_arbitrator, negotiated_w, selection, voting
