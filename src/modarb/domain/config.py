@@ -84,14 +84,20 @@ class WorldConfig:
         object.__setattr__(self, "size", check_int(self.size, "size", 3))
         for name in ("p_prize", "p_obstacle", "p_chase"):
             object.__setattr__(self, name, check_probability(getattr(self, name), name))
-        if self.p_prize + self.p_obstacle > 1.0 + 1e-12:
+        object.__setattr__(self, "rules", world_rules(self.rules))
+        if self.exclusive and self.p_prize + self.p_obstacle > 1.0 + 1e-12:
             raise ValueError(
                 f"p_prize + p_obstacle must be at most 1, got {self.p_prize} + {self.p_obstacle}"
             )
         object.__setattr__(self, "max_steps", check_int(self.max_steps, "max_steps", 1))
         for name in ("r_prize", "r_obstacle", "r_predator"):
             object.__setattr__(self, name, check_finite(getattr(self, name), name))
-        object.__setattr__(self, "rules", world_rules(self.rules))
+
+    @property
+    def exclusive(self) -> bool:
+        """Whether a cell's prize and obstacle share one draw (the standard map draw), so
+        that ``p_prize + p_obstacle`` must be at most 1."""
+        return self.rules.map_draw == "exclusive"
 
     @property
     def rewards(self) -> np.ndarray:

@@ -537,7 +537,7 @@ def _settings(seeds, p_obstacle, p_chase, world: WorldConfig):
 
     p_obstacle = column(p_obstacle, "p_obstacle", world.p_obstacle)
     p_chase = column(p_chase, "p_chase", world.p_chase)
-    if n and (world.p_prize + p_obstacle.max() > 1.0 + 1e-12):
+    if n and world.exclusive and (world.p_prize + p_obstacle.max() > 1.0 + 1e-12):
         raise ValueError("p_prize + p_obstacle must be at most 1")
     return seeds, p_obstacle, p_chase
 
