@@ -54,21 +54,51 @@ def _read_layout(path: Path | None) -> str | None:
     return None
 
 
-def _make_env(size: int, p_obstacle: float, p_chase: float, max_steps: int, layout: str | None):
+def _make_env(
+    size: int,
+    p_obstacle: float,
+    p_chase: float,
+    max_steps: int,
+    layout: str | None,
+    rules: str = "standard",
+):
     from modarb.domain.layout import parse_layout
     from modarb.env import PredatorPrizeEnv
 
     if layout is not None:
         size = parse_layout(layout).size
     return PredatorPrizeEnv(
-        size=size, p_obstacle=p_obstacle, p_chase=p_chase, max_steps=max_steps, render_mode="ansi"
+        size=size,
+        p_obstacle=p_obstacle,
+        p_chase=p_chase,
+        max_steps=max_steps,
+        render_mode="ansi",
+        rules=_rules_name(rules),
     )
+
+
+def _rules_name(rules: str) -> str:
+    """``rules`` if it names a rule set, else a ValueError listing the choices."""
+    from modarb.domain.rules import RULE_SETS
+
+    if rules not in RULE_SETS:
+        raise ValueError(f"--rules must be one of {', '.join(RULE_SETS)}; got {rules!r}")
+    return rules
 
 
 SeedOpt = Annotated[int, typer.Option("--seed", help="Seed of the map and the predator.")]
 SizeOpt = Annotated[int, typer.Option("--size", help="Side m of the m x m grid (>= 3).")]
 PObsOpt = Annotated[float, typer.Option("--p-obstacle", help="Obstacle probability per cell.")]
 PChaseOpt = Annotated[float, typer.Option("--p-chase", help="Probability the predator chases.")]
+RulesOpt = Annotated[
+    str,
+    typer.Option(
+        "--rules",
+        help="Rule set: 'standard' (the thesis's text) or 'original' (the rules its "
+        "experiment ran: same-cell capture, scored capture step, two-draw maps, one more "
+        "step, predator seen within 3, coin-flip ties; docs/domain.md).",
+    ),
+]
 LayoutOpt = Annotated[
     Path | None,
     typer.Option(
@@ -85,11 +115,12 @@ def show(
     p_obstacle: PObsOpt = 0.2,
     p_chase: PChaseOpt = 1.0,
     layout: LayoutOpt = None,
+    rules: RulesOpt = "standard",
 ) -> None:
     """Print a map: a random one from --seed, or the one in --layout."""
     text = _read_layout(layout)
     try:
-        env = _make_env(size, p_obstacle, p_chase, 1000, text)
+        env = _make_env(size, p_obstacle, p_chase, 1000, text, rules)
         _, info = env.reset(seed=seed, options={"layout": text} if text else None)
     except ValueError as exc:
         _fail(str(exc))
@@ -123,20 +154,23 @@ def play(
     explain: Annotated[
         bool, typer.Option("--explain", help="Print what each module instance argued.")
     ] = False,
+    rules: RulesOpt = "standard",
 ) -> None:
     """Play one episode and print its frames and summary."""
     import numpy as np
 
     text = _read_layout(layout)
     try:
-        env = _make_env(size, p_obstacle, p_chase, max_steps, text)
+        env = _make_env(size, p_obstacle, p_chase, max_steps, text, rules)
         obs, info = env.reset(seed=seed, options={"layout": text} if text else None)
         agent = None
         if modules is not None:
             from modarb.arbitration.agent import ModularAgent
             from modarb.modules.artifact import load_modules
 
-            agent = ModularAgent(load_modules(modules), arbitrator=arbitrator, seed=seed)
+            agent = ModularAgent(
+                load_modules(modules), arbitrator=arbitrator, seed=seed, rules=rules
+            )
     except ValueError as exc:
         _fail(str(exc))
     rng = np.random.default_rng(seed)
@@ -775,6 +809,14 @@ def sweep(
     chunk_trials: Annotated[
         int | None, _sweep_opt("--chunk-trials", "chunk_trials", "3300")
     ] = None,
+    rules: Annotated[
+        str | None,
+        _sweep_opt(
+            "--rules",
+            "rules",
+            "standard; with 'original' and no --p-chase the grid is 0:0.5:0.05",
+        ),
+    ] = None,
 ) -> None:
     """Run every arbitrator on a grid of (p_obstacle, p_chase) settings (thesis Ch. 4 §5).
 
@@ -799,12 +841,17 @@ def sweep(
             "backend": backend,
             "address": address,
             "chunk_trials": chunk_trials,
+            "rules": None if rules is None else _rules_name(rules),
         }
         given = {k: v for k, v in given.items() if v is not None}
         if p_obstacle is not None:
             given["p_obstacle"] = parse_grid(p_obstacle, "--p-obstacle")
         if p_chase is not None:
             given["p_chase"] = parse_grid(p_chase, "--p-chase")
+        elif rules == "original" and config is None:
+            from modarb.domain.config import ORIGINAL_P_CHASE
+
+            given["p_chase"] = ORIGINAL_P_CHASE
         cfg = replace(base, **given)
         ms = load_modules(modules)
     except ValueError as exc:

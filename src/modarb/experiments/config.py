@@ -25,6 +25,7 @@ from modarb._fielddocs import field_docs as _field_docs
 from modarb.arbitration import THESIS_ARBITRATORS, get_arbitrator
 from modarb.domain.config import WorldConfig, check_int
 from modarb.domain.rng import MAX_SEED
+from modarb.domain.rules import RULE_SETS
 
 BACKENDS = ("local", "ray")
 """Where chunks run: ``local`` processes on this machine, or a ``ray`` cluster."""
@@ -36,6 +37,7 @@ GRID_DECIMALS = 10
 THESIS_P_OBSTACLE = "0:0.5:0.05"
 THESIS_P_CHASE = "0.5:1.0:0.05"
 IDENTITY_FIELDS = (
+    "rules",
     "arbitrators",
     "maps",
     "p_obstacle",
@@ -211,6 +213,10 @@ class SweepConfig:
     chunk_trials: int = 3300
     """Target trials per chunk: a chunk is one arbitrator on a block of whole settings
     (default 3300 = 11 settings x 300 maps, 33 chunks for the thesis sweep)."""
+    rules: str = "standard"
+    """Rule set of the world and the agent: 'standard' (the thesis's text) or 'original'
+    (the rules its experiment ran; its p_chase grid is the chase probability 0:0.5:0.05,
+    which the thesis labels 0.5 .. 1.0)."""
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -218,11 +224,14 @@ class SweepConfig:
         set_(self, "maps", check_int(self.maps, "maps", 1))
         set_(self, "p_obstacle", _grid_field(self.p_obstacle, "p_obstacle"))
         set_(self, "p_chase", _grid_field(self.p_chase, "p_chase"))
+        if self.rules not in RULE_SETS:
+            raise ValueError(f"rules must be one of {', '.join(RULE_SETS)}; got {self.rules!r}")
         world = WorldConfig(
             size=self.size,
             p_prize=self.p_prize,
             p_obstacle=max(self.p_obstacle),
             max_steps=self.max_steps,
+            rules=self.rules,
         )
         world.require_random_maps()
         set_(self, "p_prize", world.p_prize)
@@ -255,6 +264,7 @@ class SweepConfig:
             max_steps=self.max_steps,
             p_obstacle=max(self.p_obstacle),
             p_chase=max(self.p_chase),
+            rules=self.rules,
         )
 
     @property

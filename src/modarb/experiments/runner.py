@@ -174,6 +174,15 @@ def _differences(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
     return out
 
 
+def _rule_tau(arbitrator: str, rules: str) -> float:
+    """The temperature ``arbitrator`` plays at under the rule set ``rules``."""
+    from modarb.arbitration import get_arbitrator
+    from modarb.arbitration.rules import AGENT_RULES
+
+    tau = AGENT_RULES[rules].default_tau(arbitrator)
+    return get_arbitrator(arbitrator).tau(tau)
+
+
 def _check_out_dir(out: Path, identity: dict[str, Any]) -> dict[str, Any] | None:
     """Refuse an output folder that cannot hold this sweep, writing nothing; return the
     folder's manifest if it holds an earlier attempt at the same sweep."""
@@ -482,7 +491,7 @@ def _new_manifest(
     ident_hash: str,
     seeds: np.ndarray,
 ) -> dict[str, Any]:
-    from modarb.arbitration import get_arbitrator
+    from modarb.arbitration.rules import AGENT_RULES
 
     attempts = list(previous.get("attempts", [])) if previous else []
     for a in attempts:
@@ -503,8 +512,11 @@ def _new_manifest(
             "size": modules.size,
             "classes": list(modules.names),
         },
-        "arbitrators": {a: {"tau": get_arbitrator(a).default_tau} for a in config.arbitrators},
+        "arbitrators": {a: {"tau": _rule_tau(a, config.rules)} for a in config.arbitrators},
         "world": {
+            "rules": config.rules,
+            "world_rules": config.world.rules.to_dict(),
+            "agent_rules": AGENT_RULES[config.rules].to_dict(),
             "size": config.size,
             "p_prize": config.p_prize,
             "max_steps": config.max_steps,
