@@ -18,8 +18,10 @@ import sys
 from functools import cache
 from pathlib import Path
 
-COMPILED_PACKAGES = ("domain", "modules", "arbitration", "engine")
-"""Subpackages of modarb whose code is compiled and decides a trial's outcome."""
+COMPILED_PACKAGES = ("domain", "modules", "arbitration", "engine", "exact")
+"""Subpackages of modarb whose code is compiled: every one is fingerprinted, and
+``modarb/__init__.py`` declares every compiled function of them under the keyed cache,
+whatever a program imports first."""
 
 
 @cache
