@@ -10,10 +10,10 @@ from modarb import _jitcache
 _previous_cache = _jitcache.use_code_keyed_cache()
 
 # Declare every compiled function under the keyed cache (_jitcache.COMPILED_PACKAGES).
-import modarb.engine  # noqa: E402, F401
-import modarb.engine.intask  # noqa: E402, F401
-import modarb.exact.flat  # noqa: E402, F401
-import modarb.exact.mdp  # noqa: E402, F401
+import modarb.engine  # noqa: E402
+import modarb.engine.intask  # noqa: E402
+import modarb.exact.flat  # noqa: E402
+import modarb.exact.mdp  # noqa: E402
 import modarb.modules.training  # noqa: E402, F401
 from modarb._version import __version__  # noqa: E402
 from modarb.arbitration import ARBITRATORS  # noqa: E402

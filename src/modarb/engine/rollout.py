@@ -99,7 +99,7 @@ def drop_prize(prize_r, prize_c, n_prize: int, r: int, c: int) -> int:
     return k
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def run_trial(
     kind: int,
     seed: int,
@@ -292,13 +292,16 @@ def _run_chunk(
     G,
     out_i,
     out_f,
+    rec,
+    record,
     fixed,
     fix_state,
     fix_prize,
     fix_obstacle,
 ):
-    """Trials ``lo .. hi - 1``, without the GIL (threads run chunks side by side)."""
-    rec = np.zeros((1, 5), dtype=np.int64)
+    """Trials ``lo .. hi - 1``, without the GIL (threads run chunks side by side); with
+    ``record``, trial ``lo``'s trajectory goes to ``rec`` (see :func:`run_trial`). The
+    engine's one compiled entry point: :func:`run_trial` is inlined here."""
     for t in range(lo, hi):
         run_trial(
             kind,
@@ -319,7 +322,7 @@ def _run_chunk(
             out_i[t],
             out_f[t],
             rec,
-            False,
+            record,
             fixed,
             fix_state,
             fix_prize,
@@ -328,12 +331,16 @@ def _run_chunk(
 
 
 def _run_many(*args) -> None:
-    """All trials of ``args`` (those of :func:`_run_chunk` after ``lo, hi``), split into
+    """All trials of ``args`` (those of :func:`_run_chunk` after ``lo, hi``, without
+    ``rec`` and ``record``), split into
     chunks over ``numba.get_num_threads()`` threads. One kernel serves every arbitrator and
     rule set: ``kind`` and the rule codes are runtime values, the same for every step of a
     run. Trials share no state, so the split never changes a result."""
     n = len(args[1])
     threads = max(1, min(numba.get_num_threads(), n))
+    *head, fix_state, fix_prize, fix_obstacle = args
+    fixed = head.pop()
+    args = (*head, _NO_REC, False, fixed, fix_state, fix_prize, fix_obstacle)
     if threads == 1:
         _run_chunk(0, n, *args)
         return
@@ -484,6 +491,7 @@ def plan(
     return EnginePlan(arb.kind, tau, world, agent, lut, Q, W, G, vision)
 
 
+_NO_REC = np.zeros((1, 5), dtype=np.int64)
 _NO_MAP = (
     np.zeros(N_STATE, dtype=np.int64),
     np.zeros((1, 1), np.uint8),
@@ -653,21 +661,10 @@ def record_trial(
     seeds, po, pc = _settings([seed], p_obstacle, p_chase, p.world)
     fixed = _map_arrays(layout, p.world)
     rec = np.zeros((p.world.params().limit, 5), dtype=np.int64)
-    out_i = np.zeros(N_INT, dtype=np.int64)
-    out_f = np.zeros(N_FLOAT)
-    run_trial(
-        p.kind,
-        int(seeds[0]),
-        float(po[0]),
-        float(pc[0]),
-        *_kernel_args(p),
-        out_i,
-        out_f,
-        rec,
-        True,
-        *fixed,
-    )
-    return rec[: out_i[I_STEPS]].copy()
+    out_i = np.zeros((1, N_INT), dtype=np.int64)
+    out_f = np.zeros((1, N_FLOAT))
+    _run_chunk(0, 1, p.kind, seeds, po, pc, *_kernel_args(p), out_i, out_f, rec, True, *fixed)
+    return rec[: out_i[0, I_STEPS]].copy()
 
 
 def warm_up(
