@@ -17,12 +17,82 @@ import numba
 import numpy as np
 
 from modarb._version import __version__
-from modarb.arbitration import THESIS_ARBITRATORS
+from modarb.arbitration import LITERATURE_ARBITRATORS, THESIS_ARBITRATORS, get_arbitrator
 from modarb.domain.config import THESIS_P_CHASE, THESIS_P_OBSTACLE, WorldConfig
 from modarb.engine.rollout import plan, run_trials
 from modarb.modules.artifact import ModuleSet
 
 SCALING_SIZES = (9, 15, 25, 50)
+
+# Programs run in a fresh interpreter by :func:`measure_compile`: each prints the seconds
+# (wall, CPU) of the part after ``import modarb``.
+_PROBES = {
+    "trainer": ("from modarb.modules import train_modules\ntrain_modules(size=3, episodes=1)\n"),
+    "engine": (
+        "import numpy as np\n"
+        "from modarb import WorldConfig\n"
+        "from modarb.engine import run_trials\n"
+        "from modarb.modules.artifact import ModuleSet\n"
+        "from modarb.modules.classes import THESIS_CLASSES\n"
+        "from modarb.modules.training import TrainConfig\n"
+        "q = {c.name: np.zeros((25, 4)) for c in THESIS_CLASSES}\n"
+        "ms = ModuleSet(THESIS_CLASSES, q, TrainConfig(size=3))\n"
+        "run_trials(ms, 'combination', np.zeros(1, np.int64), world=WorldConfig(size=3))\n"
+    ),
+}
+_TIMED = (
+    "import time, sys\nw0 = time.perf_counter(); c0 = time.process_time()\n"
+    "import modarb\nw1 = time.perf_counter(); c1 = time.process_time()\n"
+    "{body}"
+    "print(time.perf_counter() - w1, time.process_time() - c1, w1 - w0)\n"
+)
+
+
+def _probe(body: str, cache: str) -> tuple[float, float, float]:
+    """Run ``body`` after ``import modarb`` in a fresh interpreter with numba's cache in
+    ``cache``; returns (wall, CPU, import wall) seconds."""
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+    out = subprocess.run(
+        [sys.executable, "-c", _TIMED.format(body=body)],
+        capture_output=True,
+        text=True,
+        env=env,
+        check=True,
+    )
+    wall, cpu, imp = (float(x) for x in out.stdout.split()[-3:])
+    return wall, cpu, imp
+
+
+def measure_compile(log: Callable[[str], None] = print) -> dict[str, Any]:
+    """Cold compile of each compiled part ``modarb reproduce`` needs, each in a fresh
+    interpreter with an empty numba cache (wall and CPU seconds; compiling is single-threaded,
+    so CPU seconds are the steadier figure on a shared machine), and the warm start: a fresh
+    interpreter with the cache present, from ``import modarb`` to the first trial played."""
+    import tempfile
+
+    out: dict[str, Any] = {"compile_seconds": {}, "compile_cpu_seconds": {}}
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, body in _PROBES.items():
+            wall, cpu, _ = _probe(body, f"{tmp}/{name}")
+            out["compile_seconds"][name] = wall
+            out["compile_cpu_seconds"][name] = cpu
+            log(f"  cold compile of the {name}: {wall:.2f} s ({cpu:.2f} s CPU)")
+        # Warm: the engine's cache is on disk; time the import too.
+        wall, cpu, imp = _probe(_PROBES["engine"], f"{tmp}/engine")
+        out["warm_start_seconds"] = wall + imp
+        out["import_seconds"] = imp
+        log(f"  warm start (import modarb + first trial, cache present): {wall + imp:.2f} s")
+    out["compile_seconds"]["total"] = sum(out["compile_seconds"].values())
+    out["compile_cpu_seconds"]["total"] = sum(out["compile_cpu_seconds"].values())
+    log(
+        f"  cold compile in all: {out['compile_seconds']['total']:.2f} s "
+        f"({out['compile_cpu_seconds']['total']:.2f} s CPU)"
+    )
+    return out
 
 
 def thesis_workload(maps: int = 300, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -36,9 +106,14 @@ def thesis_workload(maps: int = 300, seed: int = 0) -> tuple[np.ndarray, np.ndar
 
 
 def run_benchmark(
-    modules: ModuleSet, repeats: int = 3, maps: int = 300, log: Callable[[str], None] = print
+    modules: ModuleSet,
+    repeats: int = 3,
+    maps: int = 300,
+    log: Callable[[str], None] = print,
+    compile_time: bool = True,
 ) -> dict[str, Any]:
     """Measure and return the figures of ``modarb bench --json`` (medians of ``repeats``)."""
+    compiled = measure_compile(log) if compile_time else {}
     seeds, po, pc = thesis_workload(maps)
     threads = numba.get_num_threads()
     log(
@@ -48,7 +123,7 @@ def run_benchmark(
     steps_per_second: dict[str, float] = {}
     seconds: dict[str, float] = {}
     for arb in THESIS_ARBITRATORS:
-        run_trials(modules, arb, seeds[:50], po[:50], pc[:50])  # compile and warm up
+        run_trials(modules, arb, seeds[:50], po[:50], pc[:50])  # load and warm up
         times, steps = [], 0
         for _ in range(repeats):
             t0 = time.perf_counter()
@@ -100,7 +175,21 @@ def run_benchmark(
             f"    m = {m:>2}: {objects:7.1f} objects/step  {1e9 * t / steps:9.1f} ns/step  "
             f"{1e9 * t / res.instance_steps:6.2f} ns/object"
         )
+    literature = {}
+    for arb in LITERATURE_ARBITRATORS:
+        if not get_arbitrator(arb).ready(modules):
+            continue
+        run_trials(modules, arb, seeds[:50], po[:50], pc[:50])
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            res = run_trials(modules, arb, seeds, po, pc)
+            times.append(time.perf_counter() - t0)
+        literature[arb] = res.total_steps / statistics.median(times)
+        log(f"  {arb:<12} {literature[arb] / 1e6:7.2f} M steps/s")
+    steps_per_second.update(literature)
     return {
+        **compiled,
         "steps_per_second": steps_per_second,
         "steps_per_second_per_thread": {k: v / threads for k, v in steps_per_second.items()},
         "seconds": seconds,
