@@ -1,0 +1,82 @@
+"""Reference data shipped inside the package: the thesis's original experiment.
+
+``original/`` holds six data files of the thesis author's public repository
+(:data:`ORIGINAL_REPOSITORY` at :data:`ORIGINAL_COMMIT`), copied unchanged: the trained Q
+tables ``Q1.txt`` (prize), ``Q2.txt`` (obstacle), ``Q3.txt`` (predator) and the result tables
+``ModuleCombination``, ``ModuleSelection`` and ``ModuleVoting`` (its README says what each
+holds). They are read through :mod:`importlib.resources`, so they work from an installed
+wheel as well as from a source checkout, and tests and ``modarb reproduce`` need nothing from
+outside the package.
+
+Readers of the formats live with their users: :mod:`modarb.modules.original` (the Q tables)
+and :mod:`modarb.analysis.published` (the result tables). This module only finds the bytes.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from importlib import resources
+from pathlib import Path
+
+ORIGINAL_REPOSITORY = "corgiTrax/Modular-Reinforcement-Learning"
+"""GitHub repository of the thesis's original code and data."""
+ORIGINAL_COMMIT = "ba59aca13708ca8f067fa250870076c790c67815"
+"""The commit ("experiment version", 2014-08-07) the packaged files were copied from."""
+Q_FILES = ("Q1.txt", "Q2.txt", "Q3.txt")
+"""The trained Q tables of the prize, obstacle and predator modules, in that order."""
+RESULT_FILES = ("ModuleCombination", "ModuleSelection", "ModuleVoting")
+"""The published result tables (ModuleVoting is a 5-trial test run, not the experiment)."""
+ORIGINAL_FILES = (*Q_FILES, *RESULT_FILES)
+ORIGINAL_SHA256 = {
+    "Q1.txt": "ac8d2de833745c371edfe54a824b367fa928302d525757654e9650867f76c383",
+    "Q2.txt": "f9588612631a95252e62fbde89b82227627da681a763a63975a8af7b6bfbb174",
+    "Q3.txt": "5337dbf65466a7d9e2acf26ac894a8794bbefabc9934cab62866ebf3d01121d6",
+    "ModuleCombination": "8a6598cb4f0cecfb0b3fa5ea880bfa143f7eee17cd6ccba698f69363a44ab8d2",
+    "ModuleSelection": "1d91e4cb456fbbc725f42d61ec26509aa6bd87d6de4c8d5d174c7685effa1d3d",
+    "ModuleVoting": "3abffa97dc6ccddb1536e3d2da325236cf959d9a01de322f8b847bb12036588c",
+}
+"""SHA-256 of each file as it is at :data:`ORIGINAL_COMMIT` (the packaged copies match)."""
+
+
+def read_original(name: str, folder: str | os.PathLike[str] | None = None) -> tuple[bytes, str]:
+    """``(content, where)``: the bytes of original file ``name`` and a name for messages.
+
+    ``folder=None`` reads the packaged copy; otherwise ``folder/name``. Raises ``ValueError``
+    (one line, naming the file) when the file is missing, is not a file or cannot be read.
+    """
+    if folder is None:
+        res = resources.files(__name__).joinpath("original", name)
+        where = f"packaged original file {name!r}"
+        if not res.is_file():
+            raise ValueError(f"{where} is missing from this installation of modarb")
+        return res.read_bytes(), where
+    path = Path(folder) / name
+    where = f"{str(path)!r}"
+    if not Path(folder).is_dir():
+        raise ValueError(f"original data folder {str(folder)!r} does not exist or is no folder")
+    if not path.exists():
+        raise ValueError(f"{where} does not exist")
+    if not path.is_file():
+        raise ValueError(f"{where} is not a file")
+    try:
+        return path.read_bytes(), where
+    except OSError as exc:
+        raise ValueError(f"{where} cannot be read: {exc.strerror or exc}") from None
+
+
+def sha256(data: bytes) -> str:
+    """Hex SHA-256 of ``data`` (what :data:`ORIGINAL_SHA256` records)."""
+    return hashlib.sha256(data).hexdigest()
+
+
+__all__ = [
+    "ORIGINAL_COMMIT",
+    "ORIGINAL_FILES",
+    "ORIGINAL_REPOSITORY",
+    "ORIGINAL_SHA256",
+    "Q_FILES",
+    "RESULT_FILES",
+    "read_original",
+    "sha256",
+]
