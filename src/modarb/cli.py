@@ -211,6 +211,37 @@ def train(
     typer.echo(f"wrote {path} (checksum {modules.checksum[:12]})")
 
 
+@app.command("import-original")
+def import_original(
+    folder: Annotated[
+        Path | None,
+        typer.Argument(
+            help="Folder holding Q1.txt, Q2.txt and Q3.txt in the original text format "
+            "(default: the copies packaged with modarb)."
+        ),
+    ] = None,
+    out: Annotated[Path, typer.Option("--out", help="Modules file to write (.npz).")] = Path(
+        "modules-original.npz"
+    ),
+) -> None:
+    """Import the thesis's original trained Q tables (prize, obstacle, predator) into a modules file."""  # noqa: E501
+    from modarb.modules.original import import_original as run_import
+
+    try:
+        modules = run_import(folder)
+    except ValueError as exc:
+        _fail(str(exc))
+    _check_writable(out)
+    path = modules.save(out)
+    source = "the packaged copies" if folder is None else str(folder)
+    typer.echo(
+        f"imported {', '.join(modules.names)} from {source} (table size {modules.size}, "
+        f"vision {', '.join(str(c.vision) for c in modules.classes)})",
+        err=True,
+    )
+    typer.echo(f"wrote {path} (checksum {modules.checksum[:12]})")
+
+
 @app.command("plot-qvalues")
 def plot_qvalues(
     modules: Annotated[Path, typer.Argument(help="Modules file from 'modarb train'.")],
