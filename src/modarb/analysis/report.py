@@ -4,8 +4,10 @@
 (figures linked from ``figures/``) and ``report.html`` (the same text, figures inline as
 base64 PNG, one self-contained file). Sections: Setup (the run's config, modules, timings
 and any ``extra`` facts from the caller), Headline (per arbitrator, every setting pooled),
-the thesis's stated numbers beside ours, the qualitative claims of Chapter 4, 5 with their
-paired tests and verdicts (:mod:`modarb.analysis.claims`), the figures and a note on method.
+the thesis's stated numbers beside ours, for a run under the original rules its comparison
+with the published result tables (:mod:`modarb.analysis.published`), the qualitative claims
+of Chapter 4, 5 with their paired tests and verdicts (:mod:`modarb.analysis.claims`), the
+figures and a note on method.
 """
 
 from __future__ import annotations
@@ -384,6 +386,19 @@ def _values(run: Run, summary: pa.Table) -> list:
     return blocks
 
 
+def _published(run: Run, summary: pa.Table, out_dir: Path | None) -> list:
+    """For a run under the original rules: the comparison with the published result tables
+    (:mod:`modarb.analysis.published`); nothing for any other run."""
+    cfg = run.manifest.get("config")
+    if not isinstance(cfg, dict) or cfg.get("rules", "standard") != "original":
+        return []
+    from modarb.analysis.published import published_section
+    from modarb.analysis.summary import summarize_by_difficulty
+
+    base = run.path if out_dir is None else out_dir
+    return published_section(summary, summarize_by_difficulty(run.trials), base)
+
+
 def _claims(run: Run) -> list:
     claims = check_claims(run.trials)
     region, how = corner_region(
@@ -630,6 +645,7 @@ def build_report(
         ),
         _Table(header, rows),
         *_values(run, summary),
+        *_published(run, summary, out_dir),
         *_claims(run),
         *(_baselines_section(joint, cost) if joint is not None else []),
         *_figures(shown, out_dir, redraw=joint is not None and redraw),
