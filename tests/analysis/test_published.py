@@ -267,6 +267,8 @@ def test_a_partial_grid_and_a_grid_off_the_table():
         compare_published(off, "selection")
     with pytest.raises(ValueError, match="lacks column"):
         compare_published(off.drop(["n_success"]), "combination")
+    with pytest.raises(ValueError, match="published table of 'combination'"):
+        compare_published(off, "combination", published_table("selection"))
 
 
 def test_cum_reward_as_published_is_derived_or_read():

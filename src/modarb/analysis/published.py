@@ -378,6 +378,8 @@ def compare_published(
             "modarb.analysis.summarize"
         )
     pub = published_table(arbitrator) if published is None else published
+    if set(pub.column("arbitrator").to_pylist()) != {arbitrator}:
+        raise ValueError(f"published must be the published table of {arbitrator!r}")
     arb = np.asarray(summary.column("arbitrator").to_pylist(), dtype=object)
     ours = summary.filter(pa.array(arb == arbitrator))
     if ours.num_rows == 0:
@@ -490,11 +492,9 @@ def compare_published(
 def compare_all(summary: pa.Table, alpha: float = ALPHA) -> list[PublishedComparison]:
     """:func:`compare_published` for every arbitrator of ``summary`` that has a published
     table, in the order of :data:`PUBLISHED` (empty when it has none of them)."""
-    arbs = (
-        set(summary.column("arbitrator").to_pylist())
-        if "arbitrator" in summary.column_names
-        else set()
-    )
+    if not isinstance(summary, pa.Table) or "arbitrator" not in summary.column_names:
+        raise ValueError("summary must be the table of modarb.analysis.summarize")
+    arbs = set(summary.column("arbitrator").to_pylist())
     return [compare_published(summary, a, alpha=alpha) for a in PUBLISHED if a in arbs]
 
 
@@ -700,6 +700,7 @@ def figure_differences(comparisons: Sequence[PublishedComparison], path: Path) -
                     )
                 if differs[i, j]:
                     ax.plot(pc[j], po[i], "o", color="black", ms=3.5)
+    assert mesh is not None
     cb = fig.colorbar(mesh, cax=fig.add_subplot(gs[0, m]))
     cb.set_label("ours - published success rate (percentage points)", fontsize=8)
     cb.ax.tick_params(labelsize=7)
@@ -867,8 +868,13 @@ def _pct(x: float) -> str:
     return "n/a" if not math.isfinite(x) else f"{100.0 * x:.1f}%"
 
 
-def _plain_value(x: float, unit: str = "") -> str:
-    return "n/a" if not math.isfinite(x) else f"{x:.2f}{unit}" if unit == "" else f"{x:.1f}{unit}"
+def _steps(x: float) -> str:
+    return "n/a" if not math.isfinite(x) else f"{x:.2f}"
+
+
+def _percent(x: float) -> str:
+    """``x`` already in percent."""
+    return "n/a" if not math.isfinite(x) else f"{x:.1f}%"
 
 
 def _p(x: float) -> str:
@@ -961,11 +967,11 @@ def setting_rows(comparison: PublishedComparison) -> tuple[list[str], list[list[
                 _p(f("p_holm")),
                 differs,
                 estimate(STEPS_SUCCESS, f("steps_mean"), f("steps_lo"), f("steps_hi")),
-                _plain_value(f("published_steps")),
+                _steps(f("published_steps")),
                 estimate(
                     PERC_COLLECTED_FAILED, f("collected_mean"), f("collected_lo"), f("collected_hi")
                 ),
-                _plain_value(f("published_collected"), "%"),
+                _percent(f("published_collected")),
             ]
         )
     return header, rows
