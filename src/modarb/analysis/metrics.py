@@ -92,6 +92,34 @@ CUM_REWARD = Metric(
     short="cum_reward",
     noun="cumulative reward",
 )
+CUM_REWARD_PUBLISHED = Metric(
+    "cum_reward_published",
+    "cum_reward_published",
+    "all",
+    "continuous",
+    True,
+    "cumulative reward per trial, as published (a capture +100)",
+    "cum_reward_published_mean",
+    "cum_reward_published_lo",
+    "cum_reward_published_hi",
+    short="cum_reward (published)",
+    noun="cumulative reward as the original tables count it",
+)
+"""cum_reward as the original experiment's result tables count it: its code added
+``-R_PREDATOR`` (+100) on capture where the reward is -100 (main.py, ``cumReward -=
+R_PREDATOR``), so it is ``cum_reward + 200`` per capture. Derived from ``cum_reward`` and
+``captured`` (:func:`published_reward`)."""
+R_PREDATOR = -100.0
+"""The capture reward of every sweep (thesis Chapter 3, 2.1)."""
+
+
+def published_reward(cum_reward: np.ndarray, captured: np.ndarray) -> np.ndarray:
+    """``cum_reward`` as the original tables count it: ``- 2 * R_PREDATOR`` added per capture."""
+    return np.asarray(cum_reward, dtype=np.float64) - 2.0 * R_PREDATOR * np.asarray(
+        captured, dtype=np.float64
+    )
+
+
 SUCCESS = Metric(
     "success",
     "success",

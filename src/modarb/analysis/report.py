@@ -41,9 +41,11 @@ from modarb.analysis.metrics import (
     STEPS_SUCCESS,
     SUCCESS,
     Metric,
+    published_reward,
 )
 from modarb.analysis.run import Run, load_run
 from modarb.analysis.summary import headline, summarize
+from modarb.domain.config import THESIS_AXIS_OFFSET
 
 if TYPE_CHECKING:
     from modarb.analysis.joint import Joint
@@ -399,6 +401,33 @@ def _published(run: Run, summary: pa.Table, out_dir: Path | None) -> list:
     return published_section(summary, summarize_by_difficulty(run.trials), base)
 
 
+def rules_of(run: Run) -> str:
+    """The rule set a run was played under ('standard' for runs made before rule sets)."""
+    cfg = run.manifest.get("config")
+    return cfg.get("rules", "standard") if isinstance(cfg, dict) else "standard"
+
+
+def on_thesis_axis(run: Run) -> Run:
+    """``run`` with ``p_chase`` on the thesis's axis: for a run under the original rules, whose
+    ``p_chase`` is the chase probability the original loop ran (0 .. 0.5), that plus 0.5, the
+    label the thesis's text and figures give it; any other run unchanged."""
+    if rules_of(run) != "original":
+        return run
+    pc = run.trials.column("p_chase").to_numpy(zero_copy_only=False)
+    shifted = np.round(pc + THESIS_AXIS_OFFSET, 9)
+    i = run.trials.column_names.index("p_chase")
+    trials = run.trials.set_column(i, "p_chase", pa.array(shifted, type=pa.float64()))
+    return Run(run.path, trials, run.manifest)
+
+
+def with_published_reward(trials: pa.Table) -> pa.Table:
+    """``trials`` with ``cum_reward`` replaced by the published count (a capture +100)."""
+    cum = trials.column("cum_reward").to_numpy(zero_copy_only=False)
+    cap = trials.column("captured").to_numpy(zero_copy_only=False)
+    i = trials.column_names.index("cum_reward")
+    return trials.set_column(i, "cum_reward", pa.array(published_reward(cum, cap)))
+
+
 def _claims(run: Run) -> list:
     claims = check_claims(run.trials)
     region, how = corner_region(
@@ -464,6 +493,41 @@ def _claims(run: Run) -> list:
             _Para("What could explain a difference: " + c.explanation),
         ]
     return blocks
+
+
+def _axis_note(run: Run) -> list:
+    if rules_of(run) != "original":
+        return []
+    return [
+        _Heading(2, "Rules and axis"),
+        _Para(
+            "This run plays the original rules (docs/domain.md): the rules of the code that "
+            "produced the thesis's result tables. Its p_chase column is the chase "
+            "probability the original loop ran, 0 .. 0.5; the thesis's text and figures "
+            "label it 0.5 .. 1.0 (+0.5). The thesis's numbers and claims below are read on "
+            "the thesis's axis; the comparison with the published tables on the chase "
+            "probability."
+        ),
+    ]
+
+
+def _published_reward_claim(run: Run) -> list:
+    """Claim (a) again with cum_reward counted as the published tables count it."""
+    if rules_of(run) != "original":
+        return []
+    claims = [c for c in check_claims(with_published_reward(run.trials)) if c.key == "a"]
+    if not claims:
+        return []
+    c = claims[0]
+    return [
+        _Heading(3, f"(a) with cum_reward as published: {c.verdict}"),
+        _Para(
+            "The published tables count a capture +100 instead of -100 (main.py: "
+            "'cumReward -= R_PREDATOR'); claim (a) tested again on that count: "
+            + "; ".join(f"{p.statement}: {p.evidence} ({p.verdict})" for p in c.parts if p.primary)
+            + "."
+        ),
+    ]
 
 
 def _verdict_sentence(verdict: str) -> str:
@@ -626,6 +690,8 @@ def build_report(
     they are redrawn unless ``redraw`` is False (the caller just drew them)."""
     shown = run if joint is None else joint.combined
     summary = summarize(run.trials)
+    thesis_run = on_thesis_axis(run)
+    thesis_summary = summary if thesis_run is run else summarize(thesis_run.trials)
     header, rows = headline_rows(headline(shown.trials))
     thesis_settings = ", ".join(
         sorted({f"({v.p_obstacle:g}, {v.p_chase:g})" for v in THESIS_VALUES})
@@ -644,9 +710,11 @@ def build_report(
             "Steps count successful trials only, prizes collected failed trials only."
         ),
         _Table(header, rows),
-        *_values(run, summary),
+        *_axis_note(run),
+        *_values(thesis_run, thesis_summary),
         *_published(run, summary, out_dir),
-        *_claims(run),
+        *_claims(thesis_run),
+        *_published_reward_claim(thesis_run),
         *(_baselines_section(joint, cost) if joint is not None else []),
         *_figures(shown, out_dir, redraw=joint is not None and redraw),
         *_method(),

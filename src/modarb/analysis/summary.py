@@ -35,16 +35,18 @@ import pyarrow.parquet as pq
 from modarb._atomic import atomic_write
 from modarb.analysis.metrics import (
     CUM_REWARD,
+    CUM_REWARD_PUBLISHED,
     PERC_COLLECTED_FAILED,
     STEPS_SUCCESS,
     SUCCESS,
     arbitrator_order,
     check_trials,
+    published_reward,
     task_difficulty,
 )
 from modarb.analysis.stats import mean_interval, wilson_interval
 
-_ORDER = (SUCCESS, CUM_REWARD, STEPS_SUCCESS, PERC_COLLECTED_FAILED)
+_ORDER = (SUCCESS, CUM_REWARD, STEPS_SUCCESS, PERC_COLLECTED_FAILED, CUM_REWARD_PUBLISHED)
 _KEY_TYPES = {
     "arbitrator": pa.string(),
     "p_obstacle": pa.float64(),
@@ -76,6 +78,7 @@ def _columns(trials: pa.Table) -> dict[str, np.ndarray]:
         else:
             out[name] = col.to_numpy(zero_copy_only=False).astype(np.float64)
     out["task_difficulty"] = task_difficulty(out["p_obstacle"], out["p_chase"])
+    out["cum_reward_published"] = published_reward(out["cum_reward"], out["captured"])
     return out
 
 
