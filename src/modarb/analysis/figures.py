@@ -209,12 +209,13 @@ def figure_tasks(run: Run, path: Path) -> Path:
 
     size = int(run.setting("size", 9))
     p_prize = float(run.setting("p_prize", 0.2))
+    rules = str(run.setting("rules", "standard"))
     fig = Figure(figsize=(8.4, 4.6))
     for k, (p_obstacle, label) in enumerate(
         ((EASY_P_OBSTACLE, "Easy task"), (DIFFICULT_P_OBSTACLE, "Difficult task"))
     ):
         seed, where, row = _task_seed(run, p_obstacle)
-        m = draw_map(size, p_prize, p_obstacle, seed)
+        m = draw_map(size, p_prize, p_obstacle, seed, rules)
         if row is not None and (m.n_prizes, m.n_obstacles) != (row["n_prizes"], row["n_obstacles"]):
             raise ValueError(
                 f"{run.path}: the map redrawn from {where} has {m.n_prizes} prizes and "

@@ -1,31 +1,36 @@
-"""Reproduce the thesis end to end: train, sweep, summarize, draw, report.
+"""Reproduce the thesis end to end: the experiment as it was run, then as its text reads.
 
 :func:`reproduce` is what ``modarb reproduce`` runs. Its output folder holds::
 
     DIR/
-      modules.npz            the trained module classes (reused when they match)
-      run/                   the sweep's run folder (trials.parquet, manifest.json, ...)
-        summary.parquet, summary.csv
-        figures/*.png        thesis Figures 4, 5, 7-10
-        report.md, report.html
+      original/              the thesis as it was run (the default, and the headline)
+        modules.npz          the original Q tables, imported from the package
+        run/                 original rules, chase probability 0:0.5:0.05 (the thesis's
+                             0.5 .. 1.0), combination, selection and voting (greedy)
+          summary.*, figures/*.png, report.md, report.html (with the published comparison)
+      trained/seed-K/        modules trained by modarb under the original procedure, played
+                             under the original rules (combination, selection)
+      standard/              today's rules as the text reads, on the text's axis
+        modules.npz, run/    (modarb's own training, the standard rules)
+      ablation.csv           each original rule switched back to the text alone (paired)
+      voting.csv             greedy against softmax voting on the original run's maps
+      report.md, report.html the overview: published comparisons, ablation, claims
 
-Modules are trained with :func:`modarb.modules.train_modules`'s defaults unless
-``DIR/modules.npz`` exists, passes its checksum and was trained with the same
-:class:`~modarb.modules.TrainConfig` and module classes. The sweep is
-:class:`~modarb.experiments.SweepConfig`'s default (the thesis's three arbitrators on the
-11 x 11 grid) with the given number of maps, workers and root seed; running again resumes an
-interrupted sweep and redoes only the analysis of a finished one.
+Every part is reused when it is complete and matches, so running again redoes only the
+analysis; an interrupted sweep resumes.
 """
 
 from __future__ import annotations
 
+import csv
 import os
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pyarrow as pa
 
 Progress = Callable[[str], None]
@@ -37,19 +42,31 @@ class ReproduceResult:
 
     out_dir: Path
     modules_path: Path
+    """The original run's modules (the imported tables)."""
     modules_reused: bool
-    """True when an existing modules.npz was used instead of training."""
+    """True when the standard run's modules.npz was reused instead of trained."""
     train_seconds: float
-    """Training wall time in seconds (0 when reused)."""
+    """Training wall time of the standard run's modules in seconds (0 when reused)."""
     run_dir: Path
+    """The original run (the thesis as it was run)."""
     sweep_seconds: float
-    """Wall time of the sweep call in seconds (near 0 when the run was already complete)."""
+    """Wall time of the sweep calls in seconds (near 0 when the runs were complete)."""
     summary: Path
     figures: list[Path]
     report: Path
+    """The overview report (``DIR/report.md``)."""
     report_html: Path
     headline: pa.Table
-    """Per arbitrator over all settings (see :func:`modarb.analysis.summary.headline`)."""
+    """The original run per arbitrator over all settings (see
+    :func:`modarb.analysis.summary.headline`)."""
+    standard_run_dir: Path | None = None
+    standard_headline: pa.Table | None = None
+    published: list[dict[str, Any]] = field(default_factory=list)
+    """Settings that differ from the published tables: one record per (modules, arbitrator)."""
+    ablation: list[dict[str, Any]] = field(default_factory=list)
+    claims: dict[str, list[tuple[str, str, str]]] = field(default_factory=dict)
+    """Per run ('original', 'original, published reward', 'standard'): (key, title, verdict)."""
+    voting: list[dict[str, Any]] = field(default_factory=list)
 
 
 def _modules(path: Path, run_dir: Path, say: Progress, train_seed: int = 0):
@@ -85,6 +102,203 @@ def _modules(path: Path, run_dir: Path, say: Progress, train_seed: int = 0):
     return modules, False, seconds
 
 
+def _thesis_grid(value: Any, offset: float) -> Any:
+    """A grid given on the thesis's axis, moved by ``offset`` (the original runs' chase)."""
+    if value is None:
+        return None
+    from modarb.experiments import parse_grid
+
+    values = parse_grid(value, "p_chase") if isinstance(value, str) else tuple(value)
+    return tuple(round(max(0.0, float(v) + offset), 9) for v in values)
+
+
+def _original_modules(path: Path, say: Progress):
+    from modarb.modules import load_modules
+    from modarb.modules.original import import_original
+
+    imported = import_original()
+    if path.exists():
+        found = load_modules(path)
+        if found.checksum == imported.checksum:
+            say(f"original: reusing {path} (the imported tables)")
+            return found
+        raise ValueError(
+            f"{path} is not the imported original tables; choose a new --out folder or "
+            f"delete {path.parent}"
+        )
+    path.parent.mkdir(parents=True, exist_ok=True)
+    imported.save(path)
+    say(f"original: imported the original Q tables into {path}")
+    return imported
+
+
+def _sweep(config, modules, run_dir: Path, modules_path: Path, say: Progress, label: str):
+    from modarb.engine import warm_up
+    from modarb.experiments import run_sweep
+
+    say(
+        f"{label}: {len(config.arbitrators)} arbitrators x {config.n_settings} settings x "
+        f"{config.maps} maps = {config.n_trials} trials into {run_dir} ({config.rules} rules)"
+    )
+    say(f"{label}: engine ready in {warm_up(modules, config.arbitrators[0], config.world):.1f} s")
+
+    def sweep_progress(p) -> None:
+        say(
+            f"{label}: {p.chunks_done}/{p.chunks_total} chunks, {p.trials_done}/"
+            f"{p.trials_total} trials, {p.elapsed:.1f} s, {p.trials_per_second:,.0f} trials/s"
+        )
+
+    t0 = time.perf_counter()
+    run_sweep(config, modules, run_dir, modules_path=modules_path, progress=sweep_progress)
+    return time.perf_counter() - t0
+
+
+def _analyse(run_dir: Path, extra: dict[str, Any], say: Progress, label: str, baselines=()):
+    from modarb.analysis.figures import draw_all, draw_run
+    from modarb.analysis.report import write_report
+    from modarb.analysis.run import load_run
+    from modarb.analysis.summary import write_summary
+
+    joint = None
+    if baselines:
+        from modarb.analysis.joint import join_baselines
+
+        joint = join_baselines(load_run(run_dir), list(baselines))
+        say(f"baselines: {', '.join(b.name for b in joint.baselines)} played this sweep's maps")
+    say(f"{label}: summary, figures and report")
+    summary = write_summary(run_dir, baselines)
+    figures = draw_run(joint.combined) if joint is not None else draw_all(run_dir)
+    report = write_report(run_dir, extra=extra, baselines=baselines, redraw=False)
+    return summary, figures, report, joint
+
+
+def _published_counts(run_dir: Path, label: str) -> list[dict[str, Any]]:
+    from modarb.analysis.published import compare_all
+    from modarb.analysis.run import load_run
+    from modarb.analysis.summary import summarize
+
+    out = []
+    for c in compare_all(summarize(load_run(run_dir).trials)):
+        out.append(
+            {
+                "modules": label,
+                "arbitrator": c.arbitrator,
+                "settings": c.n_settings,
+                "differ": c.n_differ,
+                "differ_holm": c.n_differ_holm,
+                "expected": c.expected_by_chance,
+            }
+        )
+    return out
+
+
+def _claims(run_dir: Path) -> dict[str, list[tuple[str, str, str]]]:
+    from modarb.analysis.claims import check_claims
+    from modarb.analysis.report import on_thesis_axis, rules_of, with_published_reward
+    from modarb.analysis.run import load_run
+
+    run = on_thesis_axis(load_run(run_dir))
+    out = {rules_of(run): [(c.key, c.title, c.verdict) for c in check_claims(run.trials)]}
+    if rules_of(run) == "original":
+        pub = check_claims(with_published_reward(run.trials))
+        out["original, published reward"] = [(c.key, c.title, c.verdict) for c in pub]
+    return out
+
+
+def _voting(run_dir: Path, modules, say: Progress) -> list[dict[str, Any]]:
+    """Greedy voting (the original profile's default), softmax voting (tau 1, what the
+    original config.py sets) and combination on the original run's own maps: success per
+    task band on the thesis's axis."""
+    from modarb.analysis.claims import difficulty_bands
+    from modarb.analysis.run import load_run
+    from modarb.domain.config import THESIS_AXIS_OFFSET
+    from modarb.engine import run_trials
+
+    trials = load_run(run_dir).trials
+    arb = np.asarray(trials.column("arbitrator").to_pylist(), dtype=object)
+    if not {"voting", "combination"} <= set(arb.tolist()):
+        return []
+    col = {c: trials.column(c).to_numpy(zero_copy_only=False) for c in trials.column_names}
+    v = arb == "voting"
+    soft = run_trials(
+        modules, "voting", col["seed"][v], col["p_obstacle"][v], col["p_chase"][v],
+        rules="original", tau=1.0,
+    )  # fmt: skip
+    say("voting: softmax voting (tau 1) replayed on the original run's maps")
+    pc_thesis = np.round(col["p_chase"] + THESIS_AXIS_OFFSET, 9)
+    settings = {(float(a), float(b)) for a, b in zip(col["p_obstacle"], pc_thesis, strict=True)}
+    bands, _ = difficulty_bands(settings)
+    rows = []
+    for band, members in bands.items():
+        member = set(members)
+        mask = np.array(
+            [
+                (float(a), float(b)) in member
+                for a, b in zip(col["p_obstacle"], pc_thesis, strict=True)
+            ]
+        )
+        row: dict[str, Any] = {"band": band, "settings": len(members)}
+        for name, sel, succ in (
+            ("combination", mask & (arb == "combination"), col["success"]),
+            ("voting (greedy)", mask & v, col["success"]),
+        ):
+            row[name] = float(np.mean(succ[sel])) if sel.any() else float("nan")
+        sm = mask[v]
+        row["voting (softmax)"] = float(np.mean(soft.success[sm])) if sm.any() else float("nan")
+        row["trials"] = int(sm.sum())
+        rows.append(row)
+    return rows
+
+
+def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
+    from modarb._atomic import atomic_write
+
+    if not rows:
+        return
+
+    def write(fh) -> None:
+        import io
+
+        text = io.StringIO()
+        w = csv.DictWriter(text, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+        fh.write(text.getvalue().encode())
+
+    atomic_write(path, write)
+
+
+def _trained_original(out: Path, seeds: Sequence[int], maps: int, config_kw, say: Progress):
+    """Modules trained by modarb under the original procedure, one folder per training seed,
+    played under the original rules; their published-table counts."""
+    from modarb.experiments import SweepConfig
+    from modarb.modules import load_modules
+    from modarb.modules.training import TrainConfig
+
+    if "procedure" not in TrainConfig.__dataclass_fields__:
+        say("trained: this modarb has no original training procedure; skipped")
+        return []
+    from modarb.modules.training import train_modules
+
+    counts = []
+    for k in seeds:
+        folder = out / "trained" / f"seed-{k}"
+        folder.mkdir(parents=True, exist_ok=True)
+        path = folder / "modules.npz"
+        if path.exists():
+            modules = load_modules(path)
+            say(f"trained: reusing {path}")
+        else:
+            t0 = time.perf_counter()
+            modules = train_modules(config=TrainConfig(procedure="original", seed=k))
+            modules.save(path)
+            say(f"trained: seed {k} trained in {time.perf_counter() - t0:.1f} s into {path}")
+        config = SweepConfig(arbitrators=("combination", "selection"), maps=maps, **config_kw)
+        _sweep(config, modules, folder / "run", path, say, f"trained seed {k}")
+        counts += _published_counts(folder / "run", f"trained by modarb, seed {k}")
+    return counts
+
+
 def reproduce(
     out_dir: str | os.PathLike[str] = "runs/reproduce",
     maps: int = 300,
@@ -95,88 +309,115 @@ def reproduce(
     p_chase: Any = None,
     train_seed: int = 0,
     baselines: Sequence[str | os.PathLike[str]] = (),
+    ablation_maps: int = 1000,
+    trained_seeds: Sequence[int] = (0, 1, 2),
+    standard: bool = True,
 ) -> ReproduceResult:
-    """Train (or reuse) the modules, run the thesis sweep, then summarize, draw and report.
+    """Reproduce the thesis as it was run, then as its text reads (see the module docstring).
 
     ``maps`` is the number of random maps per setting (thesis: 300), ``workers`` the local
-    worker processes (default: 1, the engine itself uses every core), ``seed`` the sweep's
-    root seed. ``p_obstacle`` / ``p_chase`` override the thesis grids (grid text such as
-    ``"0:0.5:0.25"`` or a sequence of numbers), for quick checks. ``progress`` receives one
-    line of text per step. ``baselines`` are baseline run folders (``modarb baseline``)
-    evaluated on this sweep's maps: they join the summary, the headline and Figures 7-10,
-    and the report gains a cost table. Raises ``ValueError`` for bad options, a modules file
-    that fails its checksum, an output folder holding a different run, or a baseline
-    evaluated on other maps (checked after the sweep, before the analysis writes anything).
+    worker processes, ``seed`` the sweeps' root seed. ``p_obstacle`` / ``p_chase`` override the
+    grids (``p_chase`` on the thesis's axis; the original runs play it minus 0.5), for quick
+    checks. ``train_seed`` seeds the standard run's training, ``trained_seeds`` the modules
+    trained under the original procedure (empty: none). ``ablation_maps`` maps per ablation
+    cell (0: no ablation). ``baselines`` (``modarb baseline`` folders) are evaluated on the
+    standard run's maps. Raises ``ValueError`` for bad options, files that fail their
+    checksum, or folders that hold other runs.
     """
-    from modarb.analysis.figures import draw_all, draw_run
-    from modarb.analysis.report import write_report
+    from modarb.analysis.overview import write_overview
     from modarb.analysis.run import load_run
-    from modarb.analysis.summary import headline, write_summary
-    from modarb.experiments import SweepConfig, run_sweep
+    from modarb.analysis.summary import headline
+    from modarb.domain.config import ORIGINAL_P_CHASE, THESIS_AXIS_OFFSET
+    from modarb.experiments import SweepConfig
 
     say = progress or (lambda _msg: None)
-    grids = {k: v for k, v in (("p_obstacle", p_obstacle), ("p_chase", p_chase)) if v is not None}
-    config = SweepConfig(maps=maps, workers=workers, seed=seed, **grids)
+    orig_grids: dict[str, Any] = {"p_chase": ORIGINAL_P_CHASE}
+    std_grids: dict[str, Any] = {}
+    if p_obstacle is not None:
+        orig_grids["p_obstacle"] = std_grids["p_obstacle"] = p_obstacle
+    if p_chase is not None:
+        std_grids["p_chase"] = p_chase
+        orig_grids["p_chase"] = _thesis_grid(p_chase, -THESIS_AXIS_OFFSET)
+    common = {"workers": workers, "seed": seed}
+    orig_config = SweepConfig(maps=maps, rules="original", **orig_grids, **common)
+    std_config = SweepConfig(maps=maps, **std_grids, **common)
+    if ablation_maps < 0:
+        raise ValueError(f"ablation_maps must be an integer >= 0, got {ablation_maps}")
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise ValueError(f"out: {out} exists and is not a folder")
     out.mkdir(parents=True, exist_ok=True)
-    modules_path = out / "modules.npz"
-    run_dir = out / "run"
-    modules, reused, train_seconds = _modules(modules_path, run_dir, say, train_seed)
 
-    say(
-        f"sweep: {len(config.arbitrators)} arbitrators x {config.n_settings} settings x "
-        f"{config.maps} maps = {config.n_trials} trials into {run_dir}"
+    # 1. The thesis as it was run.
+    orig_path = out / "original" / "modules.npz"
+    orig_run = out / "original" / "run"
+    original = _original_modules(orig_path, say)
+    seconds = _sweep(orig_config, original, orig_run, orig_path, say, "original")
+    summary, figures, _, _ = _analyse(
+        orig_run, {"modules": "the original Q tables (imported)"}, say, "original"
     )
+    published = _published_counts(orig_run, "original tables")
+    voting = _voting(orig_run, original, say)
+    _write_csv(out / "voting.csv", voting)
 
-    from modarb.engine import warm_up
+    # 2. Modules trained by modarb under the original procedure.
+    orig_kw = {"rules": "original", **orig_grids, **common}
+    published += _trained_original(out, trained_seeds, maps, orig_kw, say)
 
-    for arb in config.arbitrators:
-        say(f"engine: compiling for {arb} (first run only; numba caches it on disk) ...")
-        seconds = warm_up(modules, arb, config.world)
-        say(f"engine: {arb} ready in {seconds:.1f} s")
+    # 3. Today's rules as the text reads.
+    std_path = out / "standard" / "modules.npz"
+    std_run = out / "standard" / "run"
+    modules, reused, train_seconds = _modules(std_path, std_run, say, train_seed)
+    std_headline = None
+    if standard:
+        seconds += _sweep(std_config, modules, std_run, std_path, say, "standard")
+        extra = {
+            "modules": (
+                "reused (checksum and training options match)"
+                if reused
+                else f"trained in {train_seconds:.2f} s"
+            )
+        }
+        _, _, _, joint = _analyse(std_run, extra, say, "standard", baselines)
+        std_trials = joint.combined.trials if joint is not None else load_run(std_run).trials
+        std_headline = headline(std_trials)
 
-    def sweep_progress(p) -> None:
-        say(
-            f"sweep: {p.chunks_done}/{p.chunks_total} chunks, {p.trials_done}/"
-            f"{p.trials_total} trials, {p.elapsed:.1f} s, {p.trials_per_second:,.0f} trials/s"
-        )
+    # 4. Which differences explain the gap.
+    ablation: list[dict[str, Any]] = []
+    if ablation_maps:
+        from modarb.experiments.ablation import run_ablation
 
-    t0 = time.perf_counter()
-    run_sweep(config, modules, run_dir, modules_path=modules_path, progress=sweep_progress)
-    sweep_seconds = time.perf_counter() - t0
+        say(f"ablation: each original rule switched back alone, {ablation_maps} maps per cell")
+        ablation = run_ablation(original, modules, maps=ablation_maps, seed=seed, progress=say)
+        _write_csv(out / "ablation.csv", ablation)
 
-    if baselines:
-        from modarb.analysis.joint import join_baselines
-
-        joint = join_baselines(load_run(run_dir), list(baselines))
-        say(f"baselines: {', '.join(b.name for b in joint.baselines)} played this sweep's maps")
-    say("analysis: summary")
-    summary = write_summary(run_dir, baselines)
-    say("analysis: figures")
-    figures = draw_run(joint.combined) if baselines else draw_all(run_dir)
-    say("analysis: report")
-    extra = {
-        "modules": (
-            "reused (checksum and training options match)"
-            if reused
-            else f"trained in {train_seconds:.2f} s"
-        ),
-        "sweep call seconds": round(sweep_seconds, 3),
-    }
-    report = write_report(run_dir, extra=extra, baselines=baselines, redraw=False)
-    table = headline(joint.combined.trials if baselines else load_run(run_dir).trials)
+    claims = _claims(orig_run)
+    if standard:
+        claims.update(_claims(std_run))
+    report = write_overview(
+        out,
+        published=published,
+        ablation=ablation,
+        claims=claims,
+        voting=voting,
+        runs={"original": orig_run, **({"standard": std_run} if standard else {})},
+    )
     return ReproduceResult(
         out_dir=out,
-        modules_path=modules_path,
+        modules_path=orig_path,
         modules_reused=reused,
         train_seconds=train_seconds,
-        run_dir=run_dir,
-        sweep_seconds=sweep_seconds,
+        run_dir=orig_run,
+        sweep_seconds=seconds,
         summary=summary,
         figures=figures,
         report=report,
         report_html=report.with_suffix(".html"),
-        headline=table,
+        headline=headline(load_run(orig_run).trials),
+        standard_run_dir=std_run if standard else None,
+        standard_headline=std_headline,
+        published=published,
+        ablation=ablation,
+        claims=claims,
+        voting=voting,
     )

@@ -1,0 +1,171 @@
+"""The overview report of ``modarb reproduce``: the thesis as it was run against its
+published tables, which of the original rules explain the gap to its text, greedy against
+softmax voting, and the claims under both rule sets. It reads the records
+:func:`modarb.analysis.reproduce.reproduce` computed and links the runs' own reports."""
+
+from __future__ import annotations
+
+import html
+import math
+import os
+from pathlib import Path
+from typing import Any
+
+from modarb._atomic import atomic_write
+from modarb.analysis.report import TITLE as REPORT_TITLE
+from modarb.analysis.report import _Heading, _Para, _Table, _to_html, _to_markdown
+
+TITLE = "modarb reproduce: the thesis as it was run, and as its text reads"
+
+
+def _pct(x: float) -> str:
+    return "n/a" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{100 * x:.1f}%"
+
+
+def published_rows(published: list[dict[str, Any]]) -> list[list[str]]:
+    return [
+        [
+            r["modules"],
+            r["arbitrator"],
+            str(r["settings"]),
+            str(r["differ"]),
+            str(r["differ_holm"]),
+            f"{r['expected']:.1f}",
+        ]
+        for r in published
+    ]
+
+
+PUBLISHED_HEADER = [
+    "modules",
+    "arbitrator",
+    "settings",
+    "differ at 5%",
+    "differ after Holm",
+    "expected by chance",
+]
+ABLATION_HEADER = [
+    "difference switched to the text",
+    "arbitrator",
+    "success (base)",
+    "change in success [95% CI]",
+    "change in cum_reward [95% CI]",
+]
+
+
+def ablation_rows(ablation: list[dict[str, Any]]) -> list[list[str]]:
+    """Pooled over the ablation's settings: each variant's paired change per arbitrator."""
+    groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for r in ablation:
+        groups.setdefault((r["variant"], r["arbitrator"]), []).append(r)
+    base = {arb: rows for (v, arb), rows in groups.items() if v == "original"}
+    out = []
+    for (variant, arb), rows in groups.items():
+        if variant == "original":
+            continue
+        k = len(rows)
+        ds = sum(r["d_success"] for r in rows) / k
+        hs = math.sqrt(sum(r["d_success_half"] ** 2 for r in rows)) / k
+        dr = sum(r["d_cum_reward"] for r in rows) / k
+        hr = math.sqrt(sum(r["d_cum_reward_half"] ** 2 for r in rows)) / k
+        b = sum(r["success"] for r in base[arb]) / len(base[arb])
+        out.append(
+            [
+                f"{variant}: {rows[0]['change']}",
+                arb,
+                _pct(b),
+                f"{100 * ds:+.1f} pts [{100 * (ds - hs):+.1f}, {100 * (ds + hs):+.1f}]",
+                f"{dr:+.1f} [{dr - hr:+.1f}, {dr + hr:+.1f}]",
+            ]
+        )
+    return out
+
+
+def write_overview(
+    out: Path,
+    published: list[dict[str, Any]],
+    ablation: list[dict[str, Any]],
+    claims: dict[str, list[tuple[str, str, str]]],
+    voting: list[dict[str, Any]],
+    runs: dict[str, Path],
+) -> Path:
+    """Write ``out/report.md`` and ``out/report.html``; returns the Markdown path."""
+    blocks: list = [
+        _Heading(1, TITLE),
+        _Para(
+            "The thesis's result tables were produced by code whose rules differ from its "
+            "text in several places (docs/domain.md lists each with its source). This report "
+            "first replays the experiment as it was run, with the original Q tables, and "
+            "compares it setting by setting with the published tables; then with modules "
+            "trained by modarb under the original procedure; then switches each original "
+            "rule back to the text's reading alone; and tests the thesis's claims under both "
+            "rule sets. Each run's own report: "
+            + ", ".join(f"{k}: `{os.path.relpath(v / 'report.md', out)}`" for k, v in runs.items())
+            + "."
+        ),
+        _Heading(2, "Against the published tables"),
+        _Para(
+            "Per setting, Fisher's exact two-sided test of our success count against the "
+            "published count (both n known); the number of settings that differ at 5%, and "
+            "after Holm's correction over the settings. If both were the same experiment, "
+            "about 5% of the settings differ by chance."
+        ),
+        _Table(PUBLISHED_HEADER, published_rows(published)),
+    ]
+    if ablation:
+        settings = sorted({(r["p_obstacle"], r["p_chase_thesis"]) for r in ablation})
+        blocks += [
+            _Heading(2, "Which differences explain the gap"),
+            _Para(
+                "Base: the thesis as it was run (original rules, original tables). Each row "
+                "switches one difference back to the text's reading and plays the same seeds "
+                f"({ablation[0]['maps']} maps per setting) at the settings "
+                + ", ".join(f"({a:g}, {b:g})" for a, b in settings)
+                + " (p_chase on the thesis's axis); the change is the mean over those "
+                "settings of the paired per-map difference. Per setting: ablation.csv."
+            ),
+            _Table(ABLATION_HEADER, ablation_rows(ablation)),
+        ]
+    if voting:
+        blocks += [
+            _Heading(2, "Greedy or softmax voting"),
+            _Para(
+                "The voting run is not in the original repository; its config.py applies a "
+                "softmax (tau 1) to the vote totals, the thesis says greedy did better. Both "
+                "on the original run's maps, success by task band (thesis's axis):"
+            ),
+            _Table(
+                ["band", "settings", "combination", "voting (greedy)", "voting (softmax)"],
+                [
+                    [
+                        r["band"],
+                        str(r["settings"]),
+                        _pct(r["combination"]),
+                        _pct(r["voting (greedy)"]),
+                        _pct(r["voting (softmax)"]),
+                    ]
+                    for r in voting
+                ],
+            ),
+        ]
+    keys = sorted({k for rows in claims.values() for k, _, _ in rows})
+    titles = {k: t for rows in claims.values() for k, t, _ in rows}
+    verdicts = {name: {k: v for k, _, v in rows} for name, rows in claims.items()}
+    blocks += [
+        _Heading(2, "The thesis's claims under both rule sets"),
+        _Para(
+            "Verdicts of the paired tests of each run's report (p_chase on the thesis's axis). "
+            "'original, published reward' tests the claims again with cum_reward counted as "
+            "the published tables count it (a capture +100)."
+        ),
+        _Table(
+            ["claim", *claims],
+            [[f"({k}) {titles[k]}", *(verdicts[n].get(k, "-") for n in claims)] for k in keys],
+        ),
+    ]
+    md = _to_markdown(blocks, out)
+    page = _to_html(blocks).replace(
+        f"<title>{html.escape(REPORT_TITLE)}</title>", f"<title>{html.escape(TITLE)}</title>"
+    )
+    atomic_write(out / "report.html", lambda fh: fh.write(page.encode("utf-8")))
+    return atomic_write(out / "report.md", lambda fh: fh.write(md.encode("utf-8")))
