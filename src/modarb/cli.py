@@ -169,44 +169,92 @@ def train(
     out: Annotated[Path, typer.Option("--out", help="Modules file to write (.npz).")] = Path(
         "modules.npz"
     ),
-    size: Annotated[int, typer.Option("--size", help="Side m of the training world.")] = 9,
+    size: Annotated[
+        int | None,
+        typer.Option("--size", help="Side m of the training world (default 9; original: 10)."),
+    ] = None,
     seed: Annotated[int, typer.Option("--seed", help="Root seed of training.")] = 0,
     episodes: Annotated[
-        int, typer.Option("--episodes", help="Episodes per (agent, object) placement.")
-    ] = 10,
-    lam: Annotated[float, typer.Option("--lambda", help="Trace decay lambda.")] = 0.8,
+        int | None,
+        typer.Option(
+            "--episodes",
+            help="Episodes per (agent, object) placement (default 10; original: 100 / 10 / 20 "
+            "per class, which a given number replaces for all three).",
+        ),
+    ] = None,
+    lam: Annotated[
+        float | None, typer.Option("--lambda", help="Trace decay lambda (default 0.8).")
+    ] = None,
     max_episode_steps: Annotated[
-        int, typer.Option("--max-episode-steps", help="Step cap of a training episode.")
-    ] = 40,
+        int | None,
+        typer.Option("--max-episode-steps", help="Step cap of a training episode (default 40)."),
+    ] = None,
     schedule: Annotated[
-        str, typer.Option("--schedule", help="Annealing counter: 'global' or 'per-placement'.")
-    ] = "global",
+        str | None,
+        typer.Option(
+            "--schedule", help="Annealing counter: 'global' (default) or 'per-placement'."
+        ),
+    ] = None,
+    rules: Annotated[
+        str,
+        typer.Option(
+            "--rules",
+            help="'standard': modarb's trainer with the options above; 'original': the "
+            "thesis experiment's own training procedure and module classes (vision 9 / 9 / 3, "
+            "gamma 0.7 / 0 / 0), which fix lambda, the step cap and the schedule.",
+        ),
+    ] = "standard",
 ) -> None:
     """Train the prize, obstacle and predator module classes with SARSA(lambda)."""
-    from modarb.modules import TrainConfig, train_modules
+    from modarb.modules import THESIS_CLASSES, TrainConfig, train_modules
+    from modarb.modules.classes import ORIGINAL_CLASSES
+    from modarb.modules.training import PROCEDURES, check_class
 
+    if rules not in PROCEDURES:
+        _fail(f"--rules must be one of {', '.join(PROCEDURES)}, got {rules!r}")
+    classes = THESIS_CLASSES
     try:
-        config = TrainConfig(
-            size=size,
-            episodes=episodes,
-            lam=lam,
-            max_episode_steps=max_episode_steps,
-            schedule=schedule,
-            seed=seed,
-        )
+        if rules == "original":
+            for flag, value in (
+                ("--lambda", lam),
+                ("--max-episode-steps", max_episode_steps),
+                ("--schedule", schedule),
+            ):
+                if value is not None:
+                    _fail(f"{flag} does not apply to --rules original, which fixes it per class")
+            classes = ORIGINAL_CLASSES
+            extra: dict[str, Any] = {} if size is None else {"size": size}
+            if episodes is not None:
+                if episodes < 1:
+                    _fail(f"--episodes must be an integer >= 1, got {episodes}")
+                extra["original_episodes"] = (episodes,) * 3
+            config = TrainConfig.original(seed=seed, **extra)
+            budget = "/".join(str(n) for n in config.original_episodes)
+            what = f"by the original procedure, {budget} episodes per placement"
+        else:
+            config = TrainConfig(
+                size=9 if size is None else size,
+                episodes=10 if episodes is None else episodes,
+                lam=0.8 if lam is None else lam,
+                max_episode_steps=40 if max_episode_steps is None else max_episode_steps,
+                schedule="global" if schedule is None else schedule,
+                seed=seed,
+            )
+            what = (
+                f"on a {config.size} x {config.size} world, {config.episodes} episodes per "
+                f"placement ({config.size**4} placements), lambda {config.lam:g}"
+            )
+        for cls in classes:  # classes and config together, before anything is trained
+            check_class(cls, config)
     except ValueError as exc:
         _fail(_with_flag(str(exc), _TRAIN_FLAGS))
     _check_writable(out)
-    typer.echo(
-        f"training 3 module classes on a {size} x {size} world, {episodes} episodes "
-        f"per placement ({size**4} placements), lambda {lam:g}",
-        err=True,
-    )
+    typer.echo(f"training 3 module classes {what}", err=True)
 
     def report(name: str, seconds: float) -> None:
         typer.echo(f"  {name:<9} trained in {seconds:6.2f} s", err=True)
 
-    modules = train_modules(config=config, on_class=report)
+    modules = train_modules(classes, config=config, on_class=report)
     path = modules.save(out)
     typer.echo(f"wrote {path} (checksum {modules.checksum[:12]})")
 
@@ -265,6 +313,7 @@ def bench(
 _TRAIN_FLAGS = {
     "size": "--size",
     "episodes": "--episodes",
+    "original_episodes": "--episodes",
     "lam": "--lambda",
     "max_episode_steps": "--max-episode-steps",
     "schedule": "--schedule",

@@ -149,12 +149,21 @@ def test_bad_module_class_names_the_field(kwargs, field):
 
 
 def test_compiled_trainer_equals_pure_python():
-    """The same trainer code run with NUMBA_DISABLE_JIT=1 gives the same tables."""
+    """The same trainer code run with NUMBA_DISABLE_JIT=1 gives the same tables (both
+    procedures)."""
     code = textwrap.dedent("""
         import sys, numpy as np
-        from modarb.modules import train_modules
+        from modarb.modules import ModuleClass, TrainConfig, train_modules
+        from modarb.modules.classes import ORIGINAL_PREDATOR
         ms = train_modules(size=3, episodes=2, max_episode_steps=8, seed=3)
-        np.savez(sys.argv[1], **{n: ms.tables[n] for n in ms.names})
+        # The original procedure on small worlds (a prize class that sees 3 cells).
+        near = ModuleClass("near", reward=10.0, gamma=0.7, vision=3)
+        orig = train_modules(
+            [near, ORIGINAL_PREDATOR], TrainConfig.original(size=4, original_episodes=(3, 1, 3))
+        )
+        tables = {n: ms.tables[n] for n in ms.names}
+        tables.update({"original-" + n: orig.tables[n] for n in orig.names})
+        np.savez(sys.argv[1], **tables)
     """)
     out = {}
     for jit in ("0", "1"):

@@ -106,6 +106,28 @@ def argmax_random_tie(values: np.ndarray, rng: np.ndarray) -> int:
 
 
 @njit(cache=True, inline="always")
+def argmax_coin_flip(values: np.ndarray, rng: np.ndarray) -> int:
+    """Index of the largest entry of ``values`` by the original experiment's sequential
+    coin-flip rule (``optimalActionSelect`` in the thesis's ``mathtool.py``): scan the
+    entries in order keeping a best one; a larger entry replaces it, an entry equal to it
+    replaces it with probability 1/2 (one draw per such tie).
+
+    The law is not uniform over tied entries: with ``k`` tied maxima the last wins with
+    probability 1/2, the one before 1/4, ..., and the first two ``1/2**(k-1)`` each (all four
+    actions tied: 1/8, 1/8, 1/4, 1/2). Used only where modarb reproduces the original code;
+    :func:`argmax_random_tie` is modarb's own rule.
+    """
+    best = 0
+    for i in range(1, values.shape[0]):
+        v = values[i]
+        if v > values[best]:
+            best = i
+        elif v == values[best] and uniform(rng) >= 0.5:
+            best = i
+    return best
+
+
+@njit(cache=True, inline="always")
 def greedy_action(q: np.ndarray, unique: np.ndarray, row: int, rng: np.ndarray) -> int:
     """``argmax_random_tie(q[row], rng)``, reading the answer from ``unique[row]`` (the argmax
     when it is unique, else -1) so that only tied rows are scanned. Same result, same draws.

@@ -118,3 +118,45 @@ PREDATOR = ModuleClass(
 """Escape one predator that always chases: -100 on capture, which ends the episode."""
 
 THESIS_CLASSES = (PRIZE, OBSTACLE, PREDATOR)
+
+ORIGINAL_PRIZE = ModuleClass(
+    "prize",
+    reward=10.0,
+    gamma=0.7,
+    plane="prize",
+    contact="enter",
+    terminal=True,
+    motion="static",
+    vision=9,
+)
+"""The prize class as the thesis's experiment ran it (``config.py``: VRANGE_M1 9, GAMMA_M1
+0.7): the prize class with a vision of 9."""
+ORIGINAL_OBSTACLE = ModuleClass(
+    "obstacle",
+    reward=-10.0,
+    gamma=0.0,
+    plane="obstacle",
+    contact="enter",
+    terminal=True,
+    motion="static",
+    vision=9,
+)
+"""The obstacle class as run (VRANGE_M2 9, GAMMA_M2 0.0). Unlike :data:`OBSTACLE`, hitting
+the obstacle ends a training episode (``reinforceM2.py`` loops while the agent is not on it)."""
+ORIGINAL_PREDATOR = ModuleClass(
+    "predator",
+    reward=-100.0,
+    gamma=0.0,
+    plane="predator",
+    contact="enter",
+    terminal=True,
+    motion="chase",
+    p_chase=1.0,
+    vision=3,
+)
+"""The predator class as run (VRANGE_M3 3, GAMMA_M3 0.0; the thesis's text says 0.1). A
+capture is the same cell after both moves, so agent and predator that swap cells pass each
+other: the ``enter`` contact (``reinforceM3.py`` loops while the two positions differ)."""
+
+ORIGINAL_CLASSES = (ORIGINAL_PRIZE, ORIGINAL_OBSTACLE, ORIGINAL_PREDATOR)
+"""The three classes of the original experiment, for ``TrainConfig(procedure='original')``."""

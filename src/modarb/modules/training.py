@@ -10,6 +10,12 @@ agent's and a chasing object's moves (:func:`modarb.domain.rules.move`,
 
 Choices where the thesis is silent are options of :class:`TrainConfig`; docs/modules.md gives
 the measurements behind the defaults.
+
+``TrainConfig(procedure="original")`` instead trains as the thesis's experiment was actually
+trained (``reinforceM1.py`` to ``reinforceM3.py`` of the original code; docs/modules.md,
+"The original training procedure"): each class on a ``(vision + 1)``-sided world, the agent
+at its four corners, per-class episode counts, lambdas and schedules, traces that are never
+cleared and the original's coin-flip tie rule. Both procedures run the same compiled episode.
 """
 
 from __future__ import annotations
@@ -23,12 +29,54 @@ import numpy as np
 from numba import njit
 
 from modarb.domain.config import check_int
-from modarb.domain.rng import STREAM_TRAIN, argmax_random_tie, check_seed, new_rng, randint, uniform
+from modarb.domain.rng import (
+    STREAM_TRAIN,
+    argmax_coin_flip,
+    argmax_random_tie,
+    check_seed,
+    new_rng,
+    randint,
+    uniform,
+)
 from modarb.domain.rules import N_ACTIONS, is_capture, move, predator_action
-from modarb.modules.classes import THESIS_CLASSES, ModuleClass
-from modarb.modules.relstate import n_states, state_index
+from modarb.modules.classes import PLANES, THESIS_CLASSES, ModuleClass
+from modarb.modules.relstate import embed_table, n_states, state_index
 
 SCHEDULES = ("global", "per-placement")
+PROCEDURES = ("standard", "original")
+
+
+@dataclass(frozen=True)
+class OriginalSchedule:
+    """How the original code trains the classes of one plane (``reinforceM1.py`` prize,
+    ``reinforceM2.py`` obstacle, ``reinforceM3.py`` predator; numbers from ``config.py``).
+
+    In episode ``e = 0 .. N-1`` of a placement the greedy action is taken with probability
+    ``min(exploit_start + e / N, exploit_cap)`` and the learning rate is ``1 - e / N``.
+    """
+
+    episodes: int
+    """N, episodes per placement (NUM_EPISODE_M1..M3)."""
+    lam: float
+    """Trace decay lambda (LAMBDA_M1..M3)."""
+    exploit_start: float
+    """Probability of the greedy action in a placement's first episode."""
+    exploit_cap: float
+    """Largest probability of the greedy action."""
+
+
+ORIGINAL_SCHEDULES = {
+    "prize": OriginalSchedule(episodes=100, lam=0.8, exploit_start=0.5, exploit_cap=0.95),
+    "obstacle": OriginalSchedule(episodes=10, lam=0.8, exploit_start=0.0, exploit_cap=0.95),
+    "predator": OriginalSchedule(episodes=20, lam=0.9, exploit_start=0.0, exploit_cap=0.99),
+}
+"""The original procedure's schedule of each plane's classes."""
+ORIGINAL_EPISODES = tuple(ORIGINAL_SCHEDULES[p].episodes for p in PLANES)
+"""The original's episodes per placement, prize / obstacle / predator: (100, 10, 20)."""
+ORIGINAL_MAX_STEPS = 100
+"""Step cap of an original training episode (MAX_STEP_EACH_EPISODE_M1..M3)."""
+ORIGINAL_SIZE = 10
+"""Table size of an original module set: VRANGE 9 gives 19 x 19 tables, those of a 10-world."""
 
 
 @dataclass(frozen=True)
@@ -49,6 +97,16 @@ class TrainConfig:
     'per-placement' follows Algorithm 1's loops literally and restarts at every placement."""
     seed: int = 0
     """Root seed; class k trains on stream STREAM_TRAIN of seed + k."""
+    procedure: str = "standard"
+    """'standard': the trainer above, with the options above. 'original': the thesis's
+    experiment as its code trained (docs/modules.md): every class (each needs a ``vision``)
+    on a (vision+1)-sided world with the agent at its 4 corners, the per-plane episodes,
+    lambda and schedules of ``ORIGINAL_SCHEDULES``, 100-step episodes, traces never cleared,
+    the coin-flip tie rule; ``episodes``, ``lam``, ``max_episode_steps`` and ``schedule``
+    then stay at their defaults."""
+    original_episodes: tuple[int, ...] = ORIGINAL_EPISODES
+    """For procedure 'original': episodes per placement of the prize, obstacle and predator
+    planes' classes (the original's 100 / 10 / 20; smaller for a quick run)."""
 
     def __post_init__(self) -> None:
         check_int(self.size, "size", 2)
@@ -60,15 +118,62 @@ class TrainConfig:
         if self.schedule not in SCHEDULES:
             raise ValueError(f"schedule must be one of {SCHEDULES}, got {self.schedule!r}")
         check_seed(self.seed)
+        if self.procedure not in PROCEDURES:
+            raise ValueError(f"procedure must be one of {PROCEDURES}, got {self.procedure!r}")
+        eps = self.original_episodes
+        if (
+            not isinstance(eps, tuple | list)
+            or len(eps) != len(PLANES)
+            or not all(isinstance(n, int) and not isinstance(n, bool) and n >= 1 for n in eps)
+        ):
+            raise ValueError(
+                "original_episodes must be 3 integers >= 1 (prize, obstacle, predator), "
+                f"got {eps!r}"
+            )
+        object.__setattr__(self, "original_episodes", tuple(int(n) for n in eps))
+        if self.procedure == "original":
+            for field, fixed in (
+                ("episodes", "per class by original_episodes"),
+                ("lam", "per class: " + " / ".join(str(ORIGINAL_SCHEDULES[p].lam) for p in PLANES)),
+                ("max_episode_steps", f"at {ORIGINAL_MAX_STEPS}"),
+                ("schedule", "per class"),
+            ):
+                if getattr(self, field) != getattr(_STANDARD, field):
+                    raise ValueError(
+                        f"{field} does not apply to procedure 'original', which fixes it "
+                        f"{fixed}; leave it at {getattr(_STANDARD, field)!r}"
+                    )
+
+    @classmethod
+    def original(cls, seed: int = 0, **options: Any) -> TrainConfig:
+        """The original procedure at its own table size (:data:`ORIGINAL_SIZE`);
+        ``options`` are further fields (``original_episodes``, ``size``)."""
+        return cls(procedure="original", seed=seed, **({"size": ORIGINAL_SIZE} | options))
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        """The fields that apply to the procedure, JSON-able (a standard config omits the
+        original's fields, so that files written before they existed keep their checksum)."""
+        d = asdict(self)
+        if self.procedure == "standard":
+            del d["procedure"], d["original_episodes"]
+        else:
+            for field in ("episodes", "lam", "max_episode_steps", "schedule"):
+                del d[field]
+            d["original_episodes"] = list(self.original_episodes)
+        return d
 
 
-@njit(cache=True, inline="always")
-def _epsilon_greedy(q: np.ndarray, s: int, eps: float, rng: np.ndarray) -> int:
+_STANDARD = TrainConfig()
+
+
+@njit(cache=True)
+def _epsilon_greedy(q: np.ndarray, s: int, eps: float, coin_flip: bool, rng: np.ndarray) -> int:
+    """A uniform action with probability ``eps``, else the greedy one (ties: uniform, or
+    the original's coin-flip rule)."""
     if uniform(rng) < eps:
         return randint(rng, N_ACTIONS)
+    if coin_flip:
+        return argmax_coin_flip(q[s], rng)
     return argmax_random_tie(q[s], rng)
 
 
@@ -79,6 +184,7 @@ def _episode(
     trace_action: np.ndarray,
     visited: np.ndarray,
     in_list: np.ndarray,
+    n_list: np.ndarray,
     m: int,
     ar: int,
     ac: int,
@@ -94,13 +200,24 @@ def _episode(
     max_steps: int,
     eps: float,
     alpha: float,
+    original: bool,
     rng: np.ndarray,
     scratch: np.ndarray,
 ) -> int:
-    """One SARSA(lambda) episode with replacing traces; returns the steps taken."""
+    """One SARSA(lambda) episode; returns the steps taken.
+
+    ``visited[:n_list[0]]`` lists the states whose trace may be non-zero (``in_list`` marks
+    them); a state leaves the list once its trace is 0. ``original=False``: replacing
+    traces, cleared when the episode ends, ties uniform. ``original=True``, the original
+    code (``reinforceM1.py``): the taken action's trace *adds* 1 (the state's other actions
+    drop to 0), traces carry over into the next episode, ties by the coin-flip rule.
+
+    The object moves first when it chases (the original's order; moves are decided from
+    the positions before the step, so the order changes nothing under these rules).
+    """
     s = state_index(orow - ar, ocol - ac, m)
-    a = _epsilon_greedy(q, s, eps, rng)
-    n_visited = 0
+    a = _epsilon_greedy(q, s, eps, original, rng)
+    n_visited = n_list[0]
     decay = gamma * lam
     steps = 0
     while True:
@@ -122,32 +239,91 @@ def _episode(
             delta = r - q[s, a]
             a2 = 0
         else:
-            a2 = _epsilon_greedy(q, s2, eps, rng)
+            a2 = _epsilon_greedy(q, s2, eps, original, rng)
             delta = r + gamma * q[s2, a2] - q[s, a]
-        # Replacing trace: e(s, a) = 1, the other actions of s drop to 0.
+        # The other actions of s drop to 0 (one trace per state, for trace_action[s]);
+        # standard: e(s, a) = 1 (replacing); original: e(s, a) += 1.
         if not in_list[s]:
             in_list[s] = True
             visited[n_visited] = s
             n_visited += 1
-        trace[s] = 1.0
+        if original and trace_action[s] == a:
+            trace[s] += 1.0
+        else:
+            trace[s] = 1.0
         trace_action[s] = a
         step_size = alpha * delta
+        # Each state's entry is updated on its own, so dropping the states whose trace is 0
+        # (keeping the others in order) changes no value.
+        kept = 0
         for i in range(n_visited):
             v = visited[i]
             e = trace[v]
             if e != 0.0:
                 q[v, trace_action[v]] += step_size * e
                 trace[v] = e * decay
+                visited[kept] = v
+                kept += 1
+            else:
+                in_list[v] = False
+        n_visited = kept
         if done or steps >= max_steps:
             break
         s = s2
         a = a2
         ar, ac, orow, ocol = nar, nac, nor, noc
-    for i in range(n_visited):
-        v = visited[i]
-        trace[v] = 0.0
-        in_list[v] = False
+    if not original:
+        for i in range(n_visited):
+            v = visited[i]
+            trace[v] = 0.0
+            in_list[v] = False
+        n_visited = 0
+    n_list[0] = n_visited
     return steps
+
+
+@njit(cache=True)
+def training_placements(m: int, terminal: bool, original: bool) -> np.ndarray:
+    """``int64[n, 4]``: the (agent row, agent col, object row, object col) placements of a
+    class's training, in training order.
+
+    Standard: every agent cell times every object cell, row-major. Original
+    (``reinforceM1.py``): the agent at the corners (m-1, m-1), (0, m-1), (m-1, 0), (0, 0) in
+    that order, times every object cell, row-major. Either way a placement with agent and
+    object on one cell is left out when contact ends the episode (``terminal``): the
+    original's loop takes no step there.
+    """
+    cells = m * m
+    out = np.empty((cells * cells, 4), dtype=np.int64)
+    n = 0
+    for agent_cell in range(4 if original else cells):
+        if original:
+            ar = m - 1 if agent_cell % 2 == 0 else 0
+            ac = m - 1 if agent_cell < 2 else 0
+        else:
+            ar = agent_cell // m
+            ac = agent_cell % m
+        for obj_cell in range(cells):
+            if ar == obj_cell // m and ac == obj_cell % m and terminal:
+                continue
+            out[n, 0] = ar
+            out[n, 1] = ac
+            out[n, 2] = obj_cell // m
+            out[n, 3] = obj_cell % m
+            n += 1
+    return out[:n]
+
+
+@njit(cache=True)
+def original_rates(
+    e: int, episodes: int, exploit_start: float, exploit_cap: float
+) -> tuple[float, float]:
+    """``(epsilon, alpha)`` of episode ``e`` of a placement in the original procedure:
+    the original takes the greedy action with probability
+    ``min(exploit_start + e * (1/episodes), exploit_cap)``, so modarb's epsilon (the chance
+    of a uniform action) is one minus that; ``alpha = 1 - e * (1/episodes)``."""
+    step = 1.0 / episodes
+    return 1.0 - min(exploit_start + e * step, exploit_cap), 1.0 - e * step
 
 
 @njit(cache=True)
@@ -163,6 +339,9 @@ def train_table(
     episodes: int,
     max_steps: int,
     global_schedule: bool,
+    original: bool,
+    exploit_start: float,
+    exploit_cap: float,
     rng: np.ndarray,
     progress: np.ndarray,
 ) -> np.ndarray:
@@ -171,6 +350,10 @@ def train_table(
     Placements where agent and object share a cell are skipped when contact there ends the
     episode (a collected prize, a capture): such a start has no decision to learn.
     ``progress[0]`` counts finished episodes and ``progress[1]`` steps, for a progress bar.
+
+    ``original=True`` is the original code's procedure (``reinforceM1.py``): the placements
+    of :func:`training_placements` in turn, ``episodes`` in a row each, at the rates of
+    :func:`original_rates`; ``global_schedule`` is then unused.
     """
     ns = (2 * m - 1) * (2 * m - 1)
     q = np.zeros((ns, N_ACTIONS))
@@ -178,23 +361,18 @@ def train_table(
     trace_action = np.zeros(ns, dtype=np.int64)
     visited = np.zeros(ns, dtype=np.int64)
     in_list = np.zeros(ns, dtype=np.bool_)
+    n_list = np.zeros(1, dtype=np.int64)
     scratch = np.zeros(N_ACTIONS)
-    cells = m * m
-    placements = np.empty((cells * cells, 4), dtype=np.int64)
-    n_place = 0
-    for agent_cell in range(cells):
-        for obj_cell in range(cells):
-            if agent_cell == obj_cell and terminal:
-                continue
-            placements[n_place, 0] = agent_cell // m
-            placements[n_place, 1] = agent_cell % m
-            placements[n_place, 2] = obj_cell // m
-            placements[n_place, 3] = obj_cell % m
-            n_place += 1
+    placements = training_placements(m, terminal, original)
+    n_place = placements.shape[0]
     total = episodes * n_place
     order = np.arange(n_place)
     for k in range(total):
-        if global_schedule:
+        eps = alpha = 0.0
+        if original:
+            p = k // episodes
+            eps, alpha = original_rates(k % episodes, episodes, exploit_start, exploit_cap)
+        elif global_schedule:
             # Rounds of one episode per placement; a fresh random order of placements every
             # round, so no part of the grid is systematically trained last (with the smallest
             # learning rate). The counter of eqs. 9-10 runs over the whole training.
@@ -204,17 +382,18 @@ def train_table(
                     j = randint(rng, i + 1)
                     order[i], order[j] = order[j], order[i]
             p = order[pi]
-            frac = 1.0 - k / total
+            eps = alpha = 1.0 - k / total
         else:
             # Algorithm 1's loops literally: every placement in turn, the counter restarting.
             p = k // episodes
-            frac = 1.0 - (k % episodes) / episodes
+            eps = alpha = 1.0 - (k % episodes) / episodes
         progress[1] += _episode(
             q,
             trace,
             trace_action,
             visited,
             in_list,
+            n_list,
             m,
             placements[p, 0],
             placements[p, 1],
@@ -228,8 +407,9 @@ def train_table(
             chase,
             p_chase,
             max_steps,
-            frac,
-            frac,
+            eps,
+            alpha,
+            original,
             rng,
             scratch,
         )
@@ -245,25 +425,61 @@ def train_class_counted(
     An env step is one move of the agent (and of a chasing object) in the class's
     two-object training world. Training is deterministic, so calling this again on a
     trained set's classes and config replays its training exactly (and counts its cost).
+    Under procedure 'original' the class trains on a ``(vision + 1)``-sided world and its
+    table is placed in the set's layout (:func:`~modarb.modules.relstate.embed_table`).
     """
+    check_class(cls, config)
     rng = new_rng(config.seed + class_index, STREAM_TRAIN)
     progress = np.zeros(2, dtype=np.int64)
+    original = config.procedure == "original"
+    if original:
+        assert cls.vision is not None
+        sched = ORIGINAL_SCHEDULES[cls.plane]
+        m, lam, max_steps = cls.vision + 1, sched.lam, ORIGINAL_MAX_STEPS
+        episodes = config.original_episodes[PLANES.index(cls.plane)]
+        exploit_start, exploit_cap = sched.exploit_start, sched.exploit_cap
+    else:
+        m, lam, max_steps = config.size, config.lam, config.max_episode_steps
+        episodes = config.episodes
+        exploit_start = exploit_cap = 0.0
     q = train_table(
-        config.size,
+        m,
         cls.reward,
         cls.gamma,
-        config.lam,
+        lam,
         cls.contact == "capture",
         cls.terminal,
         cls.motion == "chase",
         cls.p_chase,
-        config.episodes,
-        config.max_episode_steps,
+        episodes,
+        max_steps,
         config.schedule == "global",
+        original,
+        exploit_start,
+        exploit_cap,
         rng,
         progress,
     )
+    if original:
+        assert cls.vision is not None
+        q = embed_table(q, cls.vision, config.size)
     return q, int(progress[0]), int(progress[1])
+
+
+def check_class(cls: ModuleClass, config: TrainConfig) -> None:
+    """Raise ``ValueError`` unless ``cls`` can be trained under ``config``."""
+    if config.procedure != "original":
+        return
+    if cls.vision is None or cls.vision < 1:
+        raise ValueError(
+            f"vision of module class {cls.name!r} must be an integer >= 1 for procedure "
+            f"'original', which trains a class on a (vision + 1)-sided world; got {cls.vision!r}"
+        )
+    if cls.vision > config.size - 1:
+        raise ValueError(
+            f"size must be at least {cls.vision + 1} to hold the table of module class "
+            f"{cls.name!r} (vision {cls.vision}), got {config.size}"
+        )
 
 
 def train_class(cls: ModuleClass, config: TrainConfig, class_index: int = 0) -> np.ndarray:
@@ -280,7 +496,9 @@ def train_modules(
     """Train every class and return a :class:`~modarb.modules.artifact.ModuleSet`.
 
     ``options`` are :class:`TrainConfig` fields (``size``, ``episodes``, ``lam``,
-    ``max_episode_steps``, ``schedule``, ``seed``) when no ``config`` is given.
+    ``max_episode_steps``, ``schedule``, ``seed``, ``procedure``, ``original_episodes``)
+    when no ``config`` is given. For the original experiment's training:
+    ``train_modules(ORIGINAL_CLASSES, TrainConfig.original(seed=0))``.
     ``on_class(name, seconds)`` is called after each class, for progress display.
     """
     from modarb.modules.artifact import ModuleSet
@@ -293,6 +511,8 @@ def train_modules(
     names = [c.name for c in classes]
     if len(set(names)) != len(names):
         raise ValueError(f"module class names must be unique, got {names}")
+    for cls in classes:
+        check_class(cls, config)
     tables = {}
     seconds = {}
     for k, cls in enumerate(classes):
