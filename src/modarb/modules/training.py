@@ -282,7 +282,6 @@ def _episode(
     return steps
 
 
-@njit(cache=True)
 def training_placements(m: int, terminal: bool, original: bool) -> np.ndarray:
     """``int64[n, 4]``: the (agent row, agent col, object row, object col) placements of a
     class's training, in training order.
@@ -314,7 +313,6 @@ def training_placements(m: int, terminal: bool, original: bool) -> np.ndarray:
     return out[:n]
 
 
-@njit(cache=True)
 def original_rates(
     e: int, episodes: int, exploit_start: float, exploit_cap: float
 ) -> tuple[float, float]:
@@ -340,20 +338,19 @@ def train_table(
     max_steps: int,
     global_schedule: bool,
     original: bool,
-    exploit_start: float,
-    exploit_cap: float,
+    placements: np.ndarray,
+    rates: np.ndarray,
     rng: np.ndarray,
     progress: np.ndarray,
 ) -> np.ndarray:
     """Train one module class; returns its Q table ``float64[(2m-1)**2, 4]``.
 
-    Placements where agent and object share a cell are skipped when contact there ends the
-    episode (a collected prize, a capture): such a start has no decision to learn.
-    ``progress[0]`` counts finished episodes and ``progress[1]`` steps, for a progress bar.
-
-    ``original=True`` is the original code's procedure (``reinforceM1.py``): the placements
-    of :func:`training_placements` in turn, ``episodes`` in a row each, at the rates of
-    :func:`original_rates`; ``global_schedule`` is then unused.
+    ``placements`` (``int64[n, 4]``) are :func:`training_placements`' (those where contact
+    on the start cell would end the episode are left out: such a start has no decision to
+    learn). ``original=True`` is the original code's procedure (``reinforceM1.py``): the
+    placements in turn, ``episodes`` in a row each, episode ``e`` of a placement at epsilon
+    ``rates[e, 0]`` and alpha ``rates[e, 1]`` (:func:`original_rates`); ``global_schedule``
+    is then unused. ``progress[0]`` counts finished episodes and ``progress[1]`` steps.
     """
     ns = (2 * m - 1) * (2 * m - 1)
     q = np.zeros((ns, N_ACTIONS))
@@ -363,7 +360,6 @@ def train_table(
     in_list = np.zeros(ns, dtype=np.bool_)
     n_list = np.zeros(1, dtype=np.int64)
     scratch = np.zeros(N_ACTIONS)
-    placements = training_placements(m, terminal, original)
     n_place = placements.shape[0]
     total = episodes * n_place
     order = np.arange(n_place)
@@ -371,7 +367,8 @@ def train_table(
         eps = alpha = 0.0
         if original:
             p = k // episodes
-            eps, alpha = original_rates(k % episodes, episodes, exploit_start, exploit_cap)
+            eps = rates[k % episodes, 0]
+            alpha = rates[k % episodes, 1]
         elif global_schedule:
             # Rounds of one episode per placement; a fresh random order of placements every
             # round, so no part of the grid is systematically trained last (with the smallest
@@ -442,6 +439,11 @@ def train_class_counted(
         m, lam, max_steps = config.size, config.lam, config.max_episode_steps
         episodes = config.episodes
         exploit_start = exploit_cap = 0.0
+    rates = np.array(
+        [original_rates(e, episodes, exploit_start, exploit_cap) for e in range(episodes)]
+        if original
+        else np.zeros((0, 2))
+    )
     q = train_table(
         m,
         cls.reward,
@@ -455,8 +457,8 @@ def train_class_counted(
         max_steps,
         config.schedule == "global",
         original,
-        exploit_start,
-        exploit_cap,
+        training_placements(m, cls.terminal, original),
+        rates,
         rng,
         progress,
     )
