@@ -12,7 +12,9 @@ for each seed and prints, per table, a Markdown row with:
   actions at the row's maximum) is the same in both tables;
 - ``seconds``: training time of the class (after compilation).
 
-Rows "seed a vs seed b" compare two of modarb's own training seeds, for scale.
+Rows "seed a vs seed b" compare two of modarb's own training seeds, for scale. A last line
+gives, for the prize tables, the share of states (centre excluded) where every greedy action
+shortens the Manhattan distance to the prize.
 
 Prints figures; it asserts nothing (docs/modules.md quotes its output).
 """
@@ -25,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from modarb.domain.rules import N_ACTIONS
+from modarb.domain.rules import ACTION_DC, ACTION_DR, N_ACTIONS
 from modarb.modules import TrainConfig
 from modarb.modules.classes import ORIGINAL_CLASSES
 from modarb.modules.relstate import state_index
@@ -66,6 +68,21 @@ def compare(ours: np.ndarray, theirs: np.ndarray, vrange: int) -> tuple[float, f
     return corr, diff, same / (ours.shape[0] - 1)
 
 
+def closes_distance(q: np.ndarray, vrange: int) -> float:
+    """Share of states of a window table whose greedy actions all near the object."""
+    good = total = 0
+    side = 2 * vrange + 1
+    for i in range(q.shape[0]):
+        dr, dc = i // side - vrange, i % side - vrange
+        if dr == dc == 0:
+            continue
+        best = np.flatnonzero(q[i] == q[i].max())
+        d = abs(dr) + abs(dc)
+        good += all(abs(dr - ACTION_DR[a]) + abs(dc - ACTION_DC[a]) < d for a in best)
+        total += 1
+    return good / total
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("original", type=Path, help="folder with Q1.txt, Q2.txt, Q3.txt")
@@ -96,6 +113,12 @@ def main() -> None:
             fname, v = FILES[cls.name]
             corr, diff, same = compare(ours[cls.name, a], ours[cls.name, b], v)
             print(f"| {fname} | seed {a} vs seed {b} | {corr:.4f} | {diff:.3g} | {same:.3f} | |")
+    shares = [f"file {closes_distance(theirs['prize'], 9):.3f}"] + [
+        f"seed {s} {closes_distance(ours['prize', s], 9):.3f}" for s in args.seeds
+    ]
+    print(
+        "\nprize: every greedy action nears the prize in a share of the states:", ", ".join(shares)
+    )
 
 
 if __name__ == "__main__":
