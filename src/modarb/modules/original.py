@@ -26,7 +26,7 @@ from __future__ import annotations
 import math
 import os
 import re
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -34,7 +34,7 @@ import numpy as np
 
 from modarb.domain.rules import N_ACTIONS
 from modarb.modules.artifact import ModuleSet
-from modarb.modules.classes import OBSTACLE, PREDATOR, PRIZE, ModuleClass
+from modarb.modules.classes import ORIGINAL_CLASSES, ModuleClass
 from modarb.modules.relstate import embed_table
 from modarb.modules.training import TrainConfig
 from modarb.reference import (
@@ -50,15 +50,8 @@ ORIGINAL_SIZE = 10
 """Table size of the imported set: VRANGE 9 gives offsets -9 .. 9, the 19 = 2 * 10 - 1 rows
 per axis of a modarb table trained at size 10 (enough for every offset of the 9 x 9 world)."""
 
-ORIGINAL_PRIZE = replace(PRIZE, gamma=0.7, vision=9)
-"""The prize class as run: +10, gamma 0.7 (``GAMMA_M1``), seen within 9 cells."""
-ORIGINAL_OBSTACLE = replace(OBSTACLE, gamma=0.0, vision=9)
-"""The obstacle class as run: -10, gamma 0.0, not terminal, seen within 9 cells."""
-ORIGINAL_PREDATOR = replace(PREDATOR, gamma=0.0, vision=3)
-"""The predator class as run: -100 on capture, gamma 0.0 (the thesis's text says 0.1), a
-chasing predator, seen only within 3 cells on both axes (its table is 7 x 7)."""
-ORIGINAL_CLASSES = (ORIGINAL_PRIZE, ORIGINAL_OBSTACLE, ORIGINAL_PREDATOR)
-"""The three classes of the original experiment, in the order of ``Q1.txt`` .. ``Q3.txt``."""
+# The classes as run (gammas, visions, contact and episode ends from the training code).
+ORIGINAL_PRIZE, ORIGINAL_OBSTACLE, ORIGINAL_PREDATOR = ORIGINAL_CLASSES
 
 _PARAMS = (
     ("Vrange", r"Vrange:\s*(\S+)"),
@@ -260,7 +253,7 @@ def import_original(folder: str | os.PathLike[str] | None = None) -> ModuleSet:
     return ModuleSet(
         classes=ORIGINAL_CLASSES,
         tables=tables,
-        config=TrainConfig(size=ORIGINAL_SIZE, max_episode_steps=100),
+        config=TrainConfig.original(),
         history=(record,),
     )
 
