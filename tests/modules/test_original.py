@@ -81,14 +81,16 @@ def test_classes_as_run():
     assert ms.size == ORIGINAL_SIZE == 10 and ms.config.size == 10
     prize, obstacle, predator = ms.classes
     assert (prize.reward, prize.gamma, prize.vision, prize.terminal) == (10.0, 0.7, 9, True)
+    # The original's training episodes end on the obstacle (reinforceM2.py) and count a
+    # capture only on the same cell (reinforceM3.py): terminal obstacle, 'enter' contact.
     assert (obstacle.reward, obstacle.gamma, obstacle.vision, obstacle.terminal) == (
         -10.0,
         0.0,
         9,
-        False,
+        True,
     )
     assert (predator.reward, predator.gamma, predator.vision) == (-100.0, 0.0, 3)
-    assert (predator.contact, predator.motion, predator.plane) == ("capture", "chase", "predator")
+    assert (predator.contact, predator.motion, predator.plane) == ("enter", "chase", "predator")
 
 
 def test_history_names_the_source():

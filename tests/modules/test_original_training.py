@@ -7,7 +7,7 @@ import pytest
 from typer.testing import CliRunner
 
 from modarb.cli import app
-from modarb.domain.rng import argmax_coin_flip, new_rng
+from modarb.domain.rng import argmax_coin, new_rng
 from modarb.domain.rules import ACTION_DC, ACTION_DR
 from modarb.modules import PRIZE, ModuleClass, TrainConfig, load_modules, train_modules
 from modarb.modules.classes import (
@@ -85,7 +85,7 @@ def _frequencies(values, draws, seed=0):
     values = np.asarray(values, dtype=np.float64)
     counts = np.zeros(len(values))
     for _ in range(draws):
-        counts[argmax_coin_flip(values, rng)] += 1
+        counts[argmax_coin(values, rng)] += 1
     return counts / draws
 
 
