@@ -11,6 +11,17 @@ THESIS_P_OBSTACLE = tuple(round(0.05 * i, 2) for i in range(11))
 """The thesis's grid of obstacle probabilities, 0, 0.05, ..., 0.5 (Chapter 4, section 5)."""
 THESIS_P_CHASE = tuple(round(0.5 + 0.05 * i, 2) for i in range(11))
 """The thesis's grid of chase probabilities, 0.5, 0.55, ..., 1.0."""
+MAX_SIZE = 100
+"""Largest side of a world: 100 x 100 = 10,000 cells (the thesis: 9 x 9). Memory grows with
+the cells (an env's arrays, a map's draw) and faster in the engine's per-trial scratch, so a
+size beyond it is refused before anything is allocated."""
+MAX_STEPS = 1_000_000
+"""Largest step limit of a trial: 1000 times the thesis's 1000, far inside the engine's
+``int64`` step counter; a recorded trace of one trial then stays below 40 MB."""
+MAX_EXPECTED_DRAWS = 1e6
+"""Most random-map draws a world may need on average: a map without a prize is drawn again,
+so a ``p_prize`` so small that prize-less maps are the rule is refused rather than left to
+redraw (nearly) forever in compiled code."""
 
 
 def check_probability(value: object, field: str) -> float:
@@ -23,13 +34,15 @@ def check_probability(value: object, field: str) -> float:
     return v
 
 
-def check_int(value: object, field: str, minimum: int) -> int:
-    """Return ``value`` as an int ``>= minimum``, or raise ``ValueError`` naming ``field``."""
+def check_int(value: object, field: str, minimum: int, maximum: int | None = None) -> int:
+    """Return ``value`` as an int in ``[minimum, maximum]`` (no upper bound when ``maximum``
+    is None), or raise ``ValueError`` naming ``field``."""
+    allowed = f">= {minimum}" if maximum is None else f">= {minimum} and <= {maximum:,}"
     if isinstance(value, bool) or not isinstance(value, int | np.integer):
-        raise ValueError(f"{field} must be an integer >= {minimum}, got {value!r}")
+        raise ValueError(f"{field} must be an integer {allowed}, got {value!r}")
     v = int(value)
-    if v < minimum:
-        raise ValueError(f"{field} must be an integer >= {minimum}, got {v}")
+    if v < minimum or (maximum is not None and v > maximum):
+        raise ValueError(f"{field} must be an integer {allowed}, got {v}")
     return v
 
 
@@ -43,6 +56,12 @@ def check_finite(value: object, field: str) -> float:
     return v
 
 
+def _round_up(x: float) -> float:
+    """``x > 0`` rounded up to 3 significant digits (a bound that, printed, still holds)."""
+    unit = 10.0 ** (math.floor(math.log10(x)) - 2)
+    return math.ceil(x / unit) * unit
+
+
 @dataclass(frozen=True)
 class WorldConfig:
     """The predator-prize world's parameters (thesis Chapter 3, sections 1 and 3).
@@ -52,7 +71,7 @@ class WorldConfig:
     """
 
     size: int = 9
-    """Side m of the m x m grid (>= 3). Thesis: 9."""
+    """Side m of the m x m grid, 3 .. :data:`MAX_SIZE` (100). Thesis: 9."""
     p_prize: float = 0.2
     """Probability that a free cell of a random map holds a prize. Thesis: 0.2."""
     p_obstacle: float = 0.2
@@ -60,7 +79,8 @@ class WorldConfig:
     p_chase: float = 1.0
     """Probability that the predator chases rather than moves at random. Thesis: 0.5 .. 1."""
     max_steps: int = 1000
-    """Steps after which a trial ends as a failure (truncated). Thesis: 1000."""
+    """Steps after which a trial ends as a failure (truncated), 1 .. :data:`MAX_STEPS`
+    (1,000,000). Thesis: 1000."""
     r_prize: float = 10.0
     """Reward for collecting a prize. Thesis: +10."""
     r_obstacle: float = -10.0
@@ -69,14 +89,16 @@ class WorldConfig:
     """Reward for being captured. Thesis: -100."""
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "size", check_int(self.size, "size", 3))
+        object.__setattr__(self, "size", check_int(self.size, "size", 3, MAX_SIZE))
         for name in ("p_prize", "p_obstacle", "p_chase"):
             object.__setattr__(self, name, check_probability(getattr(self, name), name))
         if self.p_prize + self.p_obstacle > 1.0 + 1e-12:
             raise ValueError(
                 f"p_prize + p_obstacle must be at most 1, got {self.p_prize} + {self.p_obstacle}"
             )
-        object.__setattr__(self, "max_steps", check_int(self.max_steps, "max_steps", 1))
+        object.__setattr__(
+            self, "max_steps", check_int(self.max_steps, "max_steps", 1, MAX_STEPS)
+        )
         for name in ("r_prize", "r_obstacle", "r_predator"):
             object.__setattr__(self, name, check_finite(getattr(self, name), name))
 
@@ -86,9 +108,28 @@ class WorldConfig:
         return np.array([self.r_prize, self.r_obstacle, self.r_predator], dtype=np.float64)
 
     def require_random_maps(self) -> None:
-        """Raise unless random maps can be drawn (they need ``p_prize > 0``)."""
+        """Raise unless random maps can be drawn in reasonable time.
+
+        A map without a prize is drawn again, so ``p_prize`` must be > 0 and the expected
+        number of draws, ``1 / (1 - (1 - p_prize) ** (size * size - 2))`` (each cell but the
+        agent's and the predator's may hold a prize), at most :data:`MAX_EXPECTED_DRAWS`.
+        Every entry point that draws random maps calls this before compiled code runs.
+        """
         if self.p_prize <= 0.0:
             raise ValueError(
                 "p_prize must be > 0 to draw random maps (a map with no prize is redrawn); "
                 "pass a layout instead"
+            )
+        free = self.size * self.size - 2
+        log_none = free * math.log1p(-self.p_prize) if self.p_prize < 1.0 else -math.inf
+        p_some = -math.expm1(log_none)  # probability that a draw holds a prize
+        if p_some * MAX_EXPECTED_DRAWS < 1.0:
+            lowest = _round_up(-math.expm1(math.log1p(-1.0 / MAX_EXPECTED_DRAWS) / free))
+            draws = 1.0 / p_some
+            about = f"about {draws:.3g}" if math.isfinite(draws) else "more than 1e+308"
+            raise ValueError(
+                f"p_prize {self.p_prize:g} is too small for size {self.size}: a random map "
+                f"holds a prize with probability {p_some:.3g} only, so drawing one would take "
+                f"{about} draws on average (at most {MAX_EXPECTED_DRAWS:.0e} allowed); use "
+                f"p_prize >= {lowest:.3g} at this size, or pass a layout"
             )
