@@ -84,9 +84,7 @@ def test_the_stated_maxima_themselves_are_allowed():
 
 
 @pytest.mark.parametrize(("size", "p_prize"), [(3, 1e-12), (3, 1e-300), (3, 5e-324), (9, 1e-9)])
-def test_a_p_prize_that_would_redraw_maps_for_ever_is_refused_naming_it_and_the_size(
-    size, p_prize
-):
+def test_a_p_prize_that_would_redraw_maps_for_ever_is_refused_naming_it_and_the_size(size, p_prize):
     world = WorldConfig(size=size, p_prize=p_prize, p_obstacle=0.0)
     with pytest.raises(ValueError, match=f"p_prize .* too small for size {size}") as err:
         world.require_random_maps()
@@ -118,8 +116,6 @@ def test_the_env_refuses_a_hanging_p_prize_at_reset_instead_of_redrawing_for_eve
         "except ValueError as exc:\n"
         "    print(exc)\n"
     )
-    done = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120
-    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert "p_prize 1e-12 is too small for size 3" in done.stdout

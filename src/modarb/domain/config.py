@@ -96,9 +96,7 @@ class WorldConfig:
             raise ValueError(
                 f"p_prize + p_obstacle must be at most 1, got {self.p_prize} + {self.p_obstacle}"
             )
-        object.__setattr__(
-            self, "max_steps", check_int(self.max_steps, "max_steps", 1, MAX_STEPS)
-        )
+        object.__setattr__(self, "max_steps", check_int(self.max_steps, "max_steps", 1, MAX_STEPS))
         for name in ("r_prize", "r_obstacle", "r_predator"):
             object.__setattr__(self, name, check_finite(getattr(self, name), name))
 
