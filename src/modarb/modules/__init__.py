@@ -1,6 +1,12 @@
 """Module classes, their SARSA(lambda) trainer and trained module sets."""
 
-from modarb.modules.artifact import ModuleSet, ModulesFileError, load_modules, q_weights
+from modarb.modules.artifact import (
+    ModuleSet,
+    ModulesFileError,
+    load_modules,
+    modules_from_bytes,
+    q_weights,
+)
 from modarb.modules.classes import OBSTACLE, PREDATOR, PRIZE, THESIS_CLASSES, ModuleClass
 from modarb.modules.training import TrainConfig, train_class, train_modules
 
@@ -14,6 +20,7 @@ __all__ = [
     "ModulesFileError",
     "TrainConfig",
     "load_modules",
+    "modules_from_bytes",
     "q_weights",
     "train_class",
     "train_modules",

@@ -4,25 +4,40 @@ A modules file is a NumPy ``.npz`` archive holding only numeric arrays: one Q ta
 class (``q/<name>``, ``float64[(2M-1)**2, 4]``), optionally learned W values per class
 (``w/<name>``, ``float64[(2M-1)**2]``, from W-learning) and ``meta``, a ``uint8`` array
 with UTF-8 JSON metadata (format version, class definitions, training options, seed,
-what was done after training, modarb version and a SHA-256 checksum). It is read with
-``allow_pickle=False``: loading never runs code from the file. Any missing, truncated,
-tampered or mismatched file gives a :class:`ModulesFileError` with a one-line message.
+what was done after training, modarb version and a SHA-256 checksum). Loading never runs
+code from the file, reads only the members the metadata names (each header checked first)
+and bounds what it reads (:data:`MAX_UNCOMPRESSED_BYTES`). Any missing, truncated,
+damaged or mismatched file gives a :class:`ModulesFileError` with a one-line message.
+
+The checksum covers every field that affects behaviour (all but the training times, which
+are only reported, and are checked for type and range). It detects accidents, not a
+deliberate change: anyone can recompute it. A file saved with a ``key`` also carries an
+HMAC-SHA256 signature under that key, and ``load_modules(path, key=...)`` refuses a file
+whose signature is missing or was made with another key.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
+import hmac
+import io
 import json
+import math
 import os
+import re
+import struct
 import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import numpy as np
 
 from modarb._atomic import atomic_write
 from modarb._version import __version__
+from modarb.domain.config import MAX_SIZE
 from modarb.domain.rules import N_ACTIONS
 from modarb.modules.classes import ModuleClass
 from modarb.modules.relstate import n_states
@@ -30,6 +45,35 @@ from modarb.modules.training import TrainConfig
 
 FORMAT = "modarb-modules"
 FORMAT_VERSION = 1
+MAX_CLASSES = 64
+"""Most module classes in one file."""
+MAX_HISTORY = 10_000
+"""Most records in a file's history."""
+MAX_META_BYTES = 1 << 20
+"""Largest metadata (1 MiB of JSON)."""
+MAX_UNCOMPRESSED_BYTES = 1 << 30
+"""Largest total size of a file's members once uncompressed (1 GiB; 64 classes of tables
+and W at :data:`~modarb.domain.config.MAX_SIZE` take about 100 MB)."""
+MIN_KEY_BYTES = 16
+"""Shortest signing key accepted by :meth:`ModuleSet.save` and :func:`load_modules`."""
+META_FIELDS = (
+    "format",
+    "format_version",
+    "modarb_version",
+    "classes",
+    "size",
+    "train",
+    "train_seconds",
+    "history",
+    "learned_w",
+    "checksum",
+    "hmac_sha256",
+)
+"""Every field a file's metadata may hold; any other is refused."""
+META_REQUIRED = ("modarb_version", "classes", "size", "train", "checksum")
+_UNCHECKED = ("checksum", "train_seconds", "hmac_sha256")
+"""Metadata fields outside the checksum: itself, the training times (reported only) and
+the signature."""
 
 
 class ModulesFileError(ValueError):
@@ -190,15 +234,24 @@ class ModuleSet:
         """SHA-256 over the tables (in class order), learned W and the metadata."""
         return _checksum(self.metadata(), self.tables, self.names, self.learned_w)
 
-    def save(self, path: str | os.PathLike[str]) -> Path:
-        """Write the set to ``path`` atomically (a temporary file, then a rename)."""
-        path = Path(path)
+    def save(self, path: str | os.PathLike[str], key: bytes | None = None) -> Path:
+        """Write the set to ``path`` atomically (a temporary file, then a rename); with
+        ``key`` (bytes, at least :data:`MIN_KEY_BYTES`), signed under it."""
+        data = self.to_bytes(key)
+        return atomic_write(Path(path), lambda fh: fh.write(data))
+
+    def to_bytes(self, key: bytes | None = None) -> bytes:
+        """The bytes of the set's modules file (what :meth:`save` writes)."""
         meta = self.metadata()
         meta["checksum"] = self.checksum
+        if key is not None:
+            meta["hmac_sha256"] = _signature(_check_key(key), meta["checksum"], self.train_seconds)
         arrays = {f"q/{n}": self.tables[n] for n in self.names}
-        arrays.update({f"w/{n}": w for n, w in self.learned_w.items()})
+        arrays.update({f"w/{n}": self.learned_w[n] for n in self.names if n in self.learned_w})
         arrays["meta"] = np.frombuffer(json.dumps(meta, sort_keys=True).encode(), dtype=np.uint8)
-        return atomic_write(path, lambda fh: np.savez(fh, **arrays))  # type: ignore[arg-type]
+        buf = io.BytesIO()
+        np.savez(buf, **arrays)  # type: ignore[arg-type]
+        return buf.getvalue()
 
 
 def _checksum(
@@ -208,7 +261,7 @@ def _checksum(
     learned_w: dict[str, np.ndarray],
 ) -> str:
     h = hashlib.sha256()
-    body = {k: v for k, v in meta.items() if k not in ("checksum", "train_seconds")}
+    body = {k: v for k, v in meta.items() if k not in _UNCHECKED}
     h.update(json.dumps(body, sort_keys=True).encode())
     for n in names:
         h.update(n.encode())
@@ -220,72 +273,335 @@ def _checksum(
     return h.hexdigest()
 
 
-def load_modules(path: str | os.PathLike[str]) -> ModuleSet:
-    """Read a modules file written by :meth:`ModuleSet.save` (never unpickles anything)."""
-    p = Path(path)
-    where = f"modules file {str(p)!r}"
-    if not p.exists():
-        raise ModulesFileError(f"{where} does not exist")
-    if not p.is_file():
-        raise ModulesFileError(f"{where} is not a file")
-    with open(p, "rb") as fh:
-        if fh.read(4) != b"PK\x03\x04":
-            raise ModulesFileError(f"{where} is not an .npz archive (not a modules file)")
+def _signature(key: bytes, checksum: str, train_seconds: dict[str, float]) -> str:
+    """HMAC-SHA256 under ``key`` of the checksum (which covers everything but the training
+    times) and the training times."""
+    body = json.dumps({"checksum": checksum, "train_seconds": train_seconds}, sort_keys=True)
+    return hmac.new(key, b"modarb-modules\0" + body.encode(), hashlib.sha256).hexdigest()
+
+
+def _check_key(key: object) -> bytes:
+    if not isinstance(key, bytes) or len(key) < MIN_KEY_BYTES:
+        raise ValueError(f"key must be bytes, at least {MIN_KEY_BYTES} of them")
+    return key
+
+
+# --- reading ---------------------------------------------------------------------------
+
+_ZIP_ERRORS = (
+    zipfile.BadZipFile,
+    zipfile.LargeZipFile,
+    OSError,
+    EOFError,
+    ValueError,
+    NotImplementedError,
+    RuntimeError,
+    struct.error,
+    zlib.error,
+    OverflowError,
+)
+"""What :mod:`zipfile` raises on a damaged archive (a flipped byte in a header can make it
+seek before the start, ask for an unknown compression method, read short, ...)."""
+
+_NPY_MAGIC = b"\x93NUMPY"
+_NPY_HEADER = re.compile(
+    r"\{'descr': '(?P<descr>[^']{1,16})', 'fortran_order': (?P<fortran>True|False), "
+    r"'shape': \((?P<shape>[0-9, ]{0,64})\), \} *\n"
+)
+"""The header NumPy writes for a plain array (``numpy.lib.format``), read by a strict
+pattern rather than by evaluating it."""
+_MAX_NPY_HEADER = 4096
+
+
+def _fail(where: str, what: str) -> ModulesFileError:
+    return ModulesFileError(f"{where} {what}")
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0][:200] if text else type(exc).__name__
+
+
+def _read_npy(
+    zf: zipfile.ZipFile,
+    info: zipfile.ZipInfo,
+    descr: str,
+    shape: tuple[int, ...] | None,
+    max_bytes: int,
+    where: str,
+) -> np.ndarray:
+    """Member ``info`` as an array of ``descr`` (``'<f8'`` or ``'|u1'``) and ``shape``
+    (``None``: any 1-D shape of at most ``max_bytes`` bytes). The header is checked before
+    any data is read, and the member's declared size must be exactly header plus data."""
+    label = f"array {info.filename.removesuffix('.npy')!r}"
+    if info.flag_bits & 0x1:
+        raise _fail(where, f"has an encrypted member {info.filename!r}")
+    if info.compress_type not in (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED):
+        raise _fail(where, f"has {label} with an unsupported compression")
+    with zf.open(info) as fh:
+        pre = fh.read(12)
+        if len(pre) < 10 or pre[:6] != _NPY_MAGIC or pre[6] not in (1, 2, 3):
+            raise _fail(where, f"has {label} that is not a NumPy array")
+        if pre[6] == 1:
+            (hlen,), start = struct.unpack("<H", pre[8:10]), 10
+        else:
+            (hlen,), start = struct.unpack("<I", pre[8:12]), 12
+        if hlen > _MAX_NPY_HEADER:
+            raise _fail(where, f"has {label} with an oversized header ({hlen} bytes)")
+        head = pre[start:] + fh.read(hlen - (len(pre) - start))
+        match = _NPY_HEADER.fullmatch(head.decode("latin-1"))
+        if match is None:
+            raise _fail(where, f"has {label} with a malformed header")
+        found = match["descr"]
+        if "O" in found:
+            raise _fail(
+                where, f"contains a pickled object array ({label}); modarb never unpickles files"
+            )
+        if found != descr:
+            expected = "float64" if descr == "<f8" else "uint8"
+            raise _fail(where, f"has {label} of dtype {found!r}, expected {expected} ({descr!r})")
+        if match["fortran"] != "False":
+            raise _fail(where, f"has {label} in Fortran order")
+        dims = match["shape"].replace(" ", "").split(",")
+        if len(dims) > 1 and dims[-1] == "":
+            dims = dims[:-1]  # NumPy writes a 1-D shape as (n,)
+        if not all(d.isdigit() and len(d) <= 18 for d in dims):
+            raise _fail(where, f"has {label} with a malformed shape")
+        got = tuple(int(d) for d in dims)
+        itemsize = np.dtype(descr).itemsize
+        if shape is None:
+            if len(got) != 1 or got[0] * itemsize > max_bytes:
+                raise _fail(
+                    where, f"has {label} of shape {got}, expected at most {max_bytes} bytes"
+                )
+        elif got != shape:
+            raise _fail(where, f"has {label} of shape {got}, expected {shape}")
+        nbytes = math.prod(got) * itemsize
+        if info.file_size != start + hlen + nbytes:
+            raise _fail(where, f"has {label} whose size does not match its header")
+        data = fh.read(nbytes + 1)  # one more: reaching the end checks the CRC
+        if len(data) != nbytes:
+            raise _fail(where, f"has {label} that is truncated")
+    return np.frombuffer(data, dtype=descr).reshape(got)
+
+
+def _annotation_types(annotation: object) -> tuple[type, ...] | None:
+    """JSON types a dataclass field of this (string) annotation accepts (None: any scalar)."""
+    return {
+        "str": (str,),
+        "float": (int, float),
+        "int": (int,),
+        "bool": (bool,),
+        "int | None": (int, type(None)),
+        "float | None": (int, float, type(None)),
+        "str | None": (str, type(None)),
+    }.get(str(annotation))
+
+
+def _check_record(data: object, cls: type, what: str, where: str) -> dict[str, Any]:
+    """``data`` as the keyword arguments of dataclass ``cls``: a JSON object whose keys are
+    fields of ``cls`` and whose values have the fields' types (no bool for a number)."""
+    if not isinstance(data, dict):
+        raise _fail(where, f"has metadata {what} that is not an object")
+    known = {f.name: f for f in dataclasses.fields(cls) if f.init}
+    unknown = sorted(set(data) - set(known))
+    if unknown:
+        raise _fail(where, f"has unknown metadata field(s) {unknown} in {what}")
+    for name, value in data.items():
+        types = _annotation_types(known[name].type)
+        ok = isinstance(value, types) if types is not None else _scalar(value)
+        if isinstance(value, bool) and (types is None or bool not in types):
+            ok = False
+        if not ok:
+            raise _fail(where, f"has metadata {what}.{name} of the wrong type ({_short(value)})")
+    return data
+
+
+def _scalar(value: object) -> bool:
+    return value is None or isinstance(value, bool | int | float | str)
+
+
+def _short(value: object) -> str:
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def _finite_number(value: object) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _check_meta(meta: object, where: str) -> dict[str, Any]:
+    """Every metadata field checked for presence, type and range (one-line errors)."""
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+        raise _fail(where, "is not a modarb modules file")
+    version = meta.get("format_version")
+    if isinstance(version, bool) or version != FORMAT_VERSION:
+        raise _fail(
+            where, f"has format version {version!r}; this modarb reads version {FORMAT_VERSION}"
+        )
+    unknown = sorted(set(meta) - set(META_FIELDS))
+    if unknown:
+        raise _fail(where, f"has unknown metadata field(s) {unknown}")
+    missing = [k for k in META_REQUIRED if k not in meta]
+    if missing:
+        raise _fail(where, f"has no metadata field(s) {missing}")
+    if not isinstance(meta["modarb_version"], str) or len(meta["modarb_version"]) > 64:
+        raise _fail(where, "has metadata modarb_version that is not a short text")
+    checksum = meta["checksum"]
+    if not isinstance(checksum, str) or not re.fullmatch(r"[0-9a-f]{64}", checksum):
+        raise _fail(where, "has a malformed checksum")
+    if "hmac_sha256" in meta and (
+        not isinstance(meta["hmac_sha256"], str)
+        or not re.fullmatch(r"[0-9a-f]{64}", meta["hmac_sha256"])
+    ):
+        raise _fail(where, "has a malformed signature")
+    classes = meta["classes"]
+    if not isinstance(classes, list) or not 1 <= len(classes) <= MAX_CLASSES:
+        raise _fail(where, f"has metadata classes that are not a list of 1 to {MAX_CLASSES}")
+    for i, c in enumerate(classes):
+        _check_record(c, ModuleClass, f"classes[{i}]", where)
+    _check_record(meta["train"], TrainConfig, "train", where)
+    size = meta["size"]
+    if isinstance(size, bool) or not isinstance(size, int) or not 2 <= size <= MAX_SIZE:
+        raise _fail(where, f"has metadata size {_short(size)}, expected an integer 2 .. {MAX_SIZE}")
+    if meta["train"].get("size", 9) != size:
+        raise _fail(where, "has metadata size that differs from the training size")
+    names = [c.get("name") for c in classes]
+    seconds = meta.get("train_seconds", {})
+    if not isinstance(seconds, dict) or not all(
+        k in names and _finite_number(v) and v >= 0 for k, v in seconds.items()
+    ):
+        raise _fail(where, "has metadata train_seconds that are not seconds >= 0 per module class")
+    history = meta.get("history", [])
+    if (
+        not isinstance(history, list)
+        or len(history) > MAX_HISTORY
+        or not all(isinstance(h, dict) for h in history)
+    ):
+        raise _fail(
+            where, f"has metadata history that is not a list of at most {MAX_HISTORY} records"
+        )
+    learned = meta.get("learned_w", [])
+    if (
+        not isinstance(learned, list)
+        or not all(isinstance(n, str) and n in names for n in learned)
+        or len(set(learned)) != len(learned)
+    ):
+        raise _fail(where, "has metadata learned_w that does not name module classes once each")
+    return meta
+
+
+def _read_archive(source: BinaryIO, where: str, key: bytes | None) -> ModuleSet:
+    if source.read(4) != b"PK\x03\x04":
+        raise _fail(where, "is not an .npz archive (not a modules file)")
+    source.seek(0)
     try:
-        with np.load(p, allow_pickle=False) as npz:
-            files = set(npz.files)
-            if "meta" not in files:
-                raise ModulesFileError(f"{where} is not a modarb modules file (no metadata)")
-            raw = npz["meta"]
-            if raw.dtype != np.uint8 or raw.ndim != 1:
-                raise ModulesFileError(f"{where} has malformed metadata")
-            meta = json.loads(raw.tobytes().decode())
-            arrays = {k: npz[k] for k in files if k.startswith(("q/", "w/"))}
+        with zipfile.ZipFile(source) as zf:
+            infos = zf.infolist()
+            members = [i.filename for i in infos]
+            if len(members) > 2 * MAX_CLASSES + 1 or len(set(members)) != len(members):
+                raise _fail(where, "has too many or repeated members")
+            by_name = {i.filename: i for i in infos}
+            if "meta.npy" not in by_name:
+                raise _fail(where, "is not a modarb modules file (no metadata)")
+            raw = _read_npy(zf, by_name["meta.npy"], "|u1", None, MAX_META_BYTES, where)
+            try:
+                parsed = json.loads(raw.tobytes().decode("utf-8"))
+            except (UnicodeDecodeError, ValueError, RecursionError):
+                raise _fail(where, "has metadata that is not JSON (or nested too deeply)") from None
+            meta = _check_meta(parsed, where)
+            names = tuple(c["name"] for c in meta["classes"])
+            if len(set(names)) != len(names):
+                raise _fail(where, f"has repeated module class names {list(names)}")
+            rows = n_states(meta["size"])
+            wanted = {f"q/{n}.npy": (rows, N_ACTIONS) for n in names}
+            wanted.update({f"w/{n}.npy": (rows,) for n in meta.get("learned_w", [])})
+            unknown = sorted(set(members) - set(wanted) - {"meta.npy"})
+            if unknown:
+                raise _fail(where, f"has member(s) its metadata does not name: {unknown[:5]}")
+            missing = sorted(set(wanted) - set(members))
+            if missing:
+                raise _fail(where, f"lacks the member(s) its metadata names: {missing[:5]}")
+            total = sum(by_name[m].file_size for m in members)
+            if total > MAX_UNCOMPRESSED_BYTES:
+                raise _fail(
+                    where,
+                    f"holds {total:,} bytes uncompressed, more than {MAX_UNCOMPRESSED_BYTES:,}",
+                )
+            arrays = {
+                m.removesuffix(".npy"): _read_npy(zf, by_name[m], "<f8", shape, 0, where)
+                for m, shape in wanted.items()
+            }
     except ModulesFileError:
         raise
-    except (zipfile.BadZipFile, EOFError, OSError) as exc:
-        raise ModulesFileError(f"{where} is truncated or not an .npz archive ({exc})") from None
-    except ValueError as exc:
-        if "allow_pickle" in str(exc) or "pickle" in str(exc).lower():
-            raise ModulesFileError(
-                f"{where} contains a pickled object array; modarb never unpickles files"
-            ) from None
-        raise ModulesFileError(f"{where} is not a readable modules file ({exc})") from None
-    except (UnicodeDecodeError, json.JSONDecodeError):
-        raise ModulesFileError(f"{where} has metadata that is not JSON") from None
-    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
-        raise ModulesFileError(f"{where} is not a modarb modules file")
-    version = meta.get("format_version")
-    if version != FORMAT_VERSION:
-        raise ModulesFileError(
-            f"{where} has format version {version!r}; this modarb reads version {FORMAT_VERSION}"
+    except _ZIP_ERRORS as exc:
+        raise _fail(where, f"is truncated or damaged ({_first_line(exc)})") from None
+    return _assemble(meta, arrays, names, where, key)
+
+
+def _assemble(
+    meta: dict[str, Any],
+    arrays: dict[str, np.ndarray],
+    names: tuple[str, ...],
+    where: str,
+    key: bytes | None,
+) -> ModuleSet:
+    tables = {n: arrays[f"q/{n}"] for n in names}
+    learned_w = {n: arrays[f"w/{n}"] for n in meta.get("learned_w", [])}
+    if _checksum(meta, tables, names, learned_w) != meta["checksum"]:
+        raise _fail(
+            where,
+            "fails its checksum: it was damaged, or changed after it was written (the "
+            "checksum detects accidents; only a signed file detects a deliberate change)",
         )
-    try:
-        classes = tuple(ModuleClass.from_dict(d) for d in meta["classes"])
-        config = TrainConfig(**meta["train"])
-        tables = {c.name: arrays[f"q/{c.name}"] for c in classes}
-        learned_w = {n: arrays[f"w/{n}"] for n in meta.get("learned_w", [])}
-        history = tuple(meta.get("history", []))
-        if not all(isinstance(h, dict) for h in history):
-            raise TypeError("history must be a list of records")
-    except (KeyError, TypeError, ValueError) as exc:
-        raise ModulesFileError(f"{where} has inconsistent metadata ({exc})") from None
-    for name, t in (*tables.items(), *learned_w.items()):
-        if t.dtype != np.float64:
-            raise ModulesFileError(f"{where}: array {name!r} has dtype {t.dtype}, expected float64")
-    names = tuple(c.name for c in classes)
-    if _checksum(meta, tables, names, learned_w) != meta.get("checksum"):
-        raise ModulesFileError(
-            f"{where} fails its checksum: the tables or metadata were changed after it was written"
-        )
+    train_seconds = {k: float(v) for k, v in meta.get("train_seconds", {}).items()}
+    if key is not None:
+        sig = meta.get("hmac_sha256")
+        if sig is None:
+            raise _fail(where, "is not signed, and a key was given; refusing it")
+        if not hmac.compare_digest(sig, _signature(key, meta["checksum"], train_seconds)):
+            raise _fail(where, "is not signed with this key; refusing it")
     try:
         return ModuleSet(
-            classes=classes,
+            classes=tuple(ModuleClass.from_dict(d) for d in meta["classes"]),
             tables=tables,
-            config=config,
-            train_seconds=dict(meta.get("train_seconds", {})),
+            config=TrainConfig(**meta["train"]),
+            train_seconds=train_seconds,
             learned_w=learned_w,
-            history=history,
+            history=tuple(meta.get("history", [])),
         )
-    except ValueError as exc:
-        raise ModulesFileError(f"{where}: {exc}") from None
+    except (TypeError, ValueError) as exc:
+        raise _fail(where, f"has inconsistent metadata ({_first_line(exc)})") from None
+
+
+def load_modules(path: str | os.PathLike[str], key: bytes | None = None) -> ModuleSet:
+    """Read a modules file written by :meth:`ModuleSet.save` (never unpickles anything).
+
+    Only the members the metadata names are read, each after its header's dtype and shape
+    are checked, within :data:`MAX_UNCOMPRESSED_BYTES`; every metadata field is checked for
+    type and range. With ``key``, the file must carry a signature made with that key
+    (:meth:`ModuleSet.save` with ``key``). Anything else is a :class:`ModulesFileError`.
+    """
+    p = Path(path)
+    where = f"modules file {str(p)!r}"
+    if key is not None:
+        key = _check_key(key)
+    if not p.exists():
+        raise _fail(where, "does not exist")
+    if not p.is_file():
+        raise _fail(where, "is not a file")
+    try:
+        with open(p, "rb") as fh:
+            return _read_archive(fh, where, key)
+    except OSError as exc:
+        raise _fail(where, f"cannot be read ({exc.strerror or _first_line(exc)})") from None
+
+
+def modules_from_bytes(
+    data: bytes, where: str = "modules data", key: bytes | None = None
+) -> ModuleSet:
+    """The set whose modules file holds ``data`` (:meth:`ModuleSet.to_bytes`), read with
+    every check of :func:`load_modules`."""
+    if not isinstance(data, bytes | bytearray | memoryview):
+        raise ModulesFileError(f"{where} must be bytes, got {type(data).__name__}")
+    return _read_archive(io.BytesIO(bytes(data)), where, None if key is None else _check_key(key))
