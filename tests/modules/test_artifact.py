@@ -219,7 +219,7 @@ def test_metadata_nested_very_deep_is_a_one_line_error(modules5, tmp_path):
     text = json.dumps(_meta(arrays))[:-1] + ', "history": ' + "[" * 100_000 + "]" * 100_000 + "}"
     arrays["meta"] = np.frombuffer(text.encode(), dtype=np.uint8)
     np.savez(path, **arrays)
-    with pytest.raises(ModulesFileError, match="not JSON|history"):
+    with pytest.raises(ModulesFileError, match=r"not JSON|history"):
         load_modules(path)
 
 
@@ -263,7 +263,7 @@ def test_loading_from_bytes_is_the_same_as_from_a_file(small, tmp_path):
 
     back = modules_from_bytes(small.to_bytes())
     assert back.checksum == small.checksum and back.history == small.history
-    with pytest.raises(ModulesFileError, match="not an .npz"):
+    with pytest.raises(ModulesFileError, match=r"not an \.npz"):
         modules_from_bytes(b"junk")
 
 
