@@ -38,3 +38,14 @@ def test_ray_resumes_a_local_run_with_a_limit_in_flight(local_ray, tiny, modules
     run_sweep(dataclasses.replace(tiny, backend="ray", workers=1), modules9, out)
     assert load_trials(out).equals(ref)
     assert load_manifest(out)["attempts"][-1]["chunks_run"] == 3
+
+
+def test_ray_workers_get_learned_w_and_history(local_ray, tiny, modules9, tmp_path):
+    import numpy as np
+
+    w = {n: np.linspace(0.0, 50.0, modules9.tables[n].shape[0]) for n in modules9.names}
+    ms = modules9.evolve(learned_w=w, record={"kind": "w-learning", "episodes": 1})
+    cfg = dataclasses.replace(tiny, arbitrators=("w-learning",))
+    local = load_trials(run_sweep(cfg, ms, tmp_path / "local"))
+    out = run_sweep(dataclasses.replace(cfg, backend="ray"), ms, tmp_path / "ray")
+    assert load_trials(out).equals(local)

@@ -4,9 +4,11 @@ A chunk is a pure function of (modules, world, task) -> columns (:func:`execute_
 so every backend gives bit-for-bit the same numbers; only the order in which chunks finish
 differs, and the runner stores each chunk under its own name.
 
-Both backends receive the modules as data (:func:`modules_payload`: the classes, training
-options and Q tables), never as a path, so workers need no access to the modules file; a
-worker rebuilds the set and checks its checksum and modarb version against the driver's.
+Both backends receive the modules as data (:func:`modules_payload`: the bytes of the set's
+modules file, learned W and history included), never as a path, so workers need no access
+to the modules file; a worker reads the set from those bytes with every check of
+:func:`~modarb.modules.load_modules` and compares its checksum and modarb version with the
+driver's.
 
 A backend is a context manager with one method, ``run(tasks) -> iterator of ChunkResult``,
 yielding results as chunks finish. Leaving the context (also on Ctrl-C) stops its workers.
@@ -60,36 +62,31 @@ class ChunkResult:
 
 
 def modules_payload(modules: ModuleSet) -> dict[str, Any]:
-    """The module set as plain data (JSON-able metadata plus float64 tables) for workers."""
+    """The module set as plain data for workers: its modules file's bytes (tables, learned
+    W, history and metadata), its checksum and the driver's modarb version."""
     return {
-        "classes": [c.to_dict() for c in modules.classes],
-        "config": modules.config.to_dict(),
-        "tables": {n: np.asarray(modules.tables[n]) for n in modules.names},
+        "modules": modules.to_bytes(),
         "checksum": modules.checksum,
         "modarb_version": __version__,
     }
 
 
 def modules_from_payload(payload: dict[str, Any]) -> ModuleSet:
-    """Rebuild the set a :func:`modules_payload` describes, or raise ``RuntimeError`` if the
-    worker's modarb differs from the driver's or the rebuilt set has another checksum."""
-    from modarb.modules.classes import ModuleClass
-    from modarb.modules.training import TrainConfig
+    """The set a :func:`modules_payload` carries, or ``RuntimeError`` if the worker's modarb
+    differs from the driver's or the set read here has another checksum."""
+    from modarb.modules.artifact import modules_from_bytes
 
+    host = socket.gethostname()
     if payload["modarb_version"] != __version__:
         raise RuntimeError(
-            f"worker on {socket.gethostname()} has modarb {__version__}, the "
+            f"worker on {host} has modarb {__version__}, the "
             f"driver {payload['modarb_version']}; install the same version "
             f"on every node"
         )
-    ms = ModuleSet(
-        classes=tuple(ModuleClass.from_dict(d) for d in payload["classes"]),
-        tables=dict(payload["tables"]),
-        config=TrainConfig(**payload["config"]),
-    )
+    ms = modules_from_bytes(payload["modules"], where=f"modules sent to the worker on {host}")
     if ms.checksum != payload["checksum"]:
         raise RuntimeError(
-            f"modules rebuilt on {socket.gethostname()} have checksum "
+            f"modules read on {host} have checksum "
             f"{ms.checksum[:12]}, the driver's {payload['checksum'][:12]}"
         )
     return ms

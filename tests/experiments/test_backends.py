@@ -1,0 +1,39 @@
+"""Backends: workers get exactly the driver's modules, learned W and history included."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from modarb.experiments import load_trials, run_sweep
+from modarb.experiments.backends import modules_from_payload, modules_payload
+
+
+@pytest.fixture(scope="session")
+def modules9_wh(modules9):
+    """modules9 with (made-up) learned W and a history record, as after 'modarb wlearn'."""
+    w = {n: np.linspace(0.0, 50.0, modules9.tables[n].shape[0]) for n in modules9.names}
+    return modules9.evolve(learned_w=w, record={"kind": "w-learning", "episodes": 1})
+
+
+def test_the_payload_carries_learned_w_and_history(modules9_wh):
+    back = modules_from_payload(modules_payload(modules9_wh))
+    assert back.checksum == modules9_wh.checksum
+    assert back.history == modules9_wh.history
+    for n in modules9_wh.names:
+        np.testing.assert_array_equal(back.learned_w[n], modules9_wh.learned_w[n])
+        np.testing.assert_array_equal(back.tables[n], modules9_wh.tables[n])
+
+
+def test_a_payload_of_another_set_is_refused(modules9_wh, modules9):
+    payload = modules_payload(modules9_wh)
+    payload["checksum"] = modules9.checksum
+    with pytest.raises(RuntimeError, match="checksum"):
+        modules_from_payload(payload)
+
+
+def test_two_worker_processes_play_w_learned_modules_like_one(modules9_wh, tiny, tmp_path):
+    cfg = dataclasses.replace(tiny, arbitrators=("w-learning", "combination"))
+    one = load_trials(run_sweep(cfg, modules9_wh, tmp_path / "one"))
+    two = run_sweep(dataclasses.replace(cfg, workers=2), modules9_wh, tmp_path / "two")
+    assert load_trials(two).equals(one)
