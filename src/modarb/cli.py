@@ -26,6 +26,13 @@ def _fail(message: str) -> None:
     raise typer.Exit(code=2)
 
 
+def _interrupted_code(exc: KeyboardInterrupt) -> int:
+    """Exit code of an interrupted sweep: 130 for Ctrl-C, 143 for SIGTERM (128 + signal)."""
+    from modarb.experiments import SweepTerminated
+
+    return 143 if isinstance(exc, SweepTerminated) else 130
+
+
 def _version(value: bool) -> None:
     if value:
         typer.echo(f"modarb {__version__}")
@@ -392,13 +399,13 @@ def reproduce(
         )
     except ValueError as exc:
         _fail(str(exc))
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
         typer.echo(
             f"interrupted: finished chunks are stored in {out / 'run'}; run the same "
             f"command again to resume",
             err=True,
         )
-        raise typer.Exit(code=130) from None
+        raise typer.Exit(code=_interrupted_code(exc)) from None
     typer.echo(f"modules: {result.modules_path}{' (reused)' if result.modules_reused else ''}")
     typer.echo(f"run:     {result.run_dir}")
     typer.echo(f"summary: {result.summary}")
@@ -822,14 +829,14 @@ def sweep(
     except ValueError as exc:
         display.close()
         _fail(str(exc))
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
         display.close()
         p = display.last
         done = f"{p.chunks_done} of {p.chunks_total} chunks are" if p else "finished chunks are"
         typer.echo(
             f"interrupted: {done} stored in {out}; run the same command again to resume", err=True
         )
-        raise typer.Exit(code=130) from None
+        raise typer.Exit(code=_interrupted_code(exc)) from None
     display.close()
     typer.echo(
         f"{run_dir}: {cfg.n_trials} trials ({len(cfg.arbitrators)} arbitrators x "

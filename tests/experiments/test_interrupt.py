@@ -138,3 +138,93 @@ def test_ctrl_c_on_the_cli_stops_cleanly_and_the_same_command_resumes(
     )
     assert done.returncode == 0, done.stderr
     assert load_trials(out).equals(reference)
+
+
+# --- SIGTERM and a killed driver: no process of the sweep is left -----------------------
+
+
+def _session_pids(sid):
+    """Processes (not zombies) whose session is ``sid``, from /proc."""
+    pids = []
+    for stat in os.listdir("/proc"):
+        if not stat.isdigit():
+            continue
+        try:
+            with open(f"/proc/{stat}/stat") as fh:
+                fields = fh.read().rsplit(")", 1)[1].split()
+        except OSError:
+            continue  # gone meanwhile
+        if fields[0] != "Z" and int(fields[3]) == sid:
+            pids.append(int(stat))
+    return pids
+
+
+def _wait_until_no_process_of(sid, timeout=60.0):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and _session_pids(sid):
+        time.sleep(0.1)
+    return _session_pids(sid)
+
+
+def _cli_sweep_in_own_session(modules_file, out):
+    args = [
+        "sweep",
+        "--modules",
+        str(modules_file),
+        "--out",
+        str(out),
+        "--workers",
+        "2",
+        *("--maps", "6", "--p-obstacle", "0:0.5:0.1", "--p-chase", "0.5,0.75,1"),
+        *("--max-steps", "300", "--chunk-trials", "12", "--seed", "11"),
+    ]
+    return subprocess.Popen(
+        [sys.executable, "-c", CHILD_CLI, *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+
+
+def _wait_for_workers(sid, timeout=60.0):
+    """Wait until the driver has started its worker processes (more than itself and the
+    resource tracker in its session)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if len(_session_pids(sid)) >= 4:
+            return
+        time.sleep(0.05)
+    pytest.fail("the sweep started no worker processes in time")
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="needs /proc to list processes")
+def test_sigterm_stops_the_workers_says_what_is_stored_and_marks_the_attempt(
+    modules_file, tmp_path
+):
+    out = tmp_path / "terminated"
+    proc = _cli_sweep_in_own_session(modules_file, out)
+    _wait_for_chunks(proc, out, 1)
+    _wait_for_workers(proc.pid)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143, err
+    assert "Traceback" not in err
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("interrupted: ") and " chunks are stored in " in last
+    m = json.loads((out / "manifest.json").read_text())
+    assert m["status"] == "incomplete" and m["attempts"][-1]["status"] == "interrupted"
+    assert _wait_until_no_process_of(proc.pid) == []
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="needs /proc to list processes")
+def test_workers_exit_when_their_driver_is_killed(modules_file, tmp_path):
+    out = tmp_path / "killed"
+    proc = _cli_sweep_in_own_session(modules_file, out)
+    _wait_for_chunks(proc, out, 1)
+    _wait_for_workers(proc.pid)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=30)
+    proc.stdout.close()
+    proc.stderr.close()
+    assert _wait_until_no_process_of(proc.pid) == []

@@ -8,7 +8,7 @@ and :func:`load_manifest` read a run back. See ``docs/sweeps.md``.
 """
 
 from modarb.experiments.config import IDENTITY_FIELDS, SweepConfig, parse_grid, to_toml
-from modarb.experiments.runner import SweepProgress, plan_chunks, run_sweep
+from modarb.experiments.runner import SweepProgress, SweepTerminated, plan_chunks, run_sweep
 from modarb.experiments.seeds import SEED_RULE, trial_seed, trial_seeds
 from modarb.experiments.storage import TRIAL_SCHEMA, load_manifest, load_trials
 
@@ -18,6 +18,7 @@ __all__ = [
     "TRIAL_SCHEMA",
     "SweepConfig",
     "SweepProgress",
+    "SweepTerminated",
     "load_manifest",
     "load_trials",
     "parse_grid",

@@ -11,15 +11,19 @@ to the modules file; a worker reads the set from those bytes with every check of
 driver's.
 
 A backend is a context manager with one method, ``run(tasks) -> iterator of ChunkResult``,
-yielding results as chunks finish. Leaving the context (also on Ctrl-C) stops its workers.
+yielding results as chunks finish. Leaving the context (also on Ctrl-C or SIGTERM) stops its
+workers, and a local worker whose driver dies (even by SIGKILL) exits by itself.
 """
 
 from __future__ import annotations
 
+import ctypes
 import multiprocessing
 import os
 import signal
 import socket
+import sys
+import threading
 import time
 from collections.abc import Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -127,10 +131,38 @@ def numba_threads_per_worker(workers: int) -> int:
 _WORKER: dict[str, Any] = {}
 
 
-def _init_local_worker(payload: dict[str, Any], world: WorldConfig, threads: int) -> None:
+PARENT_POLL_SECONDS = 0.5
+"""How often a local worker checks that its driver is still alive."""
+
+
+def _exit_with_parent(parent: int) -> None:
+    """Make this worker exit once process ``parent`` (its driver) is gone.
+
+    On Linux the kernel sends SIGTERM at the driver's death (``PR_SET_PDEATHSIG``), which
+    also stops a worker inside compiled code; everywhere a daemon thread sees the worker
+    re-parented and exits the process.
+    """
+    if sys.platform.startswith("linux"):
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, int(signal.SIGTERM), 0, 0, 0)  # 1 = PR_SET_PDEATHSIG
+    if os.getppid() != parent:  # the driver died before this worker got here
+        os._exit(1)
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(PARENT_POLL_SECONDS)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="modarb-driver-watch", daemon=True).start()
+
+
+def _init_local_worker(
+    payload: dict[str, Any], world: WorldConfig, threads: int, parent: int
+) -> None:
     # Ctrl-C reaches the whole process group; only the driver handles it (and then
     # terminates the workers), so a worker never prints a KeyboardInterrupt traceback.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _exit_with_parent(parent)
     import numba
 
     numba.set_num_threads(threads)
@@ -164,6 +196,7 @@ class LocalBackend:
                     modules_payload(self.modules),
                     self.world,
                     numba_threads_per_worker(self.workers),
+                    os.getpid(),
                 ),
             )
         return self

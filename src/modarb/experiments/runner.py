@@ -19,10 +19,12 @@ import hashlib
 import json
 import os
 import platform
+import signal
 import sys
+import threading
 import time
-from collections.abc import Callable
-from contextlib import ExitStack, suppress
+from collections.abc import Callable, Iterator
+from contextlib import ExitStack, contextmanager, suppress
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -43,6 +45,33 @@ try:  # advisory lock on the run folder, where the platform has one
     import fcntl
 except ImportError:  # pragma: no cover - not on POSIX
     fcntl = None  # type: ignore[assignment]
+
+
+class SweepTerminated(KeyboardInterrupt):
+    """SIGTERM reached the driver during :func:`run_sweep`: handled as Ctrl-C (workers
+    stopped, the attempt marked interrupted), then raised to the caller."""
+
+
+@contextmanager
+def _sigterm_as_interrupt() -> Iterator[None]:
+    """While a sweep runs in the main thread and SIGTERM has its default action, turn
+    SIGTERM into :class:`SweepTerminated` (a second SIGTERM then kills at once)."""
+    if (
+        threading.current_thread() is not threading.main_thread()
+        or signal.getsignal(signal.SIGTERM) is not signal.SIG_DFL
+    ):
+        yield
+        return
+
+    def handler(signum: int, frame: object) -> None:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        raise SweepTerminated(f"signal {signum}")
+
+    signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 @dataclass(frozen=True)
@@ -322,6 +351,8 @@ def run_sweep(
     are stored, ``trials.parquet`` is written and the manifest marked complete.
     ``modules_path`` is recorded in the manifest (the set itself is what runs).
     ``progress`` receives a :class:`SweepProgress` at the start and after each chunk.
+    Ctrl-C (``KeyboardInterrupt``) or SIGTERM (:class:`SweepTerminated`, when called from
+    the main thread) stops the workers, marks the attempt interrupted and is re-raised.
     """
     from modarb.engine import plan
 
@@ -344,6 +375,7 @@ def run_sweep(
     by_name = {s.name: s for s in specs}
 
     with ExitStack() as stack:
+        stack.enter_context(_sigterm_as_interrupt())
         created, lock = _make_out_dir(out)
         stack.callback(lock.close)
         storage.remove_temporaries(out)
