@@ -255,6 +255,10 @@ def bench(
         ms = load_modules(modules) if modules is not None else train_modules()
         if repeats < 1 or maps < 1:
             raise ValueError("--repeats and --maps must be >= 1")
+        from modarb.experiments.config import MAX_TRIALS
+
+        if 121 * maps > MAX_TRIALS:
+            raise ValueError(f"--maps must be at most {MAX_TRIALS // 121:,} (121 settings each)")
     except ValueError as exc:
         _fail(str(exc))
 
@@ -424,6 +428,8 @@ def plot(
     from modarb.analysis.report import write_report
     from modarb.analysis.summary import write_summary
 
+    if (run / "manifest.json").is_file():
+        _probe_folder(run)  # a read-only run folder: one line, before anything is drawn
     try:
         summary = write_summary(run)
         figures = draw_all(run)
@@ -1146,8 +1152,10 @@ def refine_study(
                 _fail(f"--arbitrators: {exc}")
             if get_arbitrator(a).weight_kind == "learned_w":
                 _fail(f"--arbitrators: {a!r} cannot be refined (refinement would drop its W)")
-    if maps < 1:
-        _fail(f"--maps must be an integer >= 1, got {maps}")
+    from modarb.experiments.config import MAX_TRIALS
+
+    if not 1 <= maps <= MAX_TRIALS // 121:
+        _fail(f"--maps must be an integer >= 1 and <= {MAX_TRIALS // 121:,}, got {maps}")
     ms = _load_modules_or_fail(modules) if modules is not None else None
     _check_out_folder(out)
     if ms is None:
@@ -1168,6 +1176,25 @@ def refine_study(
     typer.echo(f"wrote {report}")
 
 
+EXIT_IO_ERROR = 74
+"""Exit code when the file system fails a read or write (disk full, read-only, I/O error);
+74 is EX_IOERR of sysexits.h. Files are written atomically, so none is left half-written."""
+
+
 def main() -> None:
-    """Entry point of the ``modarb`` console script."""
-    app()
+    """Entry point of the ``modarb`` console script: bad input exits 2, an interrupted sweep
+    130 (Ctrl-C) or 143 (SIGTERM), a file-system failure :data:`EXIT_IO_ERROR`, each with a
+    one-line message."""
+    try:
+        app()
+    except OSError as exc:
+        where = f" {exc.filename!s}" if exc.filename else ""
+        typer.echo(
+            f"error: cannot read or write{where}: {exc.strerror or exc} (no file was left "
+            f"half-written; fix that and run the same command again)",
+            err=True,
+        )
+        raise SystemExit(EXIT_IO_ERROR) from None
+    except MemoryError:
+        typer.echo("error: not enough memory for these sizes; choose smaller ones", err=True)
+        raise SystemExit(2) from None

@@ -43,6 +43,7 @@ from modarb.domain.layout import Map, draw_map
 from modarb.domain.rng import check_seed
 from modarb.exact import mdp
 from modarb.exact.flat import QLearningConfig, fraction_closed, q_learning, steps_to_reach
+from modarb.experiments.config import MAX_TRIALS
 from modarb.modules.artifact import ModuleSet
 
 Progress = Callable[[str], None]
@@ -94,6 +95,11 @@ class OptimalGapConfig:
     def __post_init__(self) -> None:
         for name, low in (("size", 3), ("maps", 1), ("rollouts", 1), ("max_steps", 1)):
             object.__setattr__(self, name, check_int(getattr(self, name), name, low))
+        if self.maps * self.rollouts > MAX_TRIALS:
+            raise ValueError(
+                f"maps x rollouts = {self.maps * self.rollouts:,} trials per arbitrator, more "
+                f"than {MAX_TRIALS:,}; use fewer maps or rollouts"
+            )
         for name in ("min_prizes", "max_prizes"):
             object.__setattr__(self, name, check_int(getattr(self, name), name, 1))
         for name in ("flat_maps",):

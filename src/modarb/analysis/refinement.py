@@ -32,6 +32,7 @@ from modarb.arbitration import ARBITRATORS
 from modarb.domain.config import WorldConfig, check_int, check_probability
 from modarb.engine import run_trials
 from modarb.engine.intask import InTaskConfig, check_refinable, refine
+from modarb.experiments.config import MAX_TRIALS
 from modarb.experiments.seeds import trial_seeds
 from modarb.modules.artifact import ModuleSet
 
@@ -94,7 +95,7 @@ def study(
     config = config or InTaskConfig()
     po_grid = _check_grid(p_obstacle, "p_obstacle")
     pc_grid = _check_grid(p_chase, "p_chase")
-    maps = check_int(maps, "maps", 1)
+    maps = check_int(maps, "maps", 1, MAX_TRIALS // (len(po_grid) * len(pc_grid)))
     world = WorldConfig(size=modules.size, p_obstacle=max(po_grid))
     seeds3 = trial_seeds(seed, len(po_grid), len(pc_grid), maps)
     seeds = seeds3.ravel()

@@ -30,6 +30,10 @@ BACKENDS = ("local", "ray")
 """Where chunks run: ``local`` processes on this machine, or a ``ray`` cluster."""
 MAX_GRID_VALUES = 10_000
 """Most values one grid may have (a guard against a mistyped STEP)."""
+MAX_TRIALS = 10_000_000
+"""Most trials of one sweep (arbitrators x settings x maps; the thesis's is 108,900). Its seeds
+and its final table are held in memory (about 100 bytes a trial), so a larger sweep is
+refused before anything is allocated; split it into several sweeps instead."""
 GRID_DECIMALS = 10
 """Values of a START:STOP:STEP grid are rounded to this many decimals (0.15, not
 0.15000000000000002), so the same text always gives the same floats."""
@@ -187,7 +191,7 @@ class SweepConfig:
     selection, voting)."""
     maps: int = 300
     """Random maps per (p_obstacle, p_chase) setting; each arbitrator plays each once
-    (thesis: 300)."""
+    (thesis: 300). A sweep holds at most 10,000,000 trials."""
     p_obstacle: tuple[float, ...] = parse_grid(THESIS_P_OBSTACLE, "p_obstacle")
     """Grid of obstacle probabilities per free cell (thesis: 0:0.5:0.05, 11 values)."""
     p_chase: tuple[float, ...] = parse_grid(THESIS_P_CHASE, "p_chase")
@@ -215,9 +219,15 @@ class SweepConfig:
     def __post_init__(self) -> None:
         set_ = object.__setattr__
         set_(self, "arbitrators", _arbitrators_field(self.arbitrators))
-        set_(self, "maps", check_int(self.maps, "maps", 1))
+        set_(self, "maps", check_int(self.maps, "maps", 1, MAX_TRIALS))
         set_(self, "p_obstacle", _grid_field(self.p_obstacle, "p_obstacle"))
         set_(self, "p_chase", _grid_field(self.p_chase, "p_chase"))
+        if self.n_trials > MAX_TRIALS:
+            raise ValueError(
+                f"maps: {len(self.arbitrators)} arbitrators x {self.n_settings} settings x "
+                f"{self.maps} maps = {self.n_trials:,} trials, more than {MAX_TRIALS:,} in one "
+                f"sweep; use fewer maps or settings, or split the sweep"
+            )
         world = WorldConfig(
             size=self.size,
             p_prize=self.p_prize,

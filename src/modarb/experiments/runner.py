@@ -463,11 +463,13 @@ def run_sweep(
             storage.write_table_atomic(out / storage.TRIALS, table)
         except KeyboardInterrupt:
             attempt["status"], attempt["finished"] = "interrupted", _now()
-            save("incomplete")
+            with suppress(OSError):  # a full disk must not hide the interruption
+                save("incomplete")
             raise
         except BaseException:
             attempt["status"], attempt["finished"] = "failed", _now()
-            save("incomplete")
+            with suppress(OSError):  # e.g. the disk is full: the first error is the one to see
+                save("incomplete")
             raise
         attempt["status"], attempt["finished"] = "complete", _now()
         save("complete")
