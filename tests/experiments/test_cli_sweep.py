@@ -139,3 +139,19 @@ def test_bad_config_file(modules_file, tmp_path):
     result = sweep("--modules", modules_file, "--out", tmp_path / "run", "--config", conf)
     assert result.exit_code == 2
     assert "c.toml" in result.stderr and "maps must be an integer" in result.stderr
+
+
+def test_the_same_command_rebuilds_a_damaged_table_and_plot_names_the_damage(
+    modules_file, tmp_path
+):
+    out = tmp_path / "run"
+    assert sweep("--modules", modules_file, "--out", out, *TINY).exit_code == 0
+    good = load_trials(out)
+    (out / "trials.parquet").write_bytes(b"PAR1 damaged")
+    shown = runner.invoke(app, ["plot", str(out)])
+    assert shown.exit_code == 2
+    assert "damaged or missing; run the same sweep command again" in shown.stderr
+    again = sweep("--modules", modules_file, "--out", out, *TINY)
+    assert again.exit_code == 0, again.output
+    assert again.exception is None
+    assert load_trials(out).equals(good)

@@ -298,3 +298,78 @@ def test_a_dense_prize_world_with_few_obstacles_runs(modules9, tmp_path):
     )
     t = load_trials(run_sweep(config, modules9, tmp_path / "run"))
     assert t.num_rows == 4 and min(t["n_prizes"].to_pylist()) > 40
+
+
+# --- damage that still parses, a damaged table, a lost manifest --------------------------
+
+
+def _rewrite_chunk(path, change):
+    """Rewrite a chunk as valid Parquet with its metadata (and so its stored digest) kept
+    but its rows changed by ``change(dict of columns)``: as a flipped byte would."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(path)
+    cols = {n: table.column(n).to_numpy(zero_copy_only=False).copy() for n in table.schema.names}
+    change(cols)
+    cols["arbitrator"] = pa.array(list(cols["arbitrator"]), type=pa.string())
+    pq.write_table(pa.table(cols, schema=table.schema), path)
+
+
+def test_a_chunk_whose_rows_were_changed_is_rerun_not_reused(run, modules9, tiny):
+    out, before = run
+    victim = out / "chunks" / "voting-001.parquet"
+    _rewrite_chunk(victim, lambda c: c["steps"].__setitem__(0, c["steps"][0] + 1))
+    (out / "chunks" / "selection-002.parquet").unlink()
+    (out / "trials.parquet").unlink()
+    run_sweep(tiny, modules9, out)
+    assert load_trials(out).equals(before)
+    assert load_manifest(out)["attempts"][-1]["chunks_run"] == 2
+
+
+def test_every_chunk_entry_of_the_manifest_records_its_digest(run):
+    out, _ = run
+    from modarb.experiments.storage import content_digest, read_chunk
+
+    for c in load_manifest(out)["chunks"]:
+        rows = read_chunk(out / "chunks" / f"{c['name']}.parquet")
+        assert c["content_sha256"] == content_digest(rows)
+
+
+@pytest.mark.parametrize("damage", ["garbage", "flip", "missing"])
+def test_a_damaged_table_of_a_complete_run_is_rebuilt_from_its_chunks(run, modules9, tiny, damage):
+    out, before = run
+    path = out / "trials.parquet"
+    data = bytearray(path.read_bytes())
+    if damage == "garbage":
+        path.write_bytes(b"not parquet at all")
+    elif damage == "flip":
+        data[len(data) // 3] ^= 0x01
+        path.write_bytes(bytes(data))
+    else:
+        path.unlink()
+    with pytest.raises(ValueError, match="damaged or missing; run the same sweep command again"):
+        load_trials(out)
+    run_sweep(tiny, modules9, out)
+    assert load_trials(out).equals(before)
+    m = load_manifest(out)
+    assert m["status"] == "complete" and m["attempts"][-1]["chunks_run"] == 0
+
+
+def test_a_run_whose_manifest_was_deleted_is_recovered_from_its_chunks(run, modules9, tiny):
+    out, before = run
+    (out / "manifest.json").unlink()
+    (out / "trials.parquet").unlink()
+    run_sweep(tiny, modules9, out)
+    assert load_trials(out).equals(before)
+    attempt = load_manifest(out)["attempts"][-1]
+    assert (attempt["chunks_found"], attempt["chunks_run"]) == (9, 0)
+
+
+def test_chunks_of_another_sweep_without_a_manifest_are_refused_and_kept(run, modules9, tiny):
+    out, _ = run
+    (out / "manifest.json").unlink()
+    stored = sorted(p.name for p in (out / "chunks").iterdir())
+    with pytest.raises(ValueError, match="not a sweep run folder of this sweep"):
+        run_sweep(dataclasses.replace(tiny, seed=8), modules9, out)
+    assert sorted(p.name for p in (out / "chunks").iterdir()) == stored

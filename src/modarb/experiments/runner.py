@@ -220,8 +220,11 @@ def _check_out_dir(out: Path, identity: dict[str, Any]) -> dict[str, Any] | None
                 )
             return manifest
         if any(not _leftover(p) for p in out.iterdir()):
+            if _recoverable(out, _identity_hash(identity)):
+                return None  # manifest lost: this sweep's stored chunks are reused
             raise ValueError(
-                f"out: {str(out)!r} is not empty and is not a sweep run folder; choose a new folder"
+                f"out: {str(out)!r} is not empty and is not a sweep run folder of this sweep "
+                f"(no {storage.MANIFEST}, and not only chunks of this sweep); choose a new folder"
             )
         if not os.access(out, os.W_OK | os.X_OK):
             raise ValueError(f"out: cannot write in {str(out)!r} (permission denied)")
@@ -242,6 +245,34 @@ def _leftover(p: Path) -> bool:
     if p.name == storage.LOCK or (p.name.startswith(".") and p.name.endswith(".tmp")):
         return True
     return p.name == storage.CHUNKS and p.is_dir() and not any(p.iterdir())
+
+
+def _recoverable(out: Path, ident_hash: str) -> bool:
+    """Whether a folder without a manifest holds what this sweep leaves (chunks, config,
+    table) and every readable chunk in it is one of this sweep's (by identity)."""
+    allowed = {storage.CHUNKS, storage.CONFIG_TOML, storage.TRIALS}
+    if not all(_leftover(p) or p.name in allowed for p in out.iterdir()):
+        return False
+    chunks = out / storage.CHUNKS
+    if not chunks.is_dir():
+        return False
+    for p in chunks.iterdir():
+        if p.name.startswith(".") and p.name.endswith(".tmp"):
+            continue
+        if p.suffix != ".parquet" or not p.is_file():
+            return False
+        found = storage.read_chunk_meta(p)
+        if found is not None and found[0].get("identity") != ident_hash:
+            return False
+    return True
+
+
+def _trials_intact(out: Path, manifest: dict[str, Any]) -> bool:
+    """Whether ``trials.parquet`` is the very file the manifest recorded."""
+    try:
+        return storage.sha256_file(out / storage.TRIALS) == manifest.get("trials_sha256")
+    except OSError:
+        return False
 
 
 def _make_out_dir(out: Path) -> tuple[bool, Any]:
@@ -271,22 +302,23 @@ def _remove_if_unused(out: Path) -> None:
 def _stored_chunks(
     out: Path, specs: list[ChunkSpec], maps: int, ident_hash: str
 ) -> dict[str, dict[str, Any]]:
-    """Metadata of the chunks already stored for this sweep; unusable files are removed."""
+    """Metadata of the chunks already stored for this sweep; unusable files (unreadable, or
+    rows that differ from the digest stored with them) are removed, so they run again."""
     done = {}
     for spec in specs:
         path = out / storage.CHUNKS / f"{spec.name}.parquet"
         if not path.exists():
             continue
-        found = storage.read_chunk_meta(path)
+        found = storage.read_verified_chunk(path)
         if (
             found is not None
             and found[0].get("name") == spec.name
             and found[0].get("identity") == ident_hash
-            and found[1] == (spec.stop - spec.start) * maps
+            and found[1].num_rows == (spec.stop - spec.start) * maps
         ):
             done[spec.name] = found[0]
         else:
-            path.unlink()
+            path.unlink()  # unreadable, damaged, or another sweep's: rerun it
     return done
 
 
@@ -301,6 +333,7 @@ def _chunk_entry(spec: ChunkSpec, maps: int, meta: dict[str, Any] | None) -> dic
     }
     if meta is not None:
         entry.update({k: meta[k] for k in ("seconds", "host", "pid", "finished")})
+        entry["content_sha256"] = meta.get("content_sha256")
     return entry
 
 
@@ -385,7 +418,7 @@ def run_sweep(
             not missing
             and previous is not None
             and previous.get("status") == "complete"
-            and (out / storage.TRIALS).exists()
+            and _trials_intact(out, previous)
         ):
             _report(
                 progress,
@@ -461,6 +494,7 @@ def run_sweep(
                     _report(progress, chunks, config.n_trials, trials_run, len(stored), t_start)
             table = _assemble(out, config, specs, seeds)
             storage.write_table_atomic(out / storage.TRIALS, table)
+            manifest["trials_sha256"] = storage.sha256_file(out / storage.TRIALS)
         except KeyboardInterrupt:
             attempt["status"], attempt["finished"] = "interrupted", _now()
             with suppress(OSError):  # a full disk must not hide the interruption

@@ -11,17 +11,21 @@
 
 Every file is written to a temporary name in the same folder, flushed to disk and renamed
 (``os.replace``), so a file either exists whole or not at all, whatever interrupts the
-sweep. Rows of ``trials.parquet`` are ordered by arbitrator (config order), p_obstacle
-index, p_chase index and map index.
+sweep. Each chunk carries the SHA-256 of its rows (:func:`content_digest`) and the manifest
+the SHA-256 of ``trials.parquet``, so damage that still parses is found too. Rows of
+``trials.parquet`` are ordered by arbitrator (config order), p_obstacle index, p_chase index
+and map index.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
@@ -78,10 +82,50 @@ def remove_temporaries(folder: Path) -> None:
                 p.unlink(missing_ok=True)
 
 
+def content_digest(table: pa.Table) -> str:
+    """SHA-256 of a table's rows, column by column in :data:`TRIAL_SCHEMA` order (its
+    metadata and Parquet layout play no part)."""
+    h = hashlib.sha256()
+    for f in TRIAL_SCHEMA:
+        col = table.column(f.name)
+        h.update(f.name.encode() + b"\0")
+        if pa.types.is_string(f.type):
+            h.update("\0".join(map(str, col.to_pylist())).encode())
+        else:
+            h.update(np.ascontiguousarray(col.to_numpy()).tobytes())
+    return h.hexdigest()
+
+
 def chunk_table(columns: dict[str, Any], meta: dict[str, Any]) -> pa.Table:
-    """A chunk's rows in :data:`TRIAL_SCHEMA`, with ``meta`` (JSON) in the schema metadata."""
-    schema = TRIAL_SCHEMA.with_metadata({CHUNK_META_KEY: json.dumps(meta).encode()})
-    return pa.table({f.name: columns[f.name] for f in TRIAL_SCHEMA}, schema=schema)
+    """A chunk's rows in :data:`TRIAL_SCHEMA`, with ``meta`` (JSON) in the schema metadata;
+    ``meta["content_sha256"]`` is set to the rows' :func:`content_digest`."""
+    table = pa.table({f.name: columns[f.name] for f in TRIAL_SCHEMA}, schema=TRIAL_SCHEMA)
+    meta["content_sha256"] = content_digest(table)
+    return table.replace_schema_metadata({CHUNK_META_KEY: json.dumps(meta).encode()})
+
+
+def read_verified_chunk(path: Path) -> tuple[dict[str, Any], pa.Table] | None:
+    """A chunk's metadata and rows, or None if it is unreadable, not a chunk, or its rows
+    differ from the digest stored with them (a damaged chunk that still parses)."""
+    found = read_chunk_meta(path)
+    if found is None:
+        return None
+    try:
+        table = read_chunk(path)
+    except (OSError, ValueError, pa.ArrowException):
+        return None
+    if table.schema != TRIAL_SCHEMA or found[0].get("content_sha256") != content_digest(table):
+        return None
+    return found[0], table
+
+
+def sha256_file(path: Path) -> str:
+    """SHA-256 of a file's bytes."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
 
 
 def read_chunk_meta(path: Path) -> tuple[dict[str, Any], int] | None:
@@ -148,7 +192,17 @@ def load_trials(run_dir: str | os.PathLike[str]) -> pa.Table:
             f"run {str(run_dir)!r} is incomplete ({done} of {len(chunks)} "
             f"chunks); run the same sweep command again to finish it"
         )
-    table = pq.read_table(run_dir / TRIALS)
+    path = run_dir / TRIALS
+    damaged = (
+        f"{str(path)!r} is damaged or missing; run the same sweep command again to rebuild "
+        f"it from the stored chunks"
+    )
+    try:
+        if "trials_sha256" in manifest and sha256_file(path) != manifest["trials_sha256"]:
+            raise ValueError(damaged)
+        table = pq.read_table(path)
+    except (OSError, pa.ArrowException):
+        raise ValueError(damaged) from None
     if table.schema.remove_metadata() != TRIAL_SCHEMA:
-        raise ValueError(f"{str(run_dir / TRIALS)!r} does not have the trial columns")
+        raise ValueError(f"{str(path)!r} does not have the trial columns")
     return table
