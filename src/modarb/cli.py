@@ -26,6 +26,13 @@ def _fail(message: str) -> None:
     raise typer.Exit(code=2)
 
 
+def _interrupted_code(exc: KeyboardInterrupt) -> int:
+    """Exit code of an interrupted sweep: 130 for Ctrl-C, 143 for SIGTERM (128 + signal)."""
+    from modarb.experiments import SweepTerminated
+
+    return 143 if isinstance(exc, SweepTerminated) else 130
+
+
 def _version(value: bool) -> None:
     if value:
         typer.echo(f"modarb {__version__}")
@@ -361,6 +368,10 @@ def bench(
         ms = load_modules(modules) if modules is not None else train_modules()
         if repeats < 1 or maps < 1:
             raise ValueError("--repeats and --maps must be >= 1")
+        from modarb.experiments.config import MAX_TRIALS
+
+        if 121 * maps > MAX_TRIALS:
+            raise ValueError(f"--maps must be at most {MAX_TRIALS // 121:,} (121 settings each)")
     except ValueError as exc:
         _fail(str(exc))
 
@@ -506,13 +517,13 @@ def reproduce(
         )
     except ValueError as exc:
         _fail(str(exc))
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
         typer.echo(
             f"interrupted: finished chunks are stored in {out / 'run'}; run the same "
             f"command again to resume",
             err=True,
         )
-        raise typer.Exit(code=130) from None
+        raise typer.Exit(code=_interrupted_code(exc)) from None
     typer.echo(f"modules: {result.modules_path}{' (reused)' if result.modules_reused else ''}")
     typer.echo(f"run:     {result.run_dir}")
     typer.echo(f"summary: {result.summary}")
@@ -531,6 +542,8 @@ def plot(
     from modarb.analysis.report import write_report
     from modarb.analysis.summary import write_summary
 
+    if (run / "manifest.json").is_file():
+        _probe_folder(run)  # a read-only run folder: one line, before anything is drawn
     try:
         summary = write_summary(run)
         figures = draw_all(run)
@@ -949,14 +962,14 @@ def sweep(
     except ValueError as exc:
         display.close()
         _fail(str(exc))
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
         display.close()
         p = display.last
         done = f"{p.chunks_done} of {p.chunks_total} chunks are" if p else "finished chunks are"
         typer.echo(
             f"interrupted: {done} stored in {out}; run the same command again to resume", err=True
         )
-        raise typer.Exit(code=130) from None
+        raise typer.Exit(code=_interrupted_code(exc)) from None
     display.close()
     typer.echo(
         f"{run_dir}: {cfg.n_trials} trials ({len(cfg.arbitrators)} arbitrators x "
@@ -1266,8 +1279,10 @@ def refine_study(
                 _fail(f"--arbitrators: {exc}")
             if get_arbitrator(a).weight_kind == "learned_w":
                 _fail(f"--arbitrators: {a!r} cannot be refined (refinement would drop its W)")
-    if maps < 1:
-        _fail(f"--maps must be an integer >= 1, got {maps}")
+    from modarb.experiments.config import MAX_TRIALS
+
+    if not 1 <= maps <= MAX_TRIALS // 121:
+        _fail(f"--maps must be an integer >= 1 and <= {MAX_TRIALS // 121:,}, got {maps}")
     ms = _load_modules_or_fail(modules) if modules is not None else None
     _check_out_folder(out)
     if ms is None:
@@ -1288,6 +1303,25 @@ def refine_study(
     typer.echo(f"wrote {report}")
 
 
+EXIT_IO_ERROR = 74
+"""Exit code when the file system fails a read or write (disk full, read-only, I/O error);
+74 is EX_IOERR of sysexits.h. Files are written atomically, so none is left half-written."""
+
+
 def main() -> None:
-    """Entry point of the ``modarb`` console script."""
-    app()
+    """Entry point of the ``modarb`` console script: bad input exits 2, an interrupted sweep
+    130 (Ctrl-C) or 143 (SIGTERM), a file-system failure :data:`EXIT_IO_ERROR`, each with a
+    one-line message."""
+    try:
+        app()
+    except OSError as exc:
+        where = f" {exc.filename!s}" if exc.filename else ""
+        typer.echo(
+            f"error: cannot read or write{where}: {exc.strerror or exc} (no file was left "
+            f"half-written; fix that and run the same command again)",
+            err=True,
+        )
+        raise SystemExit(EXIT_IO_ERROR) from None
+    except MemoryError:
+        typer.echo("error: not enough memory for these sizes; choose smaller ones", err=True)
+        raise SystemExit(2) from None

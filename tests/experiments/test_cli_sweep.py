@@ -78,6 +78,11 @@ def test_a_different_sweep_in_the_folder_names_the_fields(modules_file, tmp_path
         (["--p-obstacle", "-0.1,0.3"], "--p-obstacle: value -0.1 is outside [0, 1]"),
         (["--arbitrators", "combination,greedy"], "arbitrator must be one of combination"),
         (["--maps", "0"], "maps must be an integer >= 1"),
+        (["--maps", "1000000000000"], "maps must be an integer >= 1 and <= 10,000,000"),
+        (["--maps", "1000000"], "maps: 3 arbitrators x 6 settings x 1000000 maps"),
+        (["--size", "10000"], "size must be an integer >= 3 and <= 100"),
+        (["--max-steps", str(2**62)], "max_steps must be an integer >= 1 and <= 1,000,000"),
+        (["--p-prize", "1e-300", "--size", "3"], "p_prize 1e-300 is too small for size 3"),
         (["--backend", "mpi"], "backend must be one of local, ray"),
         (["--address", "auto"], "address is only used with backend 'ray'"),
     ],
@@ -134,3 +139,19 @@ def test_bad_config_file(modules_file, tmp_path):
     result = sweep("--modules", modules_file, "--out", tmp_path / "run", "--config", conf)
     assert result.exit_code == 2
     assert "c.toml" in result.stderr and "maps must be an integer" in result.stderr
+
+
+def test_the_same_command_rebuilds_a_damaged_table_and_plot_names_the_damage(
+    modules_file, tmp_path
+):
+    out = tmp_path / "run"
+    assert sweep("--modules", modules_file, "--out", out, *TINY).exit_code == 0
+    good = load_trials(out)
+    (out / "trials.parquet").write_bytes(b"PAR1 damaged")
+    shown = runner.invoke(app, ["plot", str(out)])
+    assert shown.exit_code == 2
+    assert "damaged or missing; run the same sweep command again" in shown.stderr
+    again = sweep("--modules", modules_file, "--out", out, *TINY)
+    assert again.exit_code == 0, again.output
+    assert again.exception is None
+    assert load_trials(out).equals(good)

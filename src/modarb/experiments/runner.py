@@ -19,10 +19,12 @@ import hashlib
 import json
 import os
 import platform
+import signal
 import sys
+import threading
 import time
-from collections.abc import Callable
-from contextlib import ExitStack, suppress
+from collections.abc import Callable, Iterator
+from contextlib import ExitStack, contextmanager, suppress
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -43,6 +45,33 @@ try:  # advisory lock on the run folder, where the platform has one
     import fcntl
 except ImportError:  # pragma: no cover - not on POSIX
     fcntl = None  # type: ignore[assignment]
+
+
+class SweepTerminated(KeyboardInterrupt):
+    """SIGTERM reached the driver during :func:`run_sweep`: handled as Ctrl-C (workers
+    stopped, the attempt marked interrupted), then raised to the caller."""
+
+
+@contextmanager
+def _sigterm_as_interrupt() -> Iterator[None]:
+    """While a sweep runs in the main thread and SIGTERM has its default action, turn
+    SIGTERM into :class:`SweepTerminated` (a second SIGTERM then kills at once)."""
+    if (
+        threading.current_thread() is not threading.main_thread()
+        or signal.getsignal(signal.SIGTERM) is not signal.SIG_DFL
+    ):
+        yield
+        return
+
+    def handler(signum: int, frame: object) -> None:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        raise SweepTerminated(f"signal {signum}")
+
+    signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 @dataclass(frozen=True)
@@ -200,8 +229,11 @@ def _check_out_dir(out: Path, identity: dict[str, Any]) -> dict[str, Any] | None
                 )
             return manifest
         if any(not _leftover(p) for p in out.iterdir()):
+            if _recoverable(out, _identity_hash(identity)):
+                return None  # manifest lost: this sweep's stored chunks are reused
             raise ValueError(
-                f"out: {str(out)!r} is not empty and is not a sweep run folder; choose a new folder"
+                f"out: {str(out)!r} is not empty and is not a sweep run folder of this sweep "
+                f"(no {storage.MANIFEST}, and not only chunks of this sweep); choose a new folder"
             )
         if not os.access(out, os.W_OK | os.X_OK):
             raise ValueError(f"out: cannot write in {str(out)!r} (permission denied)")
@@ -222,6 +254,34 @@ def _leftover(p: Path) -> bool:
     if p.name == storage.LOCK or (p.name.startswith(".") and p.name.endswith(".tmp")):
         return True
     return p.name == storage.CHUNKS and p.is_dir() and not any(p.iterdir())
+
+
+def _recoverable(out: Path, ident_hash: str) -> bool:
+    """Whether a folder without a manifest holds what this sweep leaves (chunks, config,
+    table) and every readable chunk in it is one of this sweep's (by identity)."""
+    allowed = {storage.CHUNKS, storage.CONFIG_TOML, storage.TRIALS}
+    if not all(_leftover(p) or p.name in allowed for p in out.iterdir()):
+        return False
+    chunks = out / storage.CHUNKS
+    if not chunks.is_dir():
+        return False
+    for p in chunks.iterdir():
+        if p.name.startswith(".") and p.name.endswith(".tmp"):
+            continue
+        if p.suffix != ".parquet" or not p.is_file():
+            return False
+        found = storage.read_chunk_meta(p)
+        if found is not None and found[0].get("identity") != ident_hash:
+            return False
+    return True
+
+
+def _trials_intact(out: Path, manifest: dict[str, Any]) -> bool:
+    """Whether ``trials.parquet`` is the very file the manifest recorded."""
+    try:
+        return storage.sha256_file(out / storage.TRIALS) == manifest.get("trials_sha256")
+    except OSError:
+        return False
 
 
 def _make_out_dir(out: Path) -> tuple[bool, Any]:
@@ -251,22 +311,23 @@ def _remove_if_unused(out: Path) -> None:
 def _stored_chunks(
     out: Path, specs: list[ChunkSpec], maps: int, ident_hash: str
 ) -> dict[str, dict[str, Any]]:
-    """Metadata of the chunks already stored for this sweep; unusable files are removed."""
+    """Metadata of the chunks already stored for this sweep; unusable files (unreadable, or
+    rows that differ from the digest stored with them) are removed, so they run again."""
     done = {}
     for spec in specs:
         path = out / storage.CHUNKS / f"{spec.name}.parquet"
         if not path.exists():
             continue
-        found = storage.read_chunk_meta(path)
+        found = storage.read_verified_chunk(path)
         if (
             found is not None
             and found[0].get("name") == spec.name
             and found[0].get("identity") == ident_hash
-            and found[1] == (spec.stop - spec.start) * maps
+            and found[1].num_rows == (spec.stop - spec.start) * maps
         ):
             done[spec.name] = found[0]
         else:
-            path.unlink()
+            path.unlink()  # unreadable, damaged, or another sweep's: rerun it
     return done
 
 
@@ -281,6 +342,7 @@ def _chunk_entry(spec: ChunkSpec, maps: int, meta: dict[str, Any] | None) -> dic
     }
     if meta is not None:
         entry.update({k: meta[k] for k in ("seconds", "host", "pid", "finished")})
+        entry["content_sha256"] = meta.get("content_sha256")
     return entry
 
 
@@ -331,6 +393,8 @@ def run_sweep(
     are stored, ``trials.parquet`` is written and the manifest marked complete.
     ``modules_path`` is recorded in the manifest (the set itself is what runs).
     ``progress`` receives a :class:`SweepProgress` at the start and after each chunk.
+    Ctrl-C (``KeyboardInterrupt``) or SIGTERM (:class:`SweepTerminated`, when called from
+    the main thread) stops the workers, marks the attempt interrupted and is re-raised.
     """
     from modarb.engine import plan
 
@@ -353,6 +417,7 @@ def run_sweep(
     by_name = {s.name: s for s in specs}
 
     with ExitStack() as stack:
+        stack.enter_context(_sigterm_as_interrupt())
         created, lock = _make_out_dir(out)
         stack.callback(lock.close)
         storage.remove_temporaries(out)
@@ -362,7 +427,7 @@ def run_sweep(
             not missing
             and previous is not None
             and previous.get("status") == "complete"
-            and (out / storage.TRIALS).exists()
+            and _trials_intact(out, previous)
         ):
             _report(
                 progress,
@@ -438,13 +503,16 @@ def run_sweep(
                     _report(progress, chunks, config.n_trials, trials_run, len(stored), t_start)
             table = _assemble(out, config, specs, seeds)
             storage.write_table_atomic(out / storage.TRIALS, table)
+            manifest["trials_sha256"] = storage.sha256_file(out / storage.TRIALS)
         except KeyboardInterrupt:
             attempt["status"], attempt["finished"] = "interrupted", _now()
-            save("incomplete")
+            with suppress(OSError):  # a full disk must not hide the interruption
+                save("incomplete")
             raise
         except BaseException:
             attempt["status"], attempt["finished"] = "failed", _now()
-            save("incomplete")
+            with suppress(OSError):  # e.g. the disk is full: the first error is the one to see
+                save("incomplete")
             raise
         attempt["status"], attempt["finished"] = "complete", _now()
         save("complete")
