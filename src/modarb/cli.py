@@ -405,6 +405,15 @@ def _with_flag(message: str, flags: dict[str, str]) -> str:
     return message
 
 
+def _plain_table(header: list[str], rows: list[list[str]]) -> str:
+    """Columns padded to their widest cell, for the terminal."""
+    cells = [header, *rows]
+    widths = [max(len(str(r[i])) for r in cells) for i in range(len(header))]
+    lines = ["  ".join(str(c).ljust(w) for c, w in zip(r, widths, strict=True)) for r in cells]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    return "\n".join(line.rstrip() for line in lines)
+
+
 def _check_writable(path: Path) -> None:
     """Fail (exit 2) unless ``path`` can be created or replaced."""
     import os
@@ -489,17 +498,33 @@ def reproduce(
         list[Path] | None,
         typer.Option(
             "--with-baseline",
-            help="Baseline run folder from 'modarb baseline', evaluated on this sweep's maps, "
-            "shown beside the arbitrators with a cost table (repeatable).",
+            help="Baseline run folder from 'modarb baseline', evaluated on the standard run's "
+            "maps, shown beside the arbitrators with a cost table (repeatable).",
         ),
     ] = None,
+    ablation_maps: Annotated[
+        int,
+        typer.Option("--ablation-maps", help="Maps per ablation cell (0: no ablation)."),
+    ] = 1000,
+    trained_seeds: Annotated[
+        int,
+        typer.Option(
+            "--trained-seeds",
+            help="Training seeds of modules trained under the original procedure (0: none).",
+        ),
+    ] = 3,
 ) -> None:
-    """Reproduce the thesis end to end: modules, sweep, summary, figures and report.
+    """Reproduce the thesis as it was run, then as its text reads.
 
-    Trains the modules with the default options (or reuses OUT/modules.npz when it matches),
-    runs the three arbitrators on the 11 x 11 grid into OUT/run (resuming an interrupted
-    run), then writes the summary, Figures 4, 5 and 7-10 and a report against the thesis.
+    By default: the original Q tables (shipped in the package) under the original rules on
+    the chase probabilities 0 .. 0.5 (the thesis's 0.5 .. 1.0), 300 maps, compared setting
+    by setting with the published tables; modules trained by modarb under the original
+    procedure (3 training seeds); today's rules as the text reads (modarb's own training);
+    an ablation of each original rule; and the claims under both rule sets. Writes OUT/
+    (original/, trained/, standard/, ablation.csv, voting.csv, report.md and report.html);
+    an existing folder is reused or resumed.
     """
+    from modarb.analysis.overview import ablation_rows, published_rows
     from modarb.analysis.report import format_headline
     from modarb.analysis.reproduce import reproduce as run_reproduction
 
@@ -514,23 +539,53 @@ def reproduce(
             p_chase=p_chase,
             train_seed=train_seed,
             baselines=list(with_baseline or []),
+            ablation_maps=ablation_maps,
+            trained_seeds=tuple(range(trained_seeds)),
         )
     except ValueError as exc:
         _fail(str(exc))
     except KeyboardInterrupt as exc:
         typer.echo(
-            f"interrupted: finished chunks are stored in {out / 'run'}; run the same "
-            f"command again to resume",
+            f"interrupted: finished chunks are stored in {out}; run the same command again "
+            f"to resume",
             err=True,
         )
         raise typer.Exit(code=_interrupted_code(exc)) from None
-    typer.echo(f"modules: {result.modules_path}{' (reused)' if result.modules_reused else ''}")
-    typer.echo(f"run:     {result.run_dir}")
-    typer.echo(f"summary: {result.summary}")
-    typer.echo(f"figures: {', '.join(str(p) for p in result.figures)}")
-    typer.echo(f"report:  {result.report} and {result.report_html}")
+    typer.echo(f"original run: {result.run_dir}")
+    if result.standard_run_dir is not None:
+        typer.echo(f"standard run: {result.standard_run_dir}")
+    typer.echo(f"report:       {result.report} and {result.report_html}")
     typer.echo("")
+    typer.echo("The thesis as it was run (original rules, original Q tables):")
     typer.echo(format_headline(result.headline))
+    typer.echo("")
+    typer.echo("Settings that differ from the published tables (Fisher exact, two-sided):")
+    typer.echo(_plain_table(
+        ["modules", "arbitrator", "settings", "differ at 5%", "after Holm", "by chance"],
+        published_rows(result.published),
+    ))  # fmt: skip
+    if result.ablation:
+        typer.echo("")
+        typer.echo(
+            "Each original rule switched back to the text alone (paired, headline settings):"
+        )
+        rows = [
+            [r[0].split(":")[0], r[1], r[2], r[3], r[4]] for r in ablation_rows(result.ablation)
+        ]
+        header = ["difference", "arbitrator", "base success", "change in success", "in cum_reward"]
+        typer.echo(_plain_table(header, rows))
+    typer.echo("")
+    typer.echo("The thesis's claims (verdicts of the paired tests):")
+    names = list(result.claims)
+    keys = sorted({k for rows in result.claims.values() for k, _, _ in rows})
+    verdict = {n: {k: v for k, _, v in rows} for n, rows in result.claims.items()}
+    typer.echo(_plain_table(
+        ["claim", *names], [[f"({k})", *(verdict[n].get(k, "-") for n in names)] for k in keys]
+    ))  # fmt: skip
+    if result.standard_headline is not None:
+        typer.echo("")
+        typer.echo("Today's rules as the text reads (modarb's training):")
+        typer.echo(format_headline(result.standard_headline))
 
 
 @app.command()

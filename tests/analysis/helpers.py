@@ -68,9 +68,11 @@ def synthetic_trials(
     p_prize=0.2,
     seed=0,
     skill=None,
+    rules="standard",
 ) -> pa.Table:
     """A plausible sweep: success falls with difficulty; ``skill[arb]`` shifts an arbitrator's
-    success probability. Every arbitrator plays the same seeds in a setting."""
+    success probability. Every arbitrator plays the same seeds in a setting; the maps are
+    those of ``rules`` (a rule set's name)."""
     skill = skill or {}
     rows: dict[str, list] = {k: [] for k in TRIAL_COLUMNS}
     drawn = {}
@@ -81,7 +83,7 @@ def synthetic_trials(
                 for k in range(maps):
                     s = seed * 1_000_003 + (i * len(p_chase) + j) * 10_007 + k
                     if (po, s) not in drawn:
-                        drawn[(po, s)] = draw_map(size, p_prize, po, s)
+                        drawn[(po, s)] = draw_map(size, p_prize, po, s, rules)
                     m = drawn[(po, s)]
                     p = float(
                         np.clip(0.9 - 0.8 * (po + pc - 0.5) + skill.get(arb, 0.0), 0.02, 0.98)

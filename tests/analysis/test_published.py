@@ -271,36 +271,33 @@ def test_a_partial_grid_and_a_grid_off_the_table():
         compare_published(off, "combination", published_table("selection"))
 
 
-def test_cum_reward_as_published_is_derived_or_read():
+def test_cum_reward_as_published_is_read_from_the_summary():
     counts = {(0.0, 0.0): 150}
     summary = summarize(trials_with_counts("combination", counts, 200))
     comp = compare_published(summary, "combination")
     r = comp.table.to_pylist()[0]
     # ours: 150 x 100 + 50 x (-50) over 200 = 62.5; 50 captures add 200 each: +50
+    assert not comp.reward_derived
+    assert r["cum_reward_published_mean"] == pytest.approx(112.5)
+    assert r["cum_reward_published_lo"] < 112.5 < r["cum_reward_published_hi"]
+    # A summary without the column (written before it existed) derives it, without interval.
+    names = [n for n in summary.column_names if not n.startswith("cum_reward_published")]
+    comp = compare_published(summary.select(names), "combination")
+    r = comp.table.to_pylist()[0]
     assert comp.reward_derived and r["cum_reward_published_mean"] == pytest.approx(112.5)
     assert math.isnan(r["cum_reward_published_lo"])
-    extra = {
-        "cum_reward_published_mean": [1.0],
-        "cum_reward_published_lo": [0.5],
-        "cum_reward_published_hi": [1.5],
-    }
-    for name, values in extra.items():
-        summary = summary.append_column(name, pa.array(values, type=pa.float64()))
-    comp = compare_published(summary, "combination")
-    r = comp.table.to_pylist()[0]
-    assert not comp.reward_derived
-    assert (r["cum_reward_published_lo"], r["cum_reward_published_hi"]) == (0.5, 1.5)
 
 
 # --- figures and the report -------------------------------------------------------------------
 
 
-def _original_trials(maps=20):
+def _original_trials(maps=20, rules="original"):
     return synthetic_trials(
         arbitrators=("combination", "voting", "selection"),
         p_obstacle=(0.0, 0.5),
         p_chase=(0.0, 0.5),
         maps=maps,
+        rules=rules,
     )
 
 
@@ -345,9 +342,9 @@ def test_markdown_section(tmp_path):
 
 @pytest.fixture(scope="module")
 def reports(tmp_path_factory):
-    trials = _original_trials(maps=10)
     out = {}
     for rules in ("original", "standard", None):
+        trials = _original_trials(maps=10, rules=rules or "standard")
         folder = tmp_path_factory.mktemp(f"r-{rules}") / "run"
         write_run(folder, trials)
         if rules is not None:

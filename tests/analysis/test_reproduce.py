@@ -7,9 +7,11 @@ from typer.testing import CliRunner
 from modarb.analysis.reproduce import reproduce
 from modarb.cli import app
 from modarb.modules import load_modules, train_modules
+from modarb.modules.original import import_original
 
 runner = CliRunner()
 TINY = ["--maps", "3", "--p-obstacle", "0,0.5", "--p-chase", "0.5,1.0"]
+TINY += ["--ablation-maps", "20", "--trained-seeds", "1"]
 
 
 @pytest.fixture(scope="module")
@@ -22,41 +24,54 @@ def reproduced(tmp_path_factory):
 
 def test_reproduce_writes_everything(reproduced):
     out, result = reproduced
-    run = out / "run"
-    for name in (
-        "trials.parquet",
-        "manifest.json",
-        "summary.parquet",
-        "summary.csv",
-        "report.md",
-        "report.html",
-    ):
-        assert (run / name).is_file(), name
-    assert (out / "modules.npz").is_file()
-    assert len(list((run / "figures").glob("*.png"))) == 6
-    trials = pq.read_table(run / "trials.parquet")
-    assert trials.num_rows == 3 * 4 * 3  # arbitrators x settings x maps
-    assert f"report:  {run / 'report.md'}" in result.stdout
-    assert "Module Combination" in result.stdout and "success rate [95% CI]" in result.stdout
-    md = (run / "report.md").read_text()
-    assert "| (0, 0.5) | 92.5% |" in md and "at least 59.5%" in md
-    assert "| modules | trained in " in md and "| training options |" in md
+    for part in ("original", "standard", "trained/seed-0"):
+        run = out / part / "run"
+        for name in ("trials.parquet", "manifest.json"):
+            assert (run / name).is_file(), (part, name)
+        assert (out / part / "modules.npz").is_file()
+    for part in ("original", "standard"):
+        run = out / part / "run"
+        for name in ("summary.parquet", "summary.csv", "report.md", "report.html"):
+            assert (run / name).is_file(), (part, name)
+        assert len(list((run / "figures").glob("fig*.png"))) == 6
+    for name in ("report.md", "report.html", "ablation.csv", "voting.csv"):
+        assert (out / name).is_file(), name
+    original = pq.read_table(out / "original" / "run" / "trials.parquet")
+    assert original.num_rows == 3 * 4 * 3  # arbitrators x settings x maps
+    # The original run plays the chase probability, the thesis's axis minus 0.5.
+    assert sorted(set(original.column("p_chase").to_pylist())) == [0.0, 0.5]
+    standard = pq.read_table(out / "standard" / "run" / "trials.parquet")
+    assert sorted(set(standard.column("p_chase").to_pylist())) == [0.5, 1.0]
+    stdout = result.stdout
+    assert "Settings that differ from the published tables" in stdout
+    assert "original tables" in stdout and "trained by modarb, seed 0" in stdout
+    assert "swap capture" in stdout and "all of the text" in stdout
+    assert "The thesis's claims" in stdout and "original, published reward" in stdout
+    md = (out / "original" / "run" / "report.md").read_text()
+    assert "Beside the published tables of the original experiment" in md
+    assert "| (0, 0.5) | 92.5% |" in md  # read on the thesis's axis
+    overview = (out / "report.md").read_text()
+    assert "## Against the published tables" in overview
+    assert "## Which differences explain the gap" in overview
+    assert "## Greedy or softmax voting" in overview
+    # The imported tables are the package's.
+    assert load_modules(out / "original" / "modules.npz").checksum == import_original().checksum
 
 
-def test_reproduce_again_reuses_modules_and_run(reproduced):
+def test_reproduce_again_reuses_modules_and_runs(reproduced):
     out, _ = reproduced
-    before = (out / "run" / "trials.parquet").stat().st_mtime_ns
+    before = (out / "original" / "run" / "trials.parquet").stat().st_mtime_ns
     result = runner.invoke(app, ["reproduce", "--out", str(out), *TINY])
     assert result.exit_code == 0, result.output
-    assert f"modules: {out / 'modules.npz'} (reused)" in result.stdout
-    assert (out / "run" / "trials.parquet").stat().st_mtime_ns == before
+    assert f"modules: reusing {out / 'standard' / 'modules.npz'}" in result.stderr
+    assert (out / "original" / "run" / "trials.parquet").stat().st_mtime_ns == before
 
 
 def test_plot_redraws_from_the_stored_run(reproduced):
     out, _ = reproduced
-    fig = out / "run" / "figures" / "fig7_cum_reward.png"
+    fig = out / "original" / "run" / "figures" / "fig7_cum_reward.png"
     fig.unlink()
-    result = runner.invoke(app, ["plot", str(out / "run")])
+    result = runner.invoke(app, ["plot", str(out / "original" / "run")])
     assert result.exit_code == 0, result.output
     assert fig.is_file() and f"figure:  {fig}" in result.stdout
 
@@ -72,26 +87,31 @@ def test_plot_and_reproduce_errors_are_one_line(tmp_path):
     assert not (tmp_path / "x").exists()
 
 
+QUICK = {"maps": 1, "p_obstacle": "0.5", "p_chase": "1.0", "ablation_maps": 0}
+
+
 def test_other_modules_are_retrained_unless_a_run_uses_them(tmp_path):
     out = tmp_path / "out"
-    out.mkdir()
-    train_modules(size=9, episodes=1).save(out / "modules.npz")
-    (out / "run").mkdir()
+    (out / "standard").mkdir(parents=True)
+    train_modules(size=9, episodes=1).save(out / "standard" / "modules.npz")
+    (out / "standard" / "run").mkdir()
     with pytest.raises(ValueError, match="other training options"):
-        reproduce(out, maps=1, p_obstacle="0.5", p_chase="1.0")
-    (out / "run").rmdir()
+        reproduce(out, trained_seeds=(), **QUICK)
+    (out / "standard" / "run").rmdir()
     lines = []
-    result = reproduce(out, maps=1, p_obstacle="0.5", p_chase="1.0", progress=lines.append)
+    result = reproduce(out, trained_seeds=(), progress=lines.append, **QUICK)
     assert not result.modules_reused and any("retraining" in line for line in lines)
     assert result.headline.num_rows == 3
 
 
 def test_train_seed_is_used_and_changes_the_modules(tmp_path):
-    a = reproduce(tmp_path / "a", maps=1, p_obstacle="0.5", p_chase="1.0", train_seed=1)
-    b = reproduce(tmp_path / "b", maps=1, p_obstacle="0.5", p_chase="1.0")
-    ma, mb = load_modules(a.modules_path), load_modules(b.modules_path)
+    a = reproduce(tmp_path / "a", train_seed=1, trained_seeds=(), **QUICK)
+    b = reproduce(tmp_path / "b", trained_seeds=(), **QUICK)
+    ma = load_modules(tmp_path / "a" / "standard" / "modules.npz")
+    mb = load_modules(tmp_path / "b" / "standard" / "modules.npz")
     assert ma.config.seed == 1 and mb.config.seed == 0
     assert ma.checksum != mb.checksum
+    assert a.published and b.published
     # Asking the first folder for another training seed retrains only while no run uses it.
     with pytest.raises(ValueError, match="other training options"):
-        reproduce(tmp_path / "a", maps=1, p_obstacle="0.5", p_chase="1.0", train_seed=2)
+        reproduce(tmp_path / "a", train_seed=2, trained_seeds=(), **QUICK)

@@ -278,6 +278,7 @@ def _trained_original(out: Path, seeds: Sequence[int], maps: int, config_kw, say
     if "procedure" not in TrainConfig.__dataclass_fields__:
         say("trained: this modarb has no original training procedure; skipped")
         return []
+    from modarb.modules.classes import ORIGINAL_CLASSES
     from modarb.modules.training import train_modules
 
     counts = []
@@ -290,7 +291,7 @@ def _trained_original(out: Path, seeds: Sequence[int], maps: int, config_kw, say
             say(f"trained: reusing {path}")
         else:
             t0 = time.perf_counter()
-            modules = train_modules(config=TrainConfig(procedure="original", seed=k))
+            modules = train_modules(ORIGINAL_CLASSES, TrainConfig.original(seed=k))
             modules.save(path)
             say(f"trained: seed {k} trained in {time.perf_counter() - t0:.1f} s into {path}")
         config = SweepConfig(arbitrators=("combination", "selection"), maps=maps, **config_kw)

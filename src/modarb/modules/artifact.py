@@ -408,6 +408,17 @@ def _check_record(data: object, cls: type, what: str, where: str) -> dict[str, A
     if unknown:
         raise _fail(where, f"has unknown metadata field(s) {unknown} in {what}")
     for name, value in data.items():
+        if str(known[name].type) == "tuple[int, ...]":
+            # A tuple of integers is stored as a JSON list (TrainConfig.original_episodes).
+            ok = isinstance(value, list) and len(value) <= 64 and all(
+                isinstance(v, int) and not isinstance(v, bool) for v in value
+            )
+            if not ok:
+                raise _fail(
+                    where, f"has metadata {what}.{name} of the wrong type ({_short(value)})"
+                )
+            data = {**data, name: tuple(value)}
+            continue
         types = _annotation_types(known[name].type)
         ok = isinstance(value, types) if types is not None else _scalar(value)
         if isinstance(value, bool) and (types is None or bool not in types):
