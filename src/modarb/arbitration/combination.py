@@ -39,7 +39,7 @@ def choose(q, w, n, tau, rng, trace, ap, order) -> int:
     return greedy_or_softmax(total, tau, rng, ap.tie)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def prepare(Q, W, obs_rows, n_obs, field, slot) -> int:
     """For one agent cell: ``field = sum over the seen obstacles of Q[0, obs_rows[j]]``."""
     for a in range(4):
@@ -51,7 +51,7 @@ def prepare(Q, W, obs_rows, n_obs, field, slot) -> int:
     return 0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def decide(field, slot, count, Q, W, G, pred_row, prize_rows, n_prize, tau, ap, rng, buf) -> int:
     """The decision of :func:`choose`, from the agent cell's precomputed ``field``
     (``pred_row < 0``: no predator instance)."""

@@ -79,7 +79,7 @@ def choose(q, w, n, tau, rng, trace, ap, order) -> int:
     return a
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def prepare(Q, W, obs_rows, n_obs, field, slot) -> int:
     """For one agent cell: ``slot[:count]`` = the seen obstacles' table rows, in order."""
     for j in range(n_obs):
@@ -87,7 +87,7 @@ def prepare(Q, W, obs_rows, n_obs, field, slot) -> int:
     return n_obs
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def decide(field, slot, count, Q, W, G, pred_row, prize_rows, n_prize, tau, ap, rng, buf) -> int:
     """The decision of :func:`choose`, on the rows gathered in the canonical order
     (``pred_row < 0``: no predator instance)."""

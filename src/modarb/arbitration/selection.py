@@ -78,7 +78,7 @@ def choose(q, w, n, tau, rng, trace, ap, order) -> int:
     return a
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def prepare(Q, W, obs_rows, n_obs, field, slot) -> int:
     """For one agent cell: ``field[0]`` = the seen obstacles' top weight (-inf if none);
     ``slot[:count]`` = the table rows of the obstacles holding it, in order."""
@@ -97,7 +97,7 @@ def prepare(Q, W, obs_rows, n_obs, field, slot) -> int:
     return k
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def decide(field, slot, count, Q, W, G, pred_row, prize_rows, n_prize, tau, ap, rng, buf) -> int:
     """The decision of :func:`choose`, from the agent cell's precomputed obstacle winners
     (``pred_row < 0``: no predator instance)."""
@@ -157,5 +157,5 @@ def decide(field, slot, count, Q, W, G, pred_row, prize_rows, n_prize, tau, ap, 
                             r = prize_rows[i]
                             break
                         j -= 1
-    g = greedy_action(Q[k], G[k], r, rng, ap.tie)
+    g = greedy_action(Q, G, k, r, rng, ap.tie)
     return _scored(g, tau, ap, rng, buf)

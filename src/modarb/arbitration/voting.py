@@ -41,7 +41,7 @@ def choose(q, w, n, tau, rng, trace, ap, order) -> int:
     return greedy_or_softmax(votes, tau, rng, ap.tie)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def prepare(Q, W, obs_rows, n_obs, field, slot) -> int:
     """For one agent cell: ``slot[:count]`` = rows of the seen obstacles of non-zero weight."""
     k = 0
@@ -53,7 +53,7 @@ def prepare(Q, W, obs_rows, n_obs, field, slot) -> int:
     return k
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def decide(field, slot, count, Q, W, G, pred_row, prize_rows, n_prize, tau, ap, rng, buf) -> int:
     """The decision of :func:`choose`, from the agent cell's precomputed obstacle voters
     (``pred_row < 0``: no predator instance)."""
@@ -61,14 +61,14 @@ def decide(field, slot, count, Q, W, G, pred_row, prize_rows, n_prize, tau, ap, 
         buf[a] = 0.0
     for j in range(count):
         r = slot[j]
-        buf[greedy_action(Q[0], G[0], r, rng, ap.tie)] += W[0, r]
+        buf[greedy_action(Q, G, 0, r, rng, ap.tie)] += W[0, r]
     if pred_row >= 0:
         wp = W[1, pred_row]
         if wp > 0.0:
-            buf[greedy_action(Q[1], G[1], pred_row, rng, ap.tie)] += wp
+            buf[greedy_action(Q, G, 1, pred_row, rng, ap.tie)] += wp
     for i in range(n_prize):
         r = prize_rows[i]
         v = W[2, r]
         if v > 0.0:
-            buf[greedy_action(Q[2], G[2], r, rng, ap.tie)] += v
+            buf[greedy_action(Q, G, 2, r, rng, ap.tie)] += v
     return greedy_or_softmax(buf, tau, rng, ap.tie)

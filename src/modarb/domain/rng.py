@@ -149,15 +149,17 @@ def argmax_tie(values: np.ndarray, rng: np.ndarray, rule: int) -> int:
     return argmax_random_tie(values, rng)
 
 
-@njit(cache=True)
-def greedy_action(q: np.ndarray, unique: np.ndarray, row: int, rng: np.ndarray, rule: int) -> int:
-    """``argmax_tie(q[row], rng, rule)``, reading the answer from ``unique[row]`` (the argmax
-    when it is unique, else -1) so that only tied rows are scanned. Same result, same draws.
-    """
-    a = unique[row]
+@njit(cache=True, inline="always")
+def greedy_action(
+    q: np.ndarray, unique: np.ndarray, k: int, row: int, rng: np.ndarray, rule: int
+) -> int:
+    """``argmax_tie(q[k, row], rng, rule)``, reading the answer from ``unique[k, row]`` (the
+    argmax when it is unique, else -1) so that only tied rows are scanned. Same result, same
+    draws. ``q`` and ``unique`` stack the classes' tables (``[class, state, action]``)."""
+    a = unique[k, row]
     if a >= 0:
         return a
-    return argmax_tie(q[row], rng, rule)
+    return argmax_tie(q[k, row], rng, rule)
 
 
 @njit(cache=True)

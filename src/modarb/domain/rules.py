@@ -211,7 +211,7 @@ def move(r: int, c: int, a: int, m: int) -> tuple[int, int]:
     return nr, nc
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def predator_action(
     pr: int, pc: int, ar: int, ac: int, m: int, p_chase: float, rng: np.ndarray, scratch: np.ndarray
 ) -> int:
@@ -279,7 +279,7 @@ def is_capture(
     return ar1 == pr0 and ac1 == pc0 and pr1 == ar0 and pc1 == ac0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def step(
     state: np.ndarray,
     prize: np.ndarray,
@@ -311,7 +311,7 @@ def step(
     return step_given(state, prize, obstacle, action, pa, params, components)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def step_given(
     state: np.ndarray,
     prize: np.ndarray,

@@ -410,8 +410,10 @@ def _check_record(data: object, cls: type, what: str, where: str) -> dict[str, A
     for name, value in data.items():
         if str(known[name].type) == "tuple[int, ...]":
             # A tuple of integers is stored as a JSON list (TrainConfig.original_episodes).
-            ok = isinstance(value, list) and len(value) <= 64 and all(
-                isinstance(v, int) and not isinstance(v, bool) for v in value
+            ok = (
+                isinstance(value, list)
+                and len(value) <= 64
+                and all(isinstance(v, int) and not isinstance(v, bool) for v in value)
             )
             if not ok:
                 raise _fail(
