@@ -31,7 +31,7 @@ def test_documented_defaults_are_the_config_defaults():
     text = DOC.read_text()
     c = SweepConfig()
     rows = re.findall(r"^\| `(--[\w-]+)` \| `?([^|`]+?)`?(?: \(\d+ values\))? \|", text, flags=re.M)
-    assert len(rows) == 7
+    assert len(rows) == 8
     for flag, value in rows:
         field = flag[2:].replace("-", "_")
         expected = getattr(c, field)

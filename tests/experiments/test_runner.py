@@ -37,6 +37,7 @@ COLUMNS = [
     "collected",
     "perc_collected",
     "obstacle_hits",
+    "cum_reward_published",
 ]
 
 

@@ -57,6 +57,7 @@ TRIAL_SCHEMA = pa.schema(
         ("collected", pa.int64()),
         ("perc_collected", pa.float64()),
         ("obstacle_hits", pa.int64()),
+        ("cum_reward_published", pa.float64()),
     ]
 )
 """Columns of ``trials.parquet`` and of every chunk: the setting and map of a trial, its
