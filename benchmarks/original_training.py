@@ -27,21 +27,14 @@ from pathlib import Path
 
 import numpy as np
 
-from modarb.domain.rules import ACTION_DC, ACTION_DR, N_ACTIONS
+from modarb.domain.rules import ACTION_DC, ACTION_DR
 from modarb.modules import TrainConfig
 from modarb.modules.classes import ORIGINAL_CLASSES
+from modarb.modules.original import read_q_file
 from modarb.modules.relstate import state_index
 from modarb.modules.training import train_class_counted
 
 FILES = {"prize": ("Q1.txt", 9), "obstacle": ("Q2.txt", 9), "predator": ("Q3.txt", 3)}
-
-
-def read_original(path: Path, vrange: int) -> np.ndarray:
-    """``float64[(2*vrange+1)**2, 4]`` in relstate's row order (offset -vrange first)."""
-    side = 2 * vrange + 1
-    n = side * side * N_ACTIONS
-    lines = path.read_text().splitlines()
-    return np.array([float(x) for x in lines[:n]]).reshape(side * side, N_ACTIONS)
 
 
 def window(q: np.ndarray, vrange: int, size: int) -> np.ndarray:
@@ -88,7 +81,7 @@ def main() -> None:
     ap.add_argument("original", type=Path, help="folder with Q1.txt, Q2.txt, Q3.txt")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     args = ap.parse_args()
-    theirs = {name: read_original(args.original / f, v) for name, (f, v) in FILES.items()}
+    theirs = {name: read_q_file(args.original / f, v).table for name, (f, v) in FILES.items()}
     for k, cls in enumerate(ORIGINAL_CLASSES):  # compile before timing
         train_class_counted(cls, TrainConfig.original(seed=0, original_episodes=(1, 1, 1)), k)
     ours: dict[tuple[str, int], np.ndarray] = {}

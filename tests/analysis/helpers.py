@@ -123,6 +123,10 @@ def write_run(folder: Path, trials: pa.Table, **manifest) -> Path:
     from modarb.experiments import storage
 
     folder.mkdir(parents=True, exist_ok=True)
+    if "cum_reward_published" not in trials.column_names:
+        cum = trials.column("cum_reward").to_numpy(zero_copy_only=False)
+        cap = trials.column("captured").to_numpy(zero_copy_only=False).astype(float)
+        trials = trials.append_column("cum_reward_published", pa.array(cum + 200.0 * cap))
     pq.write_table(trials, folder / storage.TRIALS)
     po = sorted(set(trials.column("p_obstacle").to_pylist()))
     pc = sorted(set(trials.column("p_chase").to_pylist()))

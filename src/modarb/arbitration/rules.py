@@ -13,9 +13,10 @@ obstacles within 9.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from typing import Any, NamedTuple
 
+from modarb._named import named_value
 from modarb.domain.rng import TIE_RULES
 
 SELECTION_TIES = ("uniform", "last")
@@ -114,26 +115,4 @@ AGENT_RULES: dict[str, AgentRules] = {
 def agent_rules(value: object, field: str = "agent_rules") -> AgentRules:
     """``value`` as :class:`AgentRules`: a rule set's name, an ``AgentRules``, or a mapping
     of its fields (optionally with ``"base"``, a rule set's name); ``ValueError`` otherwise."""
-    if isinstance(value, AgentRules):
-        return value
-    if isinstance(value, str):
-        if value not in AGENT_RULES:
-            raise ValueError(f"{field} must be one of {', '.join(AGENT_RULES)}; got {value!r}")
-        return AGENT_RULES[value]
-    if isinstance(value, dict):
-        d = dict(value)
-        base = agent_rules(d.pop("base", "standard"), field)
-        known = {f.name for f in fields(AgentRules)}
-        unknown = set(d) - known
-        if unknown:
-            raise ValueError(
-                f"{field} has unknown fields {sorted(unknown)}; allowed: {sorted(known)}"
-            )
-        if isinstance(d.get("tau"), dict):
-            d["tau"] = tuple(d["tau"].items())
-        if isinstance(d.get("vision"), list):
-            d["vision"] = tuple(d["vision"])
-        return AgentRules(**{**asdict(base), **d})
-    raise ValueError(
-        f"{field} must be one of {', '.join(AGENT_RULES)} or an AgentRules, got {value!r}"
-    )
+    return named_value(value, AGENT_RULES, AgentRules, field)

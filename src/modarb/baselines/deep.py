@@ -670,6 +670,9 @@ def evaluate_model(
     data: dict[str, Any] = {"arbitrator": pa.array([name] * n, type=pa.string())}
     data.update(keys)
     data.update(cols)
+    cum = np.asarray(data["cum_reward"], dtype=np.float64)
+    captured = np.asarray(data["captured"], dtype=np.float64)
+    data["cum_reward_published"] = cum - 2.0 * config.world.r_predator * captured
     return pa.table({f.name: data[f.name] for f in TRIAL_SCHEMA}, schema=TRIAL_SCHEMA)
 
 

@@ -74,14 +74,9 @@ def randint(rng: np.ndarray, n: int) -> int:
     return k if k < n else n - 1
 
 
-@njit(cache=True)
-def argmax_random_tie(values: np.ndarray, rng: np.ndarray) -> int:
-    """Index of the largest entry of ``values``; ties broken uniformly at random.
-
-    A draw is made only when two or more entries share the maximum, so a decision with a
-    unique best entry consumes no randomness. This is modarb's one tie-breaking rule: the
-    predator, the trainers' greedy choices and every arbitrator use it.
-    """
+@njit(cache=True, inline="always")
+def max_count(values: np.ndarray) -> tuple[float, int, int]:
+    """``(largest entry, its first index, how many entries equal it)`` of ``values``."""
     n = values.shape[0]
     best = values[0]
     first = 0
@@ -94,9 +89,22 @@ def argmax_random_tie(values: np.ndarray, rng: np.ndarray) -> int:
             count = 1
         elif v == best:
             count += 1
+    return best, first, count
+
+
+@njit(cache=True)
+def argmax_random_tie(values: np.ndarray, rng: np.ndarray) -> int:
+    """Index of the largest entry of ``values``; ties broken uniformly at random.
+
+    A draw is made only when two or more entries share the maximum, so a decision with a
+    unique best entry consumes no randomness. This is modarb's one tie-breaking rule: the
+    predator, the trainers' greedy choices and every arbitrator use it.
+    """
+    best, first, count = max_count(values)
     if count == 1:
         return first
     k = randint(rng, count)
+    n = values.shape[0]
     for i in range(first, n):
         if values[i] == best:
             if k == 0:
@@ -120,22 +128,11 @@ def argmax_coin(values: np.ndarray, rng: np.ndarray) -> int:
 
     Draws only when two or more entries tie (``k - 1`` draws), like :func:`argmax_random_tie`.
     """
-    n = values.shape[0]
-    best = values[0]
-    first = 0
-    count = 1
-    for i in range(1, n):
-        v = values[i]
-        if v > best:
-            best = v
-            first = i
-            count = 1
-        elif v == best:
-            count += 1
+    best, first, count = max_count(values)
     if count == 1:
         return first
     a = first
-    for i in range(first + 1, n):
+    for i in range(first + 1, values.shape[0]):
         if values[i] == best and uniform(rng) >= 0.5:
             a = i
     return a

@@ -38,6 +38,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numba import njit
 
+from modarb._named import named_value
 from modarb.domain.rng import argmax_random_tie, randint, uniform
 
 # Actions, in the thesis's order (Chapter 3, section 1).
@@ -138,25 +139,7 @@ RULE_SETS: dict[str, WorldRules] = {
 def world_rules(value: object, field: str = "rules") -> WorldRules:
     """``value`` as :class:`WorldRules`: a rule set's name, a ``WorldRules``, or a mapping of
     its fields (optionally with ``"base"``, a rule set's name); ``ValueError`` otherwise."""
-    if isinstance(value, WorldRules):
-        return value
-    if isinstance(value, str):
-        if value not in RULE_SETS:
-            raise ValueError(f"{field} must be one of {', '.join(RULE_SETS)}; got {value!r}")
-        return RULE_SETS[value]
-    if isinstance(value, dict):
-        d = dict(value)
-        base = world_rules(d.pop("base", "standard"), field)
-        known = {f.name for f in fields(WorldRules)}
-        unknown = set(d) - known
-        if unknown:
-            raise ValueError(
-                f"{field} has unknown fields {sorted(unknown)}; allowed: {sorted(known)}"
-            )
-        return WorldRules(**{**base.to_dict(), **d})
-    raise ValueError(
-        f"{field} must be one of {', '.join(RULE_SETS)} or a WorldRules, got {value!r}"
-    )
+    return named_value(value, RULE_SETS, WorldRules, field)
 
 
 class Params(NamedTuple):
@@ -188,6 +171,20 @@ F_SUCCESS = 8
 F_TRUNCATED = 16
 """``max_steps`` was reached without the trial ending otherwise (a failure)."""
 F_DONE = F_CAPTURED | F_SUCCESS | F_TRUNCATED
+
+
+@njit(cache=True, inline="always")
+def trial_params(base: Params, p_chase: float) -> Params:
+    """``base`` with the chase probability of one trial."""
+    return Params(
+        p_chase,
+        base.limit,
+        base.r_prize,
+        base.r_obstacle,
+        base.r_predator,
+        base.capture,
+        base.score_capture,
+    )
 
 
 @njit(cache=True, inline="always")

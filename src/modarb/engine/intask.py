@@ -58,9 +58,9 @@ from modarb.domain.rules import (
     N_STATE,
     PC,
     PR,
-    Params,
     random_map,
     step,
+    trial_params,
 )
 from modarb.engine.rollout import drop_prize, list_objects, thesis_classes
 from modarb.modules.artifact import ModuleSet
@@ -253,15 +253,7 @@ def _in_task(
         arng = np.empty(1, dtype=np.uint64)
         arng[0] = stream_state(seeds[e], STREAM_AGENT)
         random_map(m, p_prize, p_obstacle[e], map_draw, wrng, state, prize, obstacle)
-        params = Params(
-            p_chase[e],
-            base.limit,
-            base.r_prize,
-            base.r_obstacle,
-            base.r_predator,
-            base.capture,
-            base.score_capture,
-        )
+        params = trial_params(base, p_chase[e])
         n_obs, n_prize = list_objects(prize, obstacle, obs_r, obs_c, prize_r, prize_c)
         n_pending = 0
         cum = 0.0

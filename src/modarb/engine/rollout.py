@@ -41,6 +41,7 @@ from modarb.domain.rules import (
     Params,
     random_map,
     step,
+    trial_params,
     world_rules,
 )
 from modarb.modules.artifact import ModuleSet
@@ -138,15 +139,7 @@ def run_trial(
 
     With ``record``, ``rec[k]`` receives step k's action and the positions after it.
     """
-    params = Params(
-        p_chase,
-        base.limit,
-        base.r_prize,
-        base.r_obstacle,
-        base.r_predator,
-        base.capture,
-        base.score_capture,
-    )
+    params = trial_params(base, p_chase)
     wrng = np.empty(1, dtype=np.uint64)
     wrng[0] = stream_state(seed, STREAM_WORLD)
     arng = np.empty(1, dtype=np.uint64)
