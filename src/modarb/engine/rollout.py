@@ -2,7 +2,8 @@
 
 Trial ``t`` is a pure function of its seed and settings: its map and predator draw from
 stream ``STREAM_WORLD`` of ``seeds[t]``, its arbitrator from ``STREAM_AGENT``. Trials run in
-parallel over the cores (numba ``prange``); since no trial shares state or randomness with
+parallel over the cores (chunks on a thread pool; the compiled kernel releases the GIL); since
+no trial shares state or randomness with
 another, results are identical for any thread count and any split into chunks, and each
 trial is step for step the episode that ``modarb/PredatorPrize-v0`` plays with
 :class:`~modarb.arbitration.agent.ModularAgent` for the same seed.
@@ -209,12 +210,17 @@ def run_trial(
         if abs(dr) <= v_pred and abs(dc) <= v_pred:
             pred_row = lut[dr + off, dc + off]
         n_seen = 0
-        for i in range(n_prize):
-            dr = prize_r[i] - ar
-            dc = prize_c[i] - ac
-            if abs(dr) <= v_prize and abs(dc) <= v_prize:
-                prize_rows[n_seen] = lut[dr + off, dc + off]
-                n_seen += 1
+        if v_prize >= m:  # every prize is seen: no vision test per prize
+            for i in range(n_prize):
+                prize_rows[i] = lut[prize_r[i] - ar + off, prize_c[i] - ac + off]
+            n_seen = n_prize
+        else:
+            for i in range(n_prize):
+                dr = prize_r[i] - ar
+                dc = prize_c[i] - ac
+                if abs(dr) <= v_prize and abs(dc) <= v_prize:
+                    prize_rows[n_seen] = lut[dr + off, dc + off]
+                    n_seen += 1
         prize_steps += n_seen
         fc = field[cell]
         sc = slots[cell]
