@@ -13,6 +13,9 @@ Each arbitrator is one file with the same four members:
     weights and unique greedy actions. The engine's tests check both paths step for step.
 ``DEFAULT_TAU``, ``SUMMARY``
     the default temperature (0 = greedy) and a one-line description.
+``explain(advice, w, trace, action, mode)``
+    the label of the totals and one sentence of why the action was taken, for
+    :meth:`~modarb.arbitration.agent.ModularAgent.explain` (:mod:`modarb.arbitration.explain`).
 
 Optional members: ``FIXED_TAU = True`` (the arbitrator is greedy; only ``tau = 0`` is
 accepted), ``WEIGHTS`` (the per-state strength it reads as ``w``: ``"std"``, the thesis's

@@ -186,38 +186,5 @@ class ModularAgent:
         totals = trace[n:].copy()
         name = self.arbitrator.name
         mode = "greedy" if self.tau == 0 else f"softmax with tau {self.tau:g}"
-        if name == "combination":
-            label = "sum of Q (Q_global)"
-            reason = f"{mode} on Q_global"
-        elif name == "selection":
-            label = "winner's weight"
-            winner = next(i for i in range(n) if trace[i] >= 0)
-            reason = (
-                f"{advice[winner].cls} at {advice[winner].position} has the highest "
-                f"weight {w[winner]:.3f} and takes its greedy action"
-            )
-        elif name in ("top-q", "w-learning"):
-            label = "winner's W"
-            winner = next(i for i in range(n) if trace[i] >= 0)
-            what = "largest Q-value" if name == "top-q" else "highest learned W"
-            reason = (
-                f"{advice[winner].cls} at {advice[winner].position} has the {what} "
-                f"{w[winner]:.3f} and takes its greedy action"
-            )
-        elif name == "negotiated-w":
-            label = "leader's W"
-            leader = next(i for i in range(n) if trace[i] >= 0)
-            reason = (
-                f"after negotiation {advice[leader].cls} at {advice[leader].position} leads "
-                f"with W {trace[n + action]:.3f}; no other instance would lose more"
-            )
-        elif name == "greatest-mass":
-            label = "sum of Q"
-            reason = "greedy on the sum of Q"
-        elif name == "voting":
-            label = "weighted votes"
-            reason = f"{mode} on the vote totals"
-        else:
-            label = "totals"
-            reason = self.arbitrator.summary
+        label, reason = impl.explain(advice, w, trace, action, mode)
         return Explanation(name, self.tau, agent, tuple(advice), totals, label, action, reason)

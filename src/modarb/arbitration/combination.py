@@ -65,3 +65,8 @@ def decide(field, slot, count, Q, W, G, pred_row, prize_rows, n_prize, tau, ap, 
         for a in range(4):
             buf[a] += Q[2, r, a]
     return greedy_or_softmax(buf, tau, rng, ap.tie)
+
+
+def explain(advice, w, trace, action, mode) -> tuple[str, str]:
+    """Label and sentence of a decision (:mod:`modarb.arbitration.explain`)."""
+    return "sum of Q (Q_global)", f"{mode} on Q_global"

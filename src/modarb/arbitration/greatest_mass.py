@@ -24,3 +24,8 @@ WEIGHTS = "std"
 def choose(q, w, n, tau, rng, trace, ap, order) -> int:
     """Action from per-instance Q rows ``q[:n]``; the trace is combination's."""
     return combination.choose(q, w, n, 0.0, rng, trace, ap, order)
+
+
+def explain(advice, w, trace, action, mode) -> tuple[str, str]:
+    """Label and sentence of a decision (:mod:`modarb.arbitration.explain`)."""
+    return "sum of Q", "greedy on the sum of Q"

@@ -23,6 +23,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from modarb.arbitration.explain import marked
 from modarb.domain.rng import argmax_random_tie, randint
 
 NAME = "negotiated-w"
@@ -110,3 +111,15 @@ def decide(field, slot, count, Q, W, G, pred_row, prize_rows, n_prize, tau, ap, 
     loss = np.empty(n)
     a, _, _ = negotiate(q, n, rng, loss)
     return a
+
+
+def explain(advice, w, trace, action, mode) -> tuple[str, str]:
+    """Label and sentence of a decision (:mod:`modarb.arbitration.explain`)."""
+    k = marked(trace, len(advice))
+    if k is None:
+        return "leader's W", "no instance is in sight: all four actions tie"
+    n = len(advice)
+    return "leader's W", (
+        f"after negotiation {advice[k].cls} at {advice[k].position} leads with W "
+        f"{trace[n + action]:.3f}; no other instance would lose more"
+    )

@@ -19,6 +19,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from modarb.arbitration.explain import marked, winner_reason
 from modarb.domain.rng import (
     argmax_random_tie,
     argmax_tie,
@@ -27,6 +28,7 @@ from modarb.domain.rng import (
     randint,
     sample_softmax,
 )
+from modarb.domain.rules import ACTION_NAMES
 
 NAME = "selection"
 DEFAULT_TAU = 0.0
@@ -159,3 +161,12 @@ def decide(field, slot, count, Q, W, G, pred_row, prize_rows, n_prize, tau, ap, 
                         j -= 1
     g = greedy_action(Q, G, k, r, rng, ap.tie)
     return _scored(g, tau, ap, rng, buf)
+
+
+def explain(advice, w, trace, action, mode) -> tuple[str, str]:
+    """Label and sentence of a decision (:mod:`modarb.arbitration.explain`)."""
+    reason = winner_reason(advice, w, trace, "highest weight")
+    k = marked(trace, len(advice))
+    if mode != "greedy" and k is not None:
+        reason += f"; the softmax over its score then draws {ACTION_NAMES[action]}"
+    return "winner's weight", reason

@@ -13,6 +13,7 @@ from __future__ import annotations
 from numba import njit
 
 from modarb.arbitration import selection
+from modarb.arbitration.explain import winner_reason
 
 NAME = "top-q"
 DEFAULT_TAU = 0.0
@@ -27,3 +28,8 @@ def choose(q, w, n, tau, rng, trace, ap, order) -> int:
     """Action from per-instance Q rows ``q[:n]``; ``w[:n]`` must be ``max_a q[i, a]``
     (the agent and the engine pass it so); the trace is selection's."""
     return selection.choose(q, w, n, 0.0, rng, trace, ap, order)
+
+
+def explain(advice, w, trace, action, mode) -> tuple[str, str]:
+    """Label and sentence of a decision (:mod:`modarb.arbitration.explain`)."""
+    return "winner's W", winner_reason(advice, w, trace, "largest Q-value")

@@ -72,3 +72,8 @@ def decide(field, slot, count, Q, W, G, pred_row, prize_rows, n_prize, tau, ap, 
         if v > 0.0:
             buf[greedy_action(Q, G, 2, r, rng, ap.tie)] += v
     return greedy_or_softmax(buf, tau, rng, ap.tie)
+
+
+def explain(advice, w, trace, action, mode) -> tuple[str, str]:
+    """Label and sentence of a decision (:mod:`modarb.arbitration.explain`)."""
+    return "weighted votes", f"{mode} on the vote totals"

@@ -20,6 +20,7 @@ from __future__ import annotations
 from numba import njit
 
 from modarb.arbitration import selection
+from modarb.arbitration.explain import winner_reason
 
 NAME = "w-learning"
 DEFAULT_TAU = 0.0
@@ -33,3 +34,8 @@ WEIGHTS = "learned_w"
 def choose(q, w, n, tau, rng, trace, ap, order) -> int:
     """Action from per-instance Q rows ``q[:n]`` and learned strengths ``w[:n]``."""
     return selection.choose(q, w, n, 0.0, rng, trace, ap, order)
+
+
+def explain(advice, w, trace, action, mode) -> tuple[str, str]:
+    """Label and sentence of a decision (:mod:`modarb.arbitration.explain`)."""
+    return "winner's W", winner_reason(advice, w, trace, "highest learned W")
