@@ -461,8 +461,9 @@ def reproduce(
         Path,
         typer.Option(
             "--out",
-            help="Folder for modules.npz and the run folder run/ (an existing one is "
-            "reused or resumed).",
+            help="Folder for original/, trained/, standard/ (modules and run folders), "
+            "ablation.csv, voting.csv and the overview report (an existing one is reused or "
+            "resumed).",
         ),
     ] = Path("runs/reproduce"),
     maps: Annotated[
@@ -488,11 +489,18 @@ def reproduce(
     ] = 0,
     p_obstacle: Annotated[
         str | None,
-        typer.Option("--p-obstacle", hidden=True, help="Override the p_obstacle grid (for tests)."),
+        typer.Option(
+            "--p-obstacle",
+            help="Override the p_obstacle grid (grid text, e.g. 0,0.5; for quick checks).",
+        ),
     ] = None,
     p_chase: Annotated[
         str | None,
-        typer.Option("--p-chase", hidden=True, help="Override the p_chase grid (for tests)."),
+        typer.Option(
+            "--p-chase",
+            help="Override the p_chase grid on the thesis's axis (e.g. 0.5,1.0); the original "
+            "runs play it minus 0.5, the chase probability their loop ran.",
+        ),
     ] = None,
     with_baseline: Annotated[
         list[Path] | None,

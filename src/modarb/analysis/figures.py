@@ -43,7 +43,7 @@ from modarb.analysis.metrics import (
     SUCCESS,
     Metric,
 )
-from modarb.analysis.run import Run, load_run
+from modarb.analysis.run import Run, load_run, on_thesis_axis
 from modarb.analysis.summary import summarize, summarize_by_difficulty
 
 COLOURS = {"combination": "#1f4fd6", "voting": "#f2a200", "selection": "#d62728"}
@@ -465,8 +465,10 @@ def draw_run(run: Run, out_dir: str | os.PathLike[str] | None = None) -> list[Pa
     """Draw every figure of :data:`FIGURES` from ``run``'s trials into ``out_dir/figures/``
     (default: the run folder's), as :func:`draw_all` does; ``run`` may hold more rows than
     its folder's trials (e.g. deep baselines beside the arbitrators,
-    :func:`modarb.analysis.joint.join_baselines`)."""
+    :func:`modarb.analysis.joint.join_baselines`). A run under the original rules is drawn
+    on the thesis's p_chase axis (its chase probability + 0.5), as the thesis's figures are."""
     out = (run.path if out_dir is None else Path(out_dir)) / "figures"
+    run = on_thesis_axis(run)
     summary = summarize(run.trials)
     by_difficulty = summarize_by_difficulty(run.trials)
     paths = [figure_tasks(run, out / f"{FIG4.stem}.png")]

@@ -13,7 +13,7 @@ from typing import Any
 
 from modarb._atomic import atomic_write
 from modarb.analysis.report import TITLE as REPORT_TITLE
-from modarb.analysis.report import _Heading, _Para, _Table, _to_html, _to_markdown
+from modarb.analysis.report import _Heading, _Para, _Table, _to_html, _to_markdown, headline_rows
 
 TITLE = "modarb reproduce: the thesis as it was run, and as its text reads"
 
@@ -83,6 +83,7 @@ def ablation_rows(ablation: list[dict[str, Any]]) -> list[list[str]]:
 
 def write_overview(
     out: Path,
+    headlines: dict[str, Any],
     published: list[dict[str, Any]],
     ablation: list[dict[str, Any]],
     claims: dict[str, list[tuple[str, str, str]]],
@@ -103,6 +104,15 @@ def write_overview(
             + ", ".join(f"{k}: `{os.path.relpath(v / 'report.md', out)}`" for k, v in runs.items())
             + "."
         ),
+    ]
+    names = {
+        "original": "The thesis as it was run (original rules, original Q tables)",
+        "standard": "Today's rules as the text reads (modarb's training)",
+    }
+    for key, table in headlines.items():
+        header, rows = headline_rows(table)
+        blocks += [_Heading(2, names.get(key, key)), _Table(header, rows)]
+    blocks += [
         _Heading(2, "Against the published tables"),
         _Para(
             "Per setting, Fisher's exact two-sided test of our success count against the "

@@ -43,9 +43,8 @@ from modarb.analysis.metrics import (
     Metric,
     published_reward,
 )
-from modarb.analysis.run import Run, load_run
+from modarb.analysis.run import Run, load_run, on_thesis_axis, rules_of
 from modarb.analysis.summary import headline, summarize
-from modarb.domain.config import THESIS_AXIS_OFFSET
 
 if TYPE_CHECKING:
     from modarb.analysis.joint import Joint
@@ -256,6 +255,12 @@ def _training_rows(mods: dict[str, Any]) -> list[list[str]]:
         return [["modules file", f"{path} no longer loads; training options unknown"]]
     if found.checksum != mods.get("checksum"):
         return [["modules file", f"{path} now holds other modules; training options unknown"]]
+    imported = [h for h in found.history if h.get("imported")]
+    if imported:
+        h = imported[0]
+        return [
+            ["modules", f"imported from {h.get('repository')} at {h.get('commit')}, not trained"]
+        ]
     rows = [["training options", _plain(found.config.to_dict())]]
     if found.train_seconds:
         rows.append(
@@ -399,25 +404,6 @@ def _published(run: Run, summary: pa.Table, out_dir: Path | None) -> list:
 
     base = run.path if out_dir is None else out_dir
     return published_section(summary, summarize_by_difficulty(run.trials), base)
-
-
-def rules_of(run: Run) -> str:
-    """The rule set a run was played under ('standard' for runs made before rule sets)."""
-    cfg = run.manifest.get("config")
-    return cfg.get("rules", "standard") if isinstance(cfg, dict) else "standard"
-
-
-def on_thesis_axis(run: Run) -> Run:
-    """``run`` with ``p_chase`` on the thesis's axis: for a run under the original rules, whose
-    ``p_chase`` is the chase probability the original loop ran (0 .. 0.5), that plus 0.5, the
-    label the thesis's text and figures give it; any other run unchanged."""
-    if rules_of(run) != "original":
-        return run
-    pc = run.trials.column("p_chase").to_numpy(zero_copy_only=False)
-    shifted = np.round(pc + THESIS_AXIS_OFFSET, 9)
-    i = run.trials.column_names.index("p_chase")
-    trials = run.trials.set_column(i, "p_chase", pa.array(shifted, type=pa.float64()))
-    return Run(run.path, trials, run.manifest)
 
 
 def with_published_reward(trials: pa.Table) -> pa.Table:

@@ -296,6 +296,8 @@ def _trained_original(out: Path, seeds: Sequence[int], maps: int, config_kw, say
             say(f"trained: seed {k} trained in {time.perf_counter() - t0:.1f} s into {path}")
         config = SweepConfig(arbitrators=("combination", "selection"), maps=maps, **config_kw)
         _sweep(config, modules, folder / "run", path, say, f"trained seed {k}")
+        extra = {"modules": f"trained by modarb under the original procedure, seed {k}"}
+        _analyse(folder / "run", extra, say, f"trained seed {k}")
         counts += _published_counts(folder / "run", f"trained by modarb, seed {k}")
     return counts
 
@@ -395,8 +397,12 @@ def reproduce(
     claims = _claims(orig_run)
     if standard:
         claims.update(_claims(std_run))
+    headlines = {"original": headline(load_run(orig_run).trials)}
+    if std_headline is not None:
+        headlines["standard"] = std_headline
     report = write_overview(
         out,
+        headlines=headlines,
         published=published,
         ablation=ablation,
         claims=claims,

@@ -15,6 +15,7 @@ import numpy as np
 import pyarrow as pa
 
 from modarb.analysis.metrics import SETTING, arbitrator_order, check_trials
+from modarb.domain.config import THESIS_AXIS_OFFSET
 
 
 @dataclass(frozen=True)
@@ -67,3 +68,22 @@ def load_run(run_dir: str | os.PathLike[str]) -> Run:
     if trials.num_rows == 0:
         raise ValueError(f"run {str(path)!r} has no trials")
     return Run(path=path, trials=trials, manifest=manifest)
+
+
+def rules_of(run: Run) -> str:
+    """The rule set a run was played under ('standard' for runs made before rule sets)."""
+    cfg = run.manifest.get("config")
+    return cfg.get("rules", "standard") if isinstance(cfg, dict) else "standard"
+
+
+def on_thesis_axis(run: Run) -> Run:
+    """``run`` with ``p_chase`` on the thesis's axis: for a run under the original rules, whose
+    ``p_chase`` is the chase probability the original loop ran (0 .. 0.5), that plus 0.5, the
+    label the thesis's text and figures give it; any other run unchanged."""
+    if rules_of(run) != "original":
+        return run
+    pc = run.trials.column("p_chase").to_numpy(zero_copy_only=False)
+    shifted = np.round(pc + THESIS_AXIS_OFFSET, 9)
+    i = run.trials.column_names.index("p_chase")
+    trials = run.trials.set_column(i, "p_chase", pa.array(shifted, type=pa.float64()))
+    return Run(run.path, trials, run.manifest)

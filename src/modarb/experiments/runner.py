@@ -439,17 +439,19 @@ def run_sweep(
             )
             return out
         if missing:
-            # Compile each arbitrator's engine here first, so worker processes on this machine
-            # load it from numba's disk cache instead of compiling it side by side (numba's
-            # cache index is not safe against concurrent writers of different specialisations).
+            # Compile the engine here first (one kernel serves every arbitrator), so worker
+            # processes on this machine load it from numba's disk cache instead of compiling
+            # it side by side (numba's cache index is not safe against concurrent writers).
             from modarb.engine import warm_up
 
-            for arb in dict.fromkeys(s.arbitrator for s in missing):
-                if log is not None:
-                    log(f"engine: preparing {arb} (compiled on first use, then cached) ...")
-                seconds = warm_up(modules, arb, config.world)
-                if log is not None:
-                    log(f"engine: {arb} ready in {seconds:.1f} s")
+            arb = missing[0].arbitrator
+            if log is not None:
+                log(
+                    "engine: preparing the compiled engine (compiled on first use, then cached) ..."
+                )
+            seconds = warm_up(modules, arb, config.world)
+            if log is not None:
+                log(f"engine: ready in {seconds:.1f} s")
         try:
             backend = stack.enter_context(_open_backend(config, modules)) if missing else None
         except BaseException:
