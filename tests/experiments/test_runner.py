@@ -374,3 +374,19 @@ def test_chunks_of_another_sweep_without_a_manifest_are_refused_and_kept(run, mo
     with pytest.raises(ValueError, match="not a sweep run folder of this sweep"):
         run_sweep(dataclasses.replace(tiny, seed=8), modules9, out)
     assert sorted(p.name for p in (out / "chunks").iterdir()) == stored
+
+
+def test_a_run_written_before_cum_reward_published_loads_with_it_derived(run):
+    import pyarrow.parquet as pq
+
+    out, t = run
+    legacy = t.drop_columns(["cum_reward_published"])
+    pq.write_table(legacy, out / "trials.parquet")
+    manifest = json.loads((out / "manifest.json").read_text())
+    manifest.pop("trials_sha256", None)  # older runs have no table checksum
+    (out / "manifest.json").write_text(json.dumps(manifest))
+    again = load_trials(out)
+    np.testing.assert_array_equal(
+        again.column("cum_reward_published").to_numpy(),
+        t.column("cum_reward_published").to_numpy(),
+    )

@@ -15,6 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 import pyarrow as pa
 
+from modarb.experiments.storage import R_PREDATOR
+
 TRIAL_COLUMNS: dict[str, pa.DataType] = {
     "arbitrator": pa.string(),
     "p_obstacle": pa.float64(),
@@ -109,8 +111,6 @@ CUM_REWARD_PUBLISHED = Metric(
 ``-R_PREDATOR`` (+100) on capture where the reward is -100 (main.py, ``cumReward -=
 R_PREDATOR``), so it is ``cum_reward + 200`` per capture. Derived from ``cum_reward`` and
 ``captured`` (:func:`published_reward`)."""
-R_PREDATOR = -100.0
-"""The capture reward of every sweep (thesis Chapter 3, 2.1)."""
 
 
 def published_reward(cum_reward: np.ndarray, captured: np.ndarray) -> np.ndarray:

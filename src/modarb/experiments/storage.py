@@ -30,6 +30,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from modarb._atomic import atomic_write
+from modarb.domain.config import WorldConfig
 
 MANIFEST = "manifest.json"
 CONFIG_TOML = "config.toml"
@@ -63,6 +64,11 @@ TRIAL_SCHEMA = pa.schema(
 """Columns of ``trials.parquet`` and of every chunk: the setting and map of a trial, its
 seed, and the engine's metrics (thesis Chapter 3 section 1; steps in agent moves,
 perc_collected in percent of the map's prizes)."""
+_LEGACY_SCHEMA = pa.schema([f for f in TRIAL_SCHEMA if f.name != "cum_reward_published"])
+"""The columns of runs written before ``cum_reward_published`` was stored."""
+R_PREDATOR = WorldConfig().r_predator
+"""The capture reward of every sweep (sweeps keep the thesis's rewards), so that
+``cum_reward_published = cum_reward - 2 R_PREDATOR`` per capture."""
 
 
 def write_atomic(path: Path, data: bytes) -> None:
@@ -204,6 +210,13 @@ def load_trials(run_dir: str | os.PathLike[str]) -> pa.Table:
         table = pq.read_table(path)
     except (OSError, pa.ArrowException):
         raise ValueError(damaged) from None
+    if table.schema.remove_metadata() == _LEGACY_SCHEMA:
+        # Written before cum_reward_published was stored: derive it from its counts.
+        cum = table.column("cum_reward").to_numpy(zero_copy_only=False)
+        cap = table.column("captured").to_numpy(zero_copy_only=False).astype(np.float64)
+        table = table.append_column(
+            "cum_reward_published", pa.array(cum - 2.0 * R_PREDATOR * cap, type=pa.float64())
+        )
     if table.schema.remove_metadata() != TRIAL_SCHEMA:
         raise ValueError(f"{str(path)!r} does not have the trial columns")
     return table
