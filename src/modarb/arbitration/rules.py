@@ -23,7 +23,6 @@ SELECTION_TIES = ("uniform", "last")
 VISION_PLANES = ("obstacle", "predator", "prize")
 """Order of :attr:`AgentRules.vision` and of the engine's stacked class tables: modarb's
 canonical instance order."""
-K_OBSTACLE, K_PREDATOR, K_PRIZE = 0, 1, 2
 
 
 class ArbParams(NamedTuple):

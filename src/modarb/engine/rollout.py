@@ -409,10 +409,6 @@ class EnginePlan:
     vision: np.ndarray
     """``int64[3]``: how far each class is seen (the world's size: everything)."""
 
-    @property
-    def base(self) -> Params:
-        return self.world.params()
-
 
 def thesis_classes(modules: ModuleSet) -> tuple[str, str, str]:
     """The names of the obstacle, predator and prize classes, in the engine's instance order,
