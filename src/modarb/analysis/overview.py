@@ -22,6 +22,11 @@ def _pct(x: float) -> str:
     return "n/a" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{100 * x:.1f}%"
 
 
+def _signed(x: float, unit: str = "") -> str:
+    """``x`` with its sign, one decimal, and no '-0.0'."""
+    return f"{0.0 if abs(x) < 0.05 else x:+.1f}{unit}"
+
+
 def published_rows(published: list[dict[str, Any]]) -> list[list[str]]:
     return [
         [
@@ -74,8 +79,9 @@ def ablation_rows(ablation: list[dict[str, Any]]) -> list[list[str]]:
                 f"{variant}: {rows[0]['change']}",
                 arb,
                 _pct(b),
-                f"{100 * ds:+.1f} pts [{100 * (ds - hs):+.1f}, {100 * (ds + hs):+.1f}]",
-                f"{dr:+.1f} [{dr - hr:+.1f}, {dr + hr:+.1f}]",
+                f"{_signed(100 * ds, ' pts')} [{_signed(100 * (ds - hs))}, "
+                f"{_signed(100 * (ds + hs))}]",
+                f"{_signed(dr)} [{_signed(dr - hr)}, {_signed(dr + hr)}]",
             ]
         )
     return out
@@ -101,7 +107,7 @@ def write_overview(
             "trained by modarb under the original procedure; then switches each original "
             "rule back to the text's reading alone; and tests the thesis's claims under both "
             "rule sets. Each run's own report: "
-            + ", ".join(f"{k}: `{os.path.relpath(v / 'report.md', out)}`" for k, v in runs.items())
+            + ", ".join(f"{k}: {os.path.relpath(v / 'report.md', out)}" for k, v in runs.items())
             + "."
         ),
     ]
