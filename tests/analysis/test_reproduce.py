@@ -29,6 +29,7 @@ def test_reproduce_writes_everything(reproduced):
         for name in ("trials.parquet", "manifest.json"):
             assert (run / name).is_file(), (part, name)
         assert (out / part / "modules.npz").is_file()
+    assert (out / "trained" / "seed-0" / "run" / "summary.csv").is_file()
     for part in ("original", "standard"):
         run = out / part / "run"
         for name in ("summary.parquet", "summary.csv", "report.md", "report.html"):

@@ -9,7 +9,8 @@
                              0.5 .. 1.0), combination, selection and voting (greedy)
           summary.*, figures/*.png, report.md, report.html (with the published comparison)
       trained/seed-K/        modules trained by modarb under the original procedure, played
-                             under the original rules (combination, selection)
+                             under the original rules (combination, selection): trials and
+                             summary (``modarb plot`` draws their figures and report)
       standard/              today's rules as the text reads, on the text's axis
         modules.npz, run/    (modarb's own training, the standard rules)
       ablation.csv           each original rule switched back to the text alone (paired)
@@ -296,8 +297,9 @@ def _trained_original(out: Path, seeds: Sequence[int], maps: int, config_kw, say
             say(f"trained: seed {k} trained in {time.perf_counter() - t0:.1f} s into {path}")
         config = SweepConfig(arbitrators=("combination", "selection"), maps=maps, **config_kw)
         _sweep(config, modules, folder / "run", path, say, f"trained seed {k}")
-        extra = {"modules": f"trained by modarb under the original procedure, seed {k}"}
-        _analyse(folder / "run", extra, say, f"trained seed {k}")
+        from modarb.analysis.summary import write_summary
+
+        write_summary(folder / "run")  # `modarb plot` draws its figures and report on demand
         counts += _published_counts(folder / "run", f"trained by modarb, seed {k}")
     return counts
 
