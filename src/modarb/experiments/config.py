@@ -219,8 +219,9 @@ class SweepConfig:
     (default 3300 = 11 settings x 300 maps, 33 chunks for the thesis sweep)."""
     rules: str = "standard"
     """Rule set of the world and the agent: 'standard' (the thesis's text) or 'original'
-    (the rules its experiment ran; its p_chase grid is the chase probability 0:0.5:0.05,
-    which the thesis labels 0.5 .. 1.0)."""
+    (the rules its experiment ran, docs/domain.md). The original experiment ran the chase
+    probabilities 0:0.5:0.05, which the thesis labels 0.5 .. 1.0: give that p_chase grid
+    (ORIGINAL_P_CHASE)."""
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
