@@ -16,16 +16,19 @@ from modarb.domain.layout import parse_layout
 from modarb.engine import record_trial, run_trials
 
 
-def play_env(modules, arbitrator, seed, world, layout=None):
+def play_env(modules, arbitrator, seed, world, layout=None, rules="standard", agent=None, tau=None):
+    """One env episode with ModularAgent under ``rules`` (``agent``: the agent's rules, by
+    default the same set): the trajectory, cum_reward, last info, terminated, truncated."""
     env = gym.make(
         "modarb/PredatorPrize-v0",
         size=world.size,
         p_obstacle=world.p_obstacle,
         p_chase=world.p_chase,
         max_steps=world.max_steps,
+        rules=rules,
     ).unwrapped
     obs, info = env.reset(seed=seed, options=None if layout is None else {"layout": layout})
-    agent = ModularAgent(modules, arbitrator=arbitrator, seed=seed)
+    agent = ModularAgent(modules, arbitrator=arbitrator, seed=seed, tau=tau, rules=agent or rules)
     traj, cum = [], 0.0
     while True:
         a = agent.act(obs)

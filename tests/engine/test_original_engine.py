@@ -13,28 +13,16 @@ from modarb.domain.rng import argmax_coin, new_rng
 from modarb.engine import record_trial, run_trials
 from modarb.env import PLANE_PREDATOR
 
+from .test_engine import play_env as play_engine_env
+
 ORIGINAL = AGENT_RULES["original"].params()
 
 
 def play_env(modules, arbitrator, seed, world, rules="original", agent=None, tau=None):
-    env = gym.make(
-        "modarb/PredatorPrize-v0",
-        p_obstacle=world.p_obstacle,
-        p_chase=world.p_chase,
-        max_steps=world.max_steps,
-        rules=rules,
-    ).unwrapped
-    obs, info = env.reset(seed=seed)
-    player = ModularAgent(modules, arbitrator=arbitrator, seed=seed, tau=tau, rules=agent or rules)
-    traj, cum = [], 0.0
-    while True:
-        a = player.act(obs)
-        obs, r, term, trunc, info = env.step(a)
-        cum += r
-        st = env.trial_arrays[0]
-        traj.append((a, st[0], st[1], st[2], st[3]))
-        if term or trunc:
-            return np.array(traj), cum, info
+    traj, cum, info, _, _ = play_engine_env(
+        modules, arbitrator, seed, world, None, rules, agent, tau
+    )
+    return traj, cum, info
 
 
 @pytest.mark.parametrize("arbitrator", list(ARBITRATORS))

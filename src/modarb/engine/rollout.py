@@ -330,16 +330,12 @@ def _run_chunk(
 
 
 def _run_many(*args) -> None:
-    """All trials of ``args`` (those of :func:`_run_chunk` after ``lo, hi``, without
-    ``rec`` and ``record``), split into
-    chunks over ``numba.get_num_threads()`` threads. One kernel serves every arbitrator and
-    rule set: ``kind`` and the rule codes are runtime values, the same for every step of a
-    run. Trials share no state, so the split never changes a result."""
+    """All trials of ``args`` (the arguments of :func:`_run_chunk` after ``lo, hi``), split
+    into chunks over ``numba.get_num_threads()`` threads. One kernel serves every arbitrator
+    and rule set: ``kind`` and the rule codes are runtime values, the same for every step of
+    a run. Trials share no state, so the split never changes a result."""
     n = len(args[1])
     threads = max(1, min(numba.get_num_threads(), n))
-    *head, fix_state, fix_prize, fix_obstacle = args
-    fixed = head.pop()
-    args = (*head, _NO_REC, False, fixed, fix_state, fix_prize, fix_obstacle)
     if threads == 1:
         _run_chunk(0, n, *args)
         return
@@ -611,7 +607,8 @@ def execute(
     out_i = np.zeros((n, N_INT), dtype=np.int64)
     out_f = np.zeros((n, N_FLOAT), dtype=np.float64)
     if n:
-        _run_many(p.kind, seeds, p_obstacle, p_chase, *_kernel_args(p), out_i, out_f, *fixed)
+        args = (*_kernel_args(p), out_i, out_f, _NO_REC, False, *fixed)
+        _run_many(p.kind, seeds, p_obstacle, p_chase, *args)
     captured = out_i[:, I_CAPTURED].astype(bool)
     cum = out_f[:, F_CUM_REWARD].copy()
     return TrialResults(
