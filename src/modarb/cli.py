@@ -534,7 +534,7 @@ def reproduce(
     """
     from modarb.analysis.overview import ablation_rows, published_rows
     from modarb.analysis.report import format_headline
-    from modarb.analysis.reproduce import reproduce as run_reproduction
+    from modarb.studies.reproduce import reproduce as run_reproduction
 
     try:
         result = run_reproduction(
@@ -1056,7 +1056,7 @@ def sweep(
 # --- optimal-gap command (exact optimum on small worlds; docs/optimal.md) ---
 def _gap_opt(flag: str, field: str):
     """An optimal-gap option whose help is the OptimalGapConfig field's docstring."""
-    from modarb.analysis.optimal_gap import field_docs
+    from modarb.studies.optimal_gap import field_docs
 
     return typer.Option(flag, help=field_docs().get(field, ""))
 
@@ -1116,15 +1116,9 @@ def optimal_gap(
     the same map in the engine, learns a few maps with flat tabular Q-learning, and writes
     maps/arbitrators/flat tables (.parquet, .csv), gap.csv, optimal_gap.png and report.md/.html.
     """
-    from modarb.analysis.optimal_gap import (
-        OptimalGapConfig,
-        draw_figure,
-        gap_rows,
-        load,
-        run_optimal_gap,
-        write_report,
-    )
+    from modarb.analysis.optimal_gap import draw_figure, gap_rows, load, write_report
     from modarb.modules import load_modules, train_modules
+    from modarb.studies.optimal_gap import OptimalGapConfig, run_optimal_gap
 
     try:
         cfg = OptimalGapConfig(
@@ -1325,9 +1319,9 @@ def refine_study(
     seed: Annotated[int, typer.Option("--seed", help="Root seed (episodes and maps).")] = 0,
 ) -> None:
     """Refine under each arbitrator and measure, on paired maps, what it changes."""
-    from modarb.analysis.refinement import run_study
     from modarb.arbitration import get_arbitrator
     from modarb.modules import train_modules
+    from modarb.studies.refinement import run_study
 
     config = _intask_config(episodes, alpha, 300, "0:0.5:0.05", "0.5:1:0.05", seed)
     names = None

@@ -11,7 +11,7 @@ from modarb.baselines import deep
 def test_core_imports_do_not_load_torch():
     code = (
         "import sys, modarb, modarb.cli, modarb.analysis.report, modarb.analysis.joint, "
-        "modarb.baselines.deep, modarb.baselines.cost\n"
+        "modarb.baselines.deep, modarb.modules.cost, modarb.studies.reproduce\n"
         "assert 'torch' not in sys.modules and 'stable_baselines3' not in sys.modules"
     )
     subprocess.run([sys.executable, "-c", code], check=True)

@@ -5,9 +5,11 @@ Everything here reads a run folder written by :func:`modarb.experiments.run_swee
 
 * :func:`summarize` / :func:`write_summary`: per arbitrator and setting, with 95 % intervals;
 * :func:`draw_all`: the thesis's Figures 4, 5 and 7-10 as PNG files;
-* :func:`write_report`: our results beside the thesis's, with paired tests of its claims;
-* :func:`reproduce`: train, sweep, summarize, draw and report in one call
-  (``modarb reproduce``).
+* :func:`write_report`: our results beside the thesis's, with paired tests of its claims
+  (built from :mod:`modarb.analysis.document`'s blocks).
+
+The studies that run trials and then call these (``modarb reproduce``, ``optimal-gap``,
+``refine-study``) are in :mod:`modarb.studies`.
 
 Names are imported on first use, so ``import modarb.analysis`` stays cheap (matplotlib and
 scipy.stats load only when a figure or a test is needed).
@@ -25,8 +27,6 @@ _EXPORTS = {
     "write_summary": "summary",
     "draw_all": "figures",
     "write_report": "report",
-    "reproduce": "reproduce",
-    "ReproduceResult": "reproduce",
     "check_claims": "claims",
     "check_values": "claims",
     "compare_settings": "compare",

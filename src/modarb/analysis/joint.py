@@ -7,7 +7,7 @@ the baselines' rows side by side, so summaries and figures show them together.
 :func:`module_cost` measures what the modules cost to train, for the report's cost table
 (:func:`modarb.analysis.report.cost_rows`). Nothing here needs
 Stable-Baselines3 or PyTorch: it reads stored files only (and replays the compiled module
-training to count its steps, :func:`modarb.baselines.cost.module_training_cost`).
+training to count its steps, :func:`modarb.modules.cost.module_training_cost`).
 """
 
 from __future__ import annotations
@@ -92,11 +92,11 @@ def join_baselines(run: Run, paths: Sequence[str | os.PathLike[str]]) -> Joint:
 
 
 def module_cost(run: Run) -> dict[str, Any] | None:
-    """The module set's training cost (:func:`~modarb.baselines.cost.module_training_cost`)
+    """The module set's training cost (:func:`~modarb.modules.cost.module_training_cost`)
     for the modules file the run's manifest names, or None with the reason in ``"why"``
     when that file is gone or holds other modules."""
-    from modarb.baselines.cost import module_training_cost
     from modarb.modules import load_modules
+    from modarb.modules.cost import module_training_cost
 
     found_mods = run.manifest.get("modules")
     mods: dict[str, Any] = found_mods if isinstance(found_mods, dict) else {}

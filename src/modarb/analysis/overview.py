@@ -1,19 +1,17 @@
 """The overview report of ``modarb reproduce``: the thesis as it was run against its
 published tables, which of the original rules explain the gap to its text, greedy against
 softmax voting, and the claims under both rule sets. It reads the records
-:func:`modarb.analysis.reproduce.reproduce` computed and links the runs' own reports."""
+:func:`modarb.studies.reproduce.reproduce` computed and links the runs' own reports."""
 
 from __future__ import annotations
 
-import html
 import math
 import os
 from pathlib import Path
 from typing import Any
 
-from modarb._atomic import atomic_write
-from modarb.analysis.report import TITLE as REPORT_TITLE
-from modarb.analysis.report import _Heading, _Para, _Table, _to_html, _to_markdown, headline_rows
+from modarb.analysis import document as doc
+from modarb.analysis.report import headline_rows
 
 TITLE = "modarb reproduce: the thesis as it was run, and as its text reads"
 
@@ -98,8 +96,8 @@ def write_overview(
 ) -> Path:
     """Write ``out/report.md`` and ``out/report.html``; returns the Markdown path."""
     blocks: list = [
-        _Heading(1, TITLE),
-        _Para(
+        doc.Heading(1, TITLE),
+        doc.Para(
             "The thesis's result tables were produced by code whose rules differ from its "
             "text in several places (docs/domain.md lists each with its source). This report "
             "first replays the experiment as it was run, with the original Q tables, and "
@@ -117,22 +115,22 @@ def write_overview(
     }
     for key, table in headlines.items():
         header, rows = headline_rows(table)
-        blocks += [_Heading(2, names.get(key, key)), _Table(header, rows)]
+        blocks += [doc.Heading(2, names.get(key, key)), doc.Table(header, rows)]
     blocks += [
-        _Heading(2, "Against the published tables"),
-        _Para(
+        doc.Heading(2, "Against the published tables"),
+        doc.Para(
             "Per setting, Fisher's exact two-sided test of our success count against the "
             "published count (both n known); the number of settings that differ at 5%, and "
             "after Holm's correction over the settings. If both were the same experiment, "
             "about 5% of the settings differ by chance."
         ),
-        _Table(PUBLISHED_HEADER, published_rows(published)),
+        doc.Table(PUBLISHED_HEADER, published_rows(published)),
     ]
     if ablation:
         settings = sorted({(r["p_obstacle"], r["p_chase_thesis"]) for r in ablation})
         blocks += [
-            _Heading(2, "Which differences explain the gap"),
-            _Para(
+            doc.Heading(2, "Which differences explain the gap"),
+            doc.Para(
                 "Base: the thesis as it was run (original rules, original tables). Each row "
                 "switches one difference back to the text's reading and plays the same seeds "
                 f"({ablation[0]['maps']} maps per setting) at the settings "
@@ -140,17 +138,17 @@ def write_overview(
                 + " (p_chase on the thesis's axis); the change is the mean over those "
                 "settings of the paired per-map difference. Per setting: ablation.csv."
             ),
-            _Table(ABLATION_HEADER, ablation_rows(ablation)),
+            doc.Table(ABLATION_HEADER, ablation_rows(ablation)),
         ]
     if voting:
         blocks += [
-            _Heading(2, "Greedy or softmax voting"),
-            _Para(
+            doc.Heading(2, "Greedy or softmax voting"),
+            doc.Para(
                 "The voting run is not in the original repository; its config.py applies a "
                 "softmax (tau 1) to the vote totals, the thesis says greedy did better. Both "
                 "on the original run's maps, success by task band (thesis's axis):"
             ),
-            _Table(
+            doc.Table(
                 ["band", "settings", "combination", "voting (greedy)", "voting (softmax)"],
                 [
                     [
@@ -168,20 +166,15 @@ def write_overview(
     titles = {k: t for rows in claims.values() for k, t, _ in rows}
     verdicts = {name: {k: v for k, _, v in rows} for name, rows in claims.items()}
     blocks += [
-        _Heading(2, "The thesis's claims under both rule sets"),
-        _Para(
+        doc.Heading(2, "The thesis's claims under both rule sets"),
+        doc.Para(
             "Verdicts of the paired tests of each run's report (p_chase on the thesis's axis). "
             "'original, published reward' tests the claims again with cum_reward counted as "
             "the published tables count it (a capture +100)."
         ),
-        _Table(
+        doc.Table(
             ["claim", *claims],
             [[f"({k}) {titles[k]}", *(verdicts[n].get(k, "-") for n in claims)] for k in keys],
         ),
     ]
-    md = _to_markdown(blocks, out)
-    page = _to_html(blocks).replace(
-        f"<title>{html.escape(REPORT_TITLE)}</title>", f"<title>{html.escape(TITLE)}</title>"
-    )
-    atomic_write(out / "report.html", lambda fh: fh.write(page.encode("utf-8")))
-    return atomic_write(out / "report.md", lambda fh: fh.write(md.encode("utf-8")))
+    return doc.write(out, blocks, TITLE)[0]

@@ -991,21 +991,21 @@ def published_section(
     beside the published values. Figures are written to ``out_dir/figures/``.
     ``by_difficulty`` is :func:`~modarb.analysis.summary.summarize_by_difficulty` of the run
     behind ``summary``."""
+    from modarb.analysis import document as doc
     from modarb.analysis.figures import display_name
-    from modarb.analysis.report import _Heading, _Image, _Para, _Table
 
-    blocks: list = [_Heading(level, title)]
+    blocks: list = [doc.Heading(level, title)]
     comparisons = []
     arbs = set(summary.column("arbitrator").to_pylist())
     for arb in (a for a in PUBLISHED if a in arbs):
         try:
             comparisons.append(compare_published(summary, arb, alpha=alpha))
         except ValueError as exc:  # e.g. a grid without a published setting: say so
-            blocks.append(_Para(f"{display_name(arb)}: not compared: {exc}."))
+            blocks.append(doc.Para(f"{display_name(arb)}: not compared: {exc}."))
     if not comparisons:
         if len(blocks) == 1:
             blocks.append(
-                _Para(
+                doc.Para(
                     "This run has neither Module Combination nor Module Selection, the two "
                     "arbitrators with a published table (Module Voting has none), so there "
                     "is nothing to compare."
@@ -1013,7 +1013,7 @@ def published_section(
             )
         return blocks
     blocks.append(
-        _Para(
+        doc.Para(
             f"The experiment behind the thesis wrote its results per setting to "
             f"ModuleCombination (200 maps per setting) and ModuleSelection (300), kept in "
             f"{ORIGINAL_REPOSITORY} at commit {ORIGINAL_COMMIT[:12]} and packaged with modarb "
@@ -1034,11 +1034,11 @@ def published_section(
         )
     )
     header, rows = counts_rows(comparisons)
-    blocks.append(_Table(header, rows))
+    blocks.append(doc.Table(header, rows))
     missing = [c for c in comparisons if c.missing]
     for c in missing:
         blocks.append(
-            _Para(
+            doc.Para(
                 f"{display_name(c.arbitrator)}: {len(c.missing)} published settings are not in "
                 "this run's grid and are left out."
             )
@@ -1046,7 +1046,7 @@ def published_section(
     fig_dir = Path(out_dir) / "figures"
     paths = draw_published(comparisons, by_difficulty, fig_dir)
     blocks.append(
-        _Image(
+        doc.Image(
             paths[0],
             "Ours minus the published success rate per setting (percentage points); a dot "
             "marks a setting that differs at 5%, a frame one that differs after Holm.",
@@ -1055,8 +1055,8 @@ def published_section(
     for c in comparisons:
         header, rows = setting_rows(c)
         blocks += [
-            _Heading(level + 1, f"{display_name(c.arbitrator)}, setting by setting"),
-            _Table(header, rows),
+            doc.Heading(level + 1, f"{display_name(c.arbitrator)}, setting by setting"),
+            doc.Table(header, rows),
         ]
     reward_note = (
         " Our cum_reward as published is derived from the summary as cum_reward + 200 x "
@@ -1064,7 +1064,7 @@ def published_section(
         if any(c.reward_derived for c in comparisons)
         else ""
     )
-    blocks.append(_Heading(level + 1, "Figures beside the published values"))
+    blocks.append(doc.Heading(level + 1, "Figures beside the published values"))
     captions = [
         "Figure 5 beside the published table: Module Combination's success rate, steps to "
         "succeed and prizes collected in failed trials, ours (left) and published (right)."
@@ -1075,7 +1075,7 @@ def published_section(
         for s in _SHOWN.values()
     ]
     for path, caption in zip(paths[1:], captions, strict=True):
-        blocks.append(_Image(path, caption))
+        blocks.append(doc.Image(path, caption))
     return blocks
 
 
@@ -1086,10 +1086,10 @@ def published_markdown(
     **options,
 ) -> str:
     """:func:`published_section` as Markdown (figures linked relative to ``out_dir``)."""
-    from modarb.analysis.report import _to_markdown
+    from modarb.analysis import document as doc
 
     blocks = published_section(summary, by_difficulty, out_dir, **options)
-    return _to_markdown(blocks, Path(out_dir))
+    return doc.to_markdown(blocks, Path(out_dir))
 
 
 __all__ = [

@@ -12,13 +12,10 @@ figures and a note on method.
 
 from __future__ import annotations
 
-import base64
-import html
 import json
 import math
 import os
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -26,6 +23,7 @@ import numpy as np
 import pyarrow as pa
 
 from modarb._atomic import atomic_write
+from modarb.analysis import document as doc
 from modarb.analysis.claims import (
     THESIS_VALUES,
     band_description,
@@ -50,94 +48,6 @@ if TYPE_CHECKING:
     from modarb.analysis.joint import Joint
 
 TITLE = "Reproduction of 'Action Selection in Modular Reinforcement Learning'"
-
-
-# --- a tiny document model, rendered twice ----------------------------------------------------
-
-
-@dataclass(frozen=True)
-class _Heading:
-    level: int
-    text: str
-
-
-@dataclass(frozen=True)
-class _Para:
-    text: str
-
-
-@dataclass(frozen=True)
-class _Table:
-    header: list[str]
-    rows: list[list[str]]
-
-
-@dataclass(frozen=True)
-class _Image:
-    path: Path
-    caption: str
-
-
-def _md_cell(text: str) -> str:
-    return text.replace("|", "\\|").replace("\n", " ")
-
-
-def _to_markdown(blocks: list, base: Path) -> str:
-    out: list[str] = []
-    for b in blocks:
-        if isinstance(b, _Heading):
-            out.append(f"{'#' * b.level} {b.text}")
-        elif isinstance(b, _Para):
-            out.append(b.text)
-        elif isinstance(b, _Table):
-            out.append("| " + " | ".join(_md_cell(h) for h in b.header) + " |")
-            out.append("|" + "|".join("---" for _ in b.header) + "|")
-            out.extend("| " + " | ".join(_md_cell(c) for c in row) + " |" for row in b.rows)
-        elif isinstance(b, _Image):
-            rel = os.path.relpath(b.path, base)
-            out.append(f"![{b.caption}]({rel})\n\n*{b.caption}*")
-        out.append("")
-    return "\n".join(out)
-
-
-_CSS = (
-    "body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;"
-    "line-height:1.45;color:#222}table{border-collapse:collapse;margin:0.6em 0 1.2em}"
-    "td,th{border:1px solid #bbb;padding:3px 8px;font-size:0.9em;vertical-align:top}"
-    "th{background:#eee}img{max-width:100%}figure{margin:1em 0}"
-    "figcaption{font-style:italic;font-size:0.9em}"
-)
-
-
-def _to_html(blocks: list) -> str:
-    out = [
-        "<!DOCTYPE html>",
-        "<html><head><meta charset='utf-8'>",
-        f"<title>{html.escape(TITLE)}</title><style>{_CSS}</style></head><body>",
-    ]
-    for b in blocks:
-        if isinstance(b, _Heading):
-            out.append(f"<h{b.level}>{html.escape(b.text)}</h{b.level}>")
-        elif isinstance(b, _Para):
-            out.append(f"<p>{html.escape(b.text)}</p>")
-        elif isinstance(b, _Table):
-            out.append(
-                "<table><tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in b.header) + "</tr>"
-            )
-            out.extend(
-                "<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>"
-                for row in b.rows
-            )
-            out.append("</table>")
-        elif isinstance(b, _Image):
-            data = base64.b64encode(b.path.read_bytes()).decode("ascii")
-            out.append(
-                f"<figure><img alt='{html.escape(b.caption, quote=True)}' "
-                f"src='data:image/png;base64,{data}'><figcaption>"
-                f"{html.escape(b.caption)}</figcaption></figure>"
-            )
-    out.append("</body></html>")
-    return "\n".join(out) + "\n"
 
 
 # --- numbers as text --------------------------------------------------------------------------
@@ -298,17 +208,17 @@ def _setup(run: Run, extra: dict[str, Any] | None) -> list:
         rows.append(["modules checksum", _plain(m["modules_checksum"])])
     for k, v in (extra or {}).items():
         rows.append([str(k), _plain(v)])
-    blocks: list = [_Heading(2, "Setup"), _Table(["item", "value"], rows)]
+    blocks: list = [doc.Heading(2, "Setup"), doc.Table(["item", "value"], rows)]
     timings = m.get("timings")
     if isinstance(timings, dict) and timings:
         blocks += [
-            _Heading(3, "Timings"),
-            _Table(["timing", "value"], [[k, _plain(v)] for k, v in timings.items()]),
+            doc.Heading(3, "Timings"),
+            doc.Table(["timing", "value"], [[k, _plain(v)] for k, v in timings.items()]),
         ]
         attempts = m.get("attempts")
         if isinstance(attempts, list) and attempts:
             blocks.append(
-                _Para(
+                doc.Para(
                     f"The sweep ran in {len(attempts)} attempt(s): "
                     + "; ".join(
                         f"{a.get('status', '?')} after "
@@ -326,8 +236,8 @@ def _setup(run: Run, extra: dict[str, Any] | None) -> list:
 def _values(run: Run, summary: pa.Table) -> list:
     if "combination" not in run.arbitrators:
         return [
-            _Heading(2, "The thesis's numbers beside ours"),
-            _Para(
+            doc.Heading(2, "The thesis's numbers beside ours"),
+            doc.Para(
                 "The thesis states its numbers for Module Combination, which this run does "
                 "not include; add 'combination' to the sweep's arbitrators to compare them."
             ),
@@ -357,22 +267,24 @@ def _values(run: Run, summary: pa.Table) -> list:
             ]
         )
     blocks: list = [
-        _Heading(2, "The thesis's numbers beside ours"),
-        _Para(
+        doc.Heading(2, "The thesis's numbers beside ours"),
+        doc.Para(
             "Chapter 3, section 3 states these results for Module Combination. 'ours' is our "
             "estimate with its 95% interval (Wilson for a rate, Student t for a mean); n "
             "counts the trials behind it (all trials, the successful ones, or the failed "
             "ones). An exact number agrees when it lies inside our interval; 'at least' "
             "agrees when our whole interval is at or above it."
         ),
-        _Table(
+        doc.Table(
             ["result", "(p_obstacle, p_chase)", "thesis", "ours [95% CI]", "n", "verdict", "note"],
             rows,
         ),
     ]
     missing = [c for c in checks if not c.in_grid]
     if missing:
-        blocks.append(_Para("Not in this run's grid: " + "; ".join(c.note for c in missing) + "."))
+        blocks.append(
+            doc.Para("Not in this run's grid: " + "; ".join(c.note for c in missing) + ".")
+        )
     # The other reading of "at least 59.5%": no setting falls below it.
     if "combination" in run.arbitrators:
         arb = np.asarray(summary.column("arbitrator").to_pylist(), dtype=object)
@@ -382,7 +294,7 @@ def _values(run: Run, summary: pa.Table) -> list:
         if np.isfinite(v).any():
             k = int(rows_c[np.nanargmin(v)])
             blocks.append(
-                _Para(
+                doc.Para(
                     "Read as 'no setting falls below 59.5%', the lowest setting mean of prizes "
                     "collected in Module Combination's failed trials is "
                     f"{_value(summary, k, PERC_COLLECTED_FAILED.mean_col):.1f}% at "
@@ -427,8 +339,8 @@ def _claims(run: Run) -> list:
         }
     )
     blocks: list = [
-        _Heading(2, "The thesis's claims, tested"),
-        _Para(
+        doc.Heading(2, "The thesis's claims, tested"),
+        doc.Para(
             "Every arbitrator played the same maps (same seeds) in each setting, so each "
             "comparison is paired map by map: McNemar's exact test for success, the "
             "Wilcoxon signed-rank test for cumulative reward, steps and prizes collected "
@@ -439,13 +351,13 @@ def _claims(run: Run) -> list:
             + band_description(run.trials)
             + f" Claim (c)'s region: {how} ({len(region)} settings)."
         ),
-        _Table(["claim", "verdict"], [[f"({c.key}) {c.title}", c.verdict] for c in claims]),
+        doc.Table(["claim", "verdict"], [[f"({c.key}) {c.title}", c.verdict] for c in claims]),
     ]
     for c in claims:
         blocks += [
-            _Heading(3, f"({c.key}) {c.title}: {c.verdict}"),
-            _Para(f'Thesis: "{c.thesis}"'),
-            _Table(
+            doc.Heading(3, f"({c.key}) {c.title}: {c.verdict}"),
+            doc.Para(f'Thesis: "{c.thesis}"'),
+            doc.Table(
                 ["statement", "our numbers", "test", "verdict"],
                 [
                     [
@@ -460,7 +372,7 @@ def _claims(run: Run) -> list:
         ]
         for p in c.parts:
             if p.rows:
-                blocks.append(_Table(p.rows[0], p.rows[1:]))
+                blocks.append(doc.Table(p.rows[0], p.rows[1:]))
         parts = ""
         if len([p for p in c.parts if p.primary]) > 1:
             parts = (
@@ -475,8 +387,8 @@ def _claims(run: Run) -> list:
             else _verdict_sentence(c.verdict)
         )
         blocks += [
-            _Para(f"Verdict: {c.verdict}. " + sentence + parts),
-            _Para("What could explain a difference: " + c.explanation),
+            doc.Para(f"Verdict: {c.verdict}. " + sentence + parts),
+            doc.Para("What could explain a difference: " + c.explanation),
         ]
     return blocks
 
@@ -485,8 +397,8 @@ def _axis_note(run: Run) -> list:
     if rules_of(run) != "original":
         return []
     return [
-        _Heading(2, "Rules and axis"),
-        _Para(
+        doc.Heading(2, "Rules and axis"),
+        doc.Para(
             "This run plays the original rules (docs/domain.md): the rules of the code that "
             "produced the thesis's result tables. Its p_chase column is the chase "
             "probability the original loop ran, 0 .. 0.5; the thesis's text and figures "
@@ -506,8 +418,8 @@ def _published_reward_claim(run: Run) -> list:
         return []
     c = claims[0]
     return [
-        _Heading(3, f"(a) with cum_reward as published: {c.verdict}"),
-        _Para(
+        doc.Heading(3, f"(a) with cum_reward as published: {c.verdict}"),
+        doc.Para(
             "The published tables count a capture +100 instead of -100 (main.py: "
             "'cumReward -= R_PREDATOR'); claim (a) tested again on that count: "
             + "; ".join(f"{p.statement}: {p.evidence} ({p.verdict})" for p in c.parts if p.primary)
@@ -530,16 +442,16 @@ def _figures(run: Run, out_dir: Path | None = None, redraw: bool = False) -> lis
     expected = [s for s in FIGURES if s is not FIG5 or "combination" in run.arbitrators]
     if redraw or not all((out / f"{s.stem}.png").is_file() for s in expected):
         draw_run(run, base)
-    blocks: list = [_Heading(2, "Figures")]
+    blocks: list = [doc.Heading(2, "Figures")]
     for s in expected:
-        blocks.append(_Image(out / f"{s.stem}.png", f"{s.thesis} (ours): {s.caption}"))
+        blocks.append(doc.Image(out / f"{s.stem}.png", f"{s.thesis} (ours): {s.caption}"))
     return blocks
 
 
 def _method() -> list:
     return [
-        _Heading(2, "Method"),
-        _Para(
+        doc.Heading(2, "Method"),
+        doc.Para(
             "Intervals are 95%: Wilson score intervals for rates, Student t intervals for means, "
             "shown clipped to the possible range (steps >= 0, percentages within 0-100; the "
             "summary files keep the raw t intervals). Pooled rows treat every trial of the pooled "
@@ -621,8 +533,8 @@ def cost_rows(joint: Joint, cost: dict[str, Any] | None) -> tuple[list[str], lis
 def _baselines_section(joint: Joint, cost: dict[str, Any] | None) -> list:
     header, rows = cost_rows(joint, cost)
     blocks: list = [
-        _Heading(2, "Deep RL baselines and what each agent costs"),
-        _Para(
+        doc.Heading(2, "Deep RL baselines and what each agent costs"),
+        doc.Para(
             "What a user who does not know modular RL would train instead: one network on the "
             "whole grid world (Stable-Baselines3; docs/baselines.md gives the observation "
             "encoding, network and tuning budget). Each baseline trained on the thesis's task "
@@ -631,7 +543,7 @@ def _baselines_section(joint: Joint, cost: dict[str, Any] | None) -> list:
             "rows sit beside the arbitrators' in the headline, the summary and Figures 7-10. "
             "The claims above are tested on the arbitrators only."
         ),
-        _Table(header, rows),
+        doc.Table(header, rows),
     ]
     notes = []
     if cost is not None and "why" in cost:
@@ -657,7 +569,7 @@ def _baselines_section(joint: Joint, cost: dict[str, Any] | None) -> list:
             f"{_secs(ev.get('seconds'))} s; hyperparameters "
             f"{_plain(b.manifest.get('hyperparameters'))}."
         )
-    blocks += [_Para(n) for n in notes]
+    blocks += [doc.Para(n) for n in notes]
     return blocks
 
 
@@ -683,19 +595,19 @@ def build_report(
         sorted({f"({v.p_obstacle:g}, {v.p_chase:g})" for v in THESIS_VALUES})
     )
     blocks: list = [
-        _Heading(1, TITLE),
-        _Para(
+        doc.Heading(1, TITLE),
+        doc.Para(
             f"Run folder `{run.path.name}`: {shown.trials.num_rows} trials of "
             f"{', '.join(display_name(a) for a in shown.arbitrators)}. The thesis's stated "
             f"numbers are at (p_obstacle, p_chase) = {thesis_settings}."
         ),
         *_setup(run, extra),
-        _Heading(2, "Headline"),
-        _Para(
+        doc.Heading(2, "Headline"),
+        doc.Para(
             "Every setting of the run pooled, per arbitrator; 95% intervals in brackets. "
             "Steps count successful trials only, prizes collected failed trials only."
         ),
-        _Table(header, rows),
+        doc.Table(header, rows),
         *_axis_note(run),
         *_values(thesis_run, thesis_summary),
         *_published(run, summary, out_dir),
@@ -739,7 +651,4 @@ def write_report(
         text = json.dumps(cost, indent=2) + "\n"
         atomic_write(out / "cost.json", lambda fh: fh.write(text.encode()))
     blocks = build_report(run, extra, joint, cost, out, redraw)
-    md = _to_markdown(blocks, out)
-    page = _to_html(blocks)
-    atomic_write(out / "report.html", lambda fh: fh.write(page.encode("utf-8")))
-    return atomic_write(out / "report.md", lambda fh: fh.write(md.encode("utf-8")))
+    return doc.write(out, blocks, TITLE)[0]

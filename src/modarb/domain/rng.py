@@ -206,6 +206,19 @@ def new_rng(seed: int, stream: int) -> np.ndarray:
     return np.array([stream_state(seed, stream)], dtype=np.uint64)
 
 
+def spawn_seeds(root_seed: int, key: tuple[int, ...], n: int = 1) -> np.ndarray:
+    """``int64[n]`` seeds in ``[0, 2**63)`` derived from ``root_seed`` and a spawn ``key``:
+    the top 63 bits of ``SeedSequence(entropy=root_seed, spawn_key=key).generate_state(n,
+    uint64)``. The one derivation of child seeds (sweeps' trial seeds, in-task episodes, the
+    optimal-gap study's maps); a seed depends on ``(root_seed, key)`` only.
+
+    >>> int(spawn_seeds(0, (1, 2))[0]) == int(spawn_seeds(0, (1, 2), 3)[0])
+    True
+    """
+    ss = np.random.SeedSequence(entropy=root_seed, spawn_key=key)
+    return (ss.generate_state(n, np.uint64) >> np.uint64(1)).astype(np.int64)
+
+
 def check_seed(seed: object, field: str = "seed") -> int:
     """Return ``seed`` as an int, or raise ``ValueError`` naming ``field``."""
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer):

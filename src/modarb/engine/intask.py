@@ -47,7 +47,7 @@ from modarb.domain.config import (
     check_int,
     check_probability,
 )
-from modarb.domain.rng import STREAM_AGENT, STREAM_WORLD, check_seed, stream_state
+from modarb.domain.rng import STREAM_AGENT, STREAM_WORLD, check_seed, spawn_seeds, stream_state
 from modarb.domain.rules import (
     AC,
     AR,
@@ -353,10 +353,7 @@ class InTaskResult:
 
 def _episode_settings(config: InTaskConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     e = config.episodes
-    seeds = np.empty(e, dtype=np.int64)
-    for k in range(e):
-        ss = np.random.SeedSequence(entropy=config.seed, spawn_key=(_SPAWN, k))
-        seeds[k] = int(ss.generate_state(1, np.uint64)[0] >> np.uint64(1))
+    seeds = np.array([spawn_seeds(config.seed, (_SPAWN, k))[0] for k in range(e)], np.int64)
     gen = np.random.default_rng(np.random.SeedSequence(entropy=config.seed, spawn_key=(_SPAWN,)))
     po = np.asarray(config.p_obstacle)[gen.integers(0, len(config.p_obstacle), e)]
     pc = np.asarray(config.p_chase)[gen.integers(0, len(config.p_chase), e)]

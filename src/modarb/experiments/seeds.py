@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from modarb.domain.config import check_int
-from modarb.domain.rng import MAX_SEED
+from modarb.domain.rng import MAX_SEED, spawn_seeds
 
 SEED_RULE = (
     "SeedSequence(entropy=root_seed, spawn_key=(i_obstacle, i_chase, map_index))"
@@ -25,8 +25,7 @@ SEED_RULE = (
 def trial_seed(root_seed: int, i_obstacle: int, i_chase: int, map_index: int) -> int:
     """The seed, in ``[0, 2**63)``, of map ``map_index`` in setting ``(i_obstacle, i_chase)``
     (indices into the p_obstacle and p_chase grids)."""
-    ss = np.random.SeedSequence(entropy=root_seed, spawn_key=(i_obstacle, i_chase, map_index))
-    return int(ss.generate_state(1, np.uint64)[0] >> np.uint64(1))
+    return int(spawn_seeds(root_seed, (i_obstacle, i_chase, map_index))[0])
 
 
 def trial_seeds(root_seed: int, n_obs: int, n_chase: int, maps: int) -> np.ndarray:

@@ -7,11 +7,12 @@ import pyarrow.parquet as pq
 import pytest
 from typer.testing import CliRunner
 
-from modarb.analysis import optimal_gap as og
+from modarb.analysis import optimal_gap as aog
 from modarb.cli import app
 from modarb.domain.layout import draw_map
 from modarb.engine import run_trials
 from modarb.exact import mdp
+from modarb.studies import optimal_gap as og
 
 TINY = dict(
     maps=3, rollouts=8, max_steps=30, flat_maps=1, flat_steps=3_000, arbitrators=("combination",)
@@ -66,16 +67,16 @@ def test_study_is_deterministic_and_reports_from_stored_tables(tmp_path, modules
     cfg = og.OptimalGapConfig(**TINY)
     a = og.run_optimal_gap(cfg, modules5, tmp_path / "a")
     b = og.run_optimal_gap(cfg, modules5, tmp_path / "b")
-    for t in (*og.TABLES, "gap"):
+    for t in (*aog.TABLES, "gap"):
         assert pq.read_table(a / f"{t}.parquet").equals(pq.read_table(b / f"{t}.parquet")), t
-    rows = og.gap_rows(og.load(a))
+    rows = aog.gap_rows(aog.load(a))
     assert [r.policy for r in rows] == ["optimum (exact)", "combination", "uniform random (exact)"]
     assert rows[0].gap[0] == 0.0 and rows[0].closed == 1.0 and rows[-1].closed == 0.0
     assert all(r.cum_reward[0] <= rows[0].cum_reward[0] + 1e-9 for r in rows[-1:])
-    section = og.render_section(a)
+    section = aog.render_section(a)
     assert "| optimum (exact) |" in section and "tabular Q-learning" in section
     with pytest.raises(ValueError, match="not a finished optimal-gap study"):
-        og.load(tmp_path / "nothing")
+        aog.load(tmp_path / "nothing")
 
 
 def test_cli_end_to_end_on_a_tiny_budget(tmp_path, modules5):

@@ -5,8 +5,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from modarb.baselines.cost import module_training_cost
 from modarb.modules import train_modules
+from modarb.modules.cost import module_training_cost
 
 
 def test_replay_counts_the_steps_of_the_stored_training(modules5):

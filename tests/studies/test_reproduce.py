@@ -4,10 +4,10 @@ import pyarrow.parquet as pq
 import pytest
 from typer.testing import CliRunner
 
-from modarb.analysis.reproduce import reproduce
 from modarb.cli import app
 from modarb.modules import load_modules, train_modules
 from modarb.modules.original import import_original
+from modarb.studies.reproduce import reproduce
 
 runner = CliRunner()
 TINY = ["--maps", "3", "--p-obstacle", "0,0.5", "--p-chase", "0.5,1.0"]
