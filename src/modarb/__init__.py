@@ -3,6 +3,24 @@
 Train module classes once (:func:`train_modules`), load them from a safe file
 (:func:`load_modules`), act in ``modarb/PredatorPrize-v0`` with :class:`ModularAgent`, or play
 many trials in compiled code with :func:`modarb.engine.run_trials`.
+
+The layers, each importing only from layers below it (``tests/test_layers.py`` checks every
+import, lazy ones included)::
+
+    cli            thin typer commands over the layers below
+    studies        workflows that run trials, then report: reproduce, optimal-gap, refine-study
+    analysis       reads stored results: metrics, statistics, figures, reports (document model)
+    baselines      deep RL baselines on the same maps (SB3, optional extra)
+    experiments    sweep configs, the sweep runner, backends (local, Ray), run storage, seeds
+    engine         compiled batched rollouts; in-task learners (refinement, W-learning)
+    arbitration    one file per arbitrator, the agent rules, ModularAgent
+    modules | exact | env
+                   module classes, relative states, Q-table files, trainers | the exact model
+                   and solver of small worlds | the Gymnasium adapter over domain
+    domain         the grid world: config, layouts, rules of one step, generator, rendering
+    _atomic, _named, _fielddocs, _jitcache, _version, reference   helpers and shipped data
+
+Layers of one rank (modules, exact, env) do not import each other.
 """
 
 from modarb import _jitcache

@@ -249,7 +249,8 @@ def train(
     """Train the prize, obstacle and predator module classes with SARSA(lambda)."""
     from modarb.modules import THESIS_CLASSES, TrainConfig, train_modules
     from modarb.modules.classes import ORIGINAL_CLASSES
-    from modarb.modules.training import PROCEDURES, check_class
+    from modarb.modules.config import PROCEDURES
+    from modarb.modules.training import check_class
 
     if rules not in PROCEDURES:
         _fail(f"--rules must be one of {', '.join(PROCEDURES)}, got {rules!r}")

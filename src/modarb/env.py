@@ -26,12 +26,12 @@ from modarb.domain.rules import (
     F_ON_OBSTACLE,
     F_SUCCESS,
     F_TRUNCATED,
-    LEFT,
     MAX_REDRAWS,
     N_ACTIONS,
     N_STATE,
     PC,
     PR,
+    PRIZES_LEFT,
     STEPS,
     WorldRules,
     random_map,
@@ -185,7 +185,7 @@ class PredatorPrizeEnv(gym.Env[np.ndarray, np.int64]):
                     f"no map with a prize in {MAX_REDRAWS} draws: p_prize "
                     f"{self.config.p_prize} is too small for size {self.size}"
                 )
-        self._n_prizes = int(self._state[LEFT])
+        self._n_prizes = int(self._state[PRIZES_LEFT])
         self._collected = 0
         self._obstacle_hits = 0
         self._captured = False

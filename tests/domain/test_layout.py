@@ -17,7 +17,7 @@ LAYOUT = """
 def test_parse_layout_reads_positions_and_masks():
     start = parse_layout(LAYOUT)
     assert start.size == 5
-    assert start.state.tolist() == [2, 2, 0, 0, 2, 0]  # AR AC PR PC LEFT STEPS
+    assert start.state.tolist() == [2, 2, 0, 0, 2, 0]  # AR AC PR PC PRIZES_LEFT STEPS
     assert np.argwhere(start.prize).tolist() == [[0, 3], [4, 0]]
     assert np.argwhere(start.obstacle).tolist() == [[1, 1], [3, 3]]
     assert start.prize.dtype == np.uint8 and start.obstacle.dtype == np.uint8

@@ -12,8 +12,8 @@ from modarb.domain.rules import (
     F_COLLECTED,
     F_SUCCESS,
     F_TRUNCATED,
-    LEFT,
     N_STATE,
+    PRIZES_LEFT,
     RIGHT,
     RULE_SETS,
     STEPS,
@@ -164,7 +164,7 @@ def test_the_original_map_draws_every_cell_twice(m, p_obstacle):
         ref_prize, ref_obstacle = reference_original_map(m, 0.2, p_obstacle, seed)
         np.testing.assert_array_equal(prize, ref_prize)
         np.testing.assert_array_equal(obstacle, ref_obstacle)
-        assert state[LEFT] == prize.sum() and state[STEPS] == 0
+        assert state[PRIZES_LEFT] == prize.sum() and state[STEPS] == 0
         on_start += int(prize[m // 2, m // 2] or obstacle[m // 2, m // 2] or prize[0, 0])
         np.testing.assert_array_equal(draw_map(m, 0.2, p_obstacle, seed, "original").prize, prize)
     assert on_start > 0  # start cells are drawn too

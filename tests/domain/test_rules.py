@@ -19,11 +19,11 @@ from modarb.domain.rules import (
     F_ON_OBSTACLE,
     F_SUCCESS,
     F_TRUNCATED,
-    LEFT,
     LEFT_ACTION,
     N_STATE,
     PC,
     PR,
+    PRIZES_LEFT,
     RIGHT,
     STEPS,
     UP,
@@ -93,7 +93,7 @@ def test_collecting_a_prize_clears_it_and_decrements_left():
     flags, comp = out[0]
     assert flags == F_COLLECTED
     assert comp.tolist() == [10.0, 0.0, 0.0]
-    assert prize[0, 2] == 0 and state[LEFT] == 1 and state[STEPS] == 1
+    assert prize[0, 2] == 0 and state[PRIZES_LEFT] == 1 and state[STEPS] == 1
 
 
 def test_last_prize_is_a_success_even_on_the_last_allowed_step():
@@ -106,7 +106,7 @@ def test_last_prize_is_a_success_even_on_the_last_allowed_step():
     """
     state, _, _, out = play(layout, [UP], max_steps=1)
     assert out[0][0] == F_COLLECTED | F_SUCCESS
-    assert state[LEFT] == 0
+    assert state[PRIZES_LEFT] == 0
 
 
 def test_capture_pays_only_the_predator_reward_and_beats_truncation():
@@ -122,7 +122,7 @@ def test_capture_pays_only_the_predator_reward_and_beats_truncation():
     flags, comp = out[0]
     assert flags == F_CAPTURED
     assert comp.tolist() == [0.0, 0.0, -100.0]
-    assert prize[3, 2] == 1 and state[LEFT] == 2
+    assert prize[3, 2] == 1 and state[PRIZES_LEFT] == 2
 
 
 def test_capture_on_an_obstacle_pays_no_obstacle_penalty():

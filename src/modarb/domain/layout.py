@@ -8,7 +8,7 @@ import numpy as np
 
 from modarb.domain.config import WorldConfig
 from modarb.domain.rng import STREAM_WORLD, new_rng
-from modarb.domain.rules import AC, AR, LEFT, MAX_REDRAWS, N_STATE, PC, PR, STEPS, random_map
+from modarb.domain.rules import AC, AR, MAX_REDRAWS, N_STATE, PC, PR, PRIZES_LEFT, STEPS, random_map
 
 EMPTY, AGENT, PREDATOR, PRIZE, OBSTACLE = ".", "A", "X", "*", "#"
 LAYOUT_CHARS = (EMPTY, AGENT, PREDATOR, PRIZE, OBSTACLE)
@@ -109,7 +109,7 @@ def parse_layout(text: str, size: int | None = None) -> Map:
     state = np.zeros(N_STATE, dtype=np.int64)
     state[AR], state[AC] = agents[0]
     state[PR], state[PC] = preds[0]
-    state[LEFT] = int(prize.sum())
+    state[PRIZES_LEFT] = int(prize.sum())
     state[STEPS] = 0
     return Map(state, prize, obstacle)
 

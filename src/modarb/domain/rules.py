@@ -16,12 +16,12 @@ State of one trial
 ------------------
 ``state``: ``int64[N_STATE]`` with the fields below (indices are module constants).
 
-==============  ==============================================================
-``AR, AC``      agent row and column (row 0 is the top)
-``PR, PC``      predator row and column
-``LEFT``        prizes still on the map
-``STEPS``       steps taken so far in the trial
-==============  ==============================================================
+===============  =============================================================
+``AR, AC``       agent row and column (row 0 is the top)
+``PR, PC``       predator row and column
+``PRIZES_LEFT``  prizes still on the map
+``STEPS``        steps taken so far in the trial
+===============  =============================================================
 
 ``prize``, ``obstacle``: ``uint8[m, m]`` masks, 1 where the cell holds a prize / an obstacle.
 A cell never holds both. Obstacles never change; a collected prize is cleared.
@@ -49,7 +49,7 @@ ACTION_DR = np.array([-1, 1, 0, 0], dtype=np.int64)
 ACTION_DC = np.array([0, 0, -1, 1], dtype=np.int64)
 
 # Fields of the state vector.
-AR, AC, PR, PC, LEFT, STEPS = 0, 1, 2, 3, 4, 5
+AR, AC, PR, PC, PRIZES_LEFT, STEPS = 0, 1, 2, 3, 4, 5
 N_STATE = 6
 
 # Components of a step's reward: index into the component vector.
@@ -277,6 +277,48 @@ def is_capture(
 
 
 @njit(cache=True, inline="always")
+def object_move(
+    orow: int,
+    ocol: int,
+    ar: int,
+    ac: int,
+    chase: bool,
+    m: int,
+    p_chase: float,
+    rng: np.ndarray,
+    scratch: np.ndarray,
+) -> tuple[int, int]:
+    """Where one object is after a step: a chasing object moves by :func:`predator_action`
+    (decided from the positions before the step, as in :func:`step`), a static one stays.
+    Module training's two-object world (agent and one object) steps by this and :func:`move`."""
+    if not chase:
+        return orow, ocol
+    oa = predator_action(orow, ocol, ar, ac, m, p_chase, rng, scratch)
+    return move(orow, ocol, oa, m)
+
+
+@njit(cache=True, inline="always")
+def meets(
+    by_capture: bool,
+    ar0: int,
+    ac0: int,
+    ar1: int,
+    ac1: int,
+    or0: int,
+    oc0: int,
+    or1: int,
+    oc1: int,
+    rule: int,
+) -> bool:
+    """Whether a step brings the agent into contact with one object: by the capture test
+    (:func:`is_capture` under ``rule``) when ``by_capture``, else when the agent ends the step
+    on the object's cell (a module class's contact 'capture' or 'enter')."""
+    if by_capture:
+        return is_capture(ar0, ac0, ar1, ac1, or0, oc0, or1, oc1, rule)
+    return ar1 == or1 and ac1 == oc1
+
+
+@njit(cache=True, inline="always")
 def step(
     state: np.ndarray,
     prize: np.ndarray,
@@ -345,10 +387,10 @@ def step_given(
         flags = F_CAPTURED
     if prize[ar1, ac1] != 0:
         prize[ar1, ac1] = 0
-        state[LEFT] -= 1
+        state[PRIZES_LEFT] -= 1
         components[C_PRIZE] = params.r_prize
         flags |= F_COLLECTED
-    if state[LEFT] == 0:
+    if state[PRIZES_LEFT] == 0:
         flags |= F_SUCCESS
     if obstacle[ar1, ac1] != 0:
         components[C_OBSTACLE] = params.r_obstacle
@@ -410,6 +452,6 @@ def random_map(
     state[AC] = ac
     state[PR] = 0
     state[PC] = 0
-    state[LEFT] = n
+    state[PRIZES_LEFT] = n
     state[STEPS] = 0
     return n > 0 or draw == MAP_INDEPENDENT

@@ -34,7 +34,7 @@ _PROBES = {
         "from modarb.engine import run_trials\n"
         "from modarb.modules.artifact import ModuleSet\n"
         "from modarb.modules.classes import THESIS_CLASSES\n"
-        "from modarb.modules.training import TrainConfig\n"
+        "from modarb.modules.config import TrainConfig\n"
         "q = {c.name: np.zeros((25, 4)) for c in THESIS_CLASSES}\n"
         "ms = ModuleSet(THESIS_CLASSES, q, TrainConfig(size=3))\n"
         "run_trials(ms, 'combination', np.zeros(1, np.int64), world=WorldConfig(size=3))\n"

@@ -16,9 +16,10 @@ the task with the rules of :mod:`modarb.domain.rules` and learn from what happen
     learns Humphrys's W values for the ``w-learning`` arbitrator, choosing actions by the
     current W as that arbitrator does (see :mod:`modarb.arbitration.w_learning`).
 
-Per instance, the reward and the end of its module episode follow its class: a prize
-instance is paid and ends when the agent enters its cell, an obstacle instance is paid every
-step the agent ends on it and never ends, the predator instance is paid and ends on capture.
+Per instance, contact is what the step's outcome reports for its plane (a prize collected on
+its cell, the agent ending a step on an obstacle's cell, the capture) and its class says the
+rest: contact pays the class's ``reward`` and ends the module's episode when the class is
+``terminal`` (the thesis's classes: prize and predator end, obstacle never does).
 The last step of a trial that was cut short (all prizes collected, or the step cap) gives
 no update to the instances it did not end, for lack of a next action.
 
@@ -58,6 +59,7 @@ from modarb.domain.rules import (
     N_STATE,
     PC,
     PR,
+    STEPS,
     random_map,
     step,
     trial_params,
@@ -69,8 +71,9 @@ from modarb.modules.relstate import index_lut
 MODE_REFINE, MODE_LEARN_W = 0, 1
 W_STD, W_MAX_Q, W_LEARNED = 0, 1, 2
 _WEIGHT_CODE = {"std": W_STD, "max_q": W_MAX_Q, "learned_w": W_LEARNED}
-# Module classes in the engine's canonical instance order.
-C_OBS, C_PRED, C_PRIZE = 0, 1, 2
+# Instance kinds (module classes) in the engine's canonical instance order; not the reward
+# component indices C_* of modarb.domain.rules.
+K_OBSTACLE, K_PREDATOR, K_PRIZE = 0, 1, 2
 _SPAWN = 7
 
 
@@ -175,18 +178,18 @@ def _gather(state, obs_r, obs_c, n_obs, prize_r, prize_c, n_prize, m, lut, cls, 
     ac = state[AC]
     n = 0
     for j in range(n_obs):
-        cls[n] = C_OBS
+        cls[n] = K_OBSTACLE
         rows[n] = lut[obs_r[j] - ar + off, obs_c[j] - ac + off]
         pos[n, 0] = obs_r[j]
         pos[n, 1] = obs_c[j]
         n += 1
-    cls[n] = C_PRED
+    cls[n] = K_PREDATOR
     rows[n] = lut[state[PR] - ar + off, state[PC] - ac + off]
     pos[n, 0] = state[PR]
     pos[n, 1] = state[PC]
     n += 1
     for i in range(n_prize):
-        cls[n] = C_PRIZE
+        cls[n] = K_PRIZE
         rows[n] = lut[prize_r[i] - ar + off, prize_c[i] - ac + off]
         pos[n, 0] = prize_r[i]
         pos[n, 1] = prize_c[i]
@@ -215,6 +218,7 @@ def _in_task(
     visits,
     class_reward,
     class_gamma,
+    class_terminal,
     stats,
 ):
     """Play ``len(seeds)`` episodes, updating ``qs`` (refine) or ``ws`` (learn W) in place.
@@ -289,25 +293,23 @@ def _in_task(
             n_pending = 0
             for i in range(n):
                 c = cls[i]
-                r_i = 0.0
-                end = False
-                if c == C_OBS:
-                    if pos[i, 0] == nar and pos[i, 1] == nac:
-                        r_i = class_reward[c]
+                # Contact as the step's outcome reports it for the instance's plane: the
+                # agent on the obstacle's cell, the capture, the prize collected on its cell.
+                # The class says what contact pays and whether it ends the module's episode.
+                if c == K_OBSTACLE:
+                    contact = pos[i, 0] == nar and pos[i, 1] == nac
                     yr = pos[i, 0]
                     yc = pos[i, 1]
-                elif c == C_PRED:
-                    if captured:
-                        r_i = class_reward[c]
-                        end = True
+                elif c == K_PREDATOR:
+                    contact = captured
                     yr = state[PR]
                     yc = state[PC]
                 else:
-                    if (flags & F_COLLECTED) != 0 and pos[i, 0] == nar and pos[i, 1] == nac:
-                        r_i = class_reward[c]
-                        end = True
+                    contact = (flags & F_COLLECTED) != 0 and pos[i, 0] == nar and pos[i, 1] == nac
                     yr = pos[i, 0]
                     yc = pos[i, 1]
+                r_i = class_reward[c] if contact else 0.0
+                end = contact and class_terminal[c]
                 y = lut[yr - nar + off, yc - nac + off]
                 if mode == MODE_LEARN_W:
                     if i != winner:
@@ -332,7 +334,7 @@ def _in_task(
                 t = qs[p_cls[k]]
                 t[p_x[k], prev_a] += alpha * (p_r[k] - t[p_x[k], prev_a])
         stats[e, 0] = 1.0 if flags & F_SUCCESS else 0.0
-        stats[e, 1] = state[5]
+        stats[e, 1] = state[STEPS]
         stats[e, 2] = cum
 
 
@@ -389,6 +391,7 @@ def _run(
     visits = tuple(np.zeros(rows, dtype=np.int64) for _ in names)
     reward = np.array([modules.by_name(n).reward for n in names])
     gamma = np.array([modules.by_name(n).gamma for n in names])
+    terminal = np.array([modules.by_name(n).terminal for n in names])
     seeds, po, pc = _episode_settings(config)
     stats = np.zeros((config.episodes, 3))
     wkind = W_LEARNED if mode == MODE_LEARN_W else _WEIGHT_CODE[arb.weight_kind]
@@ -397,7 +400,14 @@ def _run(
     ap = AGENT_RULES["standard"].params()
     base = world.params()
     args = (world.size, world.p_prize, world.rules.map_code, base, ap, t, config.alpha, lut)
-    tabs = (tuple(qs[n] for n in names), tuple(ws[n] for n in names), visits, reward, gamma)
+    tabs = (
+        tuple(qs[n] for n in names),
+        tuple(ws[n] for n in names),
+        visits,
+        reward,
+        gamma,
+        terminal,
+    )
     # Compile (or load) first, on no episodes, so that the timing is the learning's alone.
     _in_task(kind, mode, wkind, seeds[:0], po[:0], pc[:0], *args, *tabs, stats[:0])
     t0 = time.perf_counter()

@@ -49,11 +49,11 @@ from modarb.domain.rules import (
     F_CAPTURED,
     F_COLLECTED,
     F_SUCCESS,
-    LEFT,
     N_ACTIONS,
     N_STATE,
     PC,
     PR,
+    PRIZES_LEFT,
     STEPS,
     Params,
     predator_distribution,
@@ -128,7 +128,7 @@ def _build(
                         state[AC] = a_cell % m
                         state[PR] = p_cell // m
                         state[PC] = p_cell % m
-                        state[LEFT] = left
+                        state[PRIZES_LEFT] = left
                         state[STEPS] = 0
                         flags = step_given(state, prize, obstacle, a, b, params, comp)
                         rew[s, a, b] = comp[0] + comp[1] + comp[2]

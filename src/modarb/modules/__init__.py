@@ -8,7 +8,8 @@ from modarb.modules.artifact import (
     q_weights,
 )
 from modarb.modules.classes import OBSTACLE, PREDATOR, PRIZE, THESIS_CLASSES, ModuleClass
-from modarb.modules.training import TrainConfig, train_class, train_modules
+from modarb.modules.config import TrainConfig
+from modarb.modules.training import train_class, train_modules
 
 __all__ = [
     "OBSTACLE",

@@ -40,8 +40,8 @@ from modarb._version import __version__
 from modarb.domain.config import MAX_SIZE
 from modarb.domain.rules import N_ACTIONS
 from modarb.modules.classes import ModuleClass
+from modarb.modules.config import TrainConfig
 from modarb.modules.relstate import n_states
-from modarb.modules.training import TrainConfig
 
 FORMAT = "modarb-modules"
 FORMAT_VERSION = 1

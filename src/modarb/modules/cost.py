@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from modarb.modules.artifact import ModuleSet
+from modarb.modules.training import train_class_counted
 
 
 @dataclass(frozen=True)
@@ -70,8 +71,6 @@ def module_training_cost(
     ``timed`` replays each class twice (the first compiles and warms up) and times the second;
     untimed, each class is replayed once and ``seconds`` are 0.
     """
-    from modarb.modules.training import train_class_counted
-
     config = modules.config
     if config is None:
         raise ValueError("the module set records no training options; its cost is unknown")

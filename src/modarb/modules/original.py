@@ -35,8 +35,8 @@ import numpy as np
 from modarb.domain.rules import N_ACTIONS
 from modarb.modules.artifact import ModuleSet
 from modarb.modules.classes import ORIGINAL_CLASSES, ModuleClass
+from modarb.modules.config import TrainConfig
 from modarb.modules.relstate import embed_table
-from modarb.modules.training import TrainConfig
 from modarb.reference import (
     ORIGINAL_COMMIT,
     ORIGINAL_REPOSITORY,

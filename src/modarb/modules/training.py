@@ -4,9 +4,9 @@ Every (agent cell, object cell) placement of the m x m training world is trained
 epsilon-greedy exploration and replacing eligibility traces; epsilon and the learning rate
 alpha anneal linearly from 1 towards 0 (equations 9 and 10). The training world holds the
 agent and one object of the class (Figure 3) and uses the grid world's own rules: the
-agent's and a chasing object's moves (:func:`modarb.domain.rules.move`,
-:func:`~modarb.domain.rules.predator_action`) and the capture test
-(:func:`~modarb.domain.rules.is_capture`).
+agent's and the object's moves (:func:`modarb.domain.rules.move`,
+:func:`~modarb.domain.rules.object_move`) and the contact test
+(:func:`~modarb.domain.rules.meets`), the class's ``contact`` choosing capture or entering.
 
 Choices where the thesis is silent are options of :class:`TrainConfig`; docs/modules.md gives
 the measurements behind the defaults.
@@ -22,146 +22,28 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
 from numba import njit
 
-from modarb.domain.config import check_int
 from modarb.domain.rng import (
     STREAM_TRAIN,
     argmax_coin,
     argmax_random_tie,
-    check_seed,
     new_rng,
     randint,
     uniform,
 )
-from modarb.domain.rules import CAPTURE_SWAP, N_ACTIONS, is_capture, move, predator_action
+from modarb.domain.rules import CAPTURE_SWAP, N_ACTIONS, meets, move, object_move
+from modarb.modules.artifact import ModuleSet
 from modarb.modules.classes import PLANES, THESIS_CLASSES, ModuleClass
+from modarb.modules.config import (
+    ORIGINAL_MAX_STEPS,
+    ORIGINAL_SCHEDULES,
+    TrainConfig,
+)
 from modarb.modules.relstate import embed_table, n_states, state_index
-
-SCHEDULES = ("global", "per-placement")
-PROCEDURES = ("standard", "original")
-
-
-@dataclass(frozen=True)
-class OriginalSchedule:
-    """How the original code trains the classes of one plane (``reinforceM1.py`` prize,
-    ``reinforceM2.py`` obstacle, ``reinforceM3.py`` predator; numbers from ``config.py``).
-
-    In episode ``e = 0 .. N-1`` of a placement the greedy action is taken with probability
-    ``min(exploit_start + e / N, exploit_cap)`` and the learning rate is ``1 - e / N``.
-    """
-
-    episodes: int
-    """N, episodes per placement (NUM_EPISODE_M1..M3)."""
-    lam: float
-    """Trace decay lambda (LAMBDA_M1..M3)."""
-    exploit_start: float
-    """Probability of the greedy action in a placement's first episode."""
-    exploit_cap: float
-    """Largest probability of the greedy action."""
-
-
-ORIGINAL_SCHEDULES = {
-    "prize": OriginalSchedule(episodes=100, lam=0.8, exploit_start=0.5, exploit_cap=0.95),
-    "obstacle": OriginalSchedule(episodes=10, lam=0.8, exploit_start=0.0, exploit_cap=0.95),
-    "predator": OriginalSchedule(episodes=20, lam=0.9, exploit_start=0.0, exploit_cap=0.99),
-}
-"""The original procedure's schedule of each plane's classes."""
-ORIGINAL_EPISODES = tuple(ORIGINAL_SCHEDULES[p].episodes for p in PLANES)
-"""The original's episodes per placement, prize / obstacle / predator: (100, 10, 20)."""
-ORIGINAL_MAX_STEPS = 100
-"""Step cap of an original training episode (MAX_STEP_EACH_EPISODE_M1..M3)."""
-ORIGINAL_SIZE = 10
-"""Table size of an original module set: VRANGE 9 gives 19 x 19 tables, those of a 10-world."""
-
-
-@dataclass(frozen=True)
-class TrainConfig:
-    """Options of module training. The thesis fixes none of these but the size."""
-
-    size: int = 9
-    """Side m of the training world (thesis: 9, the size of the test world)."""
-    episodes: int = 10
-    """Episodes per (agent cell, object cell) placement (thesis: MAX_NUM_EPISODE, unstated)."""
-    lam: float = 0.8
-    """Trace decay lambda of SARSA(lambda) (unstated in the thesis)."""
-    max_episode_steps: int = 40
-    """Step cap of one training episode (thesis: MAX_NUM_STEP, unstated)."""
-    schedule: str = "global"
-    """Annealing counter of eqs. 9-10: 'global' counts every episode of the whole training,
-    which runs in rounds of one episode per placement, in a fresh random order each round;
-    'per-placement' follows Algorithm 1's loops literally and restarts at every placement."""
-    seed: int = 0
-    """Root seed; class k trains on stream STREAM_TRAIN of seed + k."""
-    procedure: str = "standard"
-    """'standard': the trainer above, with the options above. 'original': the thesis's
-    experiment as its code trained (docs/modules.md): every class (each needs a ``vision``)
-    on a (vision+1)-sided world with the agent at its 4 corners, the per-plane episodes,
-    lambda and schedules of ``ORIGINAL_SCHEDULES``, 100-step episodes, traces never cleared,
-    the coin-flip tie rule; ``episodes``, ``lam``, ``max_episode_steps`` and ``schedule``
-    then stay at their defaults."""
-    original_episodes: tuple[int, ...] = ORIGINAL_EPISODES
-    """For procedure 'original': episodes per placement of the prize, obstacle and predator
-    planes' classes (the original's 100 / 10 / 20; smaller for a quick run)."""
-
-    def __post_init__(self) -> None:
-        check_int(self.size, "size", 2)
-        check_int(self.episodes, "episodes", 1)
-        check_int(self.max_episode_steps, "max_episode_steps", 1)
-        if not isinstance(self.lam, int | float) or not 0.0 <= float(self.lam) <= 1.0:
-            raise ValueError(f"lam (lambda) must be a number in [0, 1], got {self.lam!r}")
-        object.__setattr__(self, "lam", float(self.lam))
-        if self.schedule not in SCHEDULES:
-            raise ValueError(f"schedule must be one of {SCHEDULES}, got {self.schedule!r}")
-        check_seed(self.seed)
-        if self.procedure not in PROCEDURES:
-            raise ValueError(f"procedure must be one of {PROCEDURES}, got {self.procedure!r}")
-        eps = self.original_episodes
-        if (
-            not isinstance(eps, tuple | list)
-            or len(eps) != len(PLANES)
-            or not all(isinstance(n, int) and not isinstance(n, bool) and n >= 1 for n in eps)
-        ):
-            raise ValueError(
-                "original_episodes must be 3 integers >= 1 (prize, obstacle, predator), "
-                f"got {eps!r}"
-            )
-        object.__setattr__(self, "original_episodes", tuple(int(n) for n in eps))
-        if self.procedure == "original":
-            for field, fixed in (
-                ("episodes", "per class by original_episodes"),
-                ("lam", "per class: " + " / ".join(str(ORIGINAL_SCHEDULES[p].lam) for p in PLANES)),
-                ("max_episode_steps", f"at {ORIGINAL_MAX_STEPS}"),
-                ("schedule", "per class"),
-            ):
-                if getattr(self, field) != getattr(_STANDARD, field):
-                    raise ValueError(
-                        f"{field} does not apply to procedure 'original', which fixes it "
-                        f"{fixed}; leave it at {getattr(_STANDARD, field)!r}"
-                    )
-
-    @classmethod
-    def original(cls, seed: int = 0, **options: Any) -> TrainConfig:
-        """The original procedure at its own table size (:data:`ORIGINAL_SIZE`);
-        ``options`` are further fields (``original_episodes``, ``size``)."""
-        return cls(procedure="original", seed=seed, **({"size": ORIGINAL_SIZE} | options))
-
-    def to_dict(self) -> dict[str, Any]:
-        """The fields that apply to the procedure, JSON-able (a standard config omits the
-        original's fields, so that files written before they existed keep their checksum)."""
-        d = asdict(self)
-        if self.procedure == "standard":
-            del d["procedure"], d["original_episodes"]
-        else:
-            for field in ("episodes", "lam", "max_episode_steps", "schedule"):
-                del d[field]
-            d["original_episodes"] = list(self.original_episodes)
-        return d
-
 
 _STANDARD = TrainConfig()
 
@@ -221,16 +103,9 @@ def _episode(
     decay = gamma * lam
     steps = 0
     while True:
-        if chase:
-            oa = predator_action(orow, ocol, ar, ac, m, p_chase, rng, scratch)
-            nor, noc = move(orow, ocol, oa, m)
-        else:
-            nor, noc = orow, ocol
+        nor, noc = object_move(orow, ocol, ar, ac, chase, m, p_chase, rng, scratch)
         nar, nac = move(ar, ac, a, m)
-        if capture:
-            contact = is_capture(ar, ac, nar, nac, orow, ocol, nor, noc, CAPTURE_SWAP)
-        else:
-            contact = nar == nor and nac == noc
+        contact = meets(capture, ar, ac, nar, nac, orow, ocol, nor, noc, CAPTURE_SWAP)
         r = reward if contact else 0.0
         done = contact and terminal
         steps += 1
@@ -494,7 +369,7 @@ def train_modules(
     config: TrainConfig | None = None,
     on_class: Callable[[str, float], None] | None = None,
     **options: Any,
-):
+) -> ModuleSet:
     """Train every class and return a :class:`~modarb.modules.artifact.ModuleSet`.
 
     ``options`` are :class:`TrainConfig` fields (``size``, ``episodes``, ``lam``,
@@ -503,8 +378,6 @@ def train_modules(
     ``train_modules(ORIGINAL_CLASSES, TrainConfig.original(seed=0))``.
     ``on_class(name, seconds)`` is called after each class, for progress display.
     """
-    from modarb.modules.artifact import ModuleSet
-
     if config is None:
         config = TrainConfig(**options)
     elif options:

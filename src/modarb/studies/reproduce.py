@@ -274,7 +274,7 @@ def _trained_original(out: Path, seeds: Sequence[int], maps: int, config_kw, say
     played under the original rules; their published-table counts."""
     from modarb.experiments import SweepConfig
     from modarb.modules import load_modules
-    from modarb.modules.training import TrainConfig
+    from modarb.modules.config import TrainConfig
 
     if "procedure" not in TrainConfig.__dataclass_fields__:
         say("trained: this modarb has no original training procedure; skipped")
