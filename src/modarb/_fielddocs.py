@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ast
+import functools
 import inspect
 import itertools
 import textwrap
@@ -11,6 +12,12 @@ import textwrap
 def field_docs(cls: type) -> dict[str, str]:
     """Each field of dataclass ``cls`` with the string literal that follows it in the class
     body, as one line (``{}`` when the source cannot be read)."""
+    return dict(_read(cls))
+
+
+@functools.cache
+def _read(cls: type) -> dict[str, str]:
+    """:func:`field_docs`, read once per class (the CLI asks for every option's help)."""
     try:
         tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
     except (OSError, TypeError):

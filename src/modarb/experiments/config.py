@@ -89,6 +89,23 @@ def _check_values(values: Sequence[float], field: str, text: str) -> tuple[float
     return tuple(float(v) for v in values)
 
 
+def grid_text(values: Sequence[float]) -> str:
+    """A grid as :func:`parse_grid` reads it: ``START:STOP:STEP`` for three or more evenly
+    spaced values, else a comma list.
+
+    >>> grid_text(parse_grid("0:0.5:0.05", "p_obstacle"))
+    '0:0.5:0.05'
+    >>> grid_text((0.2, 0.5))
+    '0.2,0.5'
+    """
+    vals = [float(v) for v in values]
+    if len(vals) >= 3:
+        step = round(vals[1] - vals[0], 12)
+        if step > 0 and all(abs(b - a - step) < 1e-9 for a, b in itertools.pairwise(vals)):
+            return f"{vals[0]:g}:{vals[-1]:g}:{step:g}"
+    return ",".join(f"{v:g}" for v in vals)
+
+
 def parse_grid(text: str, field: str) -> tuple[float, ...]:
     """The values of a grid written ``START:STOP:STEP`` or ``V1,V2,...``.
 

@@ -24,7 +24,7 @@ import json
 import os
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -34,7 +34,6 @@ import pyarrow.csv as pacsv
 import pyarrow.parquet as pq
 
 from modarb._atomic import atomic_write
-from modarb._fielddocs import field_docs as _field_docs
 from modarb._version import __version__
 from modarb.analysis.optimal_gap import gap_table
 from modarb.domain.config import WorldConfig, check_int, check_probability
@@ -415,15 +414,8 @@ def run_optimal_gap(
     return out
 
 
-def field_docs() -> dict[str, str]:
-    """Each :class:`OptimalGapConfig` field's docstring, as one line (the CLI's help)."""
-    docs = _field_docs(OptimalGapConfig)
-    return {f.name: docs.get(f.name, "") for f in fields(OptimalGapConfig)}
-
-
 __all__ = [
     "OptimalGapConfig",
-    "field_docs",
     "flat_seed",
     "map_seed",
     "module_training_steps",

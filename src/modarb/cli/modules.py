@@ -1,0 +1,280 @@
+"""Commands on module classes and their tables: ``train``, ``import-original``, ``plot-qvalues``,
+and the in-task learners ``wlearn`` and ``refine``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from modarb.cli._common import (
+    EpisodeCapOpt,
+    EpisodePChaseOpt,
+    EpisodePObsOpt,
+    EpisodeSeedOpt,
+    EpisodesOpt,
+    app,
+    check_writable,
+    episode_progress,
+    fail,
+    intask_config,
+    load_modules_or_fail,
+    with_flag,
+)
+
+PANEL = "Modules"
+
+
+@app.command(rich_help_panel=PANEL)
+def train(
+    out: Annotated[Path, typer.Option("--out", help="Modules file to write (.npz).")] = Path(
+        "modules.npz"
+    ),
+    size: Annotated[
+        int | None,
+        typer.Option("--size", help="Side m of the training world (default 9; original: 10)."),
+    ] = None,
+    seed: Annotated[int, typer.Option("--seed", help="Root seed of training.")] = 0,
+    episodes: Annotated[
+        int | None,
+        typer.Option(
+            "--episodes",
+            help="Episodes per (agent, object) placement (default 10; original: 100 / 10 / 20 "
+            "per class, which a given number replaces for all three).",
+        ),
+    ] = None,
+    lam: Annotated[
+        float | None, typer.Option("--lambda", help="Trace decay lambda (default 0.8).")
+    ] = None,
+    max_episode_steps: Annotated[
+        int | None,
+        typer.Option("--max-episode-steps", help="Step cap of a training episode (default 40)."),
+    ] = None,
+    schedule: Annotated[
+        str | None,
+        typer.Option(
+            "--schedule", help="Annealing counter: 'global' (default) or 'per-placement'."
+        ),
+    ] = None,
+    rules: Annotated[
+        str,
+        typer.Option(
+            "--rules",
+            help="'standard': modarb's trainer with the options above; 'original': the "
+            "thesis experiment's own training procedure and module classes (vision 9 / 9 / 3, "
+            "gamma 0.7 / 0 / 0), which fix lambda, the step cap and the schedule.",
+        ),
+    ] = "standard",
+) -> None:
+    """Train the prize, obstacle and predator module classes with SARSA(lambda).
+
+    **Examples**
+
+    * `modarb train --out modules.npz`: the three classes, seed 0
+    * `modarb train --rules original --out orig.npz`: the original experiment's training
+    """
+    from modarb.modules import THESIS_CLASSES, TrainConfig, train_modules
+    from modarb.modules.classes import ORIGINAL_CLASSES
+    from modarb.modules.config import PROCEDURES
+    from modarb.modules.training import check_class
+
+    if rules not in PROCEDURES:
+        fail(f"--rules must be one of {', '.join(PROCEDURES)}, got {rules!r}")
+    classes = THESIS_CLASSES
+    try:
+        if rules == "original":
+            for flag, value in (
+                ("--lambda", lam),
+                ("--max-episode-steps", max_episode_steps),
+                ("--schedule", schedule),
+            ):
+                if value is not None:
+                    fail(f"{flag} does not apply to --rules original, which fixes it per class")
+            classes = ORIGINAL_CLASSES
+            extra: dict[str, Any] = {} if size is None else {"size": size}
+            if episodes is not None:
+                if episodes < 1:
+                    fail(f"--episodes must be an integer >= 1, got {episodes}")
+                extra["original_episodes"] = (episodes,) * 3
+            config = TrainConfig.original(seed=seed, **extra)
+            budget = "/".join(str(n) for n in config.original_episodes)
+            what = f"by the original procedure, {budget} episodes per placement"
+        else:
+            config = TrainConfig(
+                size=9 if size is None else size,
+                episodes=10 if episodes is None else episodes,
+                lam=0.8 if lam is None else lam,
+                max_episode_steps=40 if max_episode_steps is None else max_episode_steps,
+                schedule="global" if schedule is None else schedule,
+                seed=seed,
+            )
+            what = (
+                f"on a {config.size} x {config.size} world, {config.episodes} episodes per "
+                f"placement ({config.size**4} placements), lambda {config.lam:g}"
+            )
+        for cls in classes:  # classes and config together, before anything is trained
+            check_class(cls, config)
+    except ValueError as exc:
+        fail(
+            with_flag(str(exc), TrainConfig, {"original_episodes": "--episodes", "lam": "--lambda"})
+        )
+    check_writable(out)
+    typer.echo(f"training 3 module classes {what}", err=True)
+
+    def report(name: str, seconds: float) -> None:
+        typer.echo(f"  {name:<9} trained in {seconds:6.2f} s", err=True)
+
+    modules = train_modules(classes, config=config, on_class=report)
+    path = modules.save(out)
+    typer.echo(f"wrote {path} (checksum {modules.checksum[:12]})")
+
+
+@app.command("import-original", rich_help_panel=PANEL)
+def import_original(
+    folder: Annotated[
+        Path | None,
+        typer.Argument(
+            help="Folder holding Q1.txt, Q2.txt and Q3.txt in the original text format "
+            "(default: the copies packaged with modarb)."
+        ),
+    ] = None,
+    out: Annotated[Path, typer.Option("--out", help="Modules file to write (.npz).")] = Path(
+        "modules-original.npz"
+    ),
+) -> None:
+    """Import the thesis's original trained Q tables (prize, obstacle, predator) into a
+    modules file.
+
+    **Examples**
+
+    * `modarb import-original --out original.npz`: the packaged tables of the thesis's experiment
+    * `modarb import-original path/to/folder --out m.npz`: Q1.txt .. Q3.txt of a folder
+    """
+    from modarb.modules.original import import_original as run_import
+
+    try:
+        modules = run_import(folder)
+    except ValueError as exc:
+        fail(str(exc))
+    check_writable(out)
+    path = modules.save(out)
+    source = "the packaged copies" if folder is None else str(folder)
+    typer.echo(
+        f"imported {', '.join(modules.names)} from {source} (table size {modules.size}, "
+        f"vision {', '.join(str(c.vision) for c in modules.classes)})",
+        err=True,
+    )
+    typer.echo(f"wrote {path} (checksum {modules.checksum[:12]})")
+
+
+@app.command("plot-qvalues", rich_help_panel=PANEL)
+def plot_qvalues(
+    modules: Annotated[Path, typer.Argument(help="Modules file from 'modarb train'.")],
+    out: Annotated[Path, typer.Option("--out", help="PNG file to write.")] = Path("qvalues.png"),
+) -> None:
+    """Draw each class's greedy action, weight and Q-values by relative position.
+
+    **Examples**
+
+    * `modarb plot-qvalues modules.npz --out qvalues.png`
+    """
+    from modarb.analysis.qvalues import plot_qvalues as draw
+    from modarb.modules import load_modules
+
+    try:
+        ms = load_modules(modules)
+    except ValueError as exc:
+        fail(str(exc))
+    check_writable(out)
+    typer.echo(f"wrote {draw(ms, out)}")
+
+
+@app.command(rich_help_panel=PANEL)
+def wlearn(
+    modules: Annotated[Path, typer.Argument(help="Modules file from 'modarb train'.")],
+    out: Annotated[Path, typer.Option("--out", help="Modules file to write, with W.")] = Path(
+        "modules-w.npz"
+    ),
+    episodes: EpisodesOpt = 3000,
+    alpha: Annotated[
+        float, typer.Option("--alpha", help="Floor of the step size max(1/visits, alpha).")
+    ] = 0.05,
+    max_steps: EpisodeCapOpt = 300,
+    p_obstacle: EpisodePObsOpt = "0:0.5:0.05",
+    p_chase: EpisodePChaseOpt = "0.5:1:0.05",
+    seed: EpisodeSeedOpt = 0,
+) -> None:
+    """Learn W-learning's W values in the task, for the 'w-learning' arbitrator.
+
+    **Examples**
+
+    * `modarb wlearn modules.npz --out modules-w.npz`: W values for 'w-learning'
+    """
+    from modarb.engine.intask import learn_w
+
+    config = intask_config(episodes, alpha, max_steps, p_obstacle, p_chase, seed)
+    ms = load_modules_or_fail(modules)
+    check_writable(out)
+    typer.echo(
+        f"W-learning: {episodes} episodes on random {ms.size} x {ms.size} maps "
+        f"(compiled once, about 20 s, then cached on disk)",
+        err=True,
+    )
+    try:
+        res = learn_w(ms, config, progress=episode_progress("wlearn"))
+    except ValueError as exc:
+        fail(str(exc))
+    path = res.modules.save(out)
+    typer.echo(
+        f"learned W in {res.seconds:.1f} s over {res.env_steps:,} steps "
+        f"(success while learning {100 * res.success.mean():.1f}%)"
+    )
+    typer.echo(f"wrote {path} (checksum {res.modules.checksum[:12]})")
+
+
+@app.command(rich_help_panel=PANEL)
+def refine(
+    modules: Annotated[Path, typer.Argument(help="Modules file from 'modarb train'.")],
+    arbitrator: Annotated[
+        str, typer.Option("--arbitrator", help="Arbitrator whose actions the updates follow.")
+    ] = "combination",
+    out: Annotated[Path, typer.Option("--out", help="Refined modules file to write.")] = Path(
+        "modules-refined.npz"
+    ),
+    episodes: EpisodesOpt = 3000,
+    alpha: Annotated[float, typer.Option("--alpha", help="SARSA step size.")] = 0.05,
+    max_steps: EpisodeCapOpt = 300,
+    p_obstacle: EpisodePObsOpt = "0:0.5:0.05",
+    p_chase: EpisodePChaseOpt = "0.5:1:0.05",
+    seed: EpisodeSeedOpt = 0,
+) -> None:
+    """Refine the modules by SARSA inside the task, on the arbitrator's actual actions.
+
+    **Examples**
+
+    * `modarb refine modules.npz --arbitrator combination --out refined.npz`
+    """
+    from modarb.arbitration import get_arbitrator
+    from modarb.engine.intask import check_refinable
+    from modarb.engine.intask import refine as run_refine
+
+    config = intask_config(episodes, alpha, max_steps, p_obstacle, p_chase, seed)
+    try:
+        get_arbitrator(arbitrator)
+    except ValueError as exc:
+        fail(f"--arbitrator: {exc}")
+    ms = load_modules_or_fail(modules)
+    check_writable(out)
+    try:
+        check_refinable(ms, arbitrator)
+    except ValueError as exc:
+        fail(f"--arbitrator: {exc}")
+    typer.echo(f"refining under {arbitrator}: {episodes} episodes", err=True)
+    try:
+        res = run_refine(ms, arbitrator, config, progress=episode_progress("refine"))
+    except ValueError as exc:
+        fail(str(exc))
+    path = res.modules.save(out)
+    typer.echo(f"refined in {res.seconds:.1f} s over {res.env_steps:,} steps")
+    typer.echo(f"wrote {path} (checksum {res.modules.checksum[:12]})")

@@ -1,0 +1,331 @@
+"""Commands of the studies (:mod:`modarb.studies`): ``reproduce``, ``optimal-gap``, ``refine-
+study``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from modarb.cli._common import (
+    EPISODES_HELP,
+    app,
+    check_out_folder,
+    config_option,
+    fail,
+    intask_config,
+    interrupted_code,
+    load_modules_or_fail,
+    plain_table,
+    with_flag,
+)
+from modarb.studies.optimal_gap import OptimalGapConfig
+
+PANEL = "Studies"
+
+
+@app.command(rich_help_panel=PANEL)
+def reproduce(
+    out: Annotated[
+        Path,
+        typer.Option(
+            "--out",
+            help="Folder for original/, trained/, standard/ (modules and run folders), "
+            "ablation.csv, voting.csv and the overview report (an existing one is reused or "
+            "resumed).",
+        ),
+    ] = Path("runs/reproduce"),
+    maps: Annotated[
+        int,
+        typer.Option("--maps", help="Random maps per (p_obstacle, p_chase) setting (thesis: 300)."),
+    ] = 300,
+    workers: Annotated[
+        int | None,
+        typer.Option(
+            "--workers",
+            help="Local worker processes of the sweep [default: 1; the engine "
+            "already uses every core].",
+        ),
+    ] = None,
+    seed: Annotated[int, typer.Option("--seed", help="Root seed of the sweep's maps.")] = 0,
+    train_seed: Annotated[
+        int,
+        typer.Option(
+            "--train-seed",
+            help="Seed of module training (results vary between training seeds; "
+            "see docs/modules.md).",
+        ),
+    ] = 0,
+    p_obstacle: Annotated[
+        str | None,
+        typer.Option(
+            "--p-obstacle",
+            help="Override the p_obstacle grid (grid text, e.g. 0,0.5; for quick checks).",
+        ),
+    ] = None,
+    p_chase: Annotated[
+        str | None,
+        typer.Option(
+            "--p-chase",
+            help="Override the p_chase grid on the thesis's axis (e.g. 0.5,1.0); the original "
+            "runs play it minus 0.5, the chase probability their loop ran.",
+        ),
+    ] = None,
+    with_baseline: Annotated[
+        list[Path] | None,
+        typer.Option(
+            "--with-baseline",
+            help="Baseline run folder from 'modarb baseline', evaluated on the standard run's "
+            "maps, shown beside the arbitrators with a cost table (repeatable).",
+        ),
+    ] = None,
+    ablation_maps: Annotated[
+        int,
+        typer.Option("--ablation-maps", help="Maps per ablation cell (0: no ablation)."),
+    ] = 1000,
+    trained_seeds: Annotated[
+        int,
+        typer.Option(
+            "--trained-seeds",
+            help="Training seeds of modules trained under the original procedure (0: none).",
+        ),
+    ] = 3,
+) -> None:
+    """Reproduce the thesis as it was run, then as its text reads.
+
+    By default: the original Q tables (shipped in the package) under the original rules on
+    the chase probabilities 0 .. 0.5 (the thesis's 0.5 .. 1.0), 300 maps, compared setting
+    by setting with the published tables; modules trained by modarb under the original
+    procedure (3 training seeds); today's rules as the text reads (modarb's own training);
+    an ablation of each original rule; and the claims under both rule sets. Writes OUT/
+    (original/, trained/, standard/, ablation.csv, voting.csv, report.md and report.html);
+    an existing folder is reused or resumed.
+
+    **Examples**
+
+    * `modarb reproduce`: everything, into runs/reproduce
+    * `modarb reproduce --out runs/r2 --maps 100 --seed 7`
+    """
+    from modarb.analysis.overview import ablation_rows, published_rows
+    from modarb.analysis.report import format_headline
+    from modarb.studies.reproduce import reproduce as run_reproduction
+
+    try:
+        result = run_reproduction(
+            out,
+            maps=maps,
+            workers=workers,
+            seed=seed,
+            progress=lambda line: typer.echo(line, err=True),
+            p_obstacle=p_obstacle,
+            p_chase=p_chase,
+            train_seed=train_seed,
+            baselines=list(with_baseline or []),
+            ablation_maps=ablation_maps,
+            trained_seeds=tuple(range(trained_seeds)),
+        )
+    except ValueError as exc:
+        fail(str(exc))
+    except KeyboardInterrupt as exc:
+        typer.echo(
+            f"interrupted: finished chunks are stored in {out}; run the same command again "
+            f"to resume",
+            err=True,
+        )
+        raise typer.Exit(code=interrupted_code(exc)) from None
+    typer.echo(f"original run: {result.run_dir}")
+    if result.standard_run_dir is not None:
+        typer.echo(f"standard run: {result.standard_run_dir}")
+    typer.echo(f"report:       {result.report} and {result.report_html}")
+    typer.echo("")
+    typer.echo("The thesis as it was run (original rules, original Q tables):")
+    typer.echo(format_headline(result.headline))
+    typer.echo("")
+    typer.echo("Settings that differ from the published tables (Fisher exact, two-sided):")
+    typer.echo(plain_table(
+        ["modules", "arbitrator", "settings", "differ at 5%", "after Holm", "by chance"],
+        published_rows(result.published),
+    ))  # fmt: skip
+    if result.ablation:
+        typer.echo("")
+        typer.echo(
+            "Each original rule switched back to the text alone (paired, headline settings):"
+        )
+        rows = [
+            [r[0].split(":")[0], r[1], r[2], r[3], r[4]] for r in ablation_rows(result.ablation)
+        ]
+        header = ["difference", "arbitrator", "base success", "change in success", "in cum_reward"]
+        typer.echo(plain_table(header, rows))
+    typer.echo("")
+    typer.echo("The thesis's claims (verdicts of the paired tests):")
+    names = list(result.claims)
+    keys = sorted({k for rows in result.claims.values() for k, _, _ in rows})
+    verdict = {n: {k: v for k, _, v in rows} for n, rows in result.claims.items()}
+    typer.echo(plain_table(
+        ["claim", *names], [[f"({k})", *(verdict[n].get(k, "-") for n in names)] for k in keys]
+    ))  # fmt: skip
+    if result.standard_headline is not None:
+        typer.echo("")
+        typer.echo("Today's rules as the text reads (modarb's training):")
+        typer.echo(format_headline(result.standard_headline))
+
+
+_GAP = OptimalGapConfig()
+"""The study's defaults, shown and used by the command."""
+
+
+@app.command("optimal-gap", rich_help_panel=PANEL)
+def optimal_gap(
+    modules: Annotated[
+        Path | None,
+        typer.Option(
+            "--modules", help="Modules file (default: train and learn W with the defaults)."
+        ),
+    ] = None,
+    out: Annotated[
+        Path, typer.Option("--out", help="Folder for the tables, figure and report.")
+    ] = Path("runs/optimal-gap"),
+    size: Annotated[int, config_option(OptimalGapConfig, "size")] = _GAP.size,
+    maps: Annotated[int, config_option(OptimalGapConfig, "maps")] = _GAP.maps,
+    rollouts: Annotated[int, config_option(OptimalGapConfig, "rollouts")] = _GAP.rollouts,
+    p_obstacle: Annotated[float, config_option(OptimalGapConfig, "p_obstacle")] = _GAP.p_obstacle,
+    p_chase: Annotated[float, config_option(OptimalGapConfig, "p_chase")] = _GAP.p_chase,
+    p_prize: Annotated[float, config_option(OptimalGapConfig, "p_prize")] = _GAP.p_prize,
+    max_steps: Annotated[int, config_option(OptimalGapConfig, "max_steps")] = _GAP.max_steps,
+    gamma: Annotated[float, config_option(OptimalGapConfig, "gamma")] = _GAP.gamma,
+    min_prizes: Annotated[int, config_option(OptimalGapConfig, "min_prizes")] = _GAP.min_prizes,
+    max_prizes: Annotated[int, config_option(OptimalGapConfig, "max_prizes")] = _GAP.max_prizes,
+    seed: Annotated[int, config_option(OptimalGapConfig, "seed")] = _GAP.seed,
+    arbitrators: Annotated[
+        str | None,
+        typer.Option(
+            "--arbitrators", help="Comma-separated arbitrators (default: every registered one)."
+        ),
+    ] = None,
+    flat_maps: Annotated[int, config_option(OptimalGapConfig, "flat_maps")] = _GAP.flat_maps,
+    flat_steps: Annotated[int, config_option(OptimalGapConfig, "flat_steps")] = _GAP.flat_steps,
+) -> None:
+    """Compare every arbitrator with the exact optimum on many small random maps.
+
+    Builds each map's full MDP from the rules, solves it exactly, plays every arbitrator on
+    the same map in the engine, learns a few maps with flat tabular Q-learning, and writes
+    maps/arbitrators/flat tables (.parquet, .csv), gap.csv, optimal_gap.png and report.md/.html.
+
+    **Examples**
+
+    * `modarb optimal-gap`: 200 maps of 5 x 5, every arbitrator against the optimum
+    * `modarb optimal-gap --modules modules-w.npz --p-chase 0.75 --out runs/gap-075`
+    """
+    from modarb.analysis.optimal_gap import draw_figure, gap_rows, load, write_report
+    from modarb.modules import load_modules, train_modules
+    from modarb.studies.optimal_gap import run_optimal_gap
+
+    try:
+        cfg = OptimalGapConfig(
+            size=size,
+            maps=maps,
+            rollouts=rollouts,
+            p_obstacle=p_obstacle,
+            p_chase=p_chase,
+            p_prize=p_prize,
+            max_steps=max_steps,
+            gamma=gamma,
+            min_prizes=min_prizes,
+            max_prizes=max_prizes,
+            seed=seed,
+            arbitrators=tuple(a.strip() for a in (arbitrators or "").split(",") if a.strip()),
+            flat_maps=flat_maps,
+            flat_steps=flat_steps,
+        )
+    except ValueError as exc:
+        fail(with_flag(str(exc), OptimalGapConfig))
+    if out.exists() and not out.is_dir():
+        fail(f"--out: {out} is a file, expected a folder")
+    say = lambda line: typer.echo(line, err=True)  # noqa: E731
+    try:
+        if modules is not None:
+            ms = load_modules(modules)
+        else:
+            from modarb.engine.intask import learn_w
+
+            say("optimal-gap: training the modules and learning W with the default options")
+            ms = learn_w(train_modules()).modules
+        run_optimal_gap(cfg, ms, out, progress=say, modules_path=str(modules) if modules else None)
+        figure = draw_figure(out)
+        report, page = write_report(out)
+    except ValueError as exc:
+        fail(str(exc))
+    for r in gap_rows(load(out)):
+        typer.echo(
+            f"{r.policy:<24} cum_reward {r.cum_reward[0]:8.2f}  success {100 * r.success[0]:5.1f}%"
+            f"  gap {r.gap[0]:8.2f} [{r.gap[1]:.2f}, {r.gap[2]:.2f}]"
+        )
+    typer.echo(f"tables:  {out}/maps, arbitrators, flat, gap (.parquet, .csv)")
+    typer.echo(f"figure:  {figure}")
+    typer.echo(f"report:  {report} and {page}")
+
+
+@app.command("refine-study", rich_help_panel=PANEL)
+def refine_study(
+    modules: Annotated[
+        Path | None,
+        typer.Option("--modules", help="Modules file (default: train with the defaults)."),
+    ] = None,
+    out: Annotated[Path, typer.Option("--out", help="Folder for the table and report.")] = Path(
+        "runs/refine"
+    ),
+    arbitrators: Annotated[
+        str | None,
+        typer.Option("--arbitrators", help="Comma list (default: all but w-learning)."),
+    ] = None,
+    episodes: Annotated[int, typer.Option("--episodes", help=EPISODES_HELP)] = 3000,
+    alpha: Annotated[float, typer.Option("--alpha", help="SARSA step size.")] = 0.05,
+    maps: Annotated[int, typer.Option("--maps", help="Evaluation maps per setting.")] = 100,
+    seed: Annotated[int, typer.Option("--seed", help="Root seed (episodes and maps).")] = 0,
+) -> None:
+    """Refine under each arbitrator and measure, on paired maps, what it changes.
+
+    **Examples**
+
+    * `modarb refine-study --modules modules.npz --out runs/refine`
+    """
+    from modarb.arbitration import get_arbitrator
+    from modarb.modules import train_modules
+    from modarb.studies.refinement import run_study
+
+    config = intask_config(episodes, alpha, 300, "0:0.5:0.05", "0.5:1:0.05", seed)
+    names = None
+    if arbitrators is not None:
+        names = tuple(a.strip() for a in arbitrators.split(",") if a.strip())
+        if not names:
+            fail("--arbitrators must name at least one arbitrator")
+        for a in names:
+            try:
+                get_arbitrator(a)
+            except ValueError as exc:
+                fail(f"--arbitrators: {exc}")
+            if get_arbitrator(a).weight_kind == "learned_w":
+                fail(f"--arbitrators: {a!r} cannot be refined (refinement would drop its W)")
+    from modarb.experiments.config import MAX_TRIALS
+
+    if not 1 <= maps <= MAX_TRIALS // 121:
+        fail(f"--maps must be an integer >= 1 and <= {MAX_TRIALS // 121:,}, got {maps}")
+    ms = load_modules_or_fail(modules) if modules is not None else None
+    check_out_folder(out)
+    if ms is None:
+        typer.echo("training modules with the defaults", err=True)
+        ms = train_modules()
+    try:
+        _, report = run_study(
+            ms,
+            out,
+            names,
+            config,
+            maps=maps,
+            seed=seed,
+            progress=lambda msg: typer.echo(f"  {msg}", err=True),
+        )
+    except ValueError as exc:
+        fail(str(exc))
+    typer.echo(f"wrote {report}")
