@@ -42,9 +42,10 @@ from modarb._atomic import atomic_write
 from modarb._version import __version__
 from modarb.baselines.encoding import egocentric, make_env
 from modarb.baselines.trust import check_trusted, write_sidecar
-from modarb.domain.config import WorldConfig, check_int
+from modarb.domain.config import THESIS_P_CHASE, THESIS_P_OBSTACLE, WorldConfig, check_int
 from modarb.domain.rng import MAX_SEED
-from modarb.experiments.config import THESIS_P_CHASE, THESIS_P_OBSTACLE, SweepConfig, parse_grid
+from modarb.engine.rollout import perc_collected
+from modarb.experiments.config import SweepConfig, parse_grid
 from modarb.experiments.seeds import trial_seeds
 from modarb.experiments.storage import TRIAL_SCHEMA, read_manifest
 
@@ -125,9 +126,9 @@ class BaselineConfig:
     """Name in the arbitrator column of the evaluation rows (default: the algorithm)."""
     seed: int = 0
     """Seed of the network's initialisation, SB3's sampling and the training maps."""
-    train_p_obstacle: tuple[float, ...] = parse_grid(THESIS_P_OBSTACLE, "train_p_obstacle")
+    train_p_obstacle: tuple[float, ...] = THESIS_P_OBSTACLE
     """Grid of p_obstacle drawn uniformly per training episode (thesis: 0:0.5:0.05)."""
-    train_p_chase: tuple[float, ...] = parse_grid(THESIS_P_CHASE, "train_p_chase")
+    train_p_chase: tuple[float, ...] = THESIS_P_CHASE
     """Grid of p_chase drawn uniformly per training episode (thesis: 0.5:1.0:0.05)."""
     train_max_steps: int = 200
     """Step cap of a training episode (evaluation uses the sweep's, thesis 1000)."""
@@ -635,7 +636,7 @@ def play_trials(
                     progress(done_count, n)
             else:
                 obs[s] = egocentric(o)
-    c["perc_collected"] = 100.0 * c["collected"] / np.maximum(c["n_prizes"], 1)
+    c["perc_collected"] = perc_collected(c["collected"], c["n_prizes"])
     return c
 
 

@@ -33,6 +33,17 @@ app = typer.Typer(
 )
 
 
+def _thesis_grids() -> tuple[str, str]:
+    from modarb.domain.config import THESIS_P_CHASE, THESIS_P_OBSTACLE
+    from modarb.experiments.config import grid_text
+
+    return grid_text(THESIS_P_OBSTACLE), grid_text(THESIS_P_CHASE)
+
+
+THESIS_OBSTACLE_GRID, THESIS_CHASE_GRID = _thesis_grids()
+"""The thesis's grids as option text (0:0.5:0.05 and 0.5:1:0.05)."""
+
+
 def fail(message: str) -> None:
     """Print a one-line error and exit with code 2."""
     typer.echo(f"error: {message}", err=True)

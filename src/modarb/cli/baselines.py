@@ -8,6 +8,8 @@ from typing import Annotated, Any
 import typer
 
 from modarb.cli._common import (
+    THESIS_CHASE_GRID,
+    THESIS_OBSTACLE_GRID,
     app,
     fail,
     with_flag,
@@ -68,10 +70,10 @@ def baseline(
     train_p_obstacle: Annotated[
         str,
         typer.Option("--train-p-obstacle", help="p_obstacle grid drawn from per training episode."),
-    ] = "0:0.5:0.05",
+    ] = THESIS_OBSTACLE_GRID,
     train_p_chase: Annotated[
         str, typer.Option("--train-p-chase", help="p_chase grid drawn from per training episode.")
-    ] = "0.5:1.0:0.05",
+    ] = THESIS_CHASE_GRID,
     train_max_steps: Annotated[
         int, typer.Option("--train-max-steps", help="Step cap of a training episode.")
     ] = 200,

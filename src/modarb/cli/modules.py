@@ -9,6 +9,8 @@ from typing import Annotated, Any
 import typer
 
 from modarb.cli._common import (
+    THESIS_CHASE_GRID,
+    THESIS_OBSTACLE_GRID,
     EpisodeCapOpt,
     EpisodePChaseOpt,
     EpisodePObsOpt,
@@ -201,8 +203,8 @@ def wlearn(
         float, typer.Option("--alpha", help="Floor of the step size max(1/visits, alpha).")
     ] = 0.05,
     max_steps: EpisodeCapOpt = 300,
-    p_obstacle: EpisodePObsOpt = "0:0.5:0.05",
-    p_chase: EpisodePChaseOpt = "0.5:1:0.05",
+    p_obstacle: EpisodePObsOpt = THESIS_OBSTACLE_GRID,
+    p_chase: EpisodePChaseOpt = THESIS_CHASE_GRID,
     seed: EpisodeSeedOpt = 0,
 ) -> None:
     """Learn W-learning's W values in the task, for the 'w-learning' arbitrator.
@@ -245,8 +247,8 @@ def refine(
     episodes: EpisodesOpt = 3000,
     alpha: Annotated[float, typer.Option("--alpha", help="SARSA step size.")] = 0.05,
     max_steps: EpisodeCapOpt = 300,
-    p_obstacle: EpisodePObsOpt = "0:0.5:0.05",
-    p_chase: EpisodePChaseOpt = "0.5:1:0.05",
+    p_obstacle: EpisodePObsOpt = THESIS_OBSTACLE_GRID,
+    p_chase: EpisodePChaseOpt = THESIS_CHASE_GRID,
     seed: EpisodeSeedOpt = 0,
 ) -> None:
     """Refine the modules by SARSA inside the task, on the arbitrator's actual actions.

@@ -10,6 +10,8 @@ import typer
 
 from modarb.cli._common import (
     EPISODES_HELP,
+    THESIS_CHASE_GRID,
+    THESIS_OBSTACLE_GRID,
     app,
     check_out_folder,
     config_option,
@@ -294,7 +296,7 @@ def refine_study(
     from modarb.modules import train_modules
     from modarb.studies.refinement import run_study
 
-    config = intask_config(episodes, alpha, 300, "0:0.5:0.05", "0.5:1:0.05", seed)
+    config = intask_config(episodes, alpha, 300, THESIS_OBSTACLE_GRID, THESIS_CHASE_GRID, seed)
     names = None
     if arbitrators is not None:
         names = tuple(a.strip() for a in arbitrators.split(",") if a.strip())

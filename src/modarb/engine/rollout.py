@@ -62,8 +62,8 @@ from modarb.modules.relstate import index_lut
 ) = range(9)
 N_INT = 9
 # Float columns.
-F_CUM_REWARD, F_PERC = 0, 1
-N_FLOAT = 2
+F_CUM_REWARD = 0
+N_FLOAT = 1
 # Columns of a recorded trajectory: action, then positions after the step.
 REC_ACTION, REC_AR, REC_AC, REC_PR, REC_PC = range(5)
 
@@ -267,7 +267,6 @@ def run_trial(
     out_i[I_HITS] = hits
     out_i[I_PRIZE_STEPS] = prize_steps
     out_f[F_CUM_REWARD] = cum
-    out_f[F_PERC] = 100.0 * collected / n_prizes0 if n_prizes0 > 0 else 100.0
 
 
 @njit(cache=True, nogil=True)
@@ -345,6 +344,14 @@ def _run_many(*args) -> None:
     with ThreadPoolExecutor(threads) as pool:
         for f in [pool.submit(_run_chunk, lo, hi, *args) for lo, hi in bounds]:
             f.result()
+
+
+def perc_collected(collected: np.ndarray, n_prizes: np.ndarray) -> np.ndarray:
+    """``float64``: percent of each trial's prizes collected; 100 for a map without prizes
+    (nothing was left to collect). The one definition, for the engine and the baselines."""
+    c = np.asarray(collected, dtype=np.float64)
+    n = np.asarray(n_prizes)
+    return np.where(n > 0, 100.0 * c / np.maximum(n, 1), 100.0)
 
 
 @dataclass(frozen=True)
@@ -623,7 +630,7 @@ def execute(
         steps=out_i[:, I_STEPS].copy(),
         cum_reward=cum,
         collected=out_i[:, I_COLLECTED].copy(),
-        perc_collected=out_f[:, F_PERC].copy(),
+        perc_collected=perc_collected(out_i[:, I_COLLECTED], out_i[:, I_N_PRIZES]),
         obstacle_hits=out_i[:, I_HITS].copy(),
         cum_reward_published=cum - 2.0 * p.world.r_predator * captured,
         prize_steps=out_i[:, I_PRIZE_STEPS].copy(),

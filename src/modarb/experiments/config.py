@@ -23,7 +23,7 @@ from typing import Any
 
 from modarb._fielddocs import field_docs as _field_docs
 from modarb.arbitration import THESIS_ARBITRATORS, get_arbitrator
-from modarb.domain.config import WorldConfig, check_int
+from modarb.domain.config import THESIS_P_CHASE, THESIS_P_OBSTACLE, WorldConfig, check_int
 from modarb.domain.rng import MAX_SEED
 from modarb.domain.rules import RULE_SETS
 
@@ -38,8 +38,6 @@ refused before anything is allocated; split it into several sweeps instead."""
 GRID_DECIMALS = 10
 """Values of a START:STOP:STEP grid are rounded to this many decimals (0.15, not
 0.15000000000000002), so the same text always gives the same floats."""
-THESIS_P_OBSTACLE = "0:0.5:0.05"
-THESIS_P_CHASE = "0.5:1.0:0.05"
 IDENTITY_FIELDS = (
     "rules",
     "arbitrators",
@@ -211,9 +209,9 @@ class SweepConfig:
     maps: int = 300
     """Random maps per (p_obstacle, p_chase) setting; each arbitrator plays each once
     (thesis: 300). A sweep holds at most 10,000,000 trials."""
-    p_obstacle: tuple[float, ...] = parse_grid(THESIS_P_OBSTACLE, "p_obstacle")
+    p_obstacle: tuple[float, ...] = THESIS_P_OBSTACLE
     """Grid of obstacle probabilities per free cell (thesis: 0:0.5:0.05, 11 values)."""
-    p_chase: tuple[float, ...] = parse_grid(THESIS_P_CHASE, "p_chase")
+    p_chase: tuple[float, ...] = THESIS_P_CHASE
     """Grid of probabilities that the predator chases (thesis: 0.5:1.0:0.05, 11 values)."""
     p_prize: float = 0.2
     """Probability that a free cell holds a prize (thesis: 0.2)."""
