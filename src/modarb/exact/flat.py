@@ -42,8 +42,6 @@ from modarb.domain.rules import (
     F_COLLECTED,
     F_DONE,
     F_SUCCESS,
-    PC,
-    PR,
     Params,
     step,
 )
@@ -111,11 +109,10 @@ def _learn(
     """``n_steps`` steps of Q-learning, continuing the episode held in ``state``/``prize``/
     ``mask`` (``mask[0]``: the prizes-left bits); ``episodes[0]`` counts finished episodes."""
     m = prize.shape[0]
-    cells = m * m
     comp = np.zeros(3)
     scratch = np.zeros(4)
     for _ in range(n_steps):
-        s = (mask[0] * cells + state[AR] * m + state[AC]) * cells + state[PR] * m + state[PC]
+        s = mdp.trial_state_id(mask[0], state, m)
         if uniform(arng) < epsilon:
             a = randint(arng, 4)
         else:
@@ -127,7 +124,7 @@ def _learn(
         if flags & (F_CAPTURED | F_SUCCESS):
             target = r
         else:
-            s2 = (mask[0] * cells + state[AR] * m + state[AC]) * cells + state[PR] * m + state[PC]
+            s2 = mdp.trial_state_id(mask[0], state, m)
             best = q[s2, 0]
             for b in range(1, 4):
                 if q[s2, b] > best:

@@ -75,6 +75,19 @@ TIE_TOLERANCE = 1e-9
 """Actions whose values differ by at most this (relative to ``max(1, |value|)``) are tied."""
 
 
+@njit(cache=True, inline="always")
+def state_id(mask: int, agent_cell: int, predator_cell: int, cells: int) -> int:
+    """The model's state index of a prizes-left ``mask`` and the two pieces' cells (see the
+    module docstring); the one place that lays the state out."""
+    return (mask * cells + agent_cell) * cells + predator_cell
+
+
+@njit(cache=True, inline="always")
+def trial_state_id(mask: int, state: np.ndarray, m: int) -> int:
+    """:func:`state_id` of a trial's ``state`` vector."""
+    return state_id(mask, state[AR] * m + state[AC], state[PR] * m + state[PC], m * m)
+
+
 @njit(cache=True)
 def _positions(m: int, p_chase: float, prob: np.ndarray) -> None:
     cells = m * m
@@ -111,7 +124,7 @@ def _build(
             left += (mask >> i) & 1
         for a_cell in range(cells):
             for p_cell in range(cells):
-                s = (mask * cells + a_cell) * cells + p_cell
+                s = state_id(mask, a_cell, p_cell, cells)
                 if left == 0:
                     # No prize left: never a state of a trial. Absorbing, worth 0.
                     for a in range(N_ACTIONS):
@@ -141,7 +154,7 @@ def _build(
                             mask2 = mask
                             if flags & F_COLLECTED:
                                 mask2 = mask & ~(1 << cell_prize[a2])
-                            nxt[s, a, b] = (mask2 * cells + a2) * cells + state[PR] * m + state[PC]
+                            nxt[s, a, b] = state_id(mask2, a2, state[PR] * m + state[PC], cells)
 
 
 @dataclass(frozen=True)
@@ -182,7 +195,7 @@ class Model:
                 mask |= 1 << i
         a_cell = int(state[AR]) * m + int(state[AC])
         p_cell = int(state[PR]) * m + int(state[PC])
-        return (mask * cells + a_cell) * cells + p_cell
+        return int(state_id.py_func(mask, a_cell, p_cell, cells))
 
 
 def n_model_states(size: int, n_prizes: int) -> int:
