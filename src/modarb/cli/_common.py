@@ -12,6 +12,7 @@ import typer.core
 
 from modarb._fielddocs import field_docs
 from modarb._version import __version__
+from modarb.engine.intask import InTaskConfig
 
 _type_label = typer.core.TyperOption.display_type_rich
 
@@ -248,7 +249,6 @@ def check_out_folder(folder: Path) -> None:
 
 
 def intask_config(episodes, alpha, max_steps, p_obstacle, p_chase, seed):
-    from modarb.engine.intask import InTaskConfig
     from modarb.experiments.config import parse_grid
 
     try:
@@ -280,25 +280,15 @@ def episode_progress(label: str):
     return say
 
 
-EPISODES_HELP = "Task episodes to play, each on a fresh random map."
-
-
-GRID_HELP = "values drawn per episode: START:STOP:STEP or a comma list"
-
-
-EpisodesOpt = Annotated[int, typer.Option("--episodes", help=EPISODES_HELP)]
-
-
-EpisodeCapOpt = Annotated[int, typer.Option("--max-steps", help="Step cap of a learning episode.")]
-
-
-EpisodePObsOpt = Annotated[str, typer.Option("--p-obstacle", help=f"p_obstacle {GRID_HELP}.")]
-
-
-EpisodePChaseOpt = Annotated[str, typer.Option("--p-chase", help=f"p_chase {GRID_HELP}.")]
-
-
-EpisodeSeedOpt = Annotated[int, typer.Option("--seed", help="Root seed of the episodes.")]
+INTASK = InTaskConfig()
+"""The in-task learners' defaults (``wlearn``, ``refine``, ``refine-study``)."""
+_GRID_NOTE = "As START:STOP:STEP or a comma list."
+EpisodesOpt = Annotated[int, config_option(InTaskConfig, "episodes")]
+AlphaOpt = Annotated[float, config_option(InTaskConfig, "alpha")]
+EpisodeCapOpt = Annotated[int, config_option(InTaskConfig, "max_steps")]
+EpisodePObsOpt = Annotated[str, config_option(InTaskConfig, "p_obstacle", note=_GRID_NOTE)]
+EpisodePChaseOpt = Annotated[str, config_option(InTaskConfig, "p_chase", note=_GRID_NOTE)]
+EpisodeSeedOpt = Annotated[int, config_option(InTaskConfig, "seed")]
 
 
 EXIT_IO_ERROR = 74

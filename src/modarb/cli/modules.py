@@ -9,8 +9,10 @@ from typing import Annotated, Any
 import typer
 
 from modarb.cli._common import (
+    INTASK,
     THESIS_CHASE_GRID,
     THESIS_OBSTACLE_GRID,
+    AlphaOpt,
     EpisodeCapOpt,
     EpisodePChaseOpt,
     EpisodePObsOpt,
@@ -198,14 +200,12 @@ def wlearn(
     out: Annotated[Path, typer.Option("--out", help="Modules file to write, with W.")] = Path(
         "modules-w.npz"
     ),
-    episodes: EpisodesOpt = 3000,
-    alpha: Annotated[
-        float, typer.Option("--alpha", help="Floor of the step size max(1/visits, alpha).")
-    ] = 0.05,
-    max_steps: EpisodeCapOpt = 300,
+    episodes: EpisodesOpt = INTASK.episodes,
+    alpha: AlphaOpt = INTASK.alpha,
+    max_steps: EpisodeCapOpt = INTASK.max_steps,
     p_obstacle: EpisodePObsOpt = THESIS_OBSTACLE_GRID,
     p_chase: EpisodePChaseOpt = THESIS_CHASE_GRID,
-    seed: EpisodeSeedOpt = 0,
+    seed: EpisodeSeedOpt = INTASK.seed,
 ) -> None:
     """Learn W-learning's W values in the task, for the 'w-learning' arbitrator.
 
@@ -244,12 +244,12 @@ def refine(
     out: Annotated[Path, typer.Option("--out", help="Refined modules file to write.")] = Path(
         "modules-refined.npz"
     ),
-    episodes: EpisodesOpt = 3000,
-    alpha: Annotated[float, typer.Option("--alpha", help="SARSA step size.")] = 0.05,
-    max_steps: EpisodeCapOpt = 300,
+    episodes: EpisodesOpt = INTASK.episodes,
+    alpha: AlphaOpt = INTASK.alpha,
+    max_steps: EpisodeCapOpt = INTASK.max_steps,
     p_obstacle: EpisodePObsOpt = THESIS_OBSTACLE_GRID,
     p_chase: EpisodePChaseOpt = THESIS_CHASE_GRID,
-    seed: EpisodeSeedOpt = 0,
+    seed: EpisodeSeedOpt = INTASK.seed,
 ) -> None:
     """Refine the modules by SARSA inside the task, on the arbitrator's actual actions.
 

@@ -9,9 +9,11 @@ from typing import Annotated
 import typer
 
 from modarb.cli._common import (
-    EPISODES_HELP,
+    INTASK,
     THESIS_CHASE_GRID,
     THESIS_OBSTACLE_GRID,
+    AlphaOpt,
+    EpisodesOpt,
     app,
     check_out_folder,
     config_option,
@@ -281,8 +283,8 @@ def refine_study(
         str | None,
         typer.Option("--arbitrators", help="Comma list (default: all but w-learning)."),
     ] = None,
-    episodes: Annotated[int, typer.Option("--episodes", help=EPISODES_HELP)] = 3000,
-    alpha: Annotated[float, typer.Option("--alpha", help="SARSA step size.")] = 0.05,
+    episodes: EpisodesOpt = INTASK.episodes,
+    alpha: AlphaOpt = INTASK.alpha,
     maps: Annotated[int, typer.Option("--maps", help="Evaluation maps per setting.")] = 100,
     seed: Annotated[int, typer.Option("--seed", help="Root seed (episodes and maps).")] = 0,
 ) -> None:
@@ -296,7 +298,9 @@ def refine_study(
     from modarb.modules import train_modules
     from modarb.studies.refinement import run_study
 
-    config = intask_config(episodes, alpha, 300, THESIS_OBSTACLE_GRID, THESIS_CHASE_GRID, seed)
+    config = intask_config(
+        episodes, alpha, INTASK.max_steps, THESIS_OBSTACLE_GRID, THESIS_CHASE_GRID, seed
+    )
     names = None
     if arbitrators is not None:
         names = tuple(a.strip() for a in arbitrators.split(",") if a.strip())
