@@ -95,3 +95,120 @@ def test_docs_describe_every_figure():
     doc = (Path(__file__).resolve().parents[2] / "docs" / "reproduce.md").read_text()
     for spec in FIGURES:
         assert f"`{spec.stem}.png`" in doc, spec.stem
+
+
+# --- heatmaps and the paired differences ------------------------------------------------------
+
+
+def _scripted(arbitrators=("combination", "voting")):
+    """Voting wins every map at (0, 0.5) and ties elsewhere; a 2 x 3 grid, 12 maps."""
+    from .helpers import scripted_trials
+
+    def outcome(arb, po, pc, k):
+        if (po, pc) == (0.0, 0.5):
+            win = arb != "combination"
+        else:
+            win = k % 2 == 0
+        return (win, not win, 20 + k, 10.0 if win else -100.0, 100.0 if win else 25.0)
+
+    # No trial at p_obstacle 0.2 or 0.5: Figure 4 draws from the run's seed (hand-made
+    # trials do not hold their maps' counts).
+    return scripted_trials(outcome, arbitrators, (0.0, 0.4), (0.5, 0.75, 1.0), 12)
+
+
+def test_difference_grid_marks_the_settings_the_paired_test_finds():
+    from modarb.analysis.compare import compare_settings
+    from modarb.analysis.figures import difference_grid
+    from modarb.analysis.metrics import SUCCESS
+
+    trials = _scripted()
+    po, pc = np.array([0.0, 0.4]), np.array([0.5, 0.75, 1.0])
+    g = difference_grid(trials, SUCCESS, "voting", po, pc)
+    want = np.zeros((2, 3), dtype=bool)
+    want[0, 0] = True  # 12 discordant pairs all one way: McNemar p = 2 / 2**12
+    np.testing.assert_array_equal(g.significant, want)
+    np.testing.assert_array_equal(g.significant_holm, want)  # 6 * p is still below 0.05
+    assert g.diff[0, 0] == 1.0 and (g.diff[~want] == 0.0).all()
+    assert g.p_value[0, 0] == pytest.approx(2 / 2**12)
+    tests = compare_settings(trials, SUCCESS, "voting", "combination").tests
+    for (a, b), t in tests.items():
+        i, j = int(np.searchsorted(po, a)), int(np.searchsorted(pc, b))
+        assert g.p_value[i, j] == t.p_value and g.significant[i, j] == (t.p_value < 0.05)
+
+
+def test_holm_can_drop_a_mark_that_the_uncorrected_test_sets():
+    from modarb.analysis.figures import difference_grid
+    from modarb.analysis.metrics import SUCCESS
+
+    from .helpers import scripted_trials
+
+    def outcome(arb, po, pc, k):
+        # At (0, 0.5) voting alone wins 6 maps: McNemar p = 2 / 2**6 = 0.031 < 0.05, but
+        # Holm over 4 settings gives 0.125.
+        win = k < 6 and arb == "voting" and (po, pc) == (0.0, 0.5)
+        return (win, not win, 30, 0.0, 50.0)
+
+    trials = scripted_trials(outcome, ("combination", "voting"), (0.0, 0.5), (0.5, 1.0), 10)
+    g = difference_grid(trials, SUCCESS, "voting", np.array([0.0, 0.5]), np.array([0.5, 1.0]))
+    assert g.significant.tolist() == [[True, False], [False, False]]
+    assert not g.significant_holm.any()
+
+
+def test_marks_are_drawn_on_the_cells_of_the_mask():
+    from matplotlib.figure import Figure
+
+    from modarb.analysis.figures import cell_edges, difference_grid, mark_significant
+    from modarb.analysis.metrics import SUCCESS
+
+    po, pc = np.array([0.0, 0.4]), np.array([0.5, 0.75, 1.0])
+    g = difference_grid(_scripted(), SUCCESS, "voting", po, pc)
+    ax = Figure().add_subplot()
+    dots, frames = mark_significant(ax, g)
+    ex, ey = cell_edges(pc), cell_edges(po)
+    cells = {
+        (int(np.searchsorted(ey, y) - 1), int(np.searchsorted(ex, x) - 1))
+        for x, y in zip(dots.get_xdata(), dots.get_ydata(), strict=True)
+    }
+    assert cells == {tuple(ij) for ij in np.argwhere(g.significant)} == {(0, 0)}
+    assert [(f.get_x(), f.get_y()) for f in frames] == [(ex[0], ey[0])]
+
+
+def test_heatmap_and_3d_styles_write_every_figure(tmp_path):
+    trials = _scripted(("combination", "voting", "selection"))
+    run = write_run(tmp_path / "run", trials)
+    check_pngs(draw_all(run), STEMS)
+    heat = {p.name: p.read_bytes() for p in (run / "figures").iterdir()}
+    check_pngs(draw_all(run, style="3d"), STEMS)
+    surf = {p.name: p.read_bytes() for p in (run / "figures").iterdir()}
+    for name in ("fig5_combination.png", "fig8_success.png"):
+        assert heat[name] != surf[name]
+    assert png_size(run / "figures" / "fig8_success.png")[0] < 1600  # 3-D: one row
+    draw_all(run)
+    assert png_size(run / "figures" / "fig8_success.png")[1] > 1000  # heatmaps: two rows
+
+
+def test_unknown_style_is_a_clear_error(tmp_path, small_trials):
+    run = write_run(tmp_path / "run", small_trials)
+    with pytest.raises(ValueError, match="style must be one of heatmap, 3d"):
+        draw_all(run, style="surface")
+    assert not (run / "figures").exists()
+
+
+def test_many_arbitrators_and_an_unpaired_one_still_draw(tmp_path):
+    """Five arbitrators wrap onto more rows; one that played other maps gets no test."""
+    trials = synthetic_trials(
+        arbitrators=("combination", "voting", "selection", "top-q", "greatest-mass"), maps=6
+    )
+    arb = np.asarray(trials.column("arbitrator").to_pylist())
+    seed = trials.column("seed").to_numpy() + np.where(arb == "top-q", 1, 0)
+    trials = trials.set_column(trials.column_names.index("seed"), "seed", [seed.tolist()])
+    from modarb.analysis.compare import paired_samples
+    from modarb.analysis.metrics import SUCCESS
+
+    with pytest.raises(ValueError, match="not paired"):
+        paired_samples(trials, SUCCESS, "top-q", "combination")
+    run = write_run(tmp_path / "run", trials)
+    paths = draw_all(run)
+    check_pngs(paths, STEMS)
+    w, h = png_size(run / "figures" / "fig8_success.png")
+    assert w <= 3000 and h <= 3000

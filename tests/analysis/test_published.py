@@ -52,7 +52,7 @@ def test_the_rows_the_thesis_quotes():
     hard = row(t, 0.5, 0.5)
     assert hard["p_chase_thesis"] == 1.0
     assert (hard["successes"], hard["success_rate"]) == (5, 0.025)
-    assert hard["collected_in_failures"] == pytest.approx(59.5, abs=0.05)  # percent
+    assert hard["collected_in_failures"] == pytest.approx(0.595, abs=0.0005)  # a fraction
 
 
 @pytest.mark.parametrize(("arbitrator", "maps"), [("combination", 200), ("selection", 300)])
@@ -75,7 +75,7 @@ def test_selection_file_column_is_chase_plus_a_quarter():
     # ModuleSelection's first line: "0.0 0.25 164.033333333 0.883333333333 99.19... 0.7276..."
     assert (first["p_obstacle"], first["p_chase"], first["p_chase_thesis"]) == (0.0, 0.0, 0.5)
     assert first["successes"] == 265
-    assert first["collected_in_failures"] == pytest.approx(72.7610400425)
+    assert first["collected_in_failures"] == pytest.approx(0.727610400425)
 
 
 def test_voting_and_unknown_arbitrators():
@@ -100,12 +100,12 @@ def test_sentinels_become_nan(tmp_path):
     )
     t = published_table("combination", tmp_path)
     none, every, half = (row(t, *k) for k in ((0.0, 0.0), (0.0, 0.05), (0.05, 0.0)))
-    assert math.isnan(none["steps_to_succeed"]) and none["collected_in_failures"] == 25.0
+    assert math.isnan(none["steps_to_succeed"]) and none["collected_in_failures"] == 0.25
     assert math.isnan(every["collected_in_failures"]) and every["steps_to_succeed"] == 80.5
     assert (half["successes"], half["steps_to_succeed"], half["collected_in_failures"]) == (
         100,
         90.0,
-        40.0,
+        0.4,
     )
 
 
@@ -208,7 +208,8 @@ def _published_counts(arbitrator, maps):
     key = [(r["p_obstacle"], r["p_chase"]) for r in pub]
     counts = {k: round(r["success_rate"] * maps) for k, r in zip(key, pub, strict=True)}
     steps = {k: r["steps_to_succeed"] for k, r in zip(key, pub, strict=True)}
-    collected = {k: r["collected_in_failures"] for k, r in zip(key, pub, strict=True)}
+    # In percent, as trials.parquet holds it (the published table holds fractions).
+    collected = {k: 100.0 * r["collected_in_failures"] for k, r in zip(key, pub, strict=True)}
     return counts, steps, collected
 
 

@@ -61,12 +61,12 @@ def test_summary_numbers_by_hand():
     assert (r["steps_success_mean"], r["steps_success_lo"], r["steps_success_hi"]) == pytest.approx(
         (15.0, 15 - 63.531, 15 + 63.531), abs=1e-3
     )
-    # Percent collected of the two failures 50, 25: mean 37.5, se 12.5.
+    # Collected in the two failures 50 % and 25 %: a mean fraction 0.375, se 0.125.
     assert (
-        r["perc_collected_failed_mean"],
-        r["perc_collected_failed_lo"],
-        r["perc_collected_failed_hi"],
-    ) == pytest.approx((37.5, 37.5 - 158.8276, 37.5 + 158.8276), abs=1e-3)
+        r["collected_failed_mean"],
+        r["collected_failed_lo"],
+        r["collected_failed_hi"],
+    ) == pytest.approx((0.375, 0.375 - 1.588276, 0.375 + 1.588276), abs=1e-5)
     assert (r["captured_rate"], r["truncated_rate"]) == (0.25, 0.25)
 
 
@@ -76,11 +76,11 @@ def test_metrics_that_do_not_apply_are_nan():
     assert comb["success_rate"] == 1.0 and comb["success_hi"] == 1.0
     assert comb["steps_success_mean"] == 30.0
     assert comb["steps_success_lo"] == comb["steps_success_hi"] == 30.0  # constant values
-    assert math.isnan(comb["perc_collected_failed_mean"])  # never failed
+    assert math.isnan(comb["collected_failed_mean"])  # never failed
     lone = rows[("voting", 0.1, 0.5)]
     assert math.isnan(lone["steps_success_mean"])  # never succeeded
-    assert lone["perc_collected_failed_mean"] == 0.0
-    assert math.isnan(lone["perc_collected_failed_lo"])  # one value: no interval
+    assert lone["collected_failed_mean"] == 0.0
+    assert math.isnan(lone["collected_failed_lo"])  # one value: no interval
     assert lone["success_lo"] == 0.0 and lone["success_hi"] == pytest.approx(0.7935, abs=1e-4)
 
 

@@ -270,7 +270,7 @@ def fmt_value(metric: Metric, x: float) -> str:
     if not math.isfinite(x):
         return "n/a"
     x = x * metric.scale
-    return f"{x:.1f}%" if metric.scale == 100.0 or metric is PERC_COLLECTED_FAILED else f"{x:.2f}"
+    return f"{x:.1f}%" if metric.scale == 100.0 else f"{x:.2f}"
 
 
 def fmt_p(p: float) -> str:
@@ -280,7 +280,7 @@ def fmt_p(p: float) -> str:
 def _diff_text(metric: Metric, t: PairedTest, a: str, b: str) -> str:
     if t.n == 0:
         return f"{a} vs {b}: no paired trials"
-    unit = " points" if metric.scale == 100.0 or metric is PERC_COLLECTED_FAILED else ""
+    unit = " points" if metric.scale == 100.0 else ""
     s = metric.scale
     return (
         f"{a} {fmt_value(metric, t.mean_a)} vs {b} {fmt_value(metric, t.mean_b)} "

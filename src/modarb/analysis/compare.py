@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pyarrow as pa
+import pyarrow.compute as pac
 
 from modarb.analysis.metrics import Metric, check_trials, task_difficulty
 from modarb.analysis.stats import PAIRED_TESTS, PairedTest, sign_test
@@ -29,24 +30,29 @@ ALPHA = 0.05
 Setting = tuple[float, float]
 
 
-def _index(trials: pa.Table, arbitrator: str) -> dict[tuple[float, float, int], int]:
-    arb = np.asarray(trials.column("arbitrator").to_pylist(), dtype=object)
-    rows = np.nonzero(arb == arbitrator)[0]
+_KEY = np.dtype([("p_obstacle", np.float64), ("p_chase", np.float64), ("map_index", np.int64)])
+
+
+def _keyed(trials: pa.Table, arbitrator: str) -> tuple[np.ndarray, np.ndarray]:
+    """``(rows, keys)``: the rows of ``arbitrator``'s trials and their ``(p_obstacle,
+    p_chase, map_index)``, sorted by key; ``ValueError`` for a repeated key."""
+    arb = pac.equal(trials.column("arbitrator"), arbitrator)
+    rows = np.nonzero(arb.to_numpy(zero_copy_only=False))[0]
     if rows.size == 0:
-        have = sorted(set(arb.tolist()))
+        have = sorted(set(trials.column("arbitrator").unique().to_pylist()))
         raise ValueError(f"no trials of arbitrator {arbitrator!r}; the table has {have}")
-    po = trials.column("p_obstacle").to_numpy(zero_copy_only=False)[rows]
-    pc = trials.column("p_chase").to_numpy(zero_copy_only=False)[rows]
-    mi = trials.column("map_index").to_numpy(zero_copy_only=False)[rows]
-    index: dict[tuple[float, float, int], int] = {}
-    for r, key in zip(rows, zip(po.tolist(), pc.tolist(), mi.tolist(), strict=True), strict=True):
-        if key in index:
-            raise ValueError(
-                f"arbitrator {arbitrator!r} has two trials at (p_obstacle, "
-                f"p_chase, map_index) = {key}"
-            )
-        index[key] = int(r)
-    return index
+    keys = np.empty(rows.size, dtype=_KEY)
+    for name in _KEY.names:
+        keys[name] = trials.column(name).to_numpy(zero_copy_only=False)[rows]
+    order = np.argsort(keys, kind="stable", order=list(_KEY.names))
+    rows, keys = rows[order], keys[order]
+    same = np.nonzero(keys[1:] == keys[:-1])[0]
+    if same.size:
+        key = tuple(keys[same[0]].tolist())
+        raise ValueError(
+            f"arbitrator {arbitrator!r} has two trials at (p_obstacle, p_chase, map_index) = {key}"
+        )
+    return rows, keys
 
 
 @dataclass(frozen=True)
@@ -73,16 +79,15 @@ def paired_samples(trials: pa.Table, metric: Metric, a: str, b: str) -> Pairs:
     check_trials(trials)
     if a == b:
         raise ValueError(f"compare two different arbitrators, got {a!r} twice")
-    ia, ib = _index(trials, a), _index(trials, b)
-    keys = sorted(set(ia) & set(ib))
-    ra = np.asarray([ia[k] for k in keys], dtype=np.int64)
-    rb = np.asarray([ib[k] for k in keys], dtype=np.int64)
+    (rows_a, keys_a), (rows_b, keys_b) = _keyed(trials, a), _keyed(trials, b)
+    keys, ia, ib = np.intersect1d(keys_a, keys_b, assume_unique=True, return_indices=True)
+    ra, rb = rows_a[ia], rows_b[ib]
     seed = trials.column("seed").to_numpy(zero_copy_only=False)
     bad = np.nonzero(seed[ra] != seed[rb])[0]
     if bad.size:
         raise ValueError(
             f"arbitrators {a!r} and {b!r} played different seeds at (p_obstacle, "
-            f"p_chase, map_index) = {keys[int(bad[0])]}: trials are not paired"
+            f"p_chase, map_index) = {tuple(keys[int(bad[0])].tolist())}: trials are not paired"
         )
     success = trials.column("success").to_numpy(zero_copy_only=False).astype(bool)
     keep = metric.applies(success[ra]) & metric.applies(success[rb])
@@ -91,6 +96,8 @@ def paired_samples(trials: pa.Table, metric: Metric, a: str, b: str) -> Pairs:
     dtype = bool if metric.kind == "binary" else np.float64
     po = trials.column("p_obstacle").to_numpy(zero_copy_only=False)
     pc = trials.column("p_chase").to_numpy(zero_copy_only=False)
+    if metric.kind != "binary":  # in the summary's unit (rates as fractions)
+        col = col.astype(np.float64) * metric.trial_scale
     return Pairs(
         col[ra].astype(dtype),
         col[rb].astype(dtype),
@@ -230,8 +237,8 @@ def compare_settings(
     keys = np.stack([pairs.p_obstacle, pairs.p_chase], axis=1) if pairs.a.size else None
     if keys is not None:
         uniq, inverse = np.unique(keys, axis=0, return_inverse=True)
-        inverse = inverse.ravel()
-        for g, (po, pc) in enumerate(uniq.tolist()):
-            m = inverse == g
+        order = np.argsort(inverse.ravel(), kind="stable")
+        groups = np.split(order, np.cumsum(np.bincount(inverse.ravel()))[:-1])
+        for (po, pc), m in zip(uniq.tolist(), groups, strict=True):
             tests[(float(po), float(pc))] = _test(metric, pairs.a[m], pairs.b[m])
     return SettingsComparison(metric=metric, a=a, b=b, alpha=float(alpha), tests=tests)

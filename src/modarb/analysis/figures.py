@@ -5,16 +5,29 @@ file         shows                                                              
 ============ ======================================================================== ==========
 fig4_tasks   an easy (p_obstacle 0.2) and a difficult (0.5) map of the run            Figure 4
 fig5_...     Module Combination: success rate, steps to succeed, prizes collected in  Figure 5
-             failed trials, as surfaces over p_obstacle x p_chase
+             failed trials, over p_obstacle x p_chase
 fig7 .. 10   every arbitrator: cumulative reward, success rate, steps to succeed,     Figs 7-10
-             prizes collected in failures; (a) surfaces over the grid, (b) against
-             task difficulty p_obstacle + p_chase with 95 % interval bands
+             prizes collected in failures; (a) over the grid, (b) against task
+             difficulty p_obstacle + p_chase with 95 % interval bands
 ============ ======================================================================== ==========
+
+**Styles.** ``style="heatmap"`` (the default) draws each grid panel as a heatmap over
+p_obstacle (rows) x p_chase (columns) with the value printed in every cell: in Figures 7-10
+one heatmap per arbitrator, all on one colour scale, and below them one heatmap per
+arbitrator of its paired difference from Module Combination (:func:`difference_grid`: the
+mean over the maps both played of ``arbitrator - combination``), on a diverging scale centred
+at 0 and oriented so that blue is better than Module Combination; a dot marks a setting whose
+paired test (McNemar's exact test for success, Wilcoxon's signed-rank test otherwise;
+:mod:`modarb.analysis.compare`) is significant at :data:`~modarb.analysis.compare.ALPHA`
+uncorrected, a black frame one that stays significant after Holm's correction over the
+settings. ``style="3d"`` draws the thesis's look: translucent surfaces, one per arbitrator,
+stacked in one 3-D axes. Grey cells have no value (no success for steps, no failure for
+prizes collected; no pair for a difference).
 
 Colours follow the thesis: Module Combination blue, Module Voting yellow-orange, Module
 Selection red; other arbitrators take the next colours of a fixed palette. When the grid has a
-single value on an axis no surface exists, and panel (a) draws lines over the other axis (or
-points, for a single setting) instead.
+single value on an axis no heatmap or surface is drawn, and panel (a) draws lines over the
+other axis (or points, for a single setting) instead, in either style.
 
 Figures are built on :class:`matplotlib.figure.Figure` with the Agg canvas, so drawing never
 touches pyplot's global state or needs a display.
@@ -30,11 +43,18 @@ import numpy as np
 import pyarrow as pa
 from matplotlib.artist import Artist
 from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.collections import PathCollection
+from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
+from matplotlib.font_manager import FontProperties
 from matplotlib.lines import Line2D
-from matplotlib.patches import Patch
+from matplotlib.patches import Patch, Rectangle
+from matplotlib.path import Path as MplPath
+from matplotlib.textpath import TextPath, TextToPath
+from matplotlib.transforms import Affine2D
 
 from modarb._atomic import atomic_write
+from modarb.analysis.compare import ALPHA, compare_settings
 from modarb.analysis.metrics import (
     CUM_REWARD,
     METRICS,
@@ -43,8 +63,14 @@ from modarb.analysis.metrics import (
     SUCCESS,
     Metric,
 )
+from modarb.analysis.published import holm
 from modarb.analysis.run import Run, load_run, on_thesis_axis
 from modarb.analysis.summary import summarize, summarize_by_difficulty
+
+STYLES = ("heatmap", "3d")
+"""How the grid panels are drawn (module docstring); the first is the default."""
+REFERENCE = "combination"
+"""The arbitrator every other is compared with in the difference heatmaps."""
 
 COLOURS = {"combination": "#1f4fd6", "voting": "#f2a200", "selection": "#d62728"}
 """Thesis colours (Chapter 4, 5): combination blue, voting yellow, selection red."""
@@ -69,14 +95,56 @@ DIFFICULT_P_OBSTACLE = 0.5
 DPI = 110
 
 
+def check_style(style: str) -> str:
+    """``style`` if it is one of :data:`STYLES`, else ``ValueError`` naming the choices."""
+    if style not in STYLES:
+        raise ValueError(f"style must be one of {', '.join(STYLES)}, got {style!r}")
+    return style
+
+
+_MARKS = (
+    "a dot marks a setting whose paired test is significant at 5% (uncorrected), a black "
+    "frame one still significant after Holm's correction over the settings"
+)
+
+
 @dataclass(frozen=True)
 class FigureSpec:
-    """A figure file of :func:`draw_all` and its caption."""
+    """A figure file of :func:`draw_all` and its captions."""
 
     stem: str
     thesis: str
     caption: str
+    """Caption of the ``3d`` style (and of figures that have one style)."""
     metric: Metric | None = None
+    heatmap_caption: str | None = None
+    """Caption of the ``heatmap`` style; None: as :attr:`caption`."""
+
+    def caption_for(self, style: str) -> str:
+        """The caption of the figure as drawn in ``style``."""
+        check_style(style)
+        if style == "heatmap" and self.heatmap_caption is not None:
+            return self.heatmap_caption
+        return self.caption
+
+
+def _test_name(metric: Metric) -> str:
+    return "McNemar's exact test" if metric.kind == "binary" else "Wilcoxon's signed-rank test"
+
+
+def _metric_spec(stem: str, thesis: str, noun: str, interval: str, metric: Metric) -> FigureSpec:
+    return FigureSpec(
+        stem,
+        thesis,
+        f"{noun} of every arbitrator: (a) over p_obstacle x p_chase, (b) against task "
+        f"difficulty with 95 % {interval} intervals.",
+        metric,
+        f"{noun} of every arbitrator: (a) one heatmap per arbitrator over p_obstacle x "
+        "p_chase on one colour scale, values in the cells; below, each arbitrator minus "
+        f"Module Combination, paired map by map ({_test_name(metric)}; blue: better than "
+        f"Module Combination; {_MARKS}); (b) against task difficulty with 95 % {interval} "
+        "intervals.",
+    )
 
 
 FIG4 = FigureSpec(
@@ -91,35 +159,25 @@ FIG5 = FigureSpec(
     "Module Combination: success rate (top), number of steps to succeed "
     "(middle), percentage of prizes collected before failing (bottom), over "
     "p_obstacle x p_chase.",
+    heatmap_caption="Module Combination: success rate (left), number of steps to succeed "
+    "(middle), percentage of prizes collected before failing (right), as heatmaps over "
+    "p_obstacle x p_chase with the values in the cells.",
 )
 METRIC_FIGURES = (
-    FigureSpec(
-        "fig7_cum_reward",
-        "Figure 7",
-        "Cumulative reward of every arbitrator: (a) over "
-        "p_obstacle x p_chase, (b) against task difficulty with 95 % t intervals.",
-        CUM_REWARD,
-    ),
-    FigureSpec(
-        "fig8_success",
-        "Figure 8",
-        "Success rate of every arbitrator: (a) over "
-        "p_obstacle x p_chase, (b) against task difficulty with 95 % Wilson intervals.",
-        SUCCESS,
-    ),
-    FigureSpec(
+    _metric_spec("fig7_cum_reward", "Figure 7", "Cumulative reward", "t", CUM_REWARD),
+    _metric_spec("fig8_success", "Figure 8", "Success rate", "Wilson", SUCCESS),
+    _metric_spec(
         "fig9_steps_success",
         "Figure 9",
-        "Steps to complete a successful trial: (a) "
-        "over p_obstacle x p_chase, (b) against task difficulty with 95 % t intervals.",
+        "Steps to complete a successful trial",
+        "t",
         STEPS_SUCCESS,
     ),
-    FigureSpec(
+    _metric_spec(
         "fig10_perc_collected_failed",
         "Figure 10",
-        "Percentage of prizes collected in "
-        "failed trials: (a) over p_obstacle x p_chase, (b) against task difficulty with "
-        "95 % t intervals.",
+        "Percentage of prizes collected in failed trials",
+        "t",
         PERC_COLLECTED_FAILED,
     ),
 )
@@ -346,12 +404,422 @@ def _max_steps(run: Run) -> float:
     return float(value) if value is not None else float("inf")
 
 
+# --- heatmaps ---------------------------------------------------------------------------------
+
+
+def cell_edges(values: np.ndarray) -> np.ndarray:
+    """Cell edges around sorted grid values (midpoints; half a step beyond the ends)."""
+    values = np.asarray(values, dtype=np.float64)
+    if values.size == 1:
+        return np.array([values[0] - 0.025, values[0] + 0.025])
+    mid = (values[1:] + values[:-1]) / 2.0
+    return np.concatenate(([2 * values[0] - mid[0]], mid, [2 * values[-1] - mid[-1]]))
+
+
+@dataclass(frozen=True)
+class DifferenceGrid:
+    """``arbitrator - reference`` on one metric, setting by setting, paired map by map.
+
+    Arrays have shape ``(len(p_obstacle), len(p_chase))``; ``diff`` is the mean paired
+    difference in the summary's unit (rates as fractions), NaN where the two share no pair
+    (e.g. steps where they never both succeeded); ``p_value`` the paired test's (NaN there
+    too); ``significant`` is ``p_value < alpha``, ``significant_holm`` the same after Holm's
+    step-down correction over the settings tested.
+    """
+
+    arbitrator: str
+    reference: str
+    metric: Metric
+    alpha: float
+    p_obstacle: np.ndarray
+    p_chase: np.ndarray
+    diff: np.ndarray
+    p_value: np.ndarray
+    significant: np.ndarray
+    significant_holm: np.ndarray
+
+
+def difference_grid(
+    trials: pa.Table,
+    metric: Metric,
+    arbitrator: str,
+    p_obstacle: np.ndarray,
+    p_chase: np.ndarray,
+    reference: str = REFERENCE,
+    alpha: float = ALPHA,
+) -> DifferenceGrid:
+    """The paired test of ``arbitrator`` against ``reference`` in every setting of the grid
+    ``p_obstacle x p_chase`` (:func:`~modarb.analysis.compare.compare_settings`: McNemar's
+    exact test for a rate, Wilcoxon's signed-rank test otherwise). Raises ``ValueError`` as
+    :func:`~modarb.analysis.compare.paired_samples` does (e.g. trials that are not paired)."""
+    po = np.asarray(p_obstacle, dtype=np.float64)
+    pc = np.asarray(p_chase, dtype=np.float64)
+    comp = compare_settings(trials, metric, arbitrator, reference, alpha=alpha)
+    diff = np.full((po.size, pc.size), np.nan)
+    p = np.full((po.size, pc.size), np.nan)
+    for (a, b), t in comp.tests.items():
+        i, j = int(np.searchsorted(po, a)), int(np.searchsorted(pc, b))
+        if i < po.size and j < pc.size and po[i] == a and pc[j] == b:
+            diff[i, j] = t.diff
+            p[i, j] = t.p_value
+    tested = np.isfinite(p)
+    adjusted = np.full_like(p, np.nan)
+    adjusted[tested] = holm(p[tested])
+    return DifferenceGrid(
+        arbitrator=arbitrator,
+        reference=reference,
+        metric=metric,
+        alpha=float(alpha),
+        p_obstacle=po,
+        p_chase=pc,
+        diff=diff,
+        p_value=p,
+        significant=tested & (np.nan_to_num(p, nan=1.0) < alpha),
+        significant_holm=tested & (np.nan_to_num(adjusted, nan=1.0) < alpha),
+    )
+
+
+def _decimals(*arrays: np.ndarray) -> int:
+    """Decimals of the printed values: none once the largest magnitude reaches 10."""
+    finite = [a[np.isfinite(a)] for a in arrays]
+    finite = [a for a in finite if a.size]
+    top = max((float(np.abs(a).max()) for a in finite), default=0.0)
+    return 0 if top >= 10.0 else 1
+
+
+def _text_colour(rgba) -> str:
+    r, g, b = rgba[:3]
+    return "white" if 0.299 * r + 0.587 * g + 0.114 * b < 0.5 else "black"
+
+
+def _cell_font(ax, n_columns: int) -> float:
+    """A font size that fits about five characters in a cell of ``ax``."""
+    fig = ax.get_figure()
+    width_pt = ax.get_position().width * fig.get_figwidth() * 72.0
+    return round(float(np.clip(width_pt / max(1, n_columns) / 3.4, 5.5, 9.0)), 1)
+
+
+_GLYPHS: dict[tuple[str, float], tuple[np.ndarray, np.ndarray, float]] = {}
+"""Outline (vertices, codes) and advance width in points of each printed character, by
+(character, font size)."""
+_CELL_TEXTS: dict[tuple[str, float], MplPath] = {}
+"""Outlines of printed cell values, centred on their origin, by (text, font size)."""
+
+
+def _glyph(char: str, size: float) -> tuple[np.ndarray, np.ndarray, float]:
+    key = (char, size)
+    if key not in _GLYPHS:
+        prop = FontProperties(size=size)
+        path = TextPath((0.0, 0.0), char, prop=prop)
+        width = TextToPath().get_text_width_height_descent(char, prop, ismath=False)[0]
+        _GLYPHS[key] = (path.vertices.copy(), path.codes.copy(), float(width))
+    return _GLYPHS[key]
+
+
+def _glyphs(text: str, size: float) -> MplPath:
+    """``text``'s outline at ``size`` points, centred horizontally on the origin and
+    vertically on the digits' height, set from cached character outlines (digits and signs
+    need no kerning)."""
+    key = (text, size)
+    if key not in _CELL_TEXTS:
+        verts, codes, x = [], [], 0.0
+        for ch in text:
+            v, c, w = _glyph(ch, size)
+            verts.append(v + np.array([x, 0.0]))
+            codes.append(c)
+            x += w
+        height = _glyph("0", size)[0][:, 1].max()
+        v = np.concatenate(verts) if verts else np.zeros((0, 2))
+        _CELL_TEXTS[key] = MplPath(
+            v - [x / 2.0, height / 2.0], np.concatenate(codes) if codes else None
+        )
+    return _CELL_TEXTS[key]
+
+
+def _print_cells(ax, x, y, texts: list[str], colours: list[str], size: float) -> PathCollection:
+    """``texts`` centred at data points ``(x, y)`` of ``ax``, as one collection of glyph
+    outlines (a value in each of 121 cells of several panels costs seconds as separate
+    ``Text`` artists, a fraction of a second this way)."""
+    fig = ax.get_figure()
+    points = Affine2D().scale(1.0 / 72.0) + fig.dpi_scale_trans
+    col = PathCollection(
+        [_glyphs(t, size) for t in texts],
+        offsets=np.column_stack([x, y]) if len(texts) else np.zeros((0, 2)),
+        offset_transform=ax.transData,
+        transform=points,
+        facecolors=colours,
+        edgecolors="none",
+        zorder=3,
+    )
+    ax.add_collection(col, autolim=False)
+    return col
+
+
+def _heatmap(
+    ax,
+    po: np.ndarray,
+    pc: np.ndarray,
+    z: np.ndarray,
+    norm: Normalize,
+    cmap: str,
+    decimals: int,
+    signed: bool = False,
+):
+    """``z[i, j]`` at ``(p_obstacle[i], p_chase[j])`` as coloured cells, each value printed in
+    its cell; grey where ``z`` is NaN. Returns the mesh (for a colour bar)."""
+    ax.set_facecolor("#d9d9d9")
+    mesh = ax.pcolormesh(
+        cell_edges(pc), cell_edges(po), np.ma.masked_invalid(z), cmap=cmap, norm=norm
+    )
+    fmt = f"{{:{'+' if signed else ''}.{decimals}f}}"
+    i, j = np.nonzero(np.isfinite(z))
+    texts = []
+    for v in z[i, j]:
+        text = fmt.format(v)
+        if text.lstrip("+-") in ("0", "0.0"):  # a rounded zero has no sign
+            text = text.lstrip("+-")
+        texts.append(text)
+    colours = [_text_colour(mesh.cmap(norm(v))) for v in z[i, j]]
+    _print_cells(ax, pc[j], po[i], texts, colours, _cell_font(ax, pc.size))
+    ticks_x = pc if pc.size <= 6 else pc[::2]
+    ticks_y = po if po.size <= 6 else po[::2]
+    ax.set_xticks(ticks_x, [f"{v:g}" for v in ticks_x])
+    ax.set_yticks(ticks_y, [f"{v:g}" for v in ticks_y])
+    ax.tick_params(labelsize=8)
+    ax.set_xlabel("p_chase", fontsize=9)
+    ax.set_ylabel("p_obstacle", fontsize=9)
+    return mesh
+
+
+def mark_significant(ax, grid: DifferenceGrid) -> tuple[Line2D, list[Rectangle]]:
+    """Mark ``grid``'s significant settings on its heatmap ``ax``: a dot in the upper right
+    corner of each cell significant at ``alpha`` (uncorrected), a black frame around each
+    one significant after Holm. Returns the dots (one :class:`~matplotlib.lines.Line2D`
+    whose data are the marked cells' corners) and the frames."""
+    po, pc = grid.p_obstacle, grid.p_chase
+    ex, ey = cell_edges(pc), cell_edges(po)
+    i, j = np.nonzero(grid.significant)
+    x = pc[j] + 0.3 * (ex[j + 1] - ex[j])
+    y = po[i] + 0.3 * (ey[i + 1] - ey[i])
+    (dots,) = ax.plot(x, y, "o", color="black", mec="white", mew=0.6, ms=4.0, ls="")
+    frames = []
+    for a, b in zip(*np.nonzero(grid.significant_holm), strict=True):
+        rect = Rectangle(
+            (ex[b], ey[a]), ex[b + 1] - ex[b], ey[a + 1] - ey[a], fill=False, lw=1.8, ec="black"
+        )
+        ax.add_patch(rect)
+        frames.append(rect)
+    return dots, frames
+
+
+def _limits(arrays, bounds: tuple[float, float]) -> tuple[float, float, bool]:
+    """``(lo, hi, clipped)``: a colour scale over the finite values of ``arrays`` within
+    ``bounds``. An end whose most extreme 2 % of values lie further out than a fifth of the
+    rest's range (e.g. cum_reward at p_chase 1, ten times the rest) is moved to that 2 %
+    point, so one corner does not wash out the others; ``clipped`` says so (the colour bar
+    then shows arrows, the cells still print their values)."""
+    values = np.concatenate([a[np.isfinite(a)] for a in arrays] + [np.zeros(0)])
+    if values.size == 0:
+        return 0.0, 1.0, False
+    lo, hi = float(values.min()), float(values.max())
+    p_lo, p_hi = (float(v) for v in np.percentile(values, [2, 98]))
+    clipped = False
+    if p_hi > p_lo:
+        if p_lo - lo > 0.2 * (p_hi - p_lo):
+            lo, clipped = p_lo, True
+        if hi - p_hi > 0.2 * (p_hi - p_lo):
+            hi, clipped = p_hi, True
+    if hi <= lo:
+        lo, hi = lo - 0.5, hi + 0.5
+    return max(lo, bounds[0]), min(hi, bounds[1]), clipped
+
+
+def _span(diffs: list[np.ndarray]) -> tuple[float, float]:
+    """``(span, top)``: the diverging scale runs over ``-span .. span``, the 95th percentile of
+    the differences' magnitudes, so that one outlying setting does not wash out the rest
+    (cells beyond it take the end colours; their values are printed); ``top`` is the largest
+    magnitude."""
+    mags = np.concatenate([np.abs(d[np.isfinite(d)]) for d in diffs] + [np.zeros(0)])
+    if mags.size == 0 or not mags.max() > 0.0:
+        return 1e-9, 0.0
+    return float(np.percentile(mags, 95)) or float(mags.max()), float(mags.max())
+
+
+def _cmap(metric: Metric) -> str:
+    return "viridis" if metric.higher_is_better else "viridis_r"
+
+
+def _has_surface(po: np.ndarray, pc: np.ndarray) -> bool:
+    return po.size > 1 and pc.size > 1
+
+
+def _combination_heatmaps(run: Run, summary: pa.Table, path: Path, arbitrator: str) -> Path:
+    po, pc = run.grid()
+    fig = Figure(figsize=(17.0, 6.8))
+    gs = fig.add_gridspec(1, 3, wspace=0.22)
+    for k, metric in enumerate((SUCCESS, STEPS_SUCCESS, PERC_COLLECTED_FAILED)):
+        ax = fig.add_subplot(gs[0, k])
+        z = _grid(summary, arbitrator, metric.mean_col, po, pc) * metric.scale
+        lo, hi, clipped = _limits([z], metric.bounds)
+        norm = Normalize(lo, hi)
+        mesh = _heatmap(ax, po, pc, z, norm, _cmap(metric), _decimals(z))
+        ax.set_title(metric.label, fontsize=10)
+        cb = fig.colorbar(
+            mesh,
+            ax=ax,
+            orientation="horizontal",
+            fraction=0.05,
+            pad=0.13,
+            extend="both" if clipped else "neither",
+        )
+        cb.ax.tick_params(labelsize=8)
+        cb.set_label(metric.short, fontsize=8)
+    fig.suptitle(f"{FIG5.thesis}: {display_name(arbitrator)}", fontsize=12)
+    fig.text(
+        0.5,
+        0.015,
+        "grey cell: no value (no success for steps, no failure for prizes collected)",
+        ha="center",
+        fontsize=8,
+    )
+    fig.subplots_adjust(left=0.05, right=0.98, top=0.9, bottom=0.1)
+    return _save(fig, path)
+
+
+def _metric_heatmaps(
+    run: Run, summary: pa.Table, by_difficulty: pa.Table, spec: FigureSpec, path: Path
+) -> Path:
+    metric = spec.metric
+    assert metric is not None
+    po, pc = run.grid()
+    order = run.arbitrators
+    others = [a for a in order if a != REFERENCE] if REFERENCE in order else []
+    ncols = max(2, min(len(order), 3))
+    rows_a = -(-len(order) // ncols)
+    rows_b = -(-(len(others) + 1) // ncols)
+    fig = Figure(figsize=(5.3 * ncols + 1.0, 4.9 * (rows_a + rows_b) + 1.6))
+    gs = fig.add_gridspec(
+        rows_a + rows_b, ncols + 1, width_ratios=(*([1.0] * ncols), 0.045), wspace=0.28,
+        hspace=0.3,
+    )  # fmt: skip
+
+    values = {a: _grid(summary, a, metric.mean_col, po, pc) * metric.scale for a in order}
+    lo, hi, clipped = _limits(list(values.values()), metric.bounds)
+    norm = Normalize(lo, hi)
+    decimals = _decimals(*values.values())
+    mesh = None
+    for k, arb in enumerate(order):
+        ax = fig.add_subplot(gs[k // ncols, k % ncols])
+        mesh = _heatmap(ax, po, pc, values[arb], norm, _cmap(metric), decimals)
+        ax.set_title(f"(a) {display_name(arb)}", fontsize=10, color=colour(arb, order))
+    assert mesh is not None
+    cb = fig.colorbar(
+        mesh, cax=fig.add_subplot(gs[:rows_a, ncols]), extend="both" if clipped else "neither"
+    )
+    cb.ax.tick_params(labelsize=8)
+    cb.set_label(f"{metric.label}, every arbitrator on this scale", fontsize=9)
+
+    grids: dict[str, DifferenceGrid | None] = {}
+    for arb in others:
+        try:
+            grids[arb] = difference_grid(run.trials, metric, arb, po, pc)
+        except ValueError:  # not paired with Module Combination (other maps): no test
+            grids[arb] = None
+    diffs = [g.diff * metric.scale for g in grids.values() if g is not None]
+    span, top = _span(diffs)
+    dnorm = Normalize(-span, span)
+    dcmap = "RdBu" if metric.higher_is_better else "RdBu_r"
+    ddec = _decimals(*diffs)
+    dmesh = None
+    for k, arb in enumerate(others):
+        ax = fig.add_subplot(gs[rows_a + k // ncols, k % ncols])
+        g = grids[arb]
+        if g is None:
+            ax.text(0.5, 0.5, "not paired with Module Combination:\nno difference drawn",
+                    ha="center", va="center", transform=ax.transAxes, fontsize=9)  # fmt: skip
+            ax.set_axis_off()
+            continue
+        dmesh = _heatmap(ax, po, pc, g.diff * metric.scale, dnorm, dcmap, ddec, signed=True)
+        mark_significant(ax, g)
+        ax.set_title(
+            f"{display_name(arb)} - Module Combination: {int(g.significant.sum())} of "
+            f"{int(np.isfinite(g.p_value).sum())} at 5%, {int(g.significant_holm.sum())} "
+            "after Holm",
+            fontsize=9,
+        )
+    if dmesh is not None:
+        cb = fig.colorbar(
+            dmesh,
+            cax=fig.add_subplot(gs[rows_a:, ncols]),
+            extend="both" if top > span else "neither",
+        )
+        cb.ax.tick_params(labelsize=8)
+        unit = " (points)" if metric.scale == 100.0 else ""
+        cb.set_label(
+            f"arbitrator - Module Combination{unit}; blue: better than Module Combination",
+            fontsize=9,
+        )
+    slot = len(others)
+    bx = fig.add_subplot(gs[rows_a + slot // ncols, slot % ncols])
+    _difficulty_panel(bx, by_difficulty, metric, order, _max_steps(run))
+    handles: list[Artist] = [Patch(color=colour(a, order), label=display_name(a)) for a in order]
+    if others:
+        handles += [
+            Line2D([], [], marker="o", ls="", color="black", mec="white", ms=5,
+                   label=f"paired test p < {ALPHA:g} ({_test_name(metric)})"),
+            Patch(fill=False, ec="black", lw=1.8, label="significant after Holm's correction"),
+        ]  # fmt: skip
+    handles.append(Patch(color="#d9d9d9", label="no value"))
+    fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 6), frameon=False,
+               fontsize=9)  # fmt: skip
+    height = fig.get_figheight()  # margins in inches, whatever the number of rows
+    fig.suptitle(f"{spec.thesis}: {metric.label}", fontsize=13, y=1.0 - 0.2 / height)
+    fig.subplots_adjust(left=0.05, right=0.95, top=1.0 - 0.85 / height, bottom=1.2 / height)
+    return _save(fig, path)
+
+
+def _difficulty_panel(bx, by_difficulty: pa.Table, metric: Metric, order, max_steps) -> None:
+    """Panel (b): every arbitrator against task difficulty with 95 % interval bands."""
+    width = 0.6 / max(1, len(order))
+    for k, arb in enumerate(order):
+        t = _rows(by_difficulty, arb)
+        x = _col(t, "task_difficulty")
+        y = _col(t, metric.mean_col) * metric.scale
+        lo, hi = _clip(
+            metric,
+            _col(t, metric.lo_col) * metric.scale,
+            _col(t, metric.hi_col) * metric.scale,
+            max_steps,
+        )
+        c = colour(arb, order)
+        if x.size > 1:
+            bx.plot(x, y, color=c, marker="o", markersize=3, lw=1.5)
+            bx.fill_between(x, lo, hi, color=c, alpha=0.2, lw=0)
+        else:  # one difficulty: arbitrators side by side around it
+            _points(bx, np.array([(k - (len(order) - 1) / 2) * width]), y, lo, hi, c)
+            bx.set_xlim(-0.5, 0.5)
+            bx.set_xticks([0.0], [f"{x[0]:g}"] if x.size else [])
+    bx.set_xlabel("task difficulty = p_obstacle + p_chase", fontsize=9)
+    bx.set_ylabel(metric.label, fontsize=9)
+    bx.grid(alpha=0.3)
+    bx.tick_params(labelsize=8)
+    bx.set_title("(b) against task difficulty; bands: 95 % intervals", fontsize=10)
+
+
 def figure_combination(
-    run: Run, summary: pa.Table, path: Path, arbitrator: str = "combination"
+    run: Run,
+    summary: pa.Table,
+    path: Path,
+    arbitrator: str = "combination",
+    style: str = "heatmap",
 ) -> Path:
     """Figure 5: ``arbitrator``'s success rate, steps to succeed and prizes collected in
-    failed trials over the grid (top to bottom)."""
+    failed trials over the grid: heatmaps side by side, each on its own colour scale
+    (``style="heatmap"``), or 3-D surfaces from top to bottom (``"3d"``)."""
+    check_style(style)
     po, pc = run.grid()
+    if style == "heatmap" and _has_surface(po, pc):
+        return _combination_heatmaps(run, summary, path, arbitrator)
     surface = po.size > 1 and pc.size > 1
     fig = Figure(figsize=(6.0, 12.5) if surface else (6.0, 10.0))
     for k, metric in enumerate((SUCCESS, STEPS_SUCCESS, PERC_COLLECTED_FAILED)):
@@ -385,13 +853,22 @@ def figure_combination(
 
 
 def figure_metric(
-    run: Run, summary: pa.Table, by_difficulty: pa.Table, spec: FigureSpec, path: Path
+    run: Run,
+    summary: pa.Table,
+    by_difficulty: pa.Table,
+    spec: FigureSpec,
+    path: Path,
+    style: str = "heatmap",
 ) -> Path:
-    """Figures 7-10 for ``spec.metric``: (a) every arbitrator over the grid, (b) against task
-    difficulty with 95 % interval bands."""
+    """Figures 7-10 for ``spec.metric``: (a) every arbitrator over the grid (heatmaps with the
+    paired differences from Module Combination, or stacked 3-D surfaces: ``style``), (b)
+    against task difficulty with 95 % interval bands."""
+    check_style(style)
     metric = spec.metric
     assert metric is not None
     po, pc = run.grid()
+    if style == "heatmap" and _has_surface(po, pc):
+        return _metric_heatmaps(run, summary, by_difficulty, spec, path)
     order = run.arbitrators
     max_steps = _max_steps(run)
     fig = Figure(figsize=(13.0, 5.6))
@@ -419,29 +896,7 @@ def figure_metric(
         ax.set_title("(a) over the grid (one value on an axis: no surface)", fontsize=10)
 
     bx = fig.add_subplot(1, 2, 2)
-    for k, arb in enumerate(order):
-        t = _rows(by_difficulty, arb)
-        x = _col(t, "task_difficulty")
-        y = _col(t, metric.mean_col) * metric.scale
-        lo, hi = _clip(
-            metric,
-            _col(t, metric.lo_col) * metric.scale,
-            _col(t, metric.hi_col) * metric.scale,
-            max_steps,
-        )
-        c = colour(arb, order)
-        if x.size > 1:
-            bx.plot(x, y, color=c, marker="o", markersize=3, lw=1.5)
-            bx.fill_between(x, lo, hi, color=c, alpha=0.2, lw=0)
-        else:  # one difficulty: arbitrators side by side around it
-            _points(bx, np.array([(k - (len(order) - 1) / 2) * width]), y, lo, hi, c)
-            bx.set_xlim(-0.5, 0.5)
-            bx.set_xticks([0.0], [f"{x[0]:g}"] if x.size else [])
-    bx.set_xlabel("task difficulty = p_obstacle + p_chase", fontsize=9)
-    bx.set_ylabel(metric.label, fontsize=9)
-    bx.grid(alpha=0.3)
-    bx.tick_params(labelsize=8)
-    bx.set_title("(b) against task difficulty; bands: 95 % intervals", fontsize=10)
+    _difficulty_panel(bx, by_difficulty, metric, order, max_steps)
     handles = [Patch(color=colour(a, order), label=display_name(a)) for a in order]
     fig.legend(handles=handles, loc="lower center", ncol=len(handles), frameon=False, fontsize=9)
     fig.suptitle(f"{spec.thesis}: {metric.label}", fontsize=12)
@@ -451,31 +906,38 @@ def figure_metric(
     return _save(fig, path)
 
 
-def draw_all(run_dir: str | os.PathLike[str]) -> list[Path]:
-    """Draw every figure of :data:`FIGURES` from the stored run into ``run_dir/figures/``.
+def draw_all(run_dir: str | os.PathLike[str], style: str = "heatmap") -> list[Path]:
+    """Draw every figure of :data:`FIGURES` from the stored run into ``run_dir/figures/``,
+    the grid panels in ``style`` (one of :data:`STYLES`).
 
     Figure 5 is skipped when the run has no ``combination`` trials. Returns the PNG paths,
     in thesis order. Raises ``ValueError`` for a missing or malformed run (see
-    :func:`~modarb.analysis.run.load_run`).
+    :func:`~modarb.analysis.run.load_run`) or an unknown style.
     """
-    return draw_run(load_run(run_dir))
+    check_style(style)
+    return draw_run(load_run(run_dir), style=style)
 
 
-def draw_run(run: Run, out_dir: str | os.PathLike[str] | None = None) -> list[Path]:
+def draw_run(
+    run: Run, out_dir: str | os.PathLike[str] | None = None, style: str = "heatmap"
+) -> list[Path]:
     """Draw every figure of :data:`FIGURES` from ``run``'s trials into ``out_dir/figures/``
     (default: the run folder's), as :func:`draw_all` does; ``run`` may hold more rows than
     its folder's trials (e.g. deep baselines beside the arbitrators,
     :func:`modarb.analysis.joint.join_baselines`). A run under the original rules is drawn
     on the thesis's p_chase axis (its chase probability + 0.5), as the thesis's figures are."""
+    check_style(style)
     out = (run.path if out_dir is None else Path(out_dir)) / "figures"
     run = on_thesis_axis(run)
     summary = summarize(run.trials)
     by_difficulty = summarize_by_difficulty(run.trials)
     paths = [figure_tasks(run, out / f"{FIG4.stem}.png")]
     if "combination" in run.arbitrators:
-        paths.append(figure_combination(run, summary, out / f"{FIG5.stem}.png"))
+        paths.append(figure_combination(run, summary, out / f"{FIG5.stem}.png", style=style))
     for spec in METRIC_FIGURES:
-        paths.append(figure_metric(run, summary, by_difficulty, spec, out / f"{spec.stem}.png"))
+        paths.append(
+            figure_metric(run, summary, by_difficulty, spec, out / f"{spec.stem}.png", style)
+        )
     return paths
 
 
@@ -483,11 +945,18 @@ __all__ = [
     "COLOURS",
     "FIGURES",
     "METRICS",
+    "REFERENCE",
+    "STYLES",
+    "DifferenceGrid",
     "FigureSpec",
+    "cell_edges",
+    "check_style",
     "colour",
+    "difference_grid",
     "draw_all",
     "draw_run",
     "figure_combination",
     "figure_metric",
     "figure_tasks",
+    "mark_significant",
 ]

@@ -34,7 +34,9 @@ TRIAL_COLUMNS: dict[str, pa.DataType] = {
     "perc_collected": pa.float64(),
     "obstacle_hits": pa.int64(),
 }
-"""Columns of ``trials.parquet`` and their types; ``perc_collected`` is in percent (0..100)."""
+"""Columns of ``trials.parquet`` and their types; ``perc_collected`` is in percent (0..100),
+as the engine records it. Every table derived from it (summaries, comparisons, aggregates)
+holds rates as fractions in [0, 1] (:attr:`Metric.trial_scale`)."""
 
 SETTING = ("p_obstacle", "p_chase")
 """The two swept parameters that make a setting (thesis Chapter 3, 3)."""
@@ -69,6 +71,10 @@ class Metric:
     """The criterion in a sentence, without unit."""
     scale: float = 1.0
     """Factor from the summary's unit to the label's (100 turns a rate into percent)."""
+    trial_scale: float = 1.0
+    """Factor from the trials column's unit to the summary's: every rate of the summary and
+    of the paired tests is a fraction, while ``perc_collected`` of ``trials.parquet`` (the
+    engine's record, unchanged) is in percent, so its metric has 0.01."""
     bounds: tuple[float, float] = (-math.inf, math.inf)
     """Possible range in the label's unit; figures clip interval bands to it (a t interval of
     two step counts can reach below 0). Steps are also capped by the run's max_steps."""
@@ -156,13 +162,17 @@ PERC_COLLECTED_FAILED = Metric(
     "continuous",
     True,
     "prizes collected in failed trials (%)",
-    "perc_collected_failed_mean",
-    "perc_collected_failed_lo",
-    "perc_collected_failed_hi",
+    "collected_failed_mean",
+    "collected_failed_lo",
+    "collected_failed_hi",
     short="collected (%)",
     noun="share of prizes collected in failed trials",
+    scale=100.0,
     bounds=(0.0, 100.0),
+    trial_scale=0.01,
 )
+"""The summary's ``collected_failed_*`` are fractions of the map's prizes (before they were
+fractions, summaries named them ``perc_collected_failed_*`` and held percent)."""
 
 METRICS: dict[str, Metric] = {
     m.name: m for m in (CUM_REWARD, SUCCESS, STEPS_SUCCESS, PERC_COLLECTED_FAILED)

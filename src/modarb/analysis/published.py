@@ -33,9 +33,8 @@ axis) must not be compared here.
                           +100 for a capture (``cumReward -= R_PREDATOR``, R_PREDATOR = -100)
 ``steps_to_succeed``      mean steps of the successful trials; NaN where the file holds its
                           sentinel 1000 for "no success"
-``collected_in_failures`` mean percent (0-100) of the map's prizes collected in the failed
+``collected_in_failures`` mean fraction (0-1) of the map's prizes collected in the failed
                           trials; NaN where the file holds its sentinel 1.0 for "no failure"
-                          (the file holds a fraction 0-1)
 ========================= ==================================================================
 
 **The test.** Per setting, our success count ``k1 / n1`` against the published ``k2 / n2``
@@ -191,7 +190,7 @@ def parse_published(data: bytes, where: str, source: PublishedSource) -> dict[st
         cols["success_rate"].append(k / n)
         cols["cum_reward_published"].append(reward)
         cols["steps_to_succeed"].append(steps)
-        cols["collected_in_failures"].append(100.0 * collected)
+        cols["collected_in_failures"].append(collected)
     if not seen:
         raise ValueError(f"{where} holds no rows")
     return cols
@@ -294,7 +293,7 @@ class PublishedComparison:
     ``table`` has one row per setting both hold (sorted by p_obstacle, p_chase): the setting
     (``p_obstacle``, ``p_chase`` = chase probability, ``p_chase_thesis``); ours (``n``,
     ``n_success``, ``success_rate``, ``success_lo``, ``success_hi``; ``steps_mean/_lo/_hi``,
-    ``collected_mean/_lo/_hi`` in percent, ``cum_reward_published_mean/_lo/_hi``); the
+    ``collected_mean/_lo/_hi`` as fractions, ``cum_reward_published_mean/_lo/_hi``); the
     published values (``published_n``, ``published_successes``, ``published_success_rate``,
     ``published_steps``, ``published_collected``, ``published_cum_reward``); and the test
     (``difference`` = ours - published success rate, ``p_value`` of Fisher's exact test,
@@ -553,7 +552,7 @@ _SHOWN = {
         "collected_mean",
         "published_collected",
         "prizes collected in failed trials (%)",
-        1.0,
+        100.0,
         "Figure 10",
         "published_fig10_perc_collected_failed",
         "viridis",
@@ -872,11 +871,6 @@ def _steps(x: float) -> str:
     return "n/a" if not math.isfinite(x) else f"{x:.2f}"
 
 
-def _percent(x: float) -> str:
-    """``x`` already in percent."""
-    return "n/a" if not math.isfinite(x) else f"{x:.1f}%"
-
-
 def _p(x: float) -> str:
     return f"{x:.3g}" if x >= 0.001 else f"{x:.1e}"
 
@@ -971,7 +965,7 @@ def setting_rows(comparison: PublishedComparison) -> tuple[list[str], list[list[
                 estimate(
                     PERC_COLLECTED_FAILED, f("collected_mean"), f("collected_lo"), f("collected_hi")
                 ),
-                _percent(f("published_collected")),
+                _pct(f("published_collected")),
             ]
         )
     return header, rows

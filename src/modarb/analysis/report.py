@@ -152,7 +152,7 @@ def _num(metric: Metric, x: float) -> str:
 
 
 def _is_percent(metric: Metric) -> bool:
-    return metric.scale == 100.0 or metric is PERC_COLLECTED_FAILED
+    return metric.scale == 100.0
 
 
 def estimate(metric: Metric, mean: float, lo: float, hi: float) -> str:
@@ -385,7 +385,7 @@ def _values(run: Run, summary: pa.Table) -> list:
                 _Para(
                     "Read as 'no setting falls below 59.5%', the lowest setting mean of prizes "
                     "collected in Module Combination's failed trials is "
-                    f"{_value(summary, k, PERC_COLLECTED_FAILED.mean_col):.1f}% at "
+                    f"{100.0 * _value(summary, k, PERC_COLLECTED_FAILED.mean_col):.1f}% at "
                     f"(p_obstacle {_value(summary, k, 'p_obstacle'):g}, p_chase "
                     f"{_value(summary, k, 'p_chase'):g})."
                 )

@@ -6,7 +6,7 @@ task difficulty (the (b) panels) and :func:`headline` pools every setting of a r
 every setting of a sweep holds the same number of maps, a pooled mean is also the mean of the
 setting means.
 
-Columns (rates are fractions in [0, 1], ``perc_*`` in percent, steps in agent steps):
+Columns (every rate and share is a fraction in [0, 1]; steps in agent steps):
 
 =============================== ==============================================================
 ``n``                           trials in the group
@@ -14,7 +14,8 @@ Columns (rates are fractions in [0, 1], ``perc_*`` in percent, steps in agent st
 ``success_rate``, ``_lo, _hi``  fraction of successes, Wilson 95 % interval
 ``cum_reward_mean``, ``_lo/_hi`` mean cumulative reward, 95 % t interval
 ``steps_success_mean``, ...     mean steps of successful trials (nan if none)
-``perc_collected_failed_mean``  mean percent of prizes collected in failed trials (nan if none)
+``collected_failed_mean``       mean fraction of the map's prizes collected in failed trials
+                                (nan if none; ``trials.parquet``'s ``perc_collected`` / 100)
 ``captured_rate``               fraction of trials ended by a capture
 ``truncated_rate``              fraction of trials ended by the step limit
 ``obstacle_hits_mean``          mean obstacle hits per trial
@@ -114,7 +115,7 @@ def _aggregate(trials: pa.Table, keys: tuple[str, ...]) -> pa.Table:
                 put(m.mean_col, k_s / n)
             else:
                 sel = idx[m.applies(success)]
-                mean, lo, hi = mean_interval(cols[m.column][sel])
+                mean, lo, hi = mean_interval(cols[m.column][sel] * m.trial_scale)
                 put(m.mean_col, mean)
             put(m.lo_col, lo)
             put(m.hi_col, hi)
