@@ -479,14 +479,24 @@ def reproduce(
         ),
     ] = None,
     seed: Annotated[int, typer.Option("--seed", help="Root seed of the sweep's maps.")] = 0,
+    train_seeds: Annotated[
+        str | None,
+        typer.Option(
+            "--train-seeds",
+            help="Training seeds of every module set modarb trains, e.g. 0:5 (0 to 4), 0,3,7 "
+            "or 4: one run under the original procedure each (trained/seed-K/) and one "
+            "standard run each (standard/, then standard/seed-K/), folded into the standard "
+            "report's aggregate statistics [default: 0:3].",
+        ),
+    ] = None,
     train_seed: Annotated[
-        int,
+        int | None,
         typer.Option(
             "--train-seed",
-            help="Seed of module training (results vary between training seeds; "
-            "see docs/modules.md).",
+            help="Replaced by --train-seeds: the standard run's one training seed "
+            "(still accepted).",
         ),
-    ] = 0,
+    ] = None,
     p_obstacle: Annotated[
         str | None,
         typer.Option(
@@ -515,28 +525,39 @@ def reproduce(
         typer.Option("--ablation-maps", help="Maps per ablation cell (0: no ablation)."),
     ] = 1000,
     trained_seeds: Annotated[
-        int,
+        int | None,
         typer.Option(
             "--trained-seeds",
-            help="Training seeds of modules trained under the original procedure (0: none).",
+            help="Replaced by --train-seeds: N runs under the original procedure, seeds 0 to "
+            "N-1 (0: none; still accepted).",
         ),
-    ] = 3,
+    ] = None,
 ) -> None:
     """Reproduce the thesis as it was run, then as its text reads.
 
     By default: the original Q tables (shipped in the package) under the original rules on
     the chase probabilities 0 .. 0.5 (the thesis's 0.5 .. 1.0), 300 maps, compared setting
     by setting with the published tables; modules trained by modarb under the original
-    procedure (3 training seeds); today's rules as the text reads (modarb's own training);
+    procedure and today's rules as the text reads (modarb's own training), each with the
+    training seeds of --train-seeds (0:3);
     an ablation of each original rule; and the claims under both rule sets. Writes OUT/
     (original/, trained/, standard/, ablation.csv, voting.csv, report.md and report.html);
     an existing folder is reused or resumed.
     """
     from modarb.analysis.overview import ablation_rows, published_rows
     from modarb.analysis.report import format_headline
+    from modarb.analysis.reproduce import parse_seeds
     from modarb.analysis.reproduce import reproduce as run_reproduction
 
     try:
+        if train_seeds is not None and (train_seed is not None or trained_seeds is not None):
+            raise ValueError(
+                "train_seeds: give --train-seeds or the options it replaces (--train-seed, "
+                "--trained-seeds), not both"
+            )
+        seeds = parse_seeds("0:3" if train_seeds is None else train_seeds)
+        if trained_seeds is not None and trained_seeds < 0:
+            raise ValueError(f"trained_seeds must be an integer >= 0, got {trained_seeds}")
         result = run_reproduction(
             out,
             maps=maps,
@@ -548,7 +569,8 @@ def reproduce(
             train_seed=train_seed,
             baselines=list(with_baseline or []),
             ablation_maps=ablation_maps,
-            trained_seeds=tuple(range(trained_seeds)),
+            trained_seeds=None if trained_seeds is None else tuple(range(trained_seeds)),
+            train_seeds=seeds,
         )
     except ValueError as exc:
         _fail(str(exc))
@@ -596,21 +618,32 @@ def reproduce(
         typer.echo(format_headline(result.standard_headline))
 
 
+_STYLE_HELP = (
+    "How Figures 5 and 7-10 draw the grid: heatmap (values in the cells, paired differences "
+    "from Module Combination with significant settings marked) or 3d (the thesis's surfaces)."
+)
+
+
 @app.command()
 def plot(
     run: Annotated[Path, typer.Argument(help="Run folder of a finished sweep (runs/NAME).")],
+    style: Annotated[str, typer.Option("--style", help=_STYLE_HELP)] = "heatmap",
 ) -> None:
     """Redraw a stored run's figures, summary and report (no trial is rerun)."""
-    from modarb.analysis.figures import draw_all
+    from modarb.analysis.figures import check_style, draw_all
     from modarb.analysis.report import write_report
     from modarb.analysis.summary import write_summary
 
+    try:
+        check_style(style)
+    except ValueError as exc:
+        _fail(str(exc))
     if (run / "manifest.json").is_file():
         _probe_folder(run)  # a read-only run folder: one line, before anything is drawn
     try:
         summary = write_summary(run)
-        figures = draw_all(run)
-        report = write_report(run)
+        figures = draw_all(run, style=style)
+        report = write_report(run, style=style)
     except ValueError as exc:
         _fail(str(exc))
     typer.echo(f"summary: {summary}")
@@ -861,10 +894,20 @@ def report(
         Path | None,
         typer.Option("--out", help="Folder for summary, figures and report (default: RUN)."),
     ] = None,
+    style: Annotated[str, typer.Option("--style", help=_STYLE_HELP)] = "heatmap",
+    seed_run: Annotated[
+        list[Path] | None,
+        typer.Option(
+            "--seed-run",
+            help="Run folder of the same sweep played with modules of another training seed "
+            "(e.g. runs/reproduce/standard/seed-1/run), folded into the aggregate statistics "
+            "(repeatable).",
+        ),
+    ] = None,
 ) -> None:
     """Write the summary, figures and report of a sweep run, with deep baselines beside the
     arbitrators and a cost table when --baseline is given (no trial is rerun)."""
-    from modarb.analysis.figures import draw_run
+    from modarb.analysis.figures import check_style, draw_run
     from modarb.analysis.report import write_report
     from modarb.analysis.summary import write_summary
 
@@ -873,10 +916,18 @@ def report(
         from modarb.analysis.joint import join_baselines
         from modarb.analysis.run import load_run
 
+        check_style(style)
         joint = join_baselines(load_run(run), baselines)
         summary = write_summary(run, baselines, out)
-        figures = draw_run(joint.combined, out)
-        written = write_report(run, baselines=baselines, out_dir=out, redraw=False)
+        figures = draw_run(joint.combined, out, style=style)
+        written = write_report(
+            run,
+            baselines=baselines,
+            out_dir=out,
+            redraw=False,
+            style=style,
+            seed_runs=list(seed_run or []),
+        )
     except ValueError as exc:
         _fail(str(exc))
     typer.echo(f"summary: {summary}")

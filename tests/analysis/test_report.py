@@ -81,7 +81,7 @@ def test_html_has_the_text_and_inline_figures(report):
     _, _, page = report
     images = _Images()
     images.feed(page)
-    assert len(images.sources) == 6
+    assert len(images.sources) == 7  # Figures 4, 5, 7-10 and the aggregates
     for src in images.sources:
         assert src.startswith("data:image/png;base64,")
         assert base64.b64decode(src.split(",", 1)[1])[:4] == b"\x89PNG"
@@ -109,3 +109,38 @@ def test_bad_extra_is_rejected(tmp_path):
     run = write_run(tmp_path / "run", synthetic_trials(maps=2))
     with pytest.raises(ValueError, match="extra must be a dict"):
         write_report(run, extra=["not", "a", "dict"])
+
+
+def test_aggregate_section_with_intervals(report):
+    run, md, _ = report
+    section = md.split("## Aggregate statistics", 1)[1].split("\n## ", 1)[0]
+    assert "over the 120 settings" not in section  # 4 settings, one seed
+    assert "4 settings and one training seed" in section
+    for name in ("Module Combination", "Module Voting", "Module Selection"):
+        for stat in ("mean", "median", "IQM"):
+            assert re.search(
+                rf"^\| {name} \| {stat} \| \d+\.\d% \| \[\d+\.\d, \d+\.\d\] \|$", section, re.M
+            ), (name, stat)
+    assert re.search(r"^\| P\(Module Combination > Module Voting\) \| 0\.\d\d \| \[", section, re.M)
+    assert (run / "figures" / "aggregates.png").is_file()
+    csv = (run / "aggregates.csv").read_text().splitlines()
+    assert csv[0] == '"statistic","arbitrator","other","value","lo","hi"'
+    assert len(csv) == 1 + 3 * 3 + 3  # three statistics per arbitrator, three pairs
+
+
+def test_seed_runs_join_the_aggregates(tmp_path):
+    from modarb.analysis.aggregate import aggregate, success_scores
+
+    runs = [write_run(tmp_path / f"s{k}", synthetic_trials(maps=8, seed=k)) for k in range(3)]
+    md = write_report(runs[0], seed_runs=runs[1:]).read_text()
+    section = md.split("## Aggregate statistics", 1)[1].split("\n## ", 1)[0]
+    assert "3 training seeds" in section and "CI over training seeds |" in section
+    from modarb.analysis.run import load_run
+
+    want = aggregate(
+        success_scores([load_run(r).trials for r in runs]).values, over="settings+seeds"
+    ).iqm["voting"]
+    assert f"| Module Voting | IQM | {100 * want.value:.1f}% | [{100 * want.lo:.1f}, " in section
+    other = write_run(tmp_path / "other", synthetic_trials(maps=8, p_chase=(0.5,)))
+    with pytest.raises(ValueError, match="share a grid"):
+        write_report(runs[0], seed_runs=[other])

@@ -116,3 +116,46 @@ def test_train_seed_is_used_and_changes_the_modules(tmp_path):
     # Asking the first folder for another training seed retrains only while no run uses it.
     with pytest.raises(ValueError, match="other training options"):
         reproduce(tmp_path / "a", train_seed=2, trained_seeds=(), **QUICK)
+
+
+def test_default_seeds_fold_into_the_standard_aggregates(reproduced):
+    """Without --train-seeds the standard run is played with training seeds 0, 1, 2; the
+    others' runs land in standard/seed-K/ and the standard report's aggregates fold them."""
+    out, _ = reproduced
+    for k in (1, 2):
+        assert (out / "standard" / f"seed-{k}" / "run" / "trials.parquet").is_file()
+        assert (out / "standard" / f"seed-{k}" / "run" / "summary.csv").is_file()
+    md = (out / "standard" / "run" / "report.md").read_text()
+    assert "3 training seeds" in md and "CI over training seeds" in md
+    assert not (out / "trained" / "seed-1").exists()  # --trained-seeds 1 (old) still works
+
+
+def test_train_seeds_option(tmp_path):
+    out = tmp_path / "out"
+    grid = ["--maps", "2", "--p-obstacle", "0,0.5", "--p-chase", "0.5,1.0", "--ablation-maps", "0"]
+    result = runner.invoke(app, ["reproduce", "--out", str(out), *grid, "--train-seeds", "3:5"])
+    assert result.exit_code == 0, result.output
+    assert sorted(p.name for p in (out / "trained").iterdir()) == ["seed-3", "seed-4"]
+    assert sorted(p.name for p in (out / "standard").glob("seed-*")) == ["seed-4"]
+    assert load_modules(out / "standard" / "modules.npz").config.seed == 3
+    assert "2 training seeds" in (out / "standard" / "run" / "report.md").read_text()
+    bad = runner.invoke(app, ["reproduce", "--out", str(out), *grid, "--train-seeds", "2:2"])
+    assert bad.exit_code == 2 and "train_seeds must be distinct integers" in bad.output
+    both = runner.invoke(
+        app, ["reproduce", "--out", str(out), *grid, "--train-seeds", "0", "--train-seed", "1"]
+    )
+    assert both.exit_code == 2 and "not both" in both.output
+
+
+def test_plot_style_option(reproduced):
+    out, _ = reproduced
+    run = out / "standard" / "run"
+    heat = (run / "figures" / "fig8_success.png").read_bytes()
+    result = runner.invoke(app, ["plot", str(run), "--style", "3d"])
+    assert result.exit_code == 0, result.output
+    assert (run / "figures" / "fig8_success.png").read_bytes() != heat
+    md = (run / "report.md").read_text()
+    assert "Figure 8 (ours): Success rate of every arbitrator: (a) over p_obstacle" in md
+    assert "(a) one heatmap per arbitrator" not in md
+    bad = runner.invoke(app, ["plot", str(run), "--style", "flat"])
+    assert bad.exit_code == 2 and "style must be one of heatmap, 3d" in bad.output

@@ -141,3 +141,27 @@ def test_write_summary_needs_a_finished_run(tmp_path):
     run = write_run(tmp_path / "half", synthetic_trials(maps=2), status="incomplete")
     with pytest.raises(ValueError, match="incomplete"):
         write_summary(run)
+
+
+def test_every_rate_of_the_summary_is_a_fraction(small_trials):
+    """One unit: success and prizes collected in failures are both fractions (trials.parquet's
+    perc_collected, in percent, divided by 100), and so are the paired differences."""
+
+    from modarb.analysis.compare import paired_samples
+    from modarb.analysis.metrics import PERC_COLLECTED_FAILED
+
+    t = summarize(small_trials)
+    for col in ("success_rate", "collected_failed_mean", "captured_rate", "truncated_rate"):
+        v = np.asarray(t.column(col).to_pylist(), dtype=float)
+        assert np.nanmax(v) <= 1.0 and np.nanmin(v) >= 0.0, col
+    assert not any(name.startswith("perc_") for name in t.column_names)
+    trials = small_trials
+    arb = np.asarray(trials.column("arbitrator").to_pylist())
+    failed = ~trials.column("success").to_numpy(zero_copy_only=False)
+    sel = (arb == "voting") & failed & (trials.column("p_obstacle").to_numpy() == 0.5)
+    sel &= trials.column("p_chase").to_numpy() == 1.0
+    want = trials.column("perc_collected").to_numpy()[sel].mean() / 100.0
+    row = rows_by_key(t)[("voting", 0.5, 1.0)]
+    assert row["collected_failed_mean"] == pytest.approx(want)
+    pairs = paired_samples(trials, PERC_COLLECTED_FAILED, "combination", "voting")
+    assert pairs.a.max() <= 1.0 and pairs.b.max() <= 1.0

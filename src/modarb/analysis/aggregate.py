@@ -392,7 +392,122 @@ def format_estimate(e: Estimate, percent: bool = True) -> str:
     return f"{e.value:.2f} [{e.lo:.2f}, {e.hi:.2f}]"
 
 
+# --- the figure -------------------------------------------------------------------------------
+
+AGGREGATES_STEM = "aggregates"
+"""File name (without .png) of :func:`figure_aggregates` in a run's ``figures/``."""
+
+
+def figure_aggregates(agg: Aggregates, path, seeds_only: Aggregates | None = None):
+    """Three panels: the median and IQM of each arbitrator's success rates with their
+    intervals, the performance profiles with pointwise bands, and P(a > b) of every pair with
+    its interval. ``seeds_only`` (the same statistics resampled over seeds only) adds thinner
+    inner bars. Writes a PNG at ``path`` and returns it."""
+    from pathlib import Path
+
+    from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
+
+    from modarb.analysis.figures import _save, colour, display_name
+
+    order = list(agg.arbitrators)
+
+    def short(a: str) -> str:
+        return display_name(a).removeprefix("Module ")
+
+    fig = Figure(figsize=(16.0, 5.2))
+    gs = fig.add_gridspec(1, 3, width_ratios=(1.0, 1.15, 1.0), wspace=0.5)
+    ax = fig.add_subplot(gs[0, 0])
+    n = len(order)
+    for row, (_name, d, inner) in enumerate(
+        (
+            ("median", agg.median, seeds_only.median if seeds_only else None),
+            ("IQM", agg.iqm, seeds_only.iqm if seeds_only else None),
+        )
+    ):
+        for k, a in enumerate(order):
+            y = row * (n + 1) + k
+            e = d[a]
+            c = colour(a, order)
+            ax.plot([100 * e.lo, 100 * e.hi], [y, y], color=c, lw=7, alpha=0.45,
+                    solid_capstyle="butt")  # fmt: skip
+            if inner is not None:
+                ax.plot([100 * inner[a].lo, 100 * inner[a].hi], [y, y], color=c, lw=2.5)
+            ax.plot([100 * e.value], [y], "|", color="black", ms=14, mew=2)
+    ax.set_yticks(
+        [row * (n + 1) + k for row in range(2) for k in range(n)],
+        [f"{s}: {short(a)}" for s in ("median", "IQM") for a in order],
+        fontsize=8,
+    )
+    ax.invert_yaxis()
+    ax.set_xlabel("success rate over settings (%)", fontsize=9)
+    ax.grid(axis="x", alpha=0.3)
+    ax.tick_params(axis="x", labelsize=8)
+    ax.set_title("median and interquartile mean", fontsize=10)
+
+    bx = fig.add_subplot(gs[0, 1])
+    for a in order:
+        v, lo, hi = agg.profile[a]
+        c = colour(a, order)
+        bx.plot(100 * agg.taus, v, color=c, lw=1.6, drawstyle="steps-post", label=display_name(a))
+        bx.fill_between(100 * agg.taus, lo, hi, color=c, alpha=0.2, lw=0, step="post")
+    bx.set_xlabel("tau: success rate (%)", fontsize=9)
+    bx.set_ylabel("fraction of settings with success >= tau", fontsize=9)
+    bx.set_ylim(-0.02, 1.02)
+    bx.grid(alpha=0.3)
+    bx.tick_params(labelsize=8)
+    bx.legend(fontsize=8, loc="lower left")
+    bx.set_title("performance profiles; bands: pointwise intervals", fontsize=10)
+
+    cx = fig.add_subplot(gs[0, 2])
+    pairs = list(agg.improvement)
+    for k, (a, b) in enumerate(pairs):
+        e = agg.improvement[(a, b)]
+        c = colour(a, order)
+        cx.plot([e.lo, e.hi], [k, k], color=c, lw=7, alpha=0.45, solid_capstyle="butt")
+        if seeds_only is not None:
+            i = seeds_only.improvement[(a, b)]
+            cx.plot([i.lo, i.hi], [k, k], color=c, lw=2.5)
+        cx.plot([e.value], [k], "|", color="black", ms=14, mew=2)
+    cx.axvline(0.5, color="grey", lw=1, ls="--")
+    cx.set_yticks(
+        range(len(pairs)), [f"P({short(a)} > {short(b)})" for a, b in pairs],
+        fontsize=8,
+    )  # fmt: skip
+    cx.invert_yaxis()
+    cx.set_xlim(-0.02, 1.02)
+    cx.set_xlabel("probability of improvement", fontsize=9)
+    cx.grid(axis="x", alpha=0.3)
+    cx.tick_params(axis="x", labelsize=8)
+    cx.set_title("probability of improvement", fontsize=10)
+
+    what = {
+        "settings": "settings",
+        "seeds": "training seeds within each setting",
+        "settings+seeds": "settings and training seeds" if agg.n_seeds > 1 else "settings",
+    }[agg.over]
+    handles = [
+        Line2D([], [], color="grey", lw=7, alpha=0.45,
+               label=f"{100 * agg.confidence:g}% interval, bootstrap over {what}"),
+        Line2D([], [], color="black", marker="|", ls="", ms=12, mew=2, label="estimate"),
+    ]  # fmt: skip
+    if seeds_only is not None:
+        handles.insert(
+            1,
+            Line2D([], [], color="grey", lw=2.5, label="over training seeds only (stratified)"),
+        )
+    fig.legend(handles=handles, loc="lower center", ncol=len(handles), frameon=False, fontsize=9)
+    fig.suptitle(
+        f"Aggregate success over {agg.n_settings} settings x {agg.n_seeds} training seed(s) "
+        f"(Agarwal et al. 2021; {agg.reps} bootstrap replicates)",
+        fontsize=12,
+    )
+    fig.subplots_adjust(left=0.1, right=0.98, top=0.86, bottom=0.2)
+    return _save(fig, Path(path))
+
+
 __all__ = [
+    "AGGREGATES_STEM",
     "CONFIDENCE",
     "OVER",
     "REPS",
@@ -402,6 +517,7 @@ __all__ = [
     "Scores",
     "aggregate",
     "bootstrap_indices",
+    "figure_aggregates",
     "format_estimate",
     "iqm",
     "mean_score",

@@ -524,16 +524,123 @@ def _verdict_sentence(verdict: str) -> str:
     }[verdict]
 
 
-def _figures(run: Run, out_dir: Path | None = None, redraw: bool = False) -> list:
+def _figures(
+    run: Run, out_dir: Path | None = None, redraw: bool = False, style: str = "heatmap"
+) -> list:
     base = run.path if out_dir is None else out_dir
     out = base / "figures"
     expected = [s for s in FIGURES if s is not FIG5 or "combination" in run.arbitrators]
     if redraw or not all((out / f"{s.stem}.png").is_file() for s in expected):
-        draw_run(run, base)
+        draw_run(run, base, style=style)
     blocks: list = [_Heading(2, "Figures")]
     for s in expected:
-        blocks.append(_Image(out / f"{s.stem}.png", f"{s.thesis} (ours): {s.caption}"))
+        blocks.append(_Image(out / f"{s.stem}.png", f"{s.thesis} (ours): {s.caption_for(style)}"))
     return blocks
+
+
+def _estimate_cells(e, inner) -> list[str]:
+    from modarb.analysis.aggregate import format_estimate
+
+    cells = [f"{100 * e.value:.1f}%", format_estimate(e).split(" ", 1)[1]]
+    if inner is not None:
+        cells.append(format_estimate(inner).split(" ", 1)[1])
+    return cells
+
+
+def aggregate_section(
+    run: Run, seed_runs: Sequence[Run] = (), out_dir: Path | None = None, seed: int = 0
+) -> list:
+    """The report's "Aggregate statistics" blocks (:mod:`modarb.analysis.aggregate`): the
+    mean, median and IQM of each arbitrator's success rate over the settings, the
+    probability of improvement of every pair, and the performance-profile figure, with
+    bootstrap intervals over the settings and, with ``seed_runs`` (the same sweep with
+    modules of other training seeds), over training seeds too. Writes
+    ``figures/aggregates.png`` and ``aggregates.csv`` under ``out_dir`` (default: the run
+    folder)."""
+    import pyarrow.csv as pacsv
+
+    from modarb.analysis.aggregate import (
+        AGGREGATES_STEM,
+        aggregate,
+        figure_aggregates,
+        success_scores,
+    )
+
+    base = run.path if out_dir is None else out_dir
+    runs = [run, *seed_runs]
+    scores = success_scores([r.trials for r in runs], arbitrators=run.arbitrators)
+    several = len(runs) > 1
+    agg = aggregate(scores.values, over="settings+seeds", seed=seed)
+    inner = aggregate(scores.values, over="seeds", seed=seed) if several else None
+    table = agg.table()
+    if inner is not None:
+        t = inner.table()
+        table = table.append_column("seeds_lo", t.column("lo")).append_column(
+            "seeds_hi", t.column("hi")
+        )
+    atomic_write(base / "aggregates.csv", lambda fh: pacsv.write_csv(table, fh))
+    path = figure_aggregates(agg, base / "figures" / f"{AGGREGATES_STEM}.png", seeds_only=inner)
+    level = f"{100 * agg.confidence:g}%"
+    over = "settings and training seeds" if several else "settings"
+    header = ["arbitrator", "statistic", "estimate", f"{level} CI over {over}"]
+    if several:
+        header.append(f"{level} CI over training seeds")
+    rows = []
+    for a in agg.arbitrators:
+        for name, d, i in (
+            ("mean", agg.mean, inner.mean if inner else None),
+            ("median", agg.median, inner.median if inner else None),
+            ("IQM", agg.iqm, inner.iqm if inner else None),
+        ):
+            rows.append([display_name(a), name, *_estimate_cells(d[a], i[a] if i else None)])
+    poi_header = ["pair", "P(a > b)", f"{level} CI over {over}"]
+    if several:
+        poi_header.append(f"{level} CI over training seeds")
+    poi_rows = []
+    for (a, b), e in agg.improvement.items():
+        cells = [f"{e.value:.2f}", f"[{e.lo:.2f}, {e.hi:.2f}]"]
+        if inner is not None:
+            i = inner.improvement[(a, b)]
+            cells.append(f"[{i.lo:.2f}, {i.hi:.2f}]")
+        poi_rows.append([f"P({display_name(a)} > {display_name(b)})", *cells])
+    seeds_text = (
+        f"{len(runs)} training seeds (one run each, the modules trained with that seed; the "
+        "first is this report's run)"
+        if several
+        else "one training seed (this run)"
+    )
+    return [
+        _Heading(2, "Aggregate statistics"),
+        _Para(
+            "Each setting's success rate is one score (a fraction, shown in percent); the "
+            f"aggregates of Agarwal et al. 2021 run over the {agg.n_settings} settings and "
+            f"{seeds_text}. The median is over the settings' mean scores; the interquartile "
+            "mean (IQM) is the mean of the middle 50% of every score pooled, robust to a few "
+            "extreme settings; P(a > b) is the chance that a run of a beats a run of b in a "
+            "setting drawn at random (ties count one half; with one seed: the share of "
+            "settings a wins); the performance profile gives the fraction of settings with "
+            f"success at or above each threshold. Intervals: {level} percentile intervals of "
+            f"{agg.reps} bootstrap replicates (seed {agg.seed}) drawn over the {over}"
+            + (
+                "; the last column resamples the training seeds within each setting only, "
+                "the stratified bootstrap of Agarwal et al. (the settings fixed)"
+                if several
+                else ""
+            )
+            + ". No interval here includes the map-to-map noise inside a setting (the "
+            "per-setting Wilson intervals do): an interval over settings says how much the "
+            "aggregate depends on which settings the grid holds. Numbers also in "
+            "aggregates.csv (fractions)."
+        ),
+        _Table(header, rows),
+        _Table(poi_header, poi_rows),
+        _Image(
+            path,
+            "Aggregate success: median and IQM with their intervals (left), performance "
+            "profiles with pointwise bands (middle), probability of improvement of each pair "
+            "(right)" + ("; thin bars: over training seeds only." if several else "."),
+        ),
+    ]
 
 
 def _method() -> list:
@@ -544,7 +651,8 @@ def _method() -> list:
             "shown clipped to the possible range (steps >= 0, percentages within 0-100; the "
             "summary files keep the raw t intervals). Pooled rows treat every trial of the pooled "
             "settings alike; every setting has the same number of maps, so a pooled mean is the "
-            "mean of the setting means. Per-setting "
+            "mean of the setting means; the aggregate statistics treat each setting as one "
+            "score instead (their section says how). Per-setting "
             "significance counts are not corrected for multiple testing; they describe, and the "
             "verdicts rest on one binomial or pooled test per statement. Figures and numbers are "
             "computed from trials.parquet only. docs/reproduce.md describes every step."
@@ -668,12 +776,16 @@ def build_report(
     cost: dict[str, Any] | None = None,
     out_dir: Path | None = None,
     redraw: bool = True,
+    style: str = "heatmap",
+    seed_runs: Sequence[Run] = (),
 ) -> list:
     """The report's blocks (headings, paragraphs, tables, images) for ``run``; with
     ``joint`` (the run and baselines evaluated on its maps) the baselines join the headline
     and the figures, and a cost table (``cost``: :func:`~modarb.analysis.joint.module_cost`)
-    is added. Figures go to ``out_dir/figures`` (default: the run folder's); with ``joint``
-    they are redrawn unless ``redraw`` is False (the caller just drew them)."""
+    is added. Figures go to ``out_dir/figures`` (default: the run folder's), drawn in
+    ``style`` (:data:`~modarb.analysis.figures.STYLES`); with ``joint`` they are redrawn
+    unless ``redraw`` is False (the caller just drew them). ``seed_runs`` (the same sweep
+    with modules of other training seeds) join the aggregate statistics."""
     shown = run if joint is None else joint.combined
     summary = summarize(run.trials)
     thesis_run = on_thesis_axis(run)
@@ -702,7 +814,8 @@ def build_report(
         *_claims(thesis_run),
         *_published_reward_claim(thesis_run),
         *(_baselines_section(joint, cost) if joint is not None else []),
-        *_figures(shown, out_dir, redraw=joint is not None and redraw),
+        *aggregate_section(run, seed_runs, out_dir),
+        *_figures(shown, out_dir, redraw=joint is not None and redraw, style=style),
         *_method(),
     ]
     return blocks
@@ -714,9 +827,16 @@ def write_report(
     baselines: Sequence[str | os.PathLike[str]] = (),
     out_dir: str | os.PathLike[str] | None = None,
     redraw: bool = True,
+    style: str = "heatmap",
+    seed_runs: Sequence[str | os.PathLike[str]] = (),
 ) -> Path:
     """Write ``report.md`` and ``report.html`` into ``out_dir`` (default ``run_dir``);
     returns the Markdown path.
+
+    Figures are drawn in ``style`` ('heatmap' or '3d'). ``seed_runs`` are run folders of
+    the same sweep played with modules of other training seeds: their success rates join
+    the run's in the "Aggregate statistics" section (every folder must hold the run's
+    arbitrators on its settings).
 
     ``extra`` holds facts the run folder does not know (e.g. module training time and
     options), printed in the Setup section. ``baselines`` are baseline run folders
@@ -728,7 +848,11 @@ def write_report(
     """
     if extra is not None and not isinstance(extra, dict):
         raise ValueError(f"extra must be a dict of facts to print, got {type(extra).__name__}")
+    from modarb.analysis.figures import check_style
+
+    check_style(style)
     run = load_run(run_dir)
+    others = [load_run(p) for p in seed_runs]
     out = run.path if out_dir is None else Path(out_dir)
     joint = cost = None
     if baselines:
@@ -738,7 +862,7 @@ def write_report(
         cost = module_cost(run)
         text = json.dumps(cost, indent=2) + "\n"
         atomic_write(out / "cost.json", lambda fh: fh.write(text.encode()))
-    blocks = build_report(run, extra, joint, cost, out, redraw)
+    blocks = build_report(run, extra, joint, cost, out, redraw, style, others)
     md = _to_markdown(blocks, out)
     page = _to_html(blocks)
     atomic_write(out / "report.html", lambda fh: fh.write(page.encode("utf-8")))

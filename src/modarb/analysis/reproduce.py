@@ -12,7 +12,10 @@
                              under the original rules (combination, selection): trials and
                              summary (``modarb plot`` draws their figures and report)
       standard/              today's rules as the text reads, on the text's axis
-        modules.npz, run/    (modarb's own training, the standard rules)
+        modules.npz, run/    (modarb's own training with the first training seed, the
+                             standard rules); its report's aggregate statistics fold in
+        seed-K/              the same sweep with modules of each further training seed K
+          modules.npz, run/  (trials and summary)
       ablation.csv           each original rule switched back to the text alone (paired)
       voting.csv             greedy against softmax voting on the original run's maps
       report.md, report.html the overview: published comparisons, ablation, claims
@@ -154,7 +157,42 @@ def _sweep(config, modules, run_dir: Path, modules_path: Path, say: Progress, la
     return time.perf_counter() - t0
 
 
-def _analyse(run_dir: Path, extra: dict[str, Any], say: Progress, label: str, baselines=()):
+def parse_seeds(text: str | int | Sequence[int], name: str = "train_seeds") -> tuple[int, ...]:
+    """Training seeds from ``"0:5"`` (0, 1, 2, 3, 4: start and end, the end left out, as a
+    Python range), ``"0,3,7"``, ``"4"`` or a sequence of integers; ``ValueError`` naming
+    ``name`` unless they are distinct integers >= 0, at least one.
+
+    >>> parse_seeds("0:5"), parse_seeds("3,1"), parse_seeds(2)
+    ((0, 1, 2, 3, 4), (3, 1), (2,))
+    """
+    allowed = (
+        f"{name} must be distinct integers >= 0 as 'START:END' (END left out), 'A,B,...' or 'N'"
+    )
+    if isinstance(text, int) and not isinstance(text, bool):
+        seeds: tuple[int, ...] = (text,)
+    elif isinstance(text, str):
+        t = text.strip()
+        try:
+            if ":" in t:
+                a, b = t.split(":")
+                seeds = tuple(range(int(a), int(b)))
+            else:
+                seeds = tuple(int(x) for x in t.split(","))
+        except ValueError:
+            raise ValueError(f"{allowed}, got {text!r}") from None
+    else:
+        try:
+            seeds = tuple(int(x) for x in text)
+        except (TypeError, ValueError):
+            raise ValueError(f"{allowed}, got {text!r}") from None
+    if not seeds or min(seeds) < 0 or len(set(seeds)) != len(seeds):
+        raise ValueError(f"{allowed}, got {text!r}")
+    return seeds
+
+
+def _analyse(
+    run_dir: Path, extra: dict[str, Any], say: Progress, label: str, baselines=(), seed_runs=()
+):
     from modarb.analysis.figures import draw_all, draw_run
     from modarb.analysis.report import write_report
     from modarb.analysis.run import load_run
@@ -169,7 +207,9 @@ def _analyse(run_dir: Path, extra: dict[str, Any], say: Progress, label: str, ba
     say(f"{label}: summary, figures and report")
     summary = write_summary(run_dir, baselines)
     figures = draw_run(joint.combined) if joint is not None else draw_all(run_dir)
-    report = write_report(run_dir, extra=extra, baselines=baselines, redraw=False)
+    report = write_report(
+        run_dir, extra=extra, baselines=baselines, redraw=False, seed_runs=seed_runs
+    )
     return summary, figures, report, joint
 
 
@@ -312,19 +352,25 @@ def reproduce(
     progress: Progress | None = None,
     p_obstacle: Any = None,
     p_chase: Any = None,
-    train_seed: int = 0,
+    train_seed: int | None = None,
     baselines: Sequence[str | os.PathLike[str]] = (),
     ablation_maps: int = 1000,
-    trained_seeds: Sequence[int] = (0, 1, 2),
+    trained_seeds: Sequence[int] | None = None,
     standard: bool = True,
+    train_seeds: str | Sequence[int] = (0, 1, 2),
 ) -> ReproduceResult:
     """Reproduce the thesis as it was run, then as its text reads (see the module docstring).
 
     ``maps`` is the number of random maps per setting (thesis: 300), ``workers`` the local
     worker processes, ``seed`` the sweeps' root seed. ``p_obstacle`` / ``p_chase`` override the
     grids (``p_chase`` on the thesis's axis; the original runs play it minus 0.5), for quick
-    checks. ``train_seed`` seeds the standard run's training, ``trained_seeds`` the modules
-    trained under the original procedure (empty: none). ``ablation_maps`` maps per ablation
+    checks. ``train_seeds`` (:func:`parse_seeds`) are the seeds of every module set modarb
+    trains: one run under the original procedure each (``trained/seed-K/``), and one
+    standard run each, the first in ``standard/`` (the headline) and the rest in
+    ``standard/seed-K/``, all folded into the standard report's aggregate statistics. The
+    older options still work and take precedence for their part: ``train_seed`` alone seeds
+    the standard run (one training seed), ``trained_seeds`` the runs under the original
+    procedure (empty: none). ``ablation_maps`` maps per ablation
     cell (0: no ablation). ``baselines`` (``modarb baseline`` folders) are evaluated on the
     standard run's maps. Raises ``ValueError`` for bad options, files that fail their
     checksum, or folders that hold other runs.
@@ -336,6 +382,9 @@ def reproduce(
     from modarb.experiments import SweepConfig
 
     say = progress or (lambda _msg: None)
+    seeds = parse_seeds(train_seeds)
+    std_seeds = seeds if train_seed is None else parse_seeds(train_seed, "train_seed")
+    orig_seeds = seeds if trained_seeds is None else tuple(trained_seeds)
     orig_grids: dict[str, Any] = {"p_chase": ORIGINAL_P_CHASE}
     std_grids: dict[str, Any] = {}
     if p_obstacle is not None:
@@ -367,23 +416,41 @@ def reproduce(
 
     # 2. Modules trained by modarb under the original procedure.
     orig_kw = {"rules": "original", **orig_grids, **common}
-    published += _trained_original(out, trained_seeds, maps, orig_kw, say)
+    published += _trained_original(out, orig_seeds, maps, orig_kw, say)
 
     # 3. Today's rules as the text reads.
     std_path = out / "standard" / "modules.npz"
     std_run = out / "standard" / "run"
-    modules, reused, train_seconds = _modules(std_path, std_run, say, train_seed)
+    modules, reused, train_seconds = _modules(std_path, std_run, say, std_seeds[0])
     std_headline = None
     if standard:
         seconds += _sweep(std_config, modules, std_run, std_path, say, "standard")
+        seed_runs = []
+        for k in std_seeds[1:]:
+            folder = out / "standard" / f"seed-{k}"
+            folder.mkdir(parents=True, exist_ok=True)
+            mods_k, _, _ = _modules(folder / "modules.npz", folder / "run", say, k)
+            seconds += _sweep(
+                std_config,
+                mods_k,
+                folder / "run",
+                folder / "modules.npz",
+                say,
+                f"standard seed {k}",
+            )
+            from modarb.analysis.summary import write_summary
+
+            write_summary(folder / "run")
+            seed_runs.append(folder / "run")
         extra = {
             "modules": (
                 "reused (checksum and training options match)"
                 if reused
                 else f"trained in {train_seconds:.2f} s"
-            )
+            ),
+            "training seeds": ", ".join(map(str, std_seeds)),
         }
-        _, _, _, joint = _analyse(std_run, extra, say, "standard", baselines)
+        _, _, _, joint = _analyse(std_run, extra, say, "standard", baselines, seed_runs)
         std_trials = joint.combined.trials if joint is not None else load_run(std_run).trials
         std_headline = headline(std_trials)
 
