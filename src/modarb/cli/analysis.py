@@ -16,9 +16,16 @@ from modarb.cli._common import (
 PANEL = "Analysis"
 
 
+_STYLE_HELP = (
+    "How Figures 5 and 7-10 draw the grid: heatmap (values in the cells, paired differences "
+    "from Module Combination with significant settings marked) or 3d (the thesis's surfaces)."
+)
+
+
 @app.command(rich_help_panel=PANEL)
 def plot(
     run: Annotated[Path, typer.Argument(help="Run folder of a finished sweep (runs/NAME).")],
+    style: Annotated[str, typer.Option("--style", help=_STYLE_HELP)] = "heatmap",
 ) -> None:
     """Redraw a stored run's figures, summary and report (no trial is rerun).
 
@@ -26,16 +33,20 @@ def plot(
 
     * `modarb plot runs/reproduce/original/run`: redraw a stored run's figures and report
     """
-    from modarb.analysis.figures import draw_all
+    from modarb.analysis.figures import check_style, draw_all
     from modarb.analysis.report import write_report
     from modarb.analysis.summary import write_summary
 
+    try:
+        check_style(style)
+    except ValueError as exc:
+        fail(str(exc))
     if (run / "manifest.json").is_file():
         probe_folder(run)  # a read-only run folder: one line, before anything is drawn
     try:
         summary = write_summary(run)
-        figures = draw_all(run)
-        report = write_report(run)
+        figures = draw_all(run, style=style)
+        report = write_report(run, style=style)
     except ValueError as exc:
         fail(str(exc))
     typer.echo(f"summary: {summary}")
@@ -60,6 +71,16 @@ def report(
         Path | None,
         typer.Option("--out", help="Folder for summary, figures and report (default: RUN)."),
     ] = None,
+    style: Annotated[str, typer.Option("--style", help=_STYLE_HELP)] = "heatmap",
+    seed_run: Annotated[
+        list[Path] | None,
+        typer.Option(
+            "--seed-run",
+            help="Run folder of the same sweep played with modules of another training seed "
+            "(e.g. runs/reproduce/standard/seed-1/run), folded into the aggregate statistics "
+            "(repeatable).",
+        ),
+    ] = None,
 ) -> None:
     """Write the summary, figures and report of a sweep run, with deep baselines beside the
     arbitrators and a cost table when --baseline is given (no trial is rerun).
@@ -69,7 +90,7 @@ def report(
     * `modarb report runs/mine`
     * `modarb report runs/reproduce/standard/run --baseline runs/ppo`
     """
-    from modarb.analysis.figures import draw_run
+    from modarb.analysis.figures import check_style, draw_run
     from modarb.analysis.report import write_report
     from modarb.analysis.summary import write_summary
 
@@ -78,10 +99,18 @@ def report(
         from modarb.analysis.joint import join_baselines
         from modarb.analysis.run import load_run
 
+        check_style(style)
         joint = join_baselines(load_run(run), baselines)
         summary = write_summary(run, baselines, out)
-        figures = draw_run(joint.combined, out)
-        written = write_report(run, baselines=baselines, out_dir=out, redraw=False)
+        figures = draw_run(joint.combined, out, style=style)
+        written = write_report(
+            run,
+            baselines=baselines,
+            out_dir=out,
+            redraw=False,
+            style=style,
+            seed_runs=list(seed_run or []),
+        )
     except ValueError as exc:
         fail(str(exc))
     typer.echo(f"summary: {summary}")

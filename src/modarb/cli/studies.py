@@ -53,14 +53,24 @@ def reproduce(
         ),
     ] = None,
     seed: Annotated[int, typer.Option("--seed", help="Root seed of the sweep's maps.")] = 0,
+    train_seeds: Annotated[
+        str | None,
+        typer.Option(
+            "--train-seeds",
+            help="Training seeds of every module set modarb trains, e.g. 0:5 (0 to 4), 0,3,7 "
+            "or 4: one run under the original procedure each (trained/seed-K/) and one "
+            "standard run each (standard/, then standard/seed-K/), folded into the standard "
+            "report's aggregate statistics [default: 0:3].",
+        ),
+    ] = None,
     train_seed: Annotated[
-        int,
+        int | None,
         typer.Option(
             "--train-seed",
-            help="Seed of module training (results vary between training seeds; "
-            "see docs/modules.md).",
+            help="Replaced by --train-seeds: the standard run's one training seed "
+            "(still accepted).",
         ),
-    ] = 0,
+    ] = None,
     p_obstacle: Annotated[
         str | None,
         typer.Option(
@@ -89,33 +99,44 @@ def reproduce(
         typer.Option("--ablation-maps", help="Maps per ablation cell (0: no ablation)."),
     ] = 1000,
     trained_seeds: Annotated[
-        int,
+        int | None,
         typer.Option(
             "--trained-seeds",
-            help="Training seeds of modules trained under the original procedure (0: none).",
+            help="Replaced by --train-seeds: N runs under the original procedure, seeds 0 to "
+            "N-1 (0: none; still accepted).",
         ),
-    ] = 3,
+    ] = None,
 ) -> None:
     """Reproduce the thesis as it was run, then as its text reads.
 
     By default: the original Q tables (shipped in the package) under the original rules on
     the chase probabilities 0 .. 0.5 (the thesis's 0.5 .. 1.0), 300 maps, compared setting
     by setting with the published tables; modules trained by modarb under the original
-    procedure (3 training seeds); today's rules as the text reads (modarb's own training);
-    an ablation of each original rule; and the claims under both rule sets. Writes OUT/
-    (original/, trained/, standard/, ablation.csv, voting.csv, report.md and report.html);
-    an existing folder is reused or resumed.
+    procedure and today's rules as the text reads (modarb's own training), each with the
+    training seeds of --train-seeds (0:3); an ablation of each original rule; and the claims
+    under both rule sets. Writes OUT/ (original/, trained/, standard/, ablation.csv,
+    voting.csv, report.md and report.html); an existing folder is reused or resumed.
 
     **Examples**
 
     * `modarb reproduce`: everything, into runs/reproduce
     * `modarb reproduce --out runs/r2 --maps 100 --seed 7`
+    * `modarb reproduce --train-seeds 0:5`: five training seeds, folded into the aggregates
     """
     from modarb.analysis.overview import ablation_rows, published_rows
     from modarb.analysis.report import format_headline
+    from modarb.studies.reproduce import parse_seeds
     from modarb.studies.reproduce import reproduce as run_reproduction
 
     try:
+        if train_seeds is not None and (train_seed is not None or trained_seeds is not None):
+            raise ValueError(
+                "train_seeds: give --train-seeds or the options it replaces (--train-seed, "
+                "--trained-seeds), not both"
+            )
+        seeds = parse_seeds("0:3" if train_seeds is None else train_seeds)
+        if trained_seeds is not None and trained_seeds < 0:
+            raise ValueError(f"trained_seeds must be an integer >= 0, got {trained_seeds}")
         result = run_reproduction(
             out,
             maps=maps,
@@ -127,7 +148,8 @@ def reproduce(
             train_seed=train_seed,
             baselines=list(with_baseline or []),
             ablation_maps=ablation_maps,
-            trained_seeds=tuple(range(trained_seeds)),
+            trained_seeds=None if trained_seeds is None else tuple(range(trained_seeds)),
+            train_seeds=seeds,
         )
     except ValueError as exc:
         fail(str(exc))
