@@ -29,6 +29,27 @@ def test_explain_predicts_the_next_action_and_lists_every_object(modules5, arbit
             break
 
 
+@pytest.mark.parametrize("arbitrator", [a for a in ARBITRATORS if a != "w-learning"])
+def test_decider_is_the_instance_the_reason_names(modules5, arbitrator):
+    env = gym.make("modarb/PredatorPrize-v0", size=5, max_steps=30)
+    obs, _info = env.reset(seed=2)
+    agent = ModularAgent(modules5, arbitrator=arbitrator, seed=2)
+    single = ARBITRATORS[arbitrator].single_decider
+    assert single == (arbitrator in ("selection", "top-q", "negotiated-w"))
+    for _ in range(10):
+        trace = agent.explain(obs)
+        if not single or not trace.instances:
+            assert trace.decider is None
+        else:
+            named = trace.instances[trace.decider]
+            assert f"{named.cls} at {named.position}" in trace.reason
+            assert named.vote is not None
+            assert all(i.vote is None for k, i in enumerate(trace.instances) if k != trace.decider)
+        obs, _, term, trunc, _ = env.step(agent.act(obs))
+        if term or trunc:
+            break
+
+
 def test_instances_carry_their_relative_state(modules5):
     env = gym.make("modarb/PredatorPrize-v0", size=5)
     layout = "X....\n.....\n..A*.\n.#...\n....."

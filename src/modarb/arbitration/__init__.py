@@ -19,10 +19,12 @@ Each arbitrator is one file with the same four members:
 
 Optional members: ``FIXED_TAU = True`` (the arbitrator is greedy; only ``tau = 0`` is
 accepted), ``WEIGHTS`` (the per-state strength it reads as ``w``: ``"std"``, the thesis's
-module weight, the default; ``"max_q"``; ``"learned_w"``, W-learning's learned W) and
+module weight, the default; ``"max_q"``; ``"learned_w"``, W-learning's learned W),
 ``ENGINE`` (another arbitrator's file whose ``prepare``/``decide`` it runs, when it is that
 arbitrator on other weights or at a fixed temperature; then it needs no code of its own in
-the engine).
+the engine) and ``SINGLE_DECIDER = True`` (one instance takes control at every decision, and
+``choose`` marks it alone in its trace: it is
+:attr:`~modarb.arbitration.agent.Explanation.decider`; an ``ENGINE``'s value carries over).
 
 :data:`ARBITRATORS` lists them by name; :data:`ENGINES` lists the files with engine code,
 whose order gives the engine ids.
@@ -73,6 +75,13 @@ class Arbitrator:
     @property
     def weight_kind(self) -> str:
         return str(getattr(self.impl, "WEIGHTS", "std"))
+
+    @property
+    def single_decider(self) -> bool:
+        """Whether one instance decides alone (the trace marks it), as in Module Selection."""
+        engine = getattr(self.impl, "ENGINE", None)
+        default = bool(getattr(engine, "SINGLE_DECIDER", False)) if engine else False
+        return bool(getattr(self.impl, "SINGLE_DECIDER", default))
 
     @property
     def summary(self) -> str:

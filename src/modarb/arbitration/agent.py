@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from modarb.arbitration import get_arbitrator
+from modarb.arbitration.explain import marked
 from modarb.arbitration.rules import VISION_PLANES, AgentRules, agent_rules
 from modarb.domain.rng import MAX_SEED, STREAM_AGENT, new_rng
 from modarb.domain.rules import ACTION_NAMES
@@ -47,6 +48,11 @@ class Explanation:
     totals_label: str
     action: int
     reason: str
+    decider: int | None = None
+    """Index in :attr:`instances` of the instance that decided alone (the winner under
+    selection, top-q and w-learning, the final leader under negotiated-w), the one
+    :attr:`reason` names; ``None`` when all instances decide together (combination,
+    greatest-mass, voting) or none is in sight."""
 
     def format(self) -> str:
         """Human-readable table of the trace."""
@@ -187,4 +193,7 @@ class ModularAgent:
         name = self.arbitrator.name
         mode = "greedy" if self.tau == 0 else f"softmax with tau {self.tau:g}"
         label, reason = impl.explain(advice, w, trace, action, mode)
-        return Explanation(name, self.tau, agent, tuple(advice), totals, label, action, reason)
+        decider = marked(trace, n) if self.arbitrator.single_decider else None
+        return Explanation(
+            name, self.tau, agent, tuple(advice), totals, label, action, reason, decider
+        )

@@ -30,6 +30,7 @@ NAME = "negotiated-w"
 DEFAULT_TAU = 0.0
 FIXED_TAU = True
 SUMMARY = "a leader proposes; the instance that would lose most (W) takes over, until none objects"
+SINGLE_DECIDER = True
 WEIGHTS = "std"
 
 

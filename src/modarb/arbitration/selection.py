@@ -33,6 +33,7 @@ from modarb.domain.rules import ACTION_NAMES
 NAME = "selection"
 DEFAULT_TAU = 0.0
 SUMMARY = "the instance of highest weight (std of its Q row) takes its greedy action"
+SINGLE_DECIDER = True
 
 
 @njit(cache=True)
