@@ -206,6 +206,88 @@ def play(
 
 
 @app.command()
+def replay(
+    seed: SeedOpt = 0,
+    size: SizeOpt = 9,
+    p_obstacle: PObsOpt = 0.2,
+    p_chase: PChaseOpt = 1.0,
+    layout: LayoutOpt = None,
+    max_steps: Annotated[int, typer.Option("--max-steps", help="Step limit of the trial.")] = 1000,
+    modules: Annotated[
+        Path | None,
+        typer.Option(
+            "--modules",
+            help="Modules file from 'modarb train' (default: train the defaults first, a few "
+            "seconds).",
+        ),
+    ] = None,
+    arbitrator: Annotated[
+        str, typer.Option("--arbitrator", help="Arbitrator of the modular agent.")
+    ] = "combination",
+    rules: RulesOpt = "standard",
+    out: Annotated[
+        list[Path] | None,
+        typer.Option(
+            "--out",
+            help="A folder (files replay-ARBITRATOR-seedN.FORMAT; default runs/replay) or, "
+            "repeated, files ending in .gif, .mp4 or .html.",
+        ),
+    ] = None,
+    formats: Annotated[
+        str | None,
+        typer.Option(
+            "--formats",
+            help="With a folder --out: comma list of gif, mp4, html (default gif,html; mp4 "
+            "needs the video extra).",
+        ),
+    ] = None,
+) -> None:
+    """Play one episode and write it as a GIF, an MP4 and one self-contained HTML page
+    with a step slider showing what every module instance argued (open it in any browser,
+    offline)."""
+    from modarb.replay import (
+        MissingExtraError,
+        check_settings,
+        file_stem,
+        plan_outputs,
+        record_episode,
+        write_replay,
+    )
+
+    text = _read_layout(layout)
+    settings = dict(
+        arbitrator=arbitrator,
+        seed=seed,
+        rules=rules,
+        size=size,
+        p_obstacle=p_obstacle,
+        p_chase=p_chase,
+        max_steps=max_steps,
+        layout=text,
+    )
+    try:
+        names = None if formats is None else [f.strip() for f in formats.split(",")]
+        plan = plan_outputs(out or [Path("runs/replay")], names, file_stem(arbitrator, seed))
+        check_settings(**settings)
+        if modules is not None:
+            from modarb.modules import load_modules
+
+            ms = load_modules(modules)
+        else:
+            from modarb.modules import train_modules
+
+            typer.echo("training modules with the defaults", err=True)
+            ms = train_modules()
+        episode = record_episode(ms, **settings)
+    except (ValueError, MissingExtraError) as exc:
+        message = str(exc)
+        _fail(f"--{message}" if message.startswith(("out ", "formats ")) else message)
+    for path in write_replay(episode, plan):
+        typer.echo(f"wrote {path}")
+    typer.echo(episode.title())
+
+
+@app.command()
 def train(
     out: Annotated[Path, typer.Option("--out", help="Modules file to write (.npz).")] = Path(
         "modules.npz"

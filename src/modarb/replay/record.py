@@ -1,0 +1,200 @@
+"""One episode played by a :class:`~modarb.arbitration.agent.ModularAgent`, step by step."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from modarb.arbitration.agent import Explanation, ModularAgent
+from modarb.domain.render import CELL
+from modarb.domain.rules import ACTION_NAMES, RULE_SETS
+from modarb.env import PredatorPrizeEnv
+from modarb.modules.artifact import ModuleSet
+
+OUTCOMES = ("success", "captured", "truncated")
+
+
+@dataclass(frozen=True)
+class ReplayStep:
+    """The world after ``step`` steps and the decision the agent took there."""
+
+    step: int
+    """Steps taken before this frame (0: the start)."""
+    frame: np.ndarray
+    """``uint8 (m*cell + 1, m*cell + 1, 3)``: the env's ``rgb_array`` render at this step."""
+    reward: float
+    """Reward summed over steps ``1 .. step`` (0 at the start)."""
+    collected: int
+    """Prizes collected so far."""
+    explanation: Explanation | None
+    """:meth:`ModularAgent.explain` of the decision taken from this frame (its ``action`` is
+    the action taken); ``None`` at the last frame, where the episode has ended."""
+
+    @property
+    def action(self) -> int | None:
+        """The action taken from this frame (0 Up, 1 Down, 2 Left, 3 Right), if any."""
+        return None if self.explanation is None else self.explanation.action
+
+    @property
+    def action_name(self) -> str | None:
+        return None if self.explanation is None else ACTION_NAMES[self.explanation.action]
+
+
+@dataclass(frozen=True)
+class Episode:
+    """A recorded episode: ``steps[t]`` is the world after ``t`` steps (``len(steps) ==
+    n_steps + 1``), and the settings it was played with."""
+
+    steps: tuple[ReplayStep, ...]
+    arbitrator: str
+    tau: float
+    seed: int
+    rules: str
+    size: int
+    p_obstacle: float
+    p_chase: float
+    max_steps: int
+    layout: str | None
+    n_prizes: int
+    outcome: str
+    """``"success"`` (every prize collected), ``"captured"`` or ``"truncated"``."""
+    obstacle_hits: int
+    classes: tuple[str, ...]
+    """The module classes' names, in the modules' order."""
+    cell: int = CELL
+    """Side of one grid cell in the frames, in pixels (cell ``(r, c)`` spans pixels
+    ``r*cell + 1 .. (r+1)*cell`` down and ``c*cell + 1 .. (c+1)*cell`` across)."""
+
+    @property
+    def n_steps(self) -> int:
+        """Steps played."""
+        return len(self.steps) - 1
+
+    @property
+    def total_reward(self) -> float:
+        return self.steps[-1].reward
+
+    def title(self) -> str:
+        """One line naming the episode: arbitrator, seed, world and outcome."""
+        where = (
+            "fixed layout"
+            if self.layout is not None
+            else (f"p_obstacle {self.p_obstacle:g}, p_chase {self.p_chase:g}")
+        )
+        tau = "" if self.tau == 0 else f" (tau {self.tau:g})"
+        return (
+            f"{self.arbitrator}{tau}, seed {self.seed}, {self.size} x {self.size}, {where}, "
+            f"{self.rules} rules: {self.outcome} after {self.n_steps} steps, reward "
+            f"{self.total_reward:+g}, prizes {self.steps[-1].collected}/{self.n_prizes}"
+        )
+
+
+def check_settings(
+    *,
+    arbitrator: str = "combination",
+    seed: int = 0,
+    tau: float | None = None,
+    rules: str = "standard",
+    size: int = 9,
+    p_obstacle: float = 0.2,
+    p_chase: float = 1.0,
+    max_steps: int = 1000,
+    layout: str | None = None,
+) -> PredatorPrizeEnv:
+    """Check :func:`record_episode`'s settings without modules (``ValueError`` naming the
+    field) and return the env it plays in (its ``rgb_array`` render on)."""
+    from modarb.arbitration import get_arbitrator
+    from modarb.domain.rng import check_seed
+
+    if not isinstance(rules, str) or rules not in RULE_SETS:
+        raise ValueError(f"rules must be one of {', '.join(RULE_SETS)}; got {rules!r}")
+    get_arbitrator(arbitrator).tau(tau)
+    check_seed(seed)
+    if layout is not None:
+        from modarb.domain.layout import parse_layout
+
+        size = parse_layout(layout).size
+    return PredatorPrizeEnv(
+        size=size,
+        p_obstacle=p_obstacle,
+        p_chase=p_chase,
+        max_steps=max_steps,
+        render_mode="rgb_array",
+        rules=rules,
+    )
+
+
+def record_episode(
+    modules: ModuleSet,
+    *,
+    arbitrator: str = "combination",
+    seed: int = 0,
+    tau: float | None = None,
+    rules: str = "standard",
+    size: int = 9,
+    p_obstacle: float = 0.2,
+    p_chase: float = 1.0,
+    max_steps: int = 1000,
+    layout: str | None = None,
+) -> Episode:
+    """Play one episode of ``modarb/PredatorPrize-v0`` and record every step.
+
+    The env is reset with ``seed`` (and ``layout``, a text map, when given; its size then
+    replaces ``size``) and the agent is seeded with ``seed`` too, so the episode is the one
+    ``modarb play --seed`` shows and the rollout engine's trial ``seed``. ``rules`` names a
+    rule set (``"standard"`` or ``"original"``) for both the world and the agent. Bad
+    settings raise ``ValueError`` before anything is played.
+
+    Example
+        >>> import modarb
+        >>> from modarb.replay import record_episode
+        >>> ep = record_episode(modarb.train_modules(size=5, episodes=2), size=5, max_steps=5)
+        >>> len(ep.steps) == ep.n_steps + 1, ep.steps[0].frame.shape
+        (True, (121, 121, 3))
+    """
+    env = check_settings(
+        arbitrator=arbitrator,
+        seed=seed,
+        tau=tau,
+        rules=rules,
+        size=size,
+        p_obstacle=p_obstacle,
+        p_chase=p_chase,
+        max_steps=max_steps,
+        layout=layout,
+    )
+    agent = ModularAgent(modules, arbitrator=arbitrator, seed=seed, tau=tau, rules=rules)
+    obs, info = env.reset(seed=seed, options={"layout": layout} if layout is not None else None)
+    steps: list[ReplayStep] = []
+    total = 0.0
+    while True:
+        explanation = agent.explain(obs)
+        action = agent.act(obs)
+        if action != explanation.action:  # explain's contract: it predicts the next act
+            raise RuntimeError(
+                f"agent chose {action} where its explanation said {explanation.action}"
+            )
+        steps.append(ReplayStep(len(steps), env.render(), total, info["collected"], explanation))
+        obs, reward, terminated, truncated, info = env.step(action)
+        total += reward
+        if terminated or truncated:
+            break
+    steps.append(ReplayStep(len(steps), env.render(), total, info["collected"], None))
+    outcome = "success" if info["success"] else ("captured" if info["captured"] else "truncated")
+    return Episode(
+        steps=tuple(steps),
+        arbitrator=agent.arbitrator.name,
+        tau=agent.tau,
+        seed=seed,
+        rules=rules,
+        size=env.size,
+        p_obstacle=env.config.p_obstacle,
+        p_chase=env.config.p_chase,
+        max_steps=max_steps,
+        layout=layout,
+        n_prizes=info["n_prizes"],
+        outcome=outcome,
+        obstacle_hits=info["obstacle_hits"],
+        classes=tuple(modules.names),
+    )

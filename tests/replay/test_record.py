@@ -1,0 +1,95 @@
+"""record_episode: one step per frame, the same numbers ModularAgent.explain gives."""
+
+import numpy as np
+import pytest
+
+from modarb.domain.rules import ACTION_NAMES
+from modarb.replay import check_settings, record_episode
+
+
+def test_one_record_per_step_and_a_last_frame_without_a_decision(episode):
+    assert episode.n_steps == len(episode.steps) - 1 == 50
+    assert [s.step for s in episode.steps] == list(range(51))
+    assert all(s.explanation is not None for s in episode.steps[:-1])
+    assert episode.steps[-1].explanation is None and episode.steps[-1].action is None
+    assert episode.outcome == "truncated"
+    side = 9 * episode.cell + 1
+    assert all(s.frame.shape == (side, side, 3) for s in episode.steps)
+    assert all(s.frame.dtype == np.uint8 for s in episode.steps)
+    assert episode.steps[0].reward == 0.0
+    assert episode.classes == ("prize", "obstacle", "predator")
+
+
+def test_the_record_matches_a_fresh_play_with_explain(episode, fresh):
+    assert len(fresh) == 12
+    for t, (frame, exp, total) in enumerate(fresh):
+        st = episode.steps[t]
+        np.testing.assert_array_equal(st.frame, frame)
+        assert st.reward == total
+        rec = st.explanation
+        assert rec.format() == exp.format()
+        assert (rec.action, rec.reason, rec.decider) == (exp.action, exp.reason, exp.decider)
+        np.testing.assert_array_equal(rec.totals, exp.totals)
+        for a, b in zip(rec.instances, exp.instances, strict=True):
+            assert (a.cls, a.position, a.offset, a.weight, a.vote) == (
+                b.cls,
+                b.position,
+                b.offset,
+                b.weight,
+                b.vote,
+            )
+            np.testing.assert_array_equal(a.q, b.q)
+        assert st.action_name == ACTION_NAMES[exp.action]
+    # The actions taken move the agent as recorded: the next explanation's agent cell.
+    for a, b in zip(episode.steps[:-2], episode.steps[1:-1], strict=True):
+        dr, dc = ((-1, 0), (1, 0), (0, -1), (0, 1))[a.action]
+        r, c = a.explanation.agent
+        want = (min(max(r + dr, 0), 8), min(max(c + dc, 0), 8))
+        assert b.explanation.agent == want
+
+
+def test_same_seed_same_record_other_seed_other_record(modules9, episode):
+    again = record_episode(modules9, arbitrator="selection", seed=0, max_steps=50)
+    assert [s.action for s in again.steps] == [s.action for s in episode.steps]
+    assert all(
+        np.array_equal(a.frame, b.frame) for a, b in zip(again.steps, episode.steps, strict=True)
+    )
+    other = record_episode(modules9, arbitrator="selection", seed=1, max_steps=50)
+    assert not np.array_equal(other.steps[0].frame, episode.steps[0].frame)
+
+
+def test_layout_and_original_rules(modules9):
+    layout = "X....\n.....\n..A*.\n.....\n....."
+    ep = record_episode(modules9, arbitrator="voting", layout=layout, rules="original")
+    assert ep.size == 5 and ep.layout == layout and ep.n_prizes == 1
+    assert ep.outcome == "success" and ep.steps[-1].collected == 1
+    assert ep.steps[0].explanation.decider is None  # voting: no single decider
+    assert "fixed layout" in ep.title() and "original rules" in ep.title()
+
+
+@pytest.mark.parametrize(
+    ("settings", "match"),
+    [
+        ({"rules": "house"}, "rules must be one of standard, original"),
+        ({"arbitrator": "dictator"}, "arbitrator must be one of"),
+        ({"arbitrator": "selection", "tau": -1.0}, "tau"),
+        ({"p_obstacle": 1.5}, "p_obstacle"),
+        ({"seed": -1}, "seed must be"),
+        ({"max_steps": 0}, "max_steps"),
+        ({"layout": "A.\n.X"}, "layout"),
+    ],
+)
+def test_bad_settings_are_one_line_value_errors(modules5, settings, match):
+    with pytest.raises(ValueError, match=match):
+        check_settings(**settings)
+    with pytest.raises(ValueError, match=match):
+        record_episode(modules5, **settings)
+
+
+def test_doctest():
+    import doctest
+
+    import modarb.replay.record
+
+    result = doctest.testmod(modarb.replay.record)
+    assert result.attempted > 0 and result.failed == 0
