@@ -22,7 +22,7 @@ def test_caption_names_step_reward_and_action(episode):
 def test_frame_outlines_the_decider_and_keeps_the_map(episode):
     st = episode.steps[4]
     img = annotated_frame(episode, 4)
-    k = 2  # a 217-pixel map is doubled to reach 320 pixels
+    k = 2  # a 217-pixel map is doubled to reach 400 pixels
     assert img.shape == (CAPTION_H + 217 * k + 6, 217 * k, 3)
     r, c = st.explanation.instances[st.explanation.decider].position
     side = 24 * k

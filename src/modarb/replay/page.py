@@ -199,7 +199,7 @@ _TEMPLATE = """<!DOCTYPE html>
       <tfoot><tr id="totals"></tr></tfoot>
     </table>
     </div>
-    <label class="note"><input id="showall" type="checkbox"> also show the
+    <label class="note" id="flatnote"><input id="showall" type="checkbox"> also show the
       <span id="nflat">0</span> instances without a preference (all four Q equal)</label>
   </section>
 </main>
@@ -269,9 +269,12 @@ function drawTable(s) {
   foot.replaceChildren();
   const all = $("showall").checked;
   let flat = 0;
-  if (s.inst === undefined) {
-    $("reason").textContent = `The episode has ended: ${M.outcome}.`;
-    $("nflat").textContent = "0";
+  const over = s.inst === undefined;
+  $("instances").hidden = over;
+  $("flatnote").hidden = over;
+  if (over) {
+    $("reason").textContent = `The episode has ended: ${M.outcome} after ${s.t} steps, reward `
+      + `${signed(s.r)}, prizes ${s.c}/${M.n_prizes}.`;
     return;
   }
   $("reason").textContent = `${A[s.a]}: ${s.reason}`;

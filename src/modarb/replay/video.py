@@ -26,7 +26,7 @@ FPS = 4
 """Frames per second of the GIF and the MP4 (the env's ``render_fps``)."""
 HOLD_LAST_S = 2.0
 """Seconds the GIF holds its last frame before it loops."""
-MIN_SIDE = 320
+MIN_SIDE = 400
 """Smallest side of the map in a video frame, in pixels."""
 DECIDER_RGB = (22, 163, 74)
 """Outline of the instance that decided (green: no object on the map is drawn in it)."""
@@ -113,11 +113,15 @@ def annotated_frame(ep: Episode, t: int) -> np.ndarray:
     img = Image.new("RGB", (width, h + CAPTION_H + MARGIN), (255, 255, 255))
     x0 = (width - w) // 2
     img.paste(Image.fromarray(big), (x0, CAPTION_H))
-    draw = ImageDraw.Draw(img)
+    # The caption's smoothed text in six grey levels: few colours keep the GIF exact.
+    text = Image.new("L", (width, CAPTION_H), 255)
+    pen = ImageDraw.Draw(text)
     font = ImageFont.load_default(size=14)
     line1, line2 = caption(ep, st)
-    draw.text((6, 4), line1, fill=(0, 0, 0), font=font)
-    draw.text((6, 23), line2, fill=(60, 60, 60), font=font)
+    pen.text((6, 4), line1, fill=0, font=font)
+    pen.text((6, 23), line2, fill=0, font=font)
+    img.paste(text.point(lambda v: round(v / 51) * 51).convert("RGB"), (0, 0))
+    draw = ImageDraw.Draw(img)
     exp = st.explanation
     if exp is not None:
         c = ep.cell * k
@@ -149,14 +153,38 @@ def annotated_frame(ep: Episode, t: int) -> np.ndarray:
     return np.asarray(img)
 
 
+def _paletted(frames: list[np.ndarray]) -> list:
+    """The frames as palette images sharing one exact palette (they hold a dozen or two
+    colours: the map's and the caption's grey levels); median-cut quantizing per frame if
+    there were more than 256."""
+    from PIL import Image
+
+    images = [Image.fromarray(f) for f in frames]
+    colours: set[tuple[int, int, int]] = set()
+    for im in images:
+        found = im.getcolors(maxcolors=256)
+        colours.update(rgb for _, rgb in found or ())
+        if found is None or len(colours) > 256:
+            return [im.convert("P", palette=Image.Palette.ADAPTIVE, colors=256) for im in images]
+    table = sorted(colours)
+    lut = np.zeros(1 << 24, dtype=np.uint8)
+    for k, (r, g, b) in enumerate(table):
+        lut[(r << 16) | (g << 8) | b] = k
+    palette = [v for rgb in table for v in rgb]
+    out = []
+    for f in frames:
+        packed = (f[..., 0].astype(np.int32) << 16) | (f[..., 1].astype(np.int32) << 8) | f[..., 2]
+        img = Image.fromarray(lut[packed], mode="P")
+        img.putpalette(palette)
+        out.append(img)
+    return out
+
+
 def write_gif(ep: Episode, path: str | os.PathLike[str]) -> Path:
     """Write ``ep`` as an animated GIF at :data:`FPS` frames per second, looping, its last
     frame held :data:`HOLD_LAST_S` seconds; one frame per step (``n_steps + 1``)."""
-    from PIL import Image
 
-    frames = [Image.fromarray(annotated_frame(ep, t)) for t in range(len(ep.steps))]
-    # The frames hold a few dozen colours: an adaptive palette keeps them exact.
-    frames = [f.convert("P", palette=Image.Palette.ADAPTIVE, colors=256) for f in frames]
+    frames = _paletted([annotated_frame(ep, t) for t in range(len(ep.steps))])
     durations = [round(1000 / FPS)] * len(frames)
     durations[-1] = round(1000 * HOLD_LAST_S)
 
