@@ -162,8 +162,8 @@ def _paletted(frames: list[np.ndarray]) -> list:
     images = [Image.fromarray(f) for f in frames]
     colours: set[tuple[int, int, int]] = set()
     for im in images:
-        found = im.getcolors(maxcolors=256)
-        colours.update(rgb for _, rgb in found or ())
+        found = im.getcolors(maxcolors=256)  # (count, (r, g, b)) pairs of an RGB image
+        colours.update((int(c[0]), int(c[1]), int(c[2])) for _, c in found or ())  # type: ignore[index]
         if found is None or len(colours) > 256:
             return [im.convert("P", palette=Image.Palette.ADAPTIVE, colors=256) for im in images]
     table = sorted(colours)
