@@ -14,7 +14,7 @@ RANK = {
     "domain": 1,
     "env": 2, "exact": 2, "modules": 2,
     "arbitration": 3,
-    "engine": 4,
+    "engine": 4, "replay": 4,
     "experiments": 5,
     "baselines": 6,
     "analysis": 7,

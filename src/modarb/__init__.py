@@ -12,7 +12,9 @@ import, lazy ones included)::
     analysis       reads stored results: metrics, statistics, figures, reports (document model)
     baselines      deep RL baselines on the same maps (SB3, optional extra)
     experiments    sweep configs, the sweep runner, backends (local, Ray), run storage, seeds
-    engine         compiled batched rollouts; in-task learners (refinement, W-learning)
+    engine | replay
+                   compiled batched rollouts; in-task learners (refinement, W-learning) | one
+                   episode recorded with the agent's explanations, as GIF, MP4 and HTML
     arbitration    one file per arbitrator, the agent rules, ModularAgent
     modules | exact | env
                    module classes, relative states, Q-table files, trainers | the exact model
@@ -20,7 +22,7 @@ import, lazy ones included)::
     domain         the grid world: config, layouts, rules of one step, generator, rendering
     _atomic, _named, _fielddocs, _jitcache, _version, reference   helpers and shipped data
 
-Layers of one rank (modules, exact, env) do not import each other.
+Layers of one rank (modules, exact, env; engine, replay) do not import each other.
 """
 
 from modarb import _jitcache
