@@ -11,11 +11,14 @@ from hypothesis import strategies as st
 
 from modarb.domain.config import WorldConfig
 from modarb.domain.layout import draw_map
+from modarb.domain.render import render_rgb
 from modarb.domain.rng import MAX_SEED, STREAM_WORLD, new_rng
 from modarb.domain.rules import AC, AR, DOWN, LEFT_ACTION, N_STATE, PC, PR, RIGHT, UP
 from modarb.domain.rules import random_map as rules_random_map
 from modarb.domain.rules import step as rules_step
 from modarb.env import (
+    ENV_ID,
+    MO_ENV_ID,
     PLANE_AGENT,
     PLANE_OBSTACLE,
     PLANE_PREDATOR,
@@ -329,7 +332,7 @@ def test_invariants_hold_on_every_step(seed, size, p_obstacle, p_chase, max_step
 # -- Gymnasium API -----------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("render_mode", [None, "ansi", "rgb_array"])
+@pytest.mark.parametrize("render_mode", [None, "ansi", "rgb_array", "human"])
 def test_check_env_passes_with_warnings_as_errors(render_mode):
     env = gym.make("modarb/PredatorPrize-v0", size=5, render_mode=render_mode)
     with warnings.catch_warnings():
@@ -348,6 +351,51 @@ def test_render_modes():
     assert img.shape[0] == img.shape[1] > 3
     env, _, _ = start(layout)
     assert env.render() is None
+
+
+def test_human_mode_draws_every_reset_and_step_in_one_window_and_close_closes_it():
+    import matplotlib.pyplot as plt
+
+    env = gym.make(ENV_ID, size=5, render_mode="human")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a native mode: no HumanRendering wrapper, no pygame
+        env.reset(seed=4)
+        raw = env.unwrapped
+        fig, image = raw._window
+        frames = [np.asarray(image.get_array()).copy()]
+        for _ in range(2):
+            env.step(RIGHT)
+            frames.append(np.asarray(image.get_array()).copy())
+        assert env.render() is None
+    assert raw._window[0] is fig  # the same window throughout
+    np.testing.assert_array_equal(frames[-1], render_rgb(*raw.trial_arrays))
+    assert not np.array_equal(frames[0], frames[-1])  # the agent moved
+    env.close()
+    assert raw._window is None and not plt.fignum_exists(fig.number)
+
+
+@pytest.mark.parametrize("env_id", [ENV_ID, MO_ENV_ID])
+def test_the_registered_spec_carries_the_default_step_limit(env_id):
+    assert gym.spec(env_id).max_episode_steps == PredatorPrizeEnv().step_limit == 1000
+    env = gym.make(env_id)
+    assert env.spec.max_episode_steps == env.unwrapped.step_limit == 1000
+    assert PredatorPrizeEnv(rules="original").step_limit == 1001
+
+
+CHASE_FAR_LAYOUT = "A.....X\n.......\n.......\n.......\n.......\n.......\n......*"
+
+
+@pytest.mark.parametrize(("rules", "max_steps", "limit"), [("standard", 3, 3), ("original", 3, 4)])
+def test_time_limit_and_the_env_truncate_on_the_same_step(rules, max_steps, limit):
+    env = gym.make(
+        ENV_ID, size=7, p_chase=1.0, max_steps=max_steps, rules=rules, max_episode_steps=limit
+    )
+    assert env.unwrapped.step_limit == limit
+    env.reset(seed=0, options={"layout": CHASE_FAR_LAYOUT})
+    for t in range(1, limit + 1):
+        _, _, terminated, truncated, info = env.step(UP)
+        assert not terminated and truncated == (t == limit)
+    assert info["steps"] == limit and env.unwrapped._done  # the env ended there too
 
 
 def test_trial_arrays_are_read_only():
@@ -407,13 +455,13 @@ def test_mo_twin_reward_space_bounds_follow_the_rewards():
         ({"p_prize": 0.5, "p_obstacle": 0.6}, "p_prize \\+ p_obstacle"),
         ({"max_steps": 0}, "max_steps"),
         ({"r_predator": float("nan")}, "r_predator"),
-        ({"render_mode": "human"}, "render_mode"),
+        ({"render_mode": "window"}, "render_mode"),
     ],
 )
 def test_bad_settings_raise_naming_the_field(kwargs, field):
     with pytest.raises(ValueError, match=field):
         PredatorPrizeEnv(**kwargs)
-    if "render_mode" not in kwargs:  # gym.make wraps 'human' itself
+    if "render_mode" not in kwargs:  # gym.make only warns of an unknown render mode
         with pytest.raises(ValueError, match=field):
             gym.make("modarb/PredatorPrize-v0", **kwargs)
 

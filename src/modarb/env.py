@@ -64,7 +64,12 @@ class PredatorPrizeEnv(gym.Env[np.ndarray, np.int64]):
 
     Episode End
         Terminated on capture (failure) or when the last prize is collected (success);
-        truncated after ``max_steps`` steps (failure).
+        truncated after ``max_steps`` steps (failure). The registered spec carries the
+        default limit (``max_episode_steps=1000``), so ``gym.make`` adds Gymnasium's
+        ``TimeLimit(1000)``, which truncates at the same step as the env itself. An env made
+        with another limit (``max_steps`` above 1000, or ``rules="original"``, which plays
+        ``max_steps + 1`` steps) needs ``gym.make(..., max_episode_steps=N)`` with ``N`` its
+        :attr:`step_limit`, or ``TimeLimit`` cuts its episodes short.
 
     Rules
         ``rules="standard"`` (the default) plays the thesis's text; ``rules="original"`` the
@@ -73,6 +78,14 @@ class PredatorPrizeEnv(gym.Env[np.ndarray, np.int64]):
         maps draw every cell twice and keep maps without prizes, and one step more than
         ``max_steps`` is played. A :class:`~modarb.domain.rules.WorldRules` switches single
         rules (docs/domain.md). Under both, a capture pays ``r_predator``.
+
+    Rendering
+        ``render_mode="ansi"`` returns the map as text, ``"rgb_array"`` an RGB image, and
+        ``"human"`` draws that image in a matplotlib window at every ``reset`` and ``step``
+        (``render_fps`` frames a second). A window needs an interactive matplotlib backend
+        (TkAgg, QtAgg, ...) and a display; under a non-interactive one (``MPLBACKEND=Agg``,
+        a machine with no screen) the figure is kept up to date but nothing is shown.
+        No pygame is needed.
 
     Starting State
         ``reset(seed=s)`` draws a random map from seed ``s`` exactly as the rollout engine
@@ -89,7 +102,7 @@ class PredatorPrizeEnv(gym.Env[np.ndarray, np.int64]):
         ((4, 5, 5), 'int8')
     """
 
-    metadata = {"render_modes": ["ansi", "rgb_array"], "render_fps": 4}  # noqa: RUF012
+    metadata = {"render_modes": ["ansi", "rgb_array", "human"], "render_fps": 4}  # noqa: RUF012
 
     def __init__(
         self,
@@ -117,7 +130,7 @@ class PredatorPrizeEnv(gym.Env[np.ndarray, np.int64]):
         )
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
-                f"render_mode must be None, 'ansi' or 'rgb_array', got {render_mode!r}"
+                f"render_mode must be None, 'ansi', 'rgb_array' or 'human', got {render_mode!r}"
             )
         self.render_mode = render_mode
         m = self.config.size
@@ -137,6 +150,13 @@ class PredatorPrizeEnv(gym.Env[np.ndarray, np.int64]):
         self._captured = False
         self._success = False
         self._done = True
+        self._window: Any = None  # (figure, image) of render mode 'human'
+
+    @property
+    def step_limit(self) -> int:
+        """The most steps an episode can last: ``max_steps``, plus one under the rules'
+        ``extra_step`` (the original rules)."""
+        return int(self.config.params().limit)
 
     # -- Gymnasium API -------------------------------------------------------------------
     def reset(
@@ -192,6 +212,8 @@ class PredatorPrizeEnv(gym.Env[np.ndarray, np.int64]):
         self._success = False
         self._done = False
         self._components[:] = 0.0
+        if self.render_mode == "human":
+            self._show()
         return self._observation(), self._info()
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
@@ -222,6 +244,8 @@ class PredatorPrizeEnv(gym.Env[np.ndarray, np.int64]):
         terminated = self._captured or self._success
         truncated = bool(flags & F_TRUNCATED)
         reward = float(self._components.sum())
+        if self.render_mode == "human":
+            self._show()
         return self._observation(), reward, terminated, truncated, self._info()
 
     def render(self) -> Any:
@@ -229,7 +253,32 @@ class PredatorPrizeEnv(gym.Env[np.ndarray, np.int64]):
             return render_text(self._state, self._prize, self._obstacle) + "\n"
         if self.render_mode == "rgb_array":
             return render_rgb(self._state, self._prize, self._obstacle)
+        if self.render_mode == "human":
+            self._show()
         return None
+
+    def close(self) -> None:
+        if self._window is not None:
+            import matplotlib.pyplot as plt
+
+            plt.close(self._window[0])
+            self._window = None
+        super().close()
+
+    def _show(self) -> None:
+        """Draw the current frame in the 'human' window (made on first use)."""
+        import matplotlib.pyplot as plt
+
+        frame = render_rgb(self._state, self._prize, self._obstacle)
+        if self._window is None or not plt.fignum_exists(self._window[0].number):
+            fig, ax = plt.subplots(figsize=(4, 4))
+            ax.set_axis_off()
+            fig.tight_layout(pad=0.2)
+            self._window = (fig, ax.imshow(frame))
+        fig, image = self._window
+        image.set_data(frame)
+        fig.canvas.draw_idle()
+        plt.pause(1.0 / self.metadata["render_fps"])
 
     # -- views -----------------------------------------------------------------------------
     @property
@@ -286,17 +335,24 @@ class PredatorPrizeMOEnv(PredatorPrizeEnv):
 
 ENV_ID = "modarb/PredatorPrize-v0"
 MO_ENV_ID = "modarb/PredatorPrize-MO-v0"
+STEP_LIMIT = 1000
+"""``max_episode_steps`` of both registered ids: the default ``max_steps`` (thesis: 1000)."""
 
 
 def register_envs() -> None:
     """Register both env ids with Gymnasium (idempotent)."""
     if ENV_ID not in gym.registry:
-        gym.register(id=ENV_ID, entry_point="modarb.env:PredatorPrizeEnv")
+        gym.register(
+            id=ENV_ID, entry_point="modarb.env:PredatorPrizeEnv", max_episode_steps=STEP_LIMIT
+        )
     if MO_ENV_ID not in gym.registry:
         # Gymnasium's passive checker requires a scalar reward; MO-Gymnasium's make()
         # disables it for the same reason.
         gym.register(
-            id=MO_ENV_ID, entry_point="modarb.env:PredatorPrizeMOEnv", disable_env_checker=True
+            id=MO_ENV_ID,
+            entry_point="modarb.env:PredatorPrizeMOEnv",
+            max_episode_steps=STEP_LIMIT,
+            disable_env_checker=True,
         )
 
 

@@ -29,6 +29,17 @@ def test_explain_predicts_the_next_action_and_lists_every_object(modules5, arbit
             break
 
 
+def test_printing_an_explanation_shows_its_table(modules5, capsys):
+    env = gym.make("modarb/PredatorPrize-v0", size=5)
+    obs, _ = env.reset(seed=0, options={"layout": "X....\n.....\n..A*.\n.#...\n....."})
+    trace = ModularAgent(modules5, arbitrator="voting", seed=0).explain(obs)
+    print(trace)
+    shown = capsys.readouterr().out
+    assert shown == trace.format() + "\n"
+    assert shown.startswith("decision at agent (2, 2) by voting")
+    assert "Explanation(" not in shown and "  prize " in shown and "  -> " in shown
+
+
 def test_instances_carry_their_relative_state(modules5):
     env = gym.make("modarb/PredatorPrize-v0", size=5)
     layout = "X....\n.....\n..A*.\n.#...\n....."

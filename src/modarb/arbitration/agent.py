@@ -70,6 +70,10 @@ class Explanation:
         lines.append(f"  -> {names[self.action]}: {self.reason}")
         return "\n".join(lines)
 
+    def __str__(self) -> str:
+        """The table of :meth:`format`, so that ``print(agent.explain(obs))`` shows it."""
+        return self.format()
+
 
 class ModularAgent:
     """Acts in ``modarb/PredatorPrize-v0`` from its observation with trained modules.
