@@ -1,0 +1,56 @@
+# The documentation site: docs/*.md with mkdocs-material, the README as its home page.
+# Build: python -m pip install -e ".[docs]" && mkdocs build --strict (tests/test_docs_site.py
+# runs this build; every warning, a broken link or anchor included, fails it).
+site_name: modarb
+site_description: >-
+  Modular reinforcement learning: module classes, SARSA(lambda) training, arbitrators and a
+  compiled rollout engine for the predator-prize grid world.
+copyright: Copyright (c) 2026 modarb developers, MIT License
+docs_dir: docs
+theme:
+  name: material
+  features:
+    - navigation.sections
+    - navigation.top
+    - content.code.copy
+    - search.highlight
+  palette:
+    - scheme: default
+      toggle:
+        icon: material/brightness-7
+        name: Dark mode
+    - scheme: slate
+      toggle:
+        icon: material/brightness-4
+        name: Light mode
+hooks:
+  - docs_hooks.py
+watch:
+  - README.md
+  - CHANGELOG.md
+  - docs_hooks.py
+markdown_extensions:
+  - admonition
+  - tables
+  - toc:
+      permalink: true
+  - pymdownx.highlight
+  - pymdownx.superfences
+validation:
+  omitted_files: warn
+  absolute_links: warn
+  unrecognized_links: warn
+  anchors: warn
+nav:
+  - Home: index.md
+  - The grid world: domain.md
+  - Module classes and training: modules.md
+  - Arbitrators: arbitrators.md
+  - Sweeps and storage: sweeps.md
+  - Reproducing the thesis: reproduce.md
+  - Measurements:
+      - On-policy refinement: refinement.md
+      - The optimality gap: optimal.md
+      - Deep RL baselines: baselines.md
+      - Performance: performance.md
+  - Changelog: changelog.md
