@@ -132,3 +132,21 @@ def test_train_errors_name_the_option(tmp_path):
         assert res.exit_code == 2
         assert f"error: {flag}:" in res.output
         assert not (tmp_path / "m.npz").exists()
+
+
+def test_train_writes_learning_curves_beside_the_modules_file(tmp_path):
+    from modarb.analysis.curves import read_curves
+    from modarb.modules import load_modules
+
+    out = tmp_path / "m.npz"
+    res = runner.invoke(app, ["train", "--out", str(out), "--size", "4", "--episodes", "2"])
+    assert res.exit_code == 0, res.output
+    assert f"wrote {tmp_path / 'm.curves.csv'} and {tmp_path / 'm.curves.png'}" in res.stdout
+    curve = read_curves(tmp_path / "m.curves.csv")
+    series = curve.column("series").to_pylist()
+    assert list(dict.fromkeys(series)) == list(load_modules(out).names)
+    # 4 x 4 world, 2 episodes per placement: 2 * 16 * 15 episodes for the terminal classes
+    # (agent and object never start on one cell), 2 * 16 * 16 for the obstacle.
+    last = {s: e for s, e in zip(series, curve.column("episodes").to_pylist(), strict=True)}
+    assert last == {"prize": 480, "obstacle": 512, "predator": 480}
+    assert (tmp_path / "m.curves.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

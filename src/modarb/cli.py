@@ -205,6 +205,14 @@ def play(
     )
 
 
+def _write_curves(table, out: Path, title: str) -> None:
+    """Write a learner's curve table and figure beside ``out`` and say where."""
+    from modarb.analysis.curves import write_curves
+
+    csv_path, png_path = write_curves(table, out, title)
+    typer.echo(f"wrote {csv_path} and {png_path} (learning curves)")
+
+
 @app.command()
 def train(
     out: Annotated[Path, typer.Option("--out", help="Modules file to write (.npz).")] = Path(
@@ -247,7 +255,8 @@ def train(
     ] = "standard",
 ) -> None:
     """Train the prize, obstacle and predator module classes with SARSA(lambda)."""
-    from modarb.modules import THESIS_CLASSES, TrainConfig, train_modules
+    from modarb.analysis.curves import training_curves
+    from modarb.modules import THESIS_CLASSES, TrainConfig, train_modules_curves
     from modarb.modules.classes import ORIGINAL_CLASSES
     from modarb.modules.training import PROCEDURES, check_class
 
@@ -295,9 +304,10 @@ def train(
     def report(name: str, seconds: float) -> None:
         typer.echo(f"  {name:<9} trained in {seconds:6.2f} s", err=True)
 
-    modules = train_modules(classes, config=config, on_class=report)
+    modules, curves = train_modules_curves(classes, config=config, on_class=report)
     path = modules.save(out)
     typer.echo(f"wrote {path} (checksum {modules.checksum[:12]})")
+    _write_curves(training_curves(curves), out, f"Module training ({config.procedure} procedure)")
 
 
 @app.command("import-original")
@@ -728,6 +738,14 @@ def baseline(
             "pickled code: only for files you vouch for.",
         ),
     ] = False,
+    tensorboard: Annotated[
+        bool,
+        typer.Option(
+            "--tensorboard",
+            help="Also log training to TensorBoard, in OUT/tensorboard "
+            "(view with: tensorboard --logdir OUT/tensorboard).",
+        ),
+    ] = False,
 ) -> None:
     """Train a flat deep RL baseline (PPO or DQN) and evaluate it on a sweep's maps.
 
@@ -742,10 +760,13 @@ def baseline(
             evaluate_baseline,
             load_baseline_manifest,
             require_sb3,
+            require_tensorboard,
             train_baseline,
         )
 
         require_sb3()
+        if tensorboard:
+            require_tensorboard()
     except ImportError as exc:
         _fail(str(exc))
     flags = {
@@ -820,8 +841,11 @@ def baseline(
                     line += f"; checkpoint {p.checkpoint.name}"
                 typer.echo(line, err=True)
 
-            train_baseline(config, out, progress=show)
+            train_baseline(config, out, progress=show, tensorboard=tensorboard)
+            typer.echo(f"wrote {out / 'curves.png'} (learning curve of progress.csv)", err=True)
         else:
+            if tensorboard:
+                _fail("--tensorboard logs training; --out holds a trained baseline already")
             typer.echo(f"{out} holds a trained baseline; evaluating it", err=True)
         typer.echo(
             f"evaluating on {sweep_cfg.n_settings} settings x {sweep_cfg.maps} maps "
@@ -1262,6 +1286,9 @@ def wlearn(
         f"(success while learning {100 * res.success.mean():.1f}%)"
     )
     typer.echo(f"wrote {path} (checksum {res.modules.checksum[:12]})")
+    from modarb.analysis.curves import intask_curve
+
+    _write_curves(intask_curve(res, "w-learning"), out, "W-learning: the task while W is learned")
 
 
 @app.command()
@@ -1304,6 +1331,9 @@ def refine(
     path = res.modules.save(out)
     typer.echo(f"refined in {res.seconds:.1f} s over {res.env_steps:,} steps")
     typer.echo(f"wrote {path} (checksum {res.modules.checksum[:12]})")
+    from modarb.analysis.curves import intask_curve
+
+    _write_curves(intask_curve(res, arbitrator), out, f"Refinement under {arbitrator}")
 
 
 @app.command("refine-study")

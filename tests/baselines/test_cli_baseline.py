@@ -24,7 +24,7 @@ def tiny_baseline(tiny_sweep, tmp_path_factory):
     out = tmp_path_factory.mktemp("baseline") / "ppo"
     result = invoke(
         "baseline", "--algo", "ppo", "--timesteps", 600, "--out", out, "--like", tiny_sweep,
-        "--progress-every", 200, "--checkpoint-every", 300,
+        "--progress-every", 200, "--checkpoint-every", 300, "--tensorboard",
     )  # fmt: skip
     assert result.exit_code == 0, result.output
     return out, result
@@ -42,6 +42,33 @@ def test_baseline_trains_with_progress_and_checkpoints(tiny_baseline):
     assert m["status"] == "complete"
     assert m["training"]["env_steps"] >= 600 and m["training"]["seconds"] > 0
     assert (out / "progress.csv").read_text().startswith("timesteps,episodes,seconds")
+
+
+def test_training_logs_to_tensorboard_and_draws_its_learning_curve(tiny_baseline):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    from modarb.analysis.curves import baseline_curve
+
+    out, result = tiny_baseline
+    assert load_baseline_manifest(out)["tensorboard"] == "tensorboard"
+    events = list((out / "tensorboard").glob("ppo_*/events.out.tfevents.*"))
+    assert len(events) == 1
+    acc = EventAccumulator(str(events[0]))
+    acc.Reload()
+    tags = set(acc.Tags()["scalars"])
+    assert {"modarb/recent_success", "modarb/recent_cum_reward", "time/fps"} <= tags
+    steps = [e.step for e in acc.Scalars("modarb/recent_success")]
+    assert steps and steps[-1] == load_baseline_manifest(out)["training"]["env_steps"]
+    assert (out / "curves.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "curves.png" in result.stderr
+    curve = baseline_curve(out)
+    assert curve.column("env_steps").to_pylist()[-1] == steps[-1]
+
+
+def test_tensorboard_needs_a_new_training(tiny_baseline, tiny_sweep):
+    out, _ = tiny_baseline
+    result = invoke("baseline", "--out", out, "--like", tiny_sweep, "--tensorboard")
+    assert result.exit_code == 2 and "--tensorboard" in result.stderr
 
 
 def test_evaluation_rows_are_the_sweeps_trials(tiny_baseline, tiny_sweep):

@@ -3,6 +3,7 @@
 import pyarrow.parquet as pq
 from typer.testing import CliRunner
 
+from modarb.analysis.curves import read_curves
 from modarb.cli import app
 from modarb.modules import load_modules
 
@@ -19,6 +20,11 @@ def test_wlearn_then_play_and_refine_study(tmp_path, modules5):
     assert "learned W" in r.output and out.exists()
     ms = load_modules(out)
     assert set(ms.learned_w) == set(ms.names)
+    curve = read_curves(tmp_path / "w.curves.csv")  # the learning curve beside the file
+    assert set(curve.column("series").to_pylist()) == {"w-learning"}
+    assert curve.column("episodes").to_pylist()[-1] == 40
+    assert curve.column("env_steps").to_pylist()[-1] == ms.history[-1]["env_steps"]
+    assert (tmp_path / "w.curves.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     r = runner.invoke(
         app,
         ["play", "--modules", str(out), "--arbitrator", "w-learning", "--size", "5", "--seed", "1"],
@@ -34,7 +40,13 @@ def test_wlearn_then_play_and_refine_study(tmp_path, modules5):
         ],
     )
     assert r.exit_code == 0, r.output
-    assert load_modules(refined).history[-1]["arbitrator"] == "greatest-mass"
+    record = load_modules(refined).history[-1]
+    assert record["arbitrator"] == "greatest-mass"
+    curve = read_curves(tmp_path / "r.curves.csv")
+    assert curve.column("series").to_pylist() == ["greatest-mass"]  # 30 episodes: one point
+    assert curve.column("window_episodes").to_pylist() == [30]
+    assert curve.column("env_steps").to_pylist() == [record["env_steps"]]
+    assert (tmp_path / "r.curves.png").is_file()
 
     study = tmp_path / "study"
     r = runner.invoke(

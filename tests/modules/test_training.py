@@ -15,8 +15,10 @@ from modarb.modules import (
     TrainConfig,
     train_class,
     train_modules,
+    train_modules_curves,
 )
 from modarb.modules.relstate import index_lut, n_states, offset_of, state_index
+from modarb.modules.training import CURVE_POINTS, train_class_counted
 
 
 def test_relative_state_indexing_round_trips():
@@ -153,9 +155,9 @@ def test_compiled_trainer_equals_pure_python():
     procedures)."""
     code = textwrap.dedent("""
         import sys, numpy as np
-        from modarb.modules import ModuleClass, TrainConfig, train_modules
+        from modarb.modules import ModuleClass, TrainConfig, train_modules, train_modules_curves
         from modarb.modules.classes import ORIGINAL_PREDATOR
-        ms = train_modules(size=3, episodes=2, max_episode_steps=8, seed=3)
+        ms, curves = train_modules_curves(size=3, episodes=2, max_episode_steps=8, seed=3)
         # The original procedure on small worlds (a prize class that sees 3 cells).
         near = ModuleClass("near", reward=10.0, gamma=0.7, vision=3)
         orig = train_modules(
@@ -163,6 +165,8 @@ def test_compiled_trainer_equals_pure_python():
         )
         tables = {n: ms.tables[n] for n in ms.names}
         tables.update({"original-" + n: orig.tables[n] for n in orig.names})
+        for n, c in curves.items():
+            tables["curve-" + n] = np.stack([c.episodes, c.env_steps, c.cum_reward, c.success_rate])
         np.savez(sys.argv[1], **tables)
     """)
     out = {}
@@ -178,6 +182,32 @@ def test_compiled_trainer_equals_pure_python():
     assert out["0"].keys() == out["1"].keys()
     for k in out["0"]:
         np.testing.assert_array_equal(out["0"][k], out["1"][k])
+
+
+def test_training_curves_count_every_episode_and_follow_the_class_rewards():
+    config = TrainConfig(size=5, episodes=4, seed=1)
+    modules, curves = train_modules_curves(config=config)
+    assert modules.checksum == train_modules(config=config).checksum  # recording draws nothing
+    for k, cls in enumerate(modules.classes):
+        c = curves[cls.name]
+        _, n_episodes, n_steps = train_class_counted(cls, config, k)
+        assert len(c.episodes) == CURVE_POINTS  # 2,400 or 2,500 episodes in 200 blocks
+        assert c.episodes.sum() == n_episodes and c.episodes.max() - c.episodes.min() <= 1
+        assert c.env_steps.sum() == n_steps
+        assert ((0 <= c.success_rate) & (c.success_rate <= 1)).all()
+    prize, obstacle, predator = curves["prize"], curves["obstacle"], curves["predator"]
+    assert prize.episodes.sum() == predator.episodes.sum() == 4 * 25 * 24
+    # Contact pays once and ends the episode: reward = r * P(contact).
+    np.testing.assert_allclose(prize.cum_reward, 10.0 * prize.success_rate)
+    np.testing.assert_allclose(predator.cum_reward, -100.0 * (1.0 - predator.success_rate))
+    # The obstacle never ends an episode: every one lasts the cap; success is no contact.
+    assert obstacle.episodes.sum() == 4 * 25 * 25
+    np.testing.assert_array_equal(obstacle.env_steps, obstacle.episodes * 40)
+    assert (obstacle.cum_reward <= 0).all()
+    assert (obstacle.cum_reward[obstacle.success_rate == 1.0] == 0).all()
+    # Epsilon anneals from 1 to 0: the last blocks succeed far more often than the first.
+    for c in (prize, obstacle, predator):
+        assert c.success_rate[-20:].mean() > c.success_rate[:20].mean() + 0.15
 
 
 def test_moves_used_by_trainer_are_the_domain_moves():

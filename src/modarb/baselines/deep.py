@@ -14,6 +14,10 @@ A baseline run folder::
       model.zip               the trained SB3 model, and model.zip.modarb.json (its sidecar)
       checkpoints/step_*.zip  models saved during training, each with its sidecar
       progress.csv            one line per progress report of training
+      curves.png              the learning curve drawn from progress.csv (success rate and
+                              reward of the last 200 training episodes against env steps)
+      tensorboard/            with tensorboard=True: SB3's TensorBoard logs (train/*) and
+                              modarb's progress (modarb/recent_*), tensorboard --logdir DIR
       trials.parquet          evaluation: one row per trial, in the sweep's TRIAL_SCHEMA
 
 Stable-Baselines3 and PyTorch are imported on first use (the ``modarb[baselines]`` extra);
@@ -57,6 +61,8 @@ MODEL = "model.zip"
 TRIALS = "trials.parquet"
 PROGRESS = "progress.csv"
 CHECKPOINTS = "checkpoints"
+CURVES = "curves.png"
+TENSORBOARD = "tensorboard"
 INSTALL_HINT = 'pip install "modarb[baselines]"'
 
 HYPERPARAMETERS: dict[str, dict[str, Any]] = {
@@ -295,7 +301,17 @@ def _vec_env(config: BaselineConfig):
     return DummyVecEnv([factory(i) for i in range(config.n_envs)])
 
 
-def _make_model(config: BaselineConfig, env: Any) -> Any:
+def require_tensorboard() -> None:
+    """Raise :class:`BaselinesUnavailable` unless PyTorch can write TensorBoard logs."""
+    try:
+        from torch.utils.tensorboard import SummaryWriter  # noqa: F401
+    except ImportError:
+        raise BaselinesUnavailable(
+            f"TensorBoard logs need the tensorboard package; install it with: {INSTALL_HINT}"
+        ) from None
+
+
+def _make_model(config: BaselineConfig, env: Any, tensorboard_log: Path | None = None) -> Any:
     sb3 = require_sb3()
     kwargs = dict(HYPERPARAMETERS[config.algo])
     policy_kwargs = {"net_arch": list(config.hidden)}
@@ -307,12 +323,17 @@ def _make_model(config: BaselineConfig, env: Any) -> Any:
         seed=config.seed,
         device="cpu",
         verbose=0,
+        tensorboard_log=None if tensorboard_log is None else str(tensorboard_log),
         **kwargs,
     )
 
 
 def _callback(
-    config: BaselineConfig, out: Path, progress: TrainCallback | None, rows: list[dict[str, Any]]
+    config: BaselineConfig,
+    out: Path,
+    progress: TrainCallback | None,
+    rows: list[dict[str, Any]],
+    tensorboard: bool = False,
 ):
     from stable_baselines3.common.callbacks import BaseCallback
 
@@ -383,6 +404,11 @@ def _callback(
                 recent_length=stats[2],
                 checkpoint=saved,
             )
+            if tensorboard and self.recent:
+                # Written to TensorBoard with SB3's own scalars at its next log dump.
+                self.logger.record("modarb/recent_success", p.recent_success)
+                self.logger.record("modarb/recent_cum_reward", p.recent_reward)
+                self.logger.record("modarb/recent_length", p.recent_length)
             rows.append(
                 {
                     "timesteps": p.timesteps,
@@ -419,15 +445,22 @@ def train_baseline(
     config: BaselineConfig,
     out_dir: str | os.PathLike[str],
     progress: TrainCallback | None = None,
+    tensorboard: bool = False,
 ) -> Path:
     """Train ``config``'s baseline into the new (or empty) run folder ``out_dir``.
 
-    Writes ``model.zip`` (with its signed sidecar), checkpoints, ``progress.csv`` and the
-    manifest with the training's wall time and env steps. Returns the folder.
+    Writes ``model.zip`` (with its signed sidecar), checkpoints, ``progress.csv``, its
+    learning curve ``curves.png`` and the manifest with the training's wall time and env
+    steps; with ``tensorboard``, SB3's TensorBoard logs in ``tensorboard/`` too (SB3's
+    ``tensorboard_log``). Returns the folder.
     """
     if not isinstance(config, BaselineConfig):
         raise ValueError(f"config must be a BaselineConfig, got {type(config).__name__}")
+    if not isinstance(tensorboard, bool):
+        raise ValueError(f"tensorboard must be True or False, got {tensorboard!r}")
     require_sb3()
+    if tensorboard:
+        require_tensorboard()
     import torch
 
     out = Path(out_dir)
@@ -435,7 +468,7 @@ def train_baseline(
     out.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(config.threads)
     env = _vec_env(config)
-    model = _make_model(config, env)
+    model = _make_model(config, env, out / TENSORBOARD if tensorboard else None)
     manifest: dict[str, Any] = {
         "format": FORMAT,
         "format_version": FORMAT_VERSION,
@@ -451,12 +484,14 @@ def train_baseline(
         "versions": _versions(),
         "machine": {"cpus": os.cpu_count(), "platform": platform.platform()},
     }
+    if tensorboard:
+        manifest["tensorboard"] = TENSORBOARD
     _save_manifest(out, manifest)
     rows: list[dict[str, Any]] = []
-    callback = _callback(config, out, progress, rows)
+    callback = _callback(config, out, progress, rows, tensorboard)
     t0 = time.perf_counter()
     try:
-        model.learn(total_timesteps=config.timesteps, callback=callback)
+        model.learn(total_timesteps=config.timesteps, callback=callback, tb_log_name=config.label)
     except KeyboardInterrupt:
         manifest["status"] = "interrupted"
         _save_manifest(out, manifest)
@@ -477,6 +512,13 @@ def train_baseline(
     }
     _save_manifest(out, manifest)
     env.close()
+    from modarb.analysis.curves import baseline_curve, write_curve_figure
+
+    write_curve_figure(
+        baseline_curve(out),
+        out / CURVES,
+        f"{config.label} training: the last 200 episodes at each progress report",
+    )
     return out
 
 
@@ -766,6 +808,7 @@ __all__ = [
     "load_model",
     "play_trials",
     "require_sb3",
+    "require_tensorboard",
     "save_model",
     "sweep_keys",
     "sweep_spec",

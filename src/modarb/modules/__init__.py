@@ -8,7 +8,13 @@ from modarb.modules.artifact import (
     q_weights,
 )
 from modarb.modules.classes import OBSTACLE, PREDATOR, PRIZE, THESIS_CLASSES, ModuleClass
-from modarb.modules.training import TrainConfig, train_class, train_modules
+from modarb.modules.training import (
+    TrainConfig,
+    TrainingCurve,
+    train_class,
+    train_modules,
+    train_modules_curves,
+)
 
 __all__ = [
     "OBSTACLE",
@@ -19,9 +25,11 @@ __all__ = [
     "ModuleSet",
     "ModulesFileError",
     "TrainConfig",
+    "TrainingCurve",
     "load_modules",
     "modules_from_bytes",
     "q_weights",
     "train_class",
     "train_modules",
+    "train_modules_curves",
 ]

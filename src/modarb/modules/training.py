@@ -203,8 +203,9 @@ def _episode(
     original: bool,
     rng: np.ndarray,
     scratch: np.ndarray,
-) -> int:
-    """One SARSA(lambda) episode; returns the steps taken.
+) -> tuple[int, float, bool]:
+    """One SARSA(lambda) episode; returns the steps taken, the reward summed over them
+    (undiscounted) and whether contact with the object happened.
 
     ``visited[:n_list[0]]`` lists the states whose trace may be non-zero (``in_list`` marks
     them); a state leaves the list once its trace is 0. ``original=False``: replacing
@@ -220,6 +221,8 @@ def _episode(
     n_visited = n_list[0]
     decay = gamma * lam
     steps = 0
+    ret = 0.0
+    touched = False
     while True:
         if chase:
             oa = predator_action(orow, ocol, ar, ac, m, p_chase, rng, scratch)
@@ -234,6 +237,8 @@ def _episode(
         r = reward if contact else 0.0
         done = contact and terminal
         steps += 1
+        ret += r
+        touched = touched or contact
         s2 = state_index(nor - nar, noc - nac, m)
         if done:
             delta = r - q[s, a]
@@ -279,7 +284,7 @@ def _episode(
             in_list[v] = False
         n_visited = 0
     n_list[0] = n_visited
-    return steps
+    return steps, ret, touched
 
 
 def training_placements(m: int, terminal: bool, original: bool) -> np.ndarray:
@@ -342,6 +347,7 @@ def train_table(
     rates: np.ndarray,
     rng: np.ndarray,
     progress: np.ndarray,
+    curve: np.ndarray,
 ) -> np.ndarray:
     """Train one module class; returns its Q table ``float64[(2m-1)**2, 4]``.
 
@@ -351,6 +357,12 @@ def train_table(
     placements in turn, ``episodes`` in a row each, episode ``e`` of a placement at epsilon
     ``rates[e, 0]`` and alpha ``rates[e, 1]`` (:func:`original_rates`); ``global_schedule``
     is then unused. ``progress[0]`` counts finished episodes and ``progress[1]`` steps.
+
+    ``curve`` (``float64[b, 4]``, zeros, ``b >= 1``) receives the learning curve in ``b``
+    consecutive blocks of (nearly) equally many episodes: episode ``e`` counts in row
+    ``e * b // total``, which sums its blocks' episodes, env steps, rewards and successes (a
+    success is contact for a class with a positive reward, no contact for the others).
+    Recording draws nothing: the tables do not depend on it.
     """
     ns = (2 * m - 1) * (2 * m - 1)
     q = np.zeros((ns, N_ACTIONS))
@@ -363,6 +375,7 @@ def train_table(
     n_place = placements.shape[0]
     total = episodes * n_place
     order = np.arange(n_place)
+    blocks = curve.shape[0]
     for k in range(total):
         eps = alpha = 0.0
         if original:
@@ -384,7 +397,7 @@ def train_table(
             # Algorithm 1's loops literally: every placement in turn, the counter restarting.
             p = k // episodes
             eps = alpha = 1.0 - (k % episodes) / episodes
-        progress[1] += _episode(
+        steps, ret, touched = _episode(
             q,
             trace,
             trace_action,
@@ -410,14 +423,45 @@ def train_table(
             rng,
             scratch,
         )
+        progress[1] += steps
         progress[0] = k + 1
+        row = (k * blocks) // total
+        curve[row, 0] += 1.0
+        curve[row, 1] += steps
+        curve[row, 2] += ret
+        if touched == (reward > 0.0):
+            curve[row, 3] += 1.0
     return q
 
 
-def train_class_counted(
+CURVE_POINTS = 200
+"""Points of a learning curve: of a class's training (:class:`TrainingCurve`) and of the
+curves drawn from per-episode statistics (:mod:`modarb.analysis.curves`); fewer when there
+are fewer episodes."""
+
+
+@dataclass(frozen=True)
+class TrainingCurve:
+    """How one class's training went: its episodes in :data:`CURVE_POINTS` consecutive
+    blocks, in training order. Each array has one entry per block."""
+
+    episodes: np.ndarray
+    """``int64``: episodes in the block."""
+    env_steps: np.ndarray
+    """``int64``: env steps of the block's episodes (moves of the agent in the class's
+    two-object training world)."""
+    cum_reward: np.ndarray
+    """``float64``: mean undiscounted reward of the block's episodes."""
+    success_rate: np.ndarray
+    """``float64`` in [0, 1]: share of the block's episodes that succeeded: contact with
+    the object for a class with a positive reward (a prize reached), none for the others
+    (an obstacle or predator avoided)."""
+
+
+def train_class_curve(
     cls: ModuleClass, config: TrainConfig, class_index: int = 0
-) -> tuple[np.ndarray, int, int]:
-    """Train one module class under ``config``; returns ``(Q table, episodes, env steps)``.
+) -> tuple[np.ndarray, TrainingCurve]:
+    """Train one module class under ``config``; returns its Q table and learning curve.
 
     An env step is one move of the agent (and of a chasing object) in the class's
     two-object training world. Training is deterministic, so calling this again on a
@@ -444,6 +488,8 @@ def train_class_counted(
         if original
         else np.zeros((0, 2))
     )
+    placements = training_placements(m, cls.terminal, original)
+    curve = np.zeros((max(1, min(CURVE_POINTS, episodes * len(placements))), 4))
     q = train_table(
         m,
         cls.reward,
@@ -457,15 +503,31 @@ def train_class_counted(
         max_steps,
         config.schedule == "global",
         original,
-        training_placements(m, cls.terminal, original),
+        placements,
         rates,
         rng,
         progress,
+        curve,
     )
     if original:
         assert cls.vision is not None
         q = embed_table(q, cls.vision, config.size)
-    return q, int(progress[0]), int(progress[1])
+    n = np.maximum(curve[:, 0], 1.0)
+    return q, TrainingCurve(
+        episodes=curve[:, 0].astype(np.int64),
+        env_steps=curve[:, 1].astype(np.int64),
+        cum_reward=curve[:, 2] / n,
+        success_rate=curve[:, 3] / n,
+    )
+
+
+def train_class_counted(
+    cls: ModuleClass, config: TrainConfig, class_index: int = 0
+) -> tuple[np.ndarray, int, int]:
+    """Train one module class under ``config``; returns ``(Q table, episodes, env steps)``
+    (see :func:`train_class_curve`)."""
+    q, curve = train_class_curve(cls, config, class_index)
+    return q, int(curve.episodes.sum()), int(curve.env_steps.sum())
 
 
 def check_class(cls: ModuleClass, config: TrainConfig) -> None:
@@ -502,7 +564,18 @@ def train_modules(
     when no ``config`` is given. For the original experiment's training:
     ``train_modules(ORIGINAL_CLASSES, TrainConfig.original(seed=0))``.
     ``on_class(name, seconds)`` is called after each class, for progress display.
+    :func:`train_modules_curves` trains the same and also returns the learning curves.
     """
+    return train_modules_curves(classes, config, on_class, **options)[0]
+
+
+def train_modules_curves(
+    classes: tuple[ModuleClass, ...] | list[ModuleClass] = THESIS_CLASSES,
+    config: TrainConfig | None = None,
+    on_class: Callable[[str, float], None] | None = None,
+    **options: Any,
+):
+    """:func:`train_modules`, returning ``(module set, {class name: TrainingCurve})``."""
     from modarb.modules.artifact import ModuleSet
 
     if config is None:
@@ -517,11 +590,13 @@ def train_modules(
         check_class(cls, config)
     tables = {}
     seconds = {}
+    curves = {}
     for k, cls in enumerate(classes):
         t0 = time.perf_counter()
-        tables[cls.name] = train_class(cls, config, k)
+        tables[cls.name], curves[cls.name] = train_class_curve(cls, config, k)
         seconds[cls.name] = time.perf_counter() - t0
         if on_class is not None:
             on_class(cls.name, seconds[cls.name])
     assert all(t.shape == (n_states(config.size), N_ACTIONS) for t in tables.values())
-    return ModuleSet(classes=classes, tables=tables, config=config, train_seconds=seconds)
+    modules = ModuleSet(classes=classes, tables=tables, config=config, train_seconds=seconds)
+    return modules, curves
