@@ -123,6 +123,14 @@ def baseline(
             "pickled code: only for files you vouch for.",
         ),
     ] = False,
+    tensorboard: Annotated[
+        bool,
+        typer.Option(
+            "--tensorboard",
+            help="Also log training to TensorBoard, in OUT/tensorboard "
+            "(view with: tensorboard --logdir OUT/tensorboard).",
+        ),
+    ] = False,
 ) -> None:
     """Train a flat deep RL baseline (PPO or DQN) and evaluate it on a sweep's maps.
 
@@ -141,10 +149,13 @@ def baseline(
             evaluate_baseline,
             load_baseline_manifest,
             require_sb3,
+            require_tensorboard,
             train_baseline,
         )
 
         require_sb3()
+        if tensorboard:
+            require_tensorboard()
     except ImportError as exc:
         fail(str(exc))
     flags = {
@@ -219,8 +230,19 @@ def baseline(
                     line += f"; checkpoint {p.checkpoint.name}"
                 typer.echo(line, err=True)
 
-            train_baseline(config, out, progress=show)
+            train_baseline(config, out, progress=show, tensorboard=tensorboard)
+            from modarb.analysis.curves import baseline_curve, write_curve_figure
+            from modarb.baselines.deep import CURVES
+
+            write_curve_figure(
+                baseline_curve(out),
+                out / CURVES,
+                f"{config.label} training: the last 200 episodes at each progress report",
+            )
+            typer.echo(f"wrote {out / CURVES} (learning curve of progress.csv)", err=True)
         else:
+            if tensorboard:
+                fail("--tensorboard logs training; --out holds a trained baseline already")
             typer.echo(f"{out} holds a trained baseline; evaluating it", err=True)
         typer.echo(
             f"evaluating on {sweep_cfg.n_settings} settings x {sweep_cfg.maps} maps "

@@ -30,6 +30,14 @@ from modarb.cli._common import (
 PANEL = "Modules"
 
 
+def _write_curves(table, out: Path, title: str) -> None:
+    """Write a learner's curve table and figure beside ``out`` and say where."""
+    from modarb.analysis.curves import write_curves
+
+    csv_path, png_path = write_curves(table, out, title)
+    typer.echo(f"wrote {csv_path} and {png_path} (learning curves)")
+
+
 @app.command(rich_help_panel=PANEL)
 def train(
     out: Annotated[Path, typer.Option("--out", help="Modules file to write (.npz).")] = Path(
@@ -78,7 +86,8 @@ def train(
     * `modarb train --out modules.npz`: the three classes, seed 0
     * `modarb train --rules original --out orig.npz`: the original experiment's training
     """
-    from modarb.modules import THESIS_CLASSES, TrainConfig, train_modules
+    from modarb.analysis.curves import training_curves
+    from modarb.modules import THESIS_CLASSES, TrainConfig, train_modules_curves
     from modarb.modules.classes import ORIGINAL_CLASSES
     from modarb.modules.config import PROCEDURES
     from modarb.modules.training import check_class
@@ -129,9 +138,10 @@ def train(
     def report(name: str, seconds: float) -> None:
         typer.echo(f"  {name:<9} trained in {seconds:6.2f} s", err=True)
 
-    modules = train_modules(classes, config=config, on_class=report)
+    modules, curves = train_modules_curves(classes, config=config, on_class=report)
     path = modules.save(out)
     typer.echo(f"wrote {path} (checksum {modules.checksum[:12]})")
+    _write_curves(training_curves(curves), out, f"Module training ({config.procedure} procedure)")
 
 
 @app.command("import-original", rich_help_panel=PANEL)
@@ -233,6 +243,9 @@ def wlearn(
         f"(success while learning {100 * res.success.mean():.1f}%)"
     )
     typer.echo(f"wrote {path} (checksum {res.modules.checksum[:12]})")
+    from modarb.analysis.curves import intask_curve
+
+    _write_curves(intask_curve(res, "w-learning"), out, "W-learning: the task while W is learned")
 
 
 @app.command(rich_help_panel=PANEL)
@@ -280,3 +293,6 @@ def refine(
     path = res.modules.save(out)
     typer.echo(f"refined in {res.seconds:.1f} s over {res.env_steps:,} steps")
     typer.echo(f"wrote {path} (checksum {res.modules.checksum[:12]})")
+    from modarb.analysis.curves import intask_curve
+
+    _write_curves(intask_curve(res, arbitrator), out, f"Refinement under {arbitrator}")

@@ -9,7 +9,12 @@ from modarb.modules.artifact import (
 )
 from modarb.modules.classes import OBSTACLE, PREDATOR, PRIZE, THESIS_CLASSES, ModuleClass
 from modarb.modules.config import TrainConfig
-from modarb.modules.training import train_class, train_modules
+from modarb.modules.training import (
+    TrainingCurve,
+    train_class,
+    train_modules,
+    train_modules_curves,
+)
 
 __all__ = [
     "OBSTACLE",
@@ -20,9 +25,11 @@ __all__ = [
     "ModuleSet",
     "ModulesFileError",
     "TrainConfig",
+    "TrainingCurve",
     "load_modules",
     "modules_from_bytes",
     "q_weights",
     "train_class",
     "train_modules",
+    "train_modules_curves",
 ]
