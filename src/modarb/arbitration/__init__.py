@@ -1,37 +1,26 @@
 """Arbitrators: turn the advice of module instances into one action.
 
-Each arbitrator is one file with the same four members:
+Each built-in arbitrator is one file satisfying
+:class:`~modarb.arbitration.interface.ArbitratorFile` (its decision over explicit rows,
+``choose``, and its own ``explain``); the four files whose code the rollout engine runs also
+satisfy :class:`~modarb.arbitration.interface.EngineCode` (``prepare``/``decide`` over one
+:class:`~modarb.arbitration.interface.Tables`). The others name one of those four as their
+``ENGINE``.
 
-``choose(q, w, n, tau, rng)``
-    the arbitrator over explicit per-instance Q rows ``q[:n]`` and weights ``w[:n]``, in
-    modarb's canonical instance order: obstacles (row-major), predators, prizes (row-major).
-    :class:`~modarb.arbitration.agent.ModularAgent` uses it.
-``prepare(...)`` and ``decide(...)``
-    the same decision for the rollout engine, with the static obstacles' share precomputed
-    per agent cell of a map. ``decide`` receives ``tabs``, the nine arrays
-    ``(q, w, g)`` of the obstacle, predator and prize classes in that order: Q table,
-    weights and unique greedy actions. The engine's tests check both paths step for step.
-``DEFAULT_TAU``, ``SUMMARY``
-    the default temperature (0 = greedy) and a one-line description.
-``explain(advice, w, trace, action, mode)``
-    the label of the totals and one sentence of why the action was taken, for
-    :meth:`~modarb.arbitration.agent.ModularAgent.explain` (:mod:`modarb.arbitration.explain`).
-
-Optional members: ``FIXED_TAU = True`` (the arbitrator is greedy; only ``tau = 0`` is
-accepted), ``WEIGHTS`` (the per-state strength it reads as ``w``: ``"std"``, the thesis's
-module weight, the default; ``"max_q"``; ``"learned_w"``, W-learning's learned W) and
-``ENGINE`` (another arbitrator's file whose ``prepare``/``decide`` it runs, when it is that
-arbitrator on other weights or at a fixed temperature; then it needs no code of its own in
-the engine).
-
-:data:`ARBITRATORS` lists them by name; :data:`ENGINES` lists the files with engine code,
-whose order gives the engine ids.
+User code adds arbitrators with :func:`register` (a decision over the instances' Q rows and
+weights, :class:`~modarb.arbitration.interface.Decision`); :func:`load_plugins` imports
+modules that register some (``modarb sweep --plugin``). :data:`ARBITRATORS` lists every
+registered arbitrator by name, built-ins first.
 """
 
 from __future__ import annotations
 
+import importlib
+import importlib.util
+import re
+import sys
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
-from types import ModuleType
 
 import numpy as np
 
@@ -44,39 +33,73 @@ from modarb.arbitration import (
     voting,
     w_learning,
 )
+from modarb.arbitration.interface import ArbitratorFile, Decision, EngineCode, Tables
 from modarb.domain.rng import argmax_random_tie
+from modarb.domain.rules import ACTION_NAMES
 
-ENGINES: tuple[ModuleType, ...] = (combination, selection, voting, negotiated_w)
+ENGINES: tuple[EngineCode, ...] = (combination, selection, voting, negotiated_w)
+"""The files with engine code; their order gives the engine ids."""
+PLUGIN = -1
+"""Engine id of a user arbitrator: the engine runs its decision over gathered rows."""
 WEIGHT_KINDS = ("std", "max_q", "learned_w")
 
 
 @dataclass(frozen=True)
 class Arbitrator:
-    """A registered arbitrator: its name, engine id and implementation module."""
+    """A registered arbitrator: what :class:`~modarb.arbitration.agent.ModularAgent`, the
+    engine, sweeps and the report need of it."""
 
     name: str
-    impl: ModuleType
+    summary: str
+    """One line: what it does."""
+    default_tau: float
+    fixed_tau: bool
+    """Whether only ``tau = default_tau`` is accepted (a greedy arbitrator)."""
+    weight_kind: str
+    """The per-state strength it reads as ``w``: one of :data:`WEIGHT_KINDS`."""
+    choose: Callable[..., int]
+    """:meth:`~modarb.arbitration.interface.ArbitratorFile.choose`: the decision over
+    explicit rows, with its trace."""
+    explain: Callable[..., tuple[str, str]]
+    """:meth:`~modarb.arbitration.interface.ArbitratorFile.explain`."""
+    kind: int
+    """Engine id: the index in :data:`ENGINES` of the code that runs it, or :data:`PLUGIN`."""
+    decide: Decision | None = None
+    """A user arbitrator's decision (``None`` for the built-ins)."""
+    module: str | None = None
+    """The module that registered a user arbitrator (imported again by worker processes);
+    ``None`` for the built-ins."""
+    label: str | None = None
+    """Name in figures and reports (default: :data:`NAMES` or the name)."""
+    colour: str | None = None
+    """Colour in figures, ``#rrggbb`` (default: the report's palette)."""
+
+    @classmethod
+    def from_file(cls, m: ArbitratorFile) -> Arbitrator:
+        """The arbitrator of a built-in file (optional members as in
+        :class:`~modarb.arbitration.interface.ArbitratorFile`)."""
+        engine = getattr(m, "ENGINE", m)
+        return cls(
+            name=m.NAME,
+            summary=m.SUMMARY,
+            default_tau=float(m.DEFAULT_TAU),
+            fixed_tau=bool(getattr(m, "FIXED_TAU", False)),
+            weight_kind=str(getattr(m, "WEIGHTS", "std")),
+            choose=m.choose,
+            explain=m.explain,
+            kind=ENGINES.index(engine),
+        )
 
     @property
-    def kind(self) -> int:
-        """Engine id: the index in :data:`ENGINES` of the code that runs it."""
-        return ENGINES.index(getattr(self.impl, "ENGINE", self.impl))
+    def builtin(self) -> bool:
+        return self.module is None
 
     @property
-    def default_tau(self) -> float:
-        return float(self.impl.DEFAULT_TAU)
+    def compiled(self) -> bool:
+        """Whether the rollout engine can run it (built in, or a numba-compiled decision)."""
+        from numba.extending import is_jitted
 
-    @property
-    def fixed_tau(self) -> bool:
-        return bool(getattr(self.impl, "FIXED_TAU", False))
-
-    @property
-    def weight_kind(self) -> str:
-        return str(getattr(self.impl, "WEIGHTS", "std"))
-
-    @property
-    def summary(self) -> str:
-        return str(self.impl.SUMMARY)
+        return self.kind != PLUGIN or is_jitted(self.decide)
 
     def tau(self, tau: object = None) -> float:
         """The temperature to use: ``tau`` checked, or the default when ``None``."""
@@ -111,10 +134,29 @@ class Arbitrator:
         return all(n in modules.learned_w for n in modules.names)
 
 
-ALL = (combination, selection, voting, greatest_mass, top_q, negotiated_w, w_learning)
-ARBITRATORS: dict[str, Arbitrator] = {m.NAME: Arbitrator(m.NAME, m) for m in ALL}
+ALL: tuple[ArbitratorFile, ...] = (
+    combination,
+    selection,
+    voting,
+    greatest_mass,
+    top_q,
+    negotiated_w,
+    w_learning,
+)
+ARBITRATORS: dict[str, Arbitrator] = {m.NAME: Arbitrator.from_file(m) for m in ALL}
+"""Every registered arbitrator by name: the built-ins, then those of :func:`register`."""
 THESIS_ARBITRATORS = ("combination", "selection", "voting")
 LITERATURE_ARBITRATORS = ("greatest-mass", "top-q", "negotiated-w", "w-learning")
+NAMES = {
+    "combination": "Module Combination",
+    "voting": "Module Voting",
+    "selection": "Module Selection",
+    "greatest-mass": "Greatest Mass",
+    "top-q": "Top Q",
+    "negotiated-w": "Negotiated W",
+    "w-learning": "W-learning",
+}
+"""The built-ins' names in figures and reports."""
 
 
 def get_arbitrator(name: str) -> Arbitrator:
@@ -125,6 +167,204 @@ def get_arbitrator(name: str) -> Arbitrator:
         raise ValueError(
             f"arbitrator must be one of {', '.join(ARBITRATORS)}; got {name!r}"
         ) from None
+
+
+_NAME = re.compile(r"[a-z0-9][a-z0-9_-]*")
+_COLOUR = re.compile(r"#[0-9a-fA-F]{6}")
+
+
+def _user_choose(name: str, decide: Decision) -> Callable[..., int]:
+    """``choose`` of a user decision: the trace marks no instance and holds its scores."""
+
+    def choose(q, w, n, tau, rng, trace, ap, order) -> int:
+        scores = np.zeros(4)
+        action = check_action(decide(q, w, n, tau, rng, scores), name)
+        trace[:n] = -1.0
+        trace[n:] = scores
+        return action
+
+    return choose
+
+
+def _user_explain(summary: str) -> Callable[..., tuple[str, str]]:
+    def explain(advice, w, trace, action, mode) -> tuple[str, str]:
+        return "scores", f"{summary}: {ACTION_NAMES[action]}"
+
+    return explain
+
+
+def check_action(action: object, name: str) -> int:
+    """``action`` as an int in 0..3, or ``ValueError`` naming the arbitrator."""
+    if isinstance(action, bool | np.bool_) or not isinstance(action, int | np.integer):
+        raise ValueError(f"arbitrator {name!r} must return an action in 0..3, got {action!r}")
+    if not 0 <= int(action) <= 3:
+        raise ValueError(f"arbitrator {name!r} must return an action in 0..3, got {action!r}")
+    return int(action)
+
+
+def register(
+    name: str,
+    decide: Decision,
+    *,
+    summary: str,
+    default_tau: float = 0.0,
+    fixed_tau: bool = False,
+    weights: str = "std",
+    explain: Callable[..., tuple[str, str]] | None = None,
+    label: str | None = None,
+    colour: str | None = None,
+    module: str | None = None,
+) -> Arbitrator:
+    """Register a user arbitrator under ``name`` and return it (docs/arbitrators.md, "Write
+    your own arbitrator").
+
+    ``decide(q, w, n, tau, rng, scores) -> action`` is the decision over the ``n`` instances'
+    Q rows and weights (:class:`~modarb.arbitration.interface.Decision`): any Python
+    function for :class:`~modarb.arbitration.agent.ModularAgent`; the rollout engine
+    (``run_trials``, ``record_trial``, sweeps) needs a numba ``@njit`` function. Every random
+    draw must come from ``rng`` (the agent's stream of the trial seed): then a trial is a
+    function of its seed, whatever the thread or worker count. ``weights`` selects what ``w``
+    holds (:data:`WEIGHT_KINDS`); ``default_tau`` and ``fixed_tau`` the temperature passed
+    as ``tau``. ``explain(advice, w, trace, action, mode) -> (label, reason)`` words a
+    decision (``trace[n:]`` holds ``scores``); ``label`` and ``colour`` (``#rrggbb``) are
+    its name and colour in figures. ``module`` is the module that registers it, imported
+    by worker processes (default: the caller's).
+
+    Registering a name again from the same module replaces the entry (a module imported
+    anew); the built-ins and other modules' names are refused.
+    """
+    if not isinstance(name, str) or not _NAME.fullmatch(name):
+        raise ValueError(
+            f"name must be lower-case letters, digits, '-' and '_' (starting with a letter or "
+            f"digit), got {name!r}"
+        )
+    if module is None:
+        module = str(sys._getframe(1).f_globals.get("__name__", "__main__"))
+    old = ARBITRATORS.get(name)
+    if old is not None and (old.builtin or old.module != module):
+        where = "built in" if old.builtin else f"registered by module {old.module!r}"
+        raise ValueError(f"name: arbitrator {name!r} is already {where}; choose another name")
+    if not callable(decide):
+        raise ValueError("decide must be a function (q, w, n, tau, rng, scores) -> action")
+    if not isinstance(summary, str) or not summary.strip():
+        raise ValueError("summary must be a non-empty text (one line: what it does)")
+    if not isinstance(fixed_tau, bool):
+        raise ValueError(f"fixed_tau must be True or False, got {fixed_tau!r}")
+    if weights not in WEIGHT_KINDS:
+        raise ValueError(f"weights must be one of {', '.join(WEIGHT_KINDS)}; got {weights!r}")
+    if explain is not None and not callable(explain):
+        raise ValueError("explain must be None or a function (advice, w, trace, action, mode)")
+    if label is not None and (not isinstance(label, str) or not label.strip()):
+        raise ValueError(f"label must be None or a non-empty text, got {label!r}")
+    if colour is not None and (not isinstance(colour, str) or not _COLOUR.fullmatch(colour)):
+        raise ValueError(f"colour must be None or '#rrggbb', got {colour!r}")
+    summary = summary.strip()
+    arb = Arbitrator(
+        name=name,
+        summary=summary,
+        default_tau=check_tau(default_tau),
+        fixed_tau=fixed_tau,
+        weight_kind=weights,
+        choose=_user_choose(name, decide),
+        explain=explain or _user_explain(summary),
+        kind=PLUGIN,
+        decide=decide,
+        module=module,
+        label=label,
+        colour=colour,
+    )
+    ARBITRATORS[name] = arb
+    return arb
+
+
+def unregister(name: str) -> None:
+    """Remove the user arbitrator ``name`` (``ValueError`` for a built-in or unknown name)."""
+    arb = get_arbitrator(name)
+    if arb.builtin:
+        raise ValueError(f"arbitrator {name!r} is built in and cannot be removed")
+    del ARBITRATORS[name]
+
+
+_PLUGIN_FILES: dict[str, str] = {}
+"""Module name -> absolute path of each plugin loaded from a ``.py`` file."""
+
+
+def load_plugin(spec: str) -> None:
+    """Import one plugin: a module name (``"mypkg.arbs"``, importable from ``sys.path``) or
+    the path of a ``.py`` file (imported as a module named after the file). Importing it
+    runs its :func:`register` calls. ``ValueError`` if it cannot be imported."""
+    if not isinstance(spec, str) or not spec.strip():
+        raise ValueError(f"plugin must be a module name ('mypkg.arbs') or a .py file, got {spec!r}")
+    spec = spec.strip()
+    if not spec.endswith(".py"):
+        try:
+            importlib.import_module(spec)
+        except ImportError as exc:
+            raise ValueError(f"plugin: cannot import {spec!r} ({exc})") from None
+        return
+    from pathlib import Path
+
+    path = Path(spec).resolve()
+    name = path.stem
+    for m in list(sys.modules.values()):
+        f = getattr(m, "__file__", None)
+        if f and Path(f).resolve() == path:
+            return  # imported already (under this or another name)
+    if not path.is_file():
+        raise ValueError(f"plugin: no file {spec!r}")
+    if name in sys.modules or name in _PLUGIN_FILES:
+        raise ValueError(f"plugin: a module named {name!r} is loaded already; rename {spec!r}")
+    loader = importlib.util.spec_from_file_location(name, path)
+    if loader is None or loader.loader is None:
+        raise ValueError(f"plugin: cannot import {spec!r}")
+    module = importlib.util.module_from_spec(loader)
+    sys.modules[name] = module
+    _PLUGIN_FILES[name] = str(path)
+    try:
+        loader.loader.exec_module(module)
+    except BaseException:
+        del sys.modules[name], _PLUGIN_FILES[name]
+        raise
+
+
+def load_plugins(specs: Iterable[str]) -> list[str]:
+    """:func:`load_plugin` each of ``specs``; returns the names of the arbitrators they
+    registered."""
+    before = set(ARBITRATORS)
+    for spec in specs:
+        load_plugin(spec)
+    return [n for n in ARBITRATORS if n not in before]
+
+
+def plugin_modules(names: Iterable[str]) -> tuple[str, ...]:
+    """What a worker process must :func:`load_plugin` to know the user arbitrators among
+    ``names``: the module (or ``.py`` file) that registered each, in first-use order.
+    ``ValueError`` for one registered in ``__main__`` (a script or notebook), which no other
+    process can import."""
+    out: list[str] = []
+    for n in names:
+        mod = get_arbitrator(n).module
+        if mod is None:
+            continue
+        if mod == "__main__":
+            raise ValueError(
+                f"arbitrator {n!r} was registered in __main__ (a script or notebook), which "
+                f"worker processes cannot import: register it in a module or .py file and "
+                f"pass that as a plugin, or run in this process (workers=1)"
+            )
+        mod = _PLUGIN_FILES.get(mod, mod)
+        if mod not in out:
+            out.append(mod)
+    return tuple(out)
+
+
+def display_name(name: str) -> str:
+    """``name`` as figures and reports show it: a built-in's :data:`NAMES` entry, a user
+    arbitrator's label, else the name."""
+    arb = ARBITRATORS.get(name)
+    if arb is not None and arb.label:
+        return arb.label
+    return NAMES.get(name, name)
 
 
 def check_tau(tau: object) -> float:
@@ -141,9 +381,22 @@ __all__ = [
     "ARBITRATORS",
     "ENGINES",
     "LITERATURE_ARBITRATORS",
+    "NAMES",
+    "PLUGIN",
     "THESIS_ARBITRATORS",
     "Arbitrator",
+    "ArbitratorFile",
+    "Decision",
+    "EngineCode",
+    "Tables",
     "argmax_random_tie",
+    "check_action",
     "check_tau",
+    "display_name",
     "get_arbitrator",
+    "load_plugin",
+    "load_plugins",
+    "plugin_modules",
+    "register",
+    "unregister",
 ]

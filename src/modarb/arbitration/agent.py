@@ -167,8 +167,8 @@ class ModularAgent:
         """The action for observation ``obs`` (advances the agent's generator)."""
         _, _, q, w, order = self._instances(obs)
         trace = np.empty(len(w) + 4)
-        impl = self.arbitrator.impl
-        return int(impl.choose(q, w, len(w), self.tau, self._rng, trace, self._ap, order))
+        arb = self.arbitrator
+        return int(arb.choose(q, w, len(w), self.tau, self._rng, trace, self._ap, order))
 
     def explain(self, obs: np.ndarray) -> Explanation:
         """The trace of the decision :meth:`act` would make now (the generator is not
@@ -176,15 +176,14 @@ class ModularAgent:
         agent, meta, q, w, order = self._instances(obs)
         n = len(w)
         trace = np.empty(n + 4)
-        impl = self.arbitrator.impl
-        action = int(impl.choose(q, w, n, self.tau, self._rng.copy(), trace, self._ap, order))
+        arb = self.arbitrator
+        action = int(arb.choose(q, w, n, self.tau, self._rng.copy(), trace, self._ap, order))
         advice = []
         for i, ((cls, pos, off), qrow, weight) in enumerate(zip(meta, q, w, strict=True)):
             greedy = tuple(int(a) for a in np.flatnonzero(qrow == qrow.max()))
             vote = int(trace[i]) if trace[i] >= 0 else None
             advice.append(InstanceAdvice(cls, pos, off, qrow.copy(), float(weight), greedy, vote))
         totals = trace[n:].copy()
-        name = self.arbitrator.name
         mode = "greedy" if self.tau == 0 else f"softmax with tau {self.tau:g}"
-        label, reason = impl.explain(advice, w, trace, action, mode)
-        return Explanation(name, self.tau, agent, tuple(advice), totals, label, action, reason)
+        label, reason = arb.explain(advice, w, trace, action, mode)
+        return Explanation(arb.name, self.tau, agent, tuple(advice), totals, label, action, reason)

@@ -40,8 +40,9 @@ def choose(q, w, n, tau, rng, trace, ap, order) -> int:
 
 
 @njit(cache=True, inline="always")
-def prepare(Q, W, obs_rows, n_obs, field, slot) -> int:
+def prepare(t, obs_rows, n_obs, field, slot) -> int:
     """For one agent cell: ``field = sum over the seen obstacles of Q[0, obs_rows[j]]``."""
+    Q = t.Q
     for a in range(4):
         field[a] = 0.0
     for j in range(n_obs):
@@ -52,9 +53,10 @@ def prepare(Q, W, obs_rows, n_obs, field, slot) -> int:
 
 
 @njit(cache=True, inline="always")
-def decide(field, slot, count, Q, W, G, pred_row, prize_rows, n_prize, tau, ap, rng, buf) -> int:
+def decide(t, field, slot, count, pred_row, prize_rows, n_prize, rng, buf) -> int:
     """The decision of :func:`choose`, from the agent cell's precomputed ``field``
     (``pred_row < 0``: no predator instance)."""
+    Q = t.Q
     for a in range(4):
         buf[a] = field[a]
     if pred_row >= 0:
@@ -64,7 +66,7 @@ def decide(field, slot, count, Q, W, G, pred_row, prize_rows, n_prize, tau, ap, 
         r = prize_rows[i]
         for a in range(4):
             buf[a] += Q[2, r, a]
-    return greedy_or_softmax(buf, tau, rng, ap.tie)
+    return greedy_or_softmax(buf, t.tau, rng, t.ap.tie)
 
 
 def explain(advice, w, trace, action, mode) -> tuple[str, str]:

@@ -81,7 +81,7 @@ def choose(q, w, n, tau, rng, trace, ap, order) -> int:
 
 
 @njit(cache=True, inline="always")
-def prepare(Q, W, obs_rows, n_obs, field, slot) -> int:
+def prepare(t, obs_rows, n_obs, field, slot) -> int:
     """For one agent cell: ``slot[:count]`` = the seen obstacles' table rows, in order."""
     for j in range(n_obs):
         slot[j] = obs_rows[j]
@@ -89,9 +89,10 @@ def prepare(Q, W, obs_rows, n_obs, field, slot) -> int:
 
 
 @njit(cache=True, inline="always")
-def decide(field, slot, count, Q, W, G, pred_row, prize_rows, n_prize, tau, ap, rng, buf) -> int:
+def decide(t, field, slot, count, pred_row, prize_rows, n_prize, rng, buf) -> int:
     """The decision of :func:`choose`, on the rows gathered in the canonical order
     (``pred_row < 0``: no predator instance)."""
+    Q = t.Q
     has_pred = 1 if pred_row >= 0 else 0
     n = count + has_pred + n_prize
     if n == 0:

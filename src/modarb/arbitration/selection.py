@@ -81,9 +81,10 @@ def choose(q, w, n, tau, rng, trace, ap, order) -> int:
 
 
 @njit(cache=True, inline="always")
-def prepare(Q, W, obs_rows, n_obs, field, slot) -> int:
+def prepare(t, obs_rows, n_obs, field, slot) -> int:
     """For one agent cell: ``field[0]`` = the seen obstacles' top weight (-inf if none);
     ``slot[:count]`` = the table rows of the obstacles holding it, in order."""
+    W = t.W
     best = -np.inf
     for j in range(n_obs):
         v = W[0, obs_rows[j]]
@@ -100,9 +101,12 @@ def prepare(Q, W, obs_rows, n_obs, field, slot) -> int:
 
 
 @njit(cache=True, inline="always")
-def decide(field, slot, count, Q, W, G, pred_row, prize_rows, n_prize, tau, ap, rng, buf) -> int:
+def decide(t, field, slot, count, pred_row, prize_rows, n_prize, rng, buf) -> int:
     """The decision of :func:`choose`, from the agent cell's precomputed obstacle winners
     (``pred_row < 0``: no predator instance)."""
+    W = t.W
+    tau = t.tau
+    ap = t.ap
     best = field[0]
     wp = -np.inf
     if pred_row >= 0:
@@ -159,7 +163,7 @@ def decide(field, slot, count, Q, W, G, pred_row, prize_rows, n_prize, tau, ap, 
                             r = prize_rows[i]
                             break
                         j -= 1
-    g = greedy_action(Q, G, k, r, rng, ap.tie)
+    g = greedy_action(t.Q, t.G, k, r, rng, ap.tie)
     return _scored(g, tau, ap, rng, buf)
 
 

@@ -42,8 +42,9 @@ def choose(q, w, n, tau, rng, trace, ap, order) -> int:
 
 
 @njit(cache=True, inline="always")
-def prepare(Q, W, obs_rows, n_obs, field, slot) -> int:
+def prepare(t, obs_rows, n_obs, field, slot) -> int:
     """For one agent cell: ``slot[:count]`` = rows of the seen obstacles of non-zero weight."""
+    W = t.W
     k = 0
     for j in range(n_obs):
         r = obs_rows[j]
@@ -54,24 +55,25 @@ def prepare(Q, W, obs_rows, n_obs, field, slot) -> int:
 
 
 @njit(cache=True, inline="always")
-def decide(field, slot, count, Q, W, G, pred_row, prize_rows, n_prize, tau, ap, rng, buf) -> int:
+def decide(t, field, slot, count, pred_row, prize_rows, n_prize, rng, buf) -> int:
     """The decision of :func:`choose`, from the agent cell's precomputed obstacle voters
     (``pred_row < 0``: no predator instance)."""
+    Q, W, G, tie = t.Q, t.W, t.G, t.ap.tie
     for a in range(4):
         buf[a] = 0.0
     for j in range(count):
         r = slot[j]
-        buf[greedy_action(Q, G, 0, r, rng, ap.tie)] += W[0, r]
+        buf[greedy_action(Q, G, 0, r, rng, tie)] += W[0, r]
     if pred_row >= 0:
         wp = W[1, pred_row]
         if wp > 0.0:
-            buf[greedy_action(Q, G, 1, pred_row, rng, ap.tie)] += wp
+            buf[greedy_action(Q, G, 1, pred_row, rng, tie)] += wp
     for i in range(n_prize):
         r = prize_rows[i]
         v = W[2, r]
         if v > 0.0:
-            buf[greedy_action(Q, G, 2, r, rng, ap.tie)] += v
-    return greedy_or_softmax(buf, tau, rng, ap.tie)
+            buf[greedy_action(Q, G, 2, r, rng, tie)] += v
+    return greedy_or_softmax(buf, t.tau, rng, tie)
 
 
 def explain(advice, w, trace, action, mode) -> tuple[str, str]:

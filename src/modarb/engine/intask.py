@@ -38,7 +38,16 @@ from dataclasses import asdict, dataclass, replace
 import numpy as np
 from numba import njit
 
-from modarb.arbitration import combination, get_arbitrator, negotiated_w, selection, voting
+from modarb.arbitration import (
+    ARBITRATORS,
+    PLUGIN,
+    Arbitrator,
+    combination,
+    get_arbitrator,
+    negotiated_w,
+    selection,
+    voting,
+)
 from modarb.arbitration.rules import AGENT_RULES
 from modarb.domain.config import (
     THESIS_P_CHASE,
@@ -375,6 +384,7 @@ def _run(
     if not isinstance(modules, ModuleSet):
         raise ValueError(f"modules must be a ModuleSet, got {type(modules).__name__}")
     arb = get_arbitrator(arbitrator)
+    _check_builtin(arb)
     t = arb.tau(tau)
     names = thesis_classes(modules)
     if world.p_prize + max(config.p_obstacle) > 1.0 + 1e-12:
@@ -423,9 +433,18 @@ def _run(
     return qs, ws, stats, time.perf_counter() - t0
 
 
+def _check_builtin(arb: Arbitrator) -> None:
+    if arb.kind == PLUGIN:
+        raise ValueError(
+            f"arbitrator {arb.name!r} is a user arbitrator; in-task learning (refine, wlearn) "
+            f"runs the built-in ones: {', '.join(n for n, a in ARBITRATORS.items() if a.builtin)}"
+        )
+
+
 def check_refinable(modules: ModuleSet, arbitrator: str) -> None:
     """Raise ``ValueError`` unless the modules can be refined under ``arbitrator``."""
     arb = get_arbitrator(arbitrator)
+    _check_builtin(arb)
     if arb.weight_kind == "learned_w":
         raise ValueError(
             f"{arb.name!r} cannot be refined: its W was learned on the unrefined Q tables and "

@@ -21,8 +21,17 @@ import numba
 import numpy as np
 from numba import njit
 
-from modarb.arbitration import combination, get_arbitrator, negotiated_w, selection, voting
-from modarb.arbitration.rules import AGENT_RULES, VISION_PLANES, AgentRules, ArbParams, agent_rules
+from modarb.arbitration import (
+    PLUGIN,
+    Arbitrator,
+    combination,
+    get_arbitrator,
+    negotiated_w,
+    selection,
+    voting,
+)
+from modarb.arbitration.interface import Tables
+from modarb.arbitration.rules import AGENT_RULES, VISION_PLANES, AgentRules, agent_rules
 from modarb.domain.config import WorldConfig, check_probability
 from modarb.domain.layout import Map
 from modarb.domain.rng import STREAM_AGENT, STREAM_WORLD, check_seed, stream_state
@@ -102,8 +111,60 @@ def drop_prize(prize_r, prize_c, n_prize: int, r: int, c: int) -> int:
 
 
 @njit(cache=True, inline="always")
+def _no_prepare(t, obs_rows, n_obs, field, slot) -> int:
+    """The built-in kernel's stand-in for a user decision's ``prepare`` (never called)."""
+    return 0
+
+
+@njit(cache=True, inline="always")
+def _no_decide(fn, t, field, slot, count, pred_row, prize_rows, n_prize, rng, buf) -> int:
+    """The built-in kernel's stand-in for a user decision (never called)."""
+    return 0
+
+
+@njit(cache=True, inline="always")
+def _prepare_rows(t, obs_rows, n_obs, field, slot) -> int:
+    """A user decision's ``prepare``: ``slot[:count]`` = the seen obstacles' rows, in order."""
+    for j in range(n_obs):
+        slot[j] = obs_rows[j]
+    return n_obs
+
+
+@njit(cache=True, inline="always")
+def _decide_rows(fn, t, field, slot, count, pred_row, prize_rows, n_prize, rng, buf) -> int:
+    """A user decision ``fn(q, w, n, tau, rng, scores)`` on the Q rows and weights of the
+    instances in sight, gathered in modarb's instance order (as ModularAgent passes them)."""
+    has_pred = 1 if pred_row >= 0 else 0
+    n = count + has_pred + n_prize
+    q = np.empty((n, 4))
+    w = np.empty(n)
+    for j in range(count):
+        w[j] = t.W[0, slot[j]]
+        for b in range(4):
+            q[j, b] = t.Q[0, slot[j], b]
+    if has_pred:
+        w[count] = t.W[1, pred_row]
+        for b in range(4):
+            q[count, b] = t.Q[1, pred_row, b]
+    for i in range(n_prize):
+        k = count + has_pred + i
+        w[k] = t.W[2, prize_rows[i]]
+        for b in range(4):
+            q[k, b] = t.Q[2, prize_rows[i], b]
+    for b in range(4):
+        buf[b] = 0.0
+    a = fn(q, w, n, t.tau, rng, buf)
+    if a < 0 or a > 3:
+        raise ValueError("a user arbitrator returned an action outside 0..3")
+    return a
+
+
+@njit(cache=True, inline="always")
 def run_trial(
-    kind: int,
+    prepare,
+    decide,
+    fn,
+    t: Tables,
     seed: int,
     p_obstacle: float,
     p_chase: float,
@@ -111,13 +172,8 @@ def run_trial(
     m: int,
     p_prize: float,
     map_draw: int,
-    tau: float,
-    ap: ArbParams,
     vision: np.ndarray,
     lut: np.ndarray,
-    Q: np.ndarray,
-    W: np.ndarray,
-    G: np.ndarray,
     out_i: np.ndarray,
     out_f: np.ndarray,
     rec: np.ndarray,
@@ -129,10 +185,13 @@ def run_trial(
 ) -> None:
     """Play one trial; write its metrics to ``out_i`` (int64[N_INT]), ``out_f`` (float64[2]).
 
-    ``kind`` is the arbitrator's engine id (a runtime value: one compiled kernel serves
-    every arbitrator). ``Q``, ``W``, ``G`` stack the obstacle, predator and prize classes'
-    Q tables, weights and unique greedy actions (see :class:`EnginePlan`); ``vision``
-    (``int64[3]``, same order) how far each class is seen.
+    The decision reads ``t`` (the stacked tables of the obstacle, predator and prize
+    classes, the temperature, the rule codes; see
+    :class:`~modarb.arbitration.interface.Tables`): it is the built-in engine code of
+    ``t.kind`` (a runtime value: one compiled kernel serves every built-in arbitrator) or,
+    for :data:`~modarb.arbitration.PLUGIN`, ``prepare`` (once per agent cell) and ``decide``
+    (every step) with the user decision ``fn``. ``vision`` (``int64[3]``, same order) is how
+    far each class is seen.
 
     With ``fixed``, the trial plays the map ``(fix_state, fix_prize, fix_obstacle)`` instead
     of drawing one, and the predator's draws start at the beginning of the world stream (as
@@ -196,14 +255,16 @@ def run_trial(
                     k += 1
             fc = field[cell]
             sc = slots[cell]
-            if kind == 0:
-                counts[cell] = combination.prepare(Q, W, obs_rows, k, fc, sc)
-            elif kind == 1:
-                counts[cell] = selection.prepare(Q, W, obs_rows, k, fc, sc)
-            elif kind == 2:
-                counts[cell] = voting.prepare(Q, W, obs_rows, k, fc, sc)
+            if t.kind == 0:
+                counts[cell] = combination.prepare(t, obs_rows, k, fc, sc)
+            elif t.kind == 1:
+                counts[cell] = selection.prepare(t, obs_rows, k, fc, sc)
+            elif t.kind == 2:
+                counts[cell] = voting.prepare(t, obs_rows, k, fc, sc)
+            elif t.kind == 3:
+                counts[cell] = negotiated_w.prepare(t, obs_rows, k, fc, sc)
             else:
-                counts[cell] = negotiated_w.prepare(Q, W, obs_rows, k, fc, sc)
+                counts[cell] = prepare(t, obs_rows, k, fc, sc)
         dr = state[PR] - ar
         dc = state[PC] - ac
         pred_row = -1
@@ -225,31 +286,25 @@ def run_trial(
         fc = field[cell]
         sc = slots[cell]
         cnt = counts[cell]
-        if kind == 0:
-            a = combination.decide(
-                fc, sc, cnt, Q, W, G, pred_row, prize_rows, n_seen, tau, ap, arng, buf
-            )
-        elif kind == 1:
-            a = selection.decide(
-                fc, sc, cnt, Q, W, G, pred_row, prize_rows, n_seen, tau, ap, arng, buf
-            )
-        elif kind == 2:
-            a = voting.decide(
-                fc, sc, cnt, Q, W, G, pred_row, prize_rows, n_seen, tau, ap, arng, buf
-            )
+        if t.kind == 0:
+            a = combination.decide(t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf)
+        elif t.kind == 1:
+            a = selection.decide(t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf)
+        elif t.kind == 2:
+            a = voting.decide(t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf)
+        elif t.kind == 3:
+            a = negotiated_w.decide(t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf)
         else:
-            a = negotiated_w.decide(
-                fc, sc, cnt, Q, W, G, pred_row, prize_rows, n_seen, tau, ap, arng, buf
-            )
+            a = decide(fn, t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf)
         flags = step(state, prize, obstacle, a, params, wrng, comp, buf)
         cum += comp[0] + comp[1] + comp[2]
         if record:
-            t = state[STEPS] - 1
-            rec[t, REC_ACTION] = a
-            rec[t, REC_AR] = state[AR]
-            rec[t, REC_AC] = state[AC]
-            rec[t, REC_PR] = state[PR]
-            rec[t, REC_PC] = state[PC]
+            t_ = state[STEPS] - 1
+            rec[t_, REC_ACTION] = a
+            rec[t_, REC_AR] = state[AR]
+            rec[t_, REC_AC] = state[AC]
+            rec[t_, REC_PR] = state[PR]
+            rec[t_, REC_PC] = state[PC]
         if flags & F_COLLECTED:
             collected += 1
             n_prize = drop_prize(prize_r, prize_c, n_prize, state[AR], state[AC])
@@ -274,7 +329,7 @@ def run_trial(
 def _run_chunk(
     lo,
     hi,
-    kind,
+    t,
     seeds,
     p_obstacle,
     p_chase,
@@ -282,13 +337,8 @@ def _run_chunk(
     m,
     p_prize,
     map_draw,
-    tau,
-    ap,
     vision,
     lut,
-    Q,
-    W,
-    G,
     out_i,
     out_f,
     rec,
@@ -298,28 +348,27 @@ def _run_chunk(
     fix_prize,
     fix_obstacle,
 ):
-    """Trials ``lo .. hi - 1``, without the GIL (threads run chunks side by side); with
-    ``record``, trial ``lo``'s trajectory goes to ``rec`` (see :func:`run_trial`). The
-    engine's one compiled entry point: :func:`run_trial` is inlined here."""
-    for t in range(lo, hi):
+    """Trials ``lo .. hi - 1`` under a built-in arbitrator, without the GIL (threads run
+    chunks side by side); with ``record``, trial ``lo``'s trajectory goes to ``rec`` (see
+    :func:`run_trial`). The engine's one compiled entry point for the built-ins:
+    :func:`run_trial` is inlined here."""
+    for i in range(lo, hi):
         run_trial(
-            kind,
-            seeds[t],
-            p_obstacle[t],
-            p_chase[t],
+            _no_prepare,
+            _no_decide,
+            0,
+            t,
+            seeds[i],
+            p_obstacle[i],
+            p_chase[i],
             base,
             m,
             p_prize,
             map_draw,
-            tau,
-            ap,
             vision,
             lut,
-            Q,
-            W,
-            G,
-            out_i[t],
-            out_f[t],
+            out_i[i],
+            out_f[i],
             rec,
             record,
             fixed,
@@ -329,21 +378,135 @@ def _run_chunk(
         )
 
 
-def _run_many(*args) -> None:
-    """All trials of ``args`` (the arguments of :func:`_run_chunk` after ``lo, hi``), split
-    into chunks over ``numba.get_num_threads()`` threads. One kernel serves every arbitrator
-    and rule set: ``kind`` and the rule codes are runtime values, the same for every step of
-    a run. Trials share no state, so the split never changes a result."""
-    n = len(args[1])
+def _run_chunk_user(
+    lo,
+    hi,
+    fn,
+    t,
+    seeds,
+    p_obstacle,
+    p_chase,
+    base,
+    m,
+    p_prize,
+    map_draw,
+    vision,
+    lut,
+    out_i,
+    out_f,
+    rec,
+    record,
+    fixed,
+    fix_state,
+    fix_prize,
+    fix_obstacle,
+):
+    """:func:`_run_chunk` with a user decision ``fn``, a first-class function of the type
+    :data:`DECISION_TYPE`, so that one compiled kernel (compiled on first use, then cached
+    on disk) serves every user arbitrator."""
+    for i in range(lo, hi):
+        run_trial(
+            _prepare_rows,
+            _decide_rows,
+            fn,
+            t,
+            seeds[i],
+            p_obstacle[i],
+            p_chase[i],
+            base,
+            m,
+            p_prize,
+            map_draw,
+            vision,
+            lut,
+            out_i[i],
+            out_f[i],
+            rec,
+            record,
+            fixed,
+            fix_state,
+            fix_prize,
+            fix_obstacle,
+        )
+
+
+DECISION_ARGS = (
+    numba.types.float64[:, ::1],
+    numba.types.float64[::1],
+    numba.types.int64,
+    numba.types.float64,
+    numba.types.uint64[::1],
+    numba.types.float64[::1],
+)
+"""numba types of a user decision's arguments ``(q, w, n, tau, rng, scores)``."""
+DECISION_TYPE = numba.types.FunctionType(numba.types.int64(*DECISION_ARGS))
+"""numba type of a user decision as the engine calls it: ``int64(q, w, n, tau, rng, scores)``."""
+_USER_KERNELS: dict[tuple, object] = {}
+
+
+def _user_kernel(args: tuple):
+    """The compiled :func:`_run_chunk_user` for the argument types of ``args`` (the
+    arguments after ``lo, hi, fn``): compiled with an explicit signature on first use, under
+    modarb's code-keyed numba cache, so later processes load it from disk."""
+    key = tuple(numba.typeof(a) for a in args)
+    kernel = _USER_KERNELS.get(key)
+    if kernel is None:
+        from modarb import _jitcache
+
+        sig = numba.types.void(numba.types.int64, numba.types.int64, DECISION_TYPE, *key)
+        previous = _jitcache.use_code_keyed_cache()
+        try:
+            kernel = njit(sig, cache=True, nogil=True)(_run_chunk_user)
+        finally:
+            _jitcache.restore(previous)
+        _USER_KERNELS[key] = kernel
+    return kernel
+
+
+def check_decision(arb: Arbitrator) -> None:
+    """Raise ``ValueError`` unless the engine can run ``arb`` (a built-in, or a user
+    decision that numba compiles for :data:`DECISION_ARGS` and that returns an integer)."""
+    if arb.kind != PLUGIN:
+        return
+    if not arb.compiled:
+        raise ValueError(
+            f"arbitrator {arb.name!r}: the rollout engine needs its decide to be a numba "
+            f"@njit function of (q, w, n, tau, rng, scores) (register(..., "
+            f"decide=numba.njit(f))); it is a plain Python function, which ModularAgent runs "
+            f"as it is"
+        )
+    from numba.core.errors import NumbaError
+
+    try:
+        arb.decide.compile(DECISION_ARGS)  # type: ignore[union-attr]
+        ret = arb.decide.overloads[DECISION_ARGS].signature.return_type  # type: ignore[union-attr]
+    except (NumbaError, KeyError) as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise ValueError(
+            f"arbitrator {arb.name!r}: its decide does not compile for (q float64[n, 4], w "
+            f"float64[n], n int64, tau float64, rng uint64[1], scores float64[4]): {first}"
+        ) from None
+    if ret != numba.types.int64:
+        raise ValueError(
+            f"arbitrator {arb.name!r}: its decide must return an integer action (int64), "
+            f"numba infers {ret}"
+        )
+
+
+def _run_many(kernel, n: int, *args) -> None:
+    """``kernel(lo, hi, *args)`` over trials ``0 .. n - 1``, split into chunks over
+    ``numba.get_num_threads()`` threads. One kernel serves every built-in arbitrator and
+    rule set (the arbitrator's id and the rule codes are runtime values, the same for every
+    step of a run). Trials share no state, so the split never changes a result."""
     threads = max(1, min(numba.get_num_threads(), n))
     if threads == 1:
-        _run_chunk(0, n, *args)
+        kernel(0, n, *args)
         return
     # Small chunks balance the load (trial lengths vary by three orders of magnitude).
     size = max(1, min(256, n // (threads * 8) or 1))
     bounds = [(lo, min(lo + size, n)) for lo in range(0, n, size)]
     with ThreadPoolExecutor(threads) as pool:
-        for f in [pool.submit(_run_chunk, lo, hi, *args) for lo, hi in bounds]:
+        for f in [pool.submit(kernel, lo, hi, *args) for lo, hi in bounds]:
             f.result()
 
 
@@ -404,6 +567,13 @@ class EnginePlan:
     """``int64[3, S]``: unique greedy actions (-1 where tied), same order."""
     vision: np.ndarray
     """``int64[3]``: how far each class is seen (the world's size: everything)."""
+    decide: object = None
+    """A user arbitrator's compiled decision (``kind`` is then
+    :data:`~modarb.arbitration.PLUGIN`), else ``None``."""
+
+    def tables(self) -> Tables:
+        """What the compiled decisions read (:class:`~modarb.arbitration.interface.Tables`)."""
+        return Tables(self.kind, self.Q, self.W, self.G, self.tau, self.agent.params())
 
 
 def thesis_classes(modules: ModuleSet) -> tuple[str, str, str]:
@@ -469,6 +639,7 @@ def plan(
     if not isinstance(modules, ModuleSet):
         raise ValueError(f"modules must be a ModuleSet, got {type(modules).__name__}")
     arb = get_arbitrator(arbitrator)
+    check_decision(arb)
     world, agent = resolve_rules(world, rules, agent_rules)
     if tau is None:
         tau = agent.default_tau(arb.name)
@@ -479,7 +650,7 @@ def plan(
     W = np.ascontiguousarray(np.stack([arb.weights(modules, n) for n in names]))
     G = np.ascontiguousarray(np.stack([modules.greedy[n] for n in names]))
     vision = class_vision(modules, names, agent, world.size)
-    return EnginePlan(arb.kind, tau, world, agent, lut, Q, W, G, vision)
+    return EnginePlan(arb.kind, tau, world, agent, lut, Q, W, G, vision, arb.decide)
 
 
 _NO_REC = np.zeros((1, 5), dtype=np.int64)
@@ -577,21 +748,26 @@ def run_trials(
     return execute(p, seeds, p_obstacle, p_chase, layout)
 
 
-def _kernel_args(p: EnginePlan) -> tuple:
+def _kernel_args(p: EnginePlan, seeds, p_obstacle, p_chase, *rest) -> tuple:
+    """The kernel and its arguments after ``lo, hi`` for plan ``p``: ``rest`` is ``(out_i,
+    out_f, rec, record, fixed, fix_state, fix_prize, fix_obstacle)``."""
     w = p.world
-    return (
+    args = (
+        p.tables(),
+        seeds,
+        p_obstacle,
+        p_chase,
         w.params(),
         w.size,
         w.p_prize,
         w.rules.map_code,
-        p.tau,
-        p.agent.params(),
         p.vision,
         p.lut,
-        p.Q,
-        p.W,
-        p.G,
+        *rest,
     )
+    if p.kind != PLUGIN:
+        return _run_chunk, args
+    return _user_kernel(args), (p.decide, *args)
 
 
 def execute(
@@ -607,8 +783,10 @@ def execute(
     out_i = np.zeros((n, N_INT), dtype=np.int64)
     out_f = np.zeros((n, N_FLOAT), dtype=np.float64)
     if n:
-        args = (*_kernel_args(p), out_i, out_f, _NO_REC, False, *fixed)
-        _run_many(p.kind, seeds, p_obstacle, p_chase, *args)
+        kernel, args = _kernel_args(
+            p, seeds, p_obstacle, p_chase, out_i, out_f, _NO_REC, False, *fixed
+        )
+        _run_many(kernel, n, *args)
     captured = out_i[:, I_CAPTURED].astype(bool)
     cum = out_f[:, F_CUM_REWARD].copy()
     return TrialResults(
@@ -655,7 +833,8 @@ def record_trial(
     rec = np.zeros((p.world.params().limit, 5), dtype=np.int64)
     out_i = np.zeros((1, N_INT), dtype=np.int64)
     out_f = np.zeros((1, N_FLOAT))
-    _run_chunk(0, 1, p.kind, seeds, po, pc, *_kernel_args(p), out_i, out_f, rec, True, *fixed)
+    kernel, args = _kernel_args(p, seeds, po, pc, out_i, out_f, rec, True, *fixed)
+    kernel(0, 1, *args)
     return rec[: out_i[0, I_STEPS]].copy()
 
 
