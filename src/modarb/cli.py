@@ -950,6 +950,7 @@ def sweep(
     arbitrators: Annotated[
         str | None, _sweep_opt("--arbitrators", "arbitrators", "combination,selection,voting")
     ] = None,
+    plugin: Annotated[str | None, _sweep_opt("--plugin", "plugins")] = None,
     maps: Annotated[int | None, _sweep_opt("--maps", "maps", "300")] = None,
     p_obstacle: Annotated[
         str | None, _sweep_opt("--p-obstacle", "p_obstacle", "0:0.5:0.05")
@@ -987,6 +988,7 @@ def sweep(
     try:
         base = SweepConfig.from_toml(config) if config is not None else SweepConfig()
         given: dict[str, Any] = {
+            "plugins": plugin,
             "arbitrators": arbitrators,
             "maps": maps,
             "p_prize": p_prize,

@@ -1,10 +1,15 @@
 """``modarb sweep`` end to end on a tiny budget, and its refusals of bad input."""
 
+from pathlib import Path
+
+import numpy as np
+import pyarrow.compute as pc
 import pytest
 from typer.testing import CliRunner
 
 from modarb.cli import app
 from modarb.experiments import SweepConfig, load_manifest, load_trials
+from modarb.modules import load_modules
 
 runner = CliRunner()
 TINY = [
@@ -85,6 +90,8 @@ def test_a_different_sweep_in_the_folder_names_the_fields(modules_file, tmp_path
         (["--p-prize", "1e-300", "--size", "3"], "p_prize 1e-300 is too small for size 3"),
         (["--backend", "mpi"], "backend must be one of local, ray"),
         (["--address", "auto"], "address is only used with backend 'ray'"),
+        (["--plugin", "no_such_plugin_mod"], "plugins: plugin: cannot import 'no_such_plugin_mod'"),
+        (["--plugin", "nowhere/arbs.py"], "plugins: plugin: no file 'nowhere/arbs.py'"),
     ],
 )
 def test_bad_options_fail_in_one_line_and_write_nothing(modules_file, tmp_path, args, message):
@@ -155,3 +162,40 @@ def test_the_same_command_rebuilds_a_damaged_table_and_plot_names_the_damage(
     assert again.exit_code == 0, again.output
     assert again.exception is None
     assert load_trials(out).equals(good)
+
+
+PLUGIN = Path(__file__).resolve().parents[1] / "arbitration" / "least_worst.py"
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_sweep_runs_a_plugin_arbitrator_into_the_report(modules_file, tmp_path, workers):
+    """A user arbitrator registered by a plugin file runs in the sweep (in this process and
+    in spawned workers, which load the plugin themselves), and the report names it."""
+    from modarb.analysis.report import write_report
+    from modarb.engine import run_trials
+
+    out = tmp_path / "run"
+    args = ["--plugin", PLUGIN, "--arbitrators", "least-worst,voting", "--workers", workers]
+    result = sweep("--modules", modules_file, "--out", out, *TINY, *args)
+    assert result.exit_code == 0, result.output
+    assert f"{out}: 36 trials (2 arbitrators x 6 settings x 3 maps)" in result.stdout
+    cfg = SweepConfig.from_toml(out / "config.toml")
+    assert cfg.plugins == (str(PLUGIN),) and cfg.arbitrators == ("least-worst", "voting")
+    t = load_trials(out)
+    mine = t.filter(pc.equal(t["arbitrator"], "least-worst"))
+    assert mine.num_rows == 18
+    # The sweep's trials are the engine's for the same seeds.
+    modules = load_modules(modules_file)
+    seeds = mine["seed"].to_numpy()
+    again = run_trials(
+        modules,
+        "least-worst",
+        seeds,
+        mine["p_obstacle"].to_numpy(),
+        mine["p_chase"].to_numpy(),
+        world=cfg.world,
+    )
+    np.testing.assert_array_equal(again.steps, mine["steps"].to_numpy())
+    np.testing.assert_array_equal(again.cum_reward, mine["cum_reward"].to_numpy())
+    text = write_report(out).read_text()
+    assert "Least Worst" in text and "Module Voting" in text

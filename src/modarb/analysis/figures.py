@@ -12,9 +12,10 @@ fig7 .. 10   every arbitrator: cumulative reward, success rate, steps to succeed
 ============ ======================================================================== ==========
 
 Colours follow the thesis: Module Combination blue, Module Voting yellow-orange, Module
-Selection red; other arbitrators take the next colours of a fixed palette. When the grid has a
-single value on an axis no surface exists, and panel (a) draws lines over the other axis (or
-points, for a single setting) instead.
+Selection red; a user arbitrator takes the colour it was registered with
+(:func:`modarb.arbitration.register`), others the next colours of a fixed palette. When the
+grid has a single value on an axis no surface exists, and panel (a) draws lines over the
+other axis (or points, for a single setting) instead.
 
 Figures are built on :class:`matplotlib.figure.Figure` with the Agg canvas, so drawing never
 touches pyplot's global state or needs a display.
@@ -45,19 +46,16 @@ from modarb.analysis.metrics import (
 )
 from modarb.analysis.run import Run, load_run, on_thesis_axis
 from modarb.analysis.summary import summarize, summarize_by_difficulty
+from modarb.arbitration import ARBITRATORS
+from modarb.arbitration import NAMES as ARBITRATOR_NAMES
+from modarb.arbitration import display_name as arbitrator_display_name
 
 COLOURS = {"combination": "#1f4fd6", "voting": "#f2a200", "selection": "#d62728"}
 """Thesis colours (Chapter 4, 5): combination blue, voting yellow, selection red."""
 PALETTE = ("#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#17becf", "#bcbd22")
 """Colours of further arbitrators, in order of appearance."""
 NAMES = {
-    "combination": "Module Combination",
-    "voting": "Module Voting",
-    "selection": "Module Selection",
-    "greatest-mass": "Greatest Mass",
-    "top-q": "Top Q",
-    "negotiated-w": "Negotiated W",
-    "w-learning": "W-learning",
+    **ARBITRATOR_NAMES,
     "ppo": "PPO (deep RL baseline)",
     "dqn": "DQN (deep RL baseline)",
 }
@@ -127,17 +125,26 @@ FIGURES = (FIG4, FIG5, *METRIC_FIGURES)
 """Every figure :func:`draw_all` can write, in thesis order."""
 
 
+def _own_colour(arbitrator: str) -> str | None:
+    """The thesis's colour of one of its three, or a registered user arbitrator's."""
+    arb = ARBITRATORS.get(arbitrator)
+    return COLOURS.get(arbitrator) or (arb.colour if arb is not None else None)
+
+
 def colour(arbitrator: str, order: list[str]) -> str:
-    """The colour of ``arbitrator``: the thesis's for its three, else the palette's next."""
-    if arbitrator in COLOURS:
-        return COLOURS[arbitrator]
-    others = [a for a in order if a not in COLOURS]
+    """The colour of ``arbitrator``: the thesis's for its three, the one a user arbitrator
+    was registered with, else the palette's next."""
+    own = _own_colour(arbitrator)
+    if own is not None:
+        return own
+    others = [a for a in order if _own_colour(a) is None]
     i = others.index(arbitrator) if arbitrator in others else len(others)
     return PALETTE[i % len(PALETTE)]
 
 
 def display_name(arbitrator: str) -> str:
-    return NAMES.get(arbitrator, arbitrator)
+    """The name figures and reports show (a user arbitrator's registered label)."""
+    return NAMES.get(arbitrator) or arbitrator_display_name(arbitrator)
 
 
 def _save(fig: Figure, path: Path) -> Path:

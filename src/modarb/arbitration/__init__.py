@@ -202,6 +202,12 @@ def check_action(action: object, name: str) -> int:
     return int(action)
 
 
+def _origin(fn: object) -> tuple[str, int] | None:
+    """Source file and line of a function (or of a numba dispatcher's Python function)."""
+    code = getattr(getattr(fn, "py_func", fn), "__code__", None)
+    return None if code is None else (code.co_filename, code.co_firstlineno)
+
+
 def register(
     name: str,
     decide: Decision,
@@ -230,8 +236,9 @@ def register(
     its name and colour in figures. ``module`` is the module that registers it, imported
     by worker processes (default: the caller's).
 
-    Registering a name again from the same module replaces the entry (a module imported
-    anew); the built-ins and other modules' names are refused.
+    Registering a name again from the same module, or with a decision from the same source
+    line (one file imported under two names), replaces the entry; the built-ins' and other
+    arbitrators' names are refused.
     """
     if not isinstance(name, str) or not _NAME.fullmatch(name):
         raise ValueError(
@@ -241,7 +248,9 @@ def register(
     if module is None:
         module = str(sys._getframe(1).f_globals.get("__name__", "__main__"))
     old = ARBITRATORS.get(name)
-    if old is not None and (old.builtin or old.module != module):
+    if old is not None and (
+        old.builtin or (old.module != module and _origin(old.decide) != _origin(decide))
+    ):
         where = "built in" if old.builtin else f"registered by module {old.module!r}"
         raise ValueError(f"name: arbitrator {name!r} is already {where}; choose another name")
     if not callable(decide):

@@ -156,8 +156,27 @@ def _exit_with_parent(parent: int) -> None:
     threading.Thread(target=watch, name="modarb-driver-watch", daemon=True).start()
 
 
+def load_worker_plugins(plugins: tuple[str, ...]) -> None:
+    """Load the driver's plugins in a worker (:func:`modarb.arbitration.load_plugin`), or
+    ``RuntimeError`` saying that the worker cannot."""
+    from modarb.arbitration import load_plugins
+
+    try:
+        load_plugins(plugins)
+    except ValueError as exc:
+        raise RuntimeError(
+            f"worker on {socket.gethostname()} cannot load the driver's user arbitrators "
+            f"({exc}); make the plugin importable there (installed, or the .py file at the "
+            f"same path)"
+        ) from None
+
+
 def _init_local_worker(
-    payload: dict[str, Any], world: WorldConfig, threads: int, parent: int
+    payload: dict[str, Any],
+    world: WorldConfig,
+    threads: int,
+    parent: int,
+    plugins: tuple[str, ...] = (),
 ) -> None:
     # Ctrl-C reaches the whole process group; only the driver handles it (and then
     # terminates the workers), so a worker never prints a KeyboardInterrupt traceback.
@@ -166,6 +185,7 @@ def _init_local_worker(
     import numba
 
     numba.set_num_threads(threads)
+    load_worker_plugins(plugins)
     _WORKER["modules"] = modules_from_payload(payload)
     _WORKER["world"] = world
 
@@ -176,12 +196,20 @@ def _run_local_chunk(task: ChunkTask) -> ChunkResult:
 
 class LocalBackend:
     """Chunks on this machine: in this process (``workers=1``) or in ``workers`` spawned
-    processes, each with ``NUMBA_NUM_THREADS // workers`` engine threads."""
+    processes, each with ``NUMBA_NUM_THREADS // workers`` engine threads, which first load
+    ``plugins`` (the modules or ``.py`` files that register user arbitrators)."""
 
-    def __init__(self, modules: ModuleSet, world: WorldConfig, workers: int = 1) -> None:
+    def __init__(
+        self,
+        modules: ModuleSet,
+        world: WorldConfig,
+        workers: int = 1,
+        plugins: tuple[str, ...] = (),
+    ) -> None:
         self.modules = modules
         self.world = world
         self.workers = workers
+        self.plugins = tuple(plugins)
         self._pool: ProcessPoolExecutor | None = None
 
     def __enter__(self) -> LocalBackend:
@@ -197,6 +225,7 @@ class LocalBackend:
                     self.world,
                     numba_threads_per_worker(self.workers),
                     os.getpid(),
+                    self.plugins,
                 ),
             )
         return self
@@ -245,12 +274,15 @@ def import_ray():
     return ray
 
 
-def _ray_chunk(payload: dict[str, Any], world: WorldConfig, task: ChunkTask) -> ChunkResult:
+def _ray_chunk(
+    payload: dict[str, Any], world: WorldConfig, task: ChunkTask, plugins: tuple[str, ...] = ()
+) -> ChunkResult:
     import numba
     import ray
 
     cpus = ray.get_runtime_context().get_assigned_resources().get("CPU", 1.0)
     numba.set_num_threads(max(1, min(int(cpus), _max_numba_threads())))
+    load_worker_plugins(plugins)
     return execute_chunk(modules_from_payload(payload), world, task)
 
 
@@ -261,6 +293,8 @@ class RayBackend:
     ``ray.init(address=address)`` (``None``: a running local cluster, else a new local
     instance) and shuts it down on leaving. The module set goes into the object store once
     and every task reads it from there. ``max_in_flight`` caps chunks submitted at once.
+    Each task first loads ``plugins`` (the modules or ``.py`` files that register user
+    arbitrators), which must be importable on every node: user arbitrators are not shipped.
     """
 
     def __init__(
@@ -269,11 +303,13 @@ class RayBackend:
         world: WorldConfig,
         address: str | None = None,
         max_in_flight: int | None = None,
+        plugins: tuple[str, ...] = (),
     ) -> None:
         self.modules = modules
         self.world = world
         self.address = address
         self.max_in_flight = max_in_flight
+        self.plugins = tuple(plugins)
         self._ray: Any = None
         self._owns = False
         self._payload_ref: Any = None
@@ -309,7 +345,8 @@ class RayBackend:
         try:
             while queue or pending:
                 while queue and len(pending) < limit:
-                    pending.append(remote.remote(self._payload_ref, self.world, queue.pop(0)))
+                    task = queue.pop(0)
+                    pending.append(remote.remote(self._payload_ref, self.world, task, self.plugins))
                 done, pending = ray.wait(pending, num_returns=1)
                 for ref in done:
                     yield ray.get(ref)

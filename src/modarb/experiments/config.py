@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from modarb._fielddocs import field_docs as _field_docs
-from modarb.arbitration import THESIS_ARBITRATORS, get_arbitrator
+from modarb.arbitration import THESIS_ARBITRATORS, get_arbitrator, load_plugins
 from modarb.domain.config import WorldConfig, check_int
 from modarb.domain.rng import MAX_SEED
 from modarb.domain.rules import RULE_SETS
@@ -157,6 +157,23 @@ def _grid_field(value: Any, field: str) -> tuple[float, ...]:
     return _check_values(out, field, repr(value))
 
 
+def _plugins_field(value: Any) -> tuple[str, ...]:
+    if isinstance(value, str):
+        value = [s.strip() for s in value.split(",") if s.strip()]
+    try:
+        specs = tuple(value)
+    except TypeError:
+        raise ValueError(
+            f"plugins must be a comma list or a sequence of module names or .py files, "
+            f"got {value!r}"
+        ) from None
+    try:
+        load_plugins(specs)
+    except ValueError as exc:
+        raise ValueError(f"plugins: {exc}") from None
+    return specs
+
+
 def _arbitrators_field(value: Any) -> tuple[str, ...]:
     if isinstance(value, str):
         value = [s.strip() for s in value.split(",")]
@@ -222,9 +239,13 @@ class SweepConfig:
     (the rules its experiment ran, docs/domain.md). The original experiment ran the chase
     probabilities 0:0.5:0.05, which the thesis labels 0.5 .. 1.0: give that p_chase grid
     (ORIGINAL_P_CHASE)."""
+    plugins: tuple[str, ...] = ()
+    """Plugins imported before the arbitrators are checked, comma-separated: module names
+    ('mypkg.arbs') or .py files that register arbitrators (docs/arbitrators.md)."""
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
+        set_(self, "plugins", _plugins_field(self.plugins))
         set_(self, "arbitrators", _arbitrators_field(self.arbitrators))
         set_(self, "maps", check_int(self.maps, "maps", 1, MAX_TRIALS))
         set_(self, "p_obstacle", _grid_field(self.p_obstacle, "p_obstacle"))

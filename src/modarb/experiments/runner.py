@@ -346,10 +346,22 @@ def _chunk_entry(spec: ChunkSpec, maps: int, meta: dict[str, Any] | None) -> dic
     return entry
 
 
+def worker_plugins(config: SweepConfig) -> tuple[str, ...]:
+    """The plugins a worker process loads: the config's, then the modules that registered
+    its user arbitrators (``ValueError`` for one registered in ``__main__``)."""
+    from modarb.arbitration import plugin_modules
+
+    found = plugin_modules(config.arbitrators)
+    return tuple(dict.fromkeys((*config.plugins, *found)))
+
+
 def _open_backend(config: SweepConfig, modules: ModuleSet):
     if config.backend == "ray":
-        return RayBackend(modules, config.world, config.address, config.workers)
-    return LocalBackend(modules, config.world, config.workers or 1)
+        plugins = worker_plugins(config)
+        return RayBackend(modules, config.world, config.address, config.workers, plugins)
+    workers = config.workers or 1
+    plugins = worker_plugins(config) if workers > 1 else ()
+    return LocalBackend(modules, config.world, workers, plugins)
 
 
 def _assemble(
@@ -404,6 +416,8 @@ def run_sweep(
         raise ValueError(f"modules must be a ModuleSet, got {type(modules).__name__}")
     for arb in config.arbitrators:
         plan(modules, arb, config.world)
+    if config.backend == "ray" or (config.workers or 1) > 1:
+        worker_plugins(config)  # every user arbitrator can reach the workers
     if config.backend == "ray":
         from modarb.experiments.backends import import_ray
 
@@ -439,17 +453,21 @@ def run_sweep(
             )
             return out
         if missing:
-            # Compile the engine here first (one kernel serves every arbitrator), so worker
-            # processes on this machine load it from numba's disk cache instead of compiling
-            # it side by side (numba's cache index is not safe against concurrent writers).
+            # Compile the engine here first (one kernel serves every built-in arbitrator,
+            # one every user arbitrator), so worker processes on this machine load it from
+            # numba's disk cache instead of compiling it side by side (numba's cache index
+            # is not safe against concurrent writers).
+            from modarb.arbitration import PLUGIN, get_arbitrator
             from modarb.engine import warm_up
 
-            arb = missing[0].arbitrator
+            first: dict[bool, str] = {}
+            for s in missing:
+                first.setdefault(get_arbitrator(s.arbitrator).kind == PLUGIN, s.arbitrator)
             if log is not None:
                 log(
                     "engine: preparing the compiled engine (compiled on first use, then cached) ..."
                 )
-            seconds = warm_up(modules, arb, config.world)
+            seconds = sum(warm_up(modules, arb, config.world) for arb in first.values())
             if log is not None:
                 log(f"engine: ready in {seconds:.1f} s")
         try:
