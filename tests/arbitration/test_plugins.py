@@ -227,3 +227,31 @@ def test_report_names_and_colours_a_registered_arbitrator():
     assert colour("combination", order) == "#1f4fd6"
     # Arbitrators without a colour of their own take the palette's in order.
     assert colour("square-vote", order) == "#2ca02c"
+
+
+def test_the_docs_example_arbitrator_runs_as_written(modules9, tmp_path, monkeypatch, capsys):
+    """docs/arbitrators.md's plugin file and its use, run as written (under another name, so
+    as not to clash with the test plugin), give least_worst.py's trials."""
+    import re
+    import sys
+
+    text = (Path(__file__).parents[2] / "docs" / "arbitrators.md").read_text()
+    section = text[text.index("## Write your own arbitrator") :]
+    plugin, use = re.findall(r"```python\n(.*?)```", section, re.S)[:2]
+    (tmp_path / "doc_least_worst.py").write_text(plugin.replace('"least-worst"', '"doc-lw"'))
+    monkeypatch.syspath_prepend(str(tmp_path))
+    use = use.replace("import least_worst", "import doc_least_worst")
+    use = use.replace('"least-worst"', '"doc-lw"').replace("np.arange(1000)", "np.arange(200)")
+    use = use.replace("modarb.train_modules()", "MODULES")
+    try:
+        exec(compile(use, "arbitrators.md", "exec"), {"MODULES": modules9})
+        assert re.fullmatch(r"success \d+\.\d%\n", capsys.readouterr().out)
+        doc = run_trials(modules9, "doc-lw", np.arange(200), p_obstacle=0.2, p_chase=0.75)
+        ours = run_trials(modules9, "least-worst", np.arange(200), p_obstacle=0.2, p_chase=0.75)
+        for name, col in doc.columns().items():
+            np.testing.assert_array_equal(col, ours.columns()[name])
+        assert display_name("doc-lw") == "Least Worst"
+    finally:
+        if "doc-lw" in ARBITRATORS:
+            unregister("doc-lw")
+        sys.modules.pop("doc_least_worst", None)
