@@ -1,9 +1,16 @@
-"""Two user arbitrators, registered on import (a plugin module for the tests)."""
+"""Three user arbitrators, registered on import (a plugin module for the tests).
+
+Tests import it inside a fixture and call :func:`forget` afterwards, so that no other test
+(nor the collection of one, which lists the registered arbitrators) sees these names.
+"""
+
+import sys
+from pathlib import Path
 
 import numpy as np
 from numba import njit
 
-from modarb.arbitration import register
+from modarb.arbitration import ARBITRATORS, register, unregister
 from modarb.domain.rng import argmax_random_tie, sample_softmax
 
 
@@ -55,3 +62,18 @@ register(
 )
 register("square-vote", square_vote, summary="votes weighted by weight squared", default_tau=0.0)
 register("python-vote", python_vote, summary="weighted vote in plain Python")
+
+NAMES = ("least-worst", "square-vote", "python-vote")
+
+
+def forget() -> None:
+    """Unregister these arbitrators and drop this module (under any name it was imported
+    as), so that the next import registers them again."""
+    for name in NAMES:
+        if name in ARBITRATORS:
+            unregister(name)
+    here = Path(__file__).resolve()
+    for key, mod in list(sys.modules.items()):
+        f = getattr(mod, "__file__", None)
+        if f and Path(f).resolve() == here:
+            del sys.modules[key]

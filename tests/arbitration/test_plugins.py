@@ -28,9 +28,19 @@ from modarb.arbitration.agent import ModularAgent
 from modarb.domain.config import WorldConfig
 from modarb.engine import record_trial, run_trials
 
-from . import least_worst
+PLUGIN_FILE = Path(__file__).with_name("least_worst.py")
 
-PLUGIN_FILE = Path(least_worst.__file__)
+
+@pytest.fixture(scope="module", autouse=True)
+def least_worst():
+    """The test plugin, imported (registering its arbitrators) for this module's tests only."""
+    import importlib
+
+    module = importlib.import_module(".least_worst", __package__)
+    yield module
+    module.forget()
+
+
 WORLD = WorldConfig(p_obstacle=0.3, p_chase=0.8, max_steps=150)
 
 
@@ -64,7 +74,7 @@ def test_builtin_files_satisfy_the_protocols():
     assert all(isinstance(m, EngineCode) for m in (combination, selection, voting, negotiated_w))
 
 
-def test_registered_arbitrators_are_listed_after_the_builtins():
+def test_registered_arbitrators_are_listed_after_the_builtins(least_worst):
     names = list(ARBITRATORS)
     assert names.index("least-worst") > names.index("w-learning")
     arb = get_arbitrator("least-worst")
@@ -88,7 +98,7 @@ def test_registered_arbitrators_are_listed_after_the_builtins():
         ({"default_tau": -1.0}, "tau must be"),
     ],
 )
-def test_register_refuses_bad_input(kwargs, match):
+def test_register_refuses_bad_input(least_worst, kwargs, match):
     args = {"name": "fresh", "decide": least_worst.python_vote, "summary": "x", **kwargs}
     name, decide = args.pop("name"), args.pop("decide")
     with pytest.raises(ValueError, match=match):
@@ -96,7 +106,7 @@ def test_register_refuses_bad_input(kwargs, match):
     assert "fresh" not in ARBITRATORS
 
 
-def test_unregister_removes_a_user_arbitrator_only():
+def test_unregister_removes_a_user_arbitrator_only(least_worst):
     register("scratch", least_worst.python_vote, summary="a scratch entry")
     assert "scratch" in ARBITRATORS
     unregister("scratch")
@@ -193,7 +203,7 @@ def test_in_task_learning_refuses_user_arbitrators(modules9):
         refine(modules9, "least-worst", InTaskConfig(episodes=1))
 
 
-def test_plugins_load_by_module_name_or_file_and_name_their_failures():
+def test_plugins_load_by_module_name_or_file_and_name_their_failures(least_worst):
     assert load_plugins([least_worst.__name__]) == []  # imported already
     assert load_plugins([str(PLUGIN_FILE)]) == []  # the same file, by path
     with pytest.raises(ValueError, match="cannot import 'no_such_plugin_mod'"):
@@ -203,7 +213,9 @@ def test_plugins_load_by_module_name_or_file_and_name_their_failures():
     assert plugin_modules(["voting", "least-worst", "square-vote"]) == (least_worst.__name__,)
 
 
-def test_an_arbitrator_registered_in_main_cannot_reach_worker_processes(modules9, tmp_path):
+def test_an_arbitrator_registered_in_main_cannot_reach_worker_processes(
+    least_worst, modules9, tmp_path
+):
     from modarb.experiments import SweepConfig, run_sweep
 
     register(

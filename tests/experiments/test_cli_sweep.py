@@ -167,8 +167,23 @@ def test_the_same_command_rebuilds_a_damaged_table_and_plot_names_the_damage(
 PLUGIN = Path(__file__).resolve().parents[1] / "arbitration" / "least_worst.py"
 
 
+@pytest.fixture
+def forget_plugin():
+    """Unregister the test plugin's arbitrators after the test (other tests list them)."""
+    yield
+    import sys
+
+    for mod in list(sys.modules.values()):
+        f = getattr(mod, "__file__", None)
+        if f and Path(f).resolve() == PLUGIN:
+            mod.forget()
+            break
+
+
 @pytest.mark.parametrize("workers", [1, 2])
-def test_sweep_runs_a_plugin_arbitrator_into_the_report(modules_file, tmp_path, workers):
+def test_sweep_runs_a_plugin_arbitrator_into_the_report(
+    modules_file, tmp_path, workers, forget_plugin
+):
     """A user arbitrator registered by a plugin file runs in the sweep (in this process and
     in spawned workers, which load the plugin themselves), and the report names it."""
     from modarb.analysis.report import write_report

@@ -84,7 +84,7 @@ def study(
     if not isinstance(modules, ModuleSet):
         raise ValueError(f"modules must be a ModuleSet, got {type(modules).__name__}")
     if arbitrators is None:
-        arbitrators = tuple(a for a in ARBITRATORS if a != "w-learning")
+        arbitrators = tuple(n for n, a in ARBITRATORS.items() if a.builtin and n != "w-learning")
     if not arbitrators:
         raise ValueError("arbitrators must name at least one arbitrator")
     for a in arbitrators:

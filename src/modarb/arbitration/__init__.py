@@ -321,7 +321,7 @@ def load_plugin(spec: str) -> None:
             return  # imported already (under this or another name)
     if not path.is_file():
         raise ValueError(f"plugin: no file {spec!r}")
-    if name in sys.modules or name in _PLUGIN_FILES:
+    if name in sys.modules:
         raise ValueError(f"plugin: a module named {name!r} is loaded already; rename {spec!r}")
     loader = importlib.util.spec_from_file_location(name, path)
     if loader is None or loader.loader is None:
@@ -332,7 +332,7 @@ def load_plugin(spec: str) -> None:
     try:
         loader.loader.exec_module(module)
     except BaseException:
-        del sys.modules[name], _PLUGIN_FILES[name]
+        del sys.modules[name]
         raise
 
 

@@ -56,16 +56,15 @@ def prepare(t, obs_rows, n_obs, field, slot) -> int:
 def decide(t, field, slot, count, pred_row, prize_rows, n_prize, rng, buf) -> int:
     """The decision of :func:`choose`, from the agent cell's precomputed ``field``
     (``pred_row < 0``: no predator instance)."""
-    Q = t.Q
     for a in range(4):
         buf[a] = field[a]
     if pred_row >= 0:
         for a in range(4):
-            buf[a] += Q[1, pred_row, a]
+            buf[a] += t.Q[1, pred_row, a]
     for i in range(n_prize):
         r = prize_rows[i]
         for a in range(4):
-            buf[a] += Q[2, r, a]
+            buf[a] += t.Q[2, r, a]
     return greedy_or_softmax(buf, t.tau, rng, t.ap.tie)
 
 
