@@ -453,8 +453,8 @@ def train_baseline(
 
     Writes ``model.zip`` (with its signed sidecar), checkpoints, ``progress.csv`` (whose
     curve :func:`modarb.analysis.curves.baseline_curve` reads) and the manifest with the
-    training's wall time and env steps; with ``tensorboard``, SB3's TensorBoard logs in ``tensorboard/`` too (SB3's
-    ``tensorboard_log``). Returns the folder.
+    training's wall time and env steps; with ``tensorboard``, SB3's TensorBoard logs in
+    ``tensorboard/`` too (SB3's ``tensorboard_log``). Returns the folder.
     """
     if not isinstance(config, BaselineConfig):
         raise ValueError(f"config must be a BaselineConfig, got {type(config).__name__}")

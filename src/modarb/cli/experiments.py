@@ -125,6 +125,7 @@ def sweep(
             note=f"Comma-separated; registered: {', '.join(ARBITRATORS)}.",
         ),
     ] = None,
+    plugin: Annotated[str | None, config_option(SweepConfig, "plugins", "--plugin")] = None,
     maps: Annotated[int | None, config_option(SweepConfig, "maps", show_default=True)] = None,
     p_obstacle: Annotated[
         str | None, config_option(SweepConfig, "p_obstacle", show_default=True)
@@ -165,6 +166,7 @@ def sweep(
     * `modarb sweep --modules modules.npz --out runs/mine --p-obstacle 0:0.5:0.1 --maps 100`
     * `modarb sweep --modules original.npz --rules original --out runs/original`
     * `modarb sweep --config runs/thesis/config.toml --modules modules.npz --out runs/again`
+    * `modarb sweep --modules modules.npz --out runs/p --plugin mine.py --arbitrators mine`
     """
     import os
     from dataclasses import replace
@@ -175,6 +177,7 @@ def sweep(
     try:
         base = SweepConfig.from_toml(config) if config is not None else SweepConfig()
         given: dict[str, Any] = {
+            "plugins": plugin,
             "arbitrators": arbitrators,
             "maps": maps,
             "p_prize": p_prize,
