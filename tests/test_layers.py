@@ -32,7 +32,10 @@ def layer_of(module: str) -> str:
 def imports(path: Path) -> list[tuple[str, int]]:
     found = []
     for node in ast.walk(ast.parse(path.read_text())):
-        if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("modarb"):
+        if isinstance(node, ast.ImportFrom) and node.module == "modarb":
+            # "from modarb import _jitcache" imports the submodule, not the package facade
+            found += [(f"modarb.{a.name}", node.lineno) for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("modarb"):
             found.append((node.module, node.lineno))
         elif isinstance(node, ast.Import):
             found += [(a.name, node.lineno) for a in node.names if a.name.startswith("modarb")]
