@@ -54,7 +54,7 @@ def test_root_help_offers_completion():
     assert "--install-completion" in text and "<bool>" not in text
 
 
-@pytest.mark.parametrize("command", ["sweep"])
+@pytest.mark.parametrize("command", ["sweep", "optimal-gap", "refine-study", "play", "replay"])
 def test_arbitrator_choices_are_listed(command):
     text = " ".join(help_of(command).split())
     assert all(name in text for name in ARBITRATORS)

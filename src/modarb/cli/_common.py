@@ -280,6 +280,22 @@ def episode_progress(label: str):
     return say
 
 
+def registered_arbitrators() -> str:
+    """The registered arbitrators' names, for help texts."""
+    from modarb.arbitration import ARBITRATORS
+
+    return ", ".join(ARBITRATORS)
+
+
+ArbitratorOpt = Annotated[
+    str,
+    typer.Option(
+        "--arbitrator",
+        help=f"Arbitrator of the modular agent: one of {registered_arbitrators()}.",
+    ),
+]
+
+
 INTASK = InTaskConfig()
 """The in-task learners' defaults (``wlearn``, ``refine``, ``refine-study``)."""
 _GRID_NOTE = "As START:STOP:STEP or a comma list."

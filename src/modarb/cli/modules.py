@@ -24,6 +24,7 @@ from modarb.cli._common import (
     fail,
     intask_config,
     load_modules_or_fail,
+    registered_arbitrators,
     with_flag,
 )
 
@@ -252,7 +253,12 @@ def wlearn(
 def refine(
     modules: Annotated[Path, typer.Argument(help="Modules file from 'modarb train'.")],
     arbitrator: Annotated[
-        str, typer.Option("--arbitrator", help="Arbitrator whose actions the updates follow.")
+        str,
+        typer.Option(
+            "--arbitrator",
+            help=f"Arbitrator whose actions the updates follow: one of "
+            f"{registered_arbitrators()} (not w-learning).",
+        ),
     ] = "combination",
     out: Annotated[Path, typer.Option("--out", help="Refined modules file to write.")] = Path(
         "modules-refined.npz"

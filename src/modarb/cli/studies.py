@@ -22,6 +22,7 @@ from modarb.cli._common import (
     interrupted_code,
     load_modules_or_fail,
     plain_table,
+    registered_arbitrators,
     with_flag,
 )
 from modarb.studies.optimal_gap import OptimalGapConfig
@@ -226,7 +227,9 @@ def optimal_gap(
     arbitrators: Annotated[
         str | None,
         typer.Option(
-            "--arbitrators", help="Comma-separated arbitrators (default: every registered one)."
+            "--arbitrators",
+            help=f"Comma-separated arbitrators (default: every registered one: "
+            f"{registered_arbitrators()}).",
         ),
     ] = None,
     flat_maps: Annotated[int, config_option(OptimalGapConfig, "flat_maps")] = _GAP.flat_maps,
@@ -303,7 +306,10 @@ def refine_study(
     ),
     arbitrators: Annotated[
         str | None,
-        typer.Option("--arbitrators", help="Comma list (default: all but w-learning)."),
+        typer.Option(
+            "--arbitrators",
+            help=f"Comma list of {registered_arbitrators()} (default: all but w-learning).",
+        ),
     ] = None,
     episodes: EpisodesOpt = INTASK.episodes,
     alpha: AlphaOpt = INTASK.alpha,

@@ -9,6 +9,7 @@ from typing import Annotated
 import typer
 
 from modarb.cli._common import (
+    ArbitratorOpt,
     LayoutOpt,
     PChaseOpt,
     PObsOpt,
@@ -67,9 +68,7 @@ def play(
             "--modules", help="Modules file from 'modarb train'; without it a random agent plays."
         ),
     ] = None,
-    arbitrator: Annotated[
-        str, typer.Option("--arbitrator", help="Arbitrator of the modular agent.")
-    ] = "combination",
+    arbitrator: ArbitratorOpt = "combination",
     frames: Annotated[
         bool, typer.Option("--frames/--summary", help="Print every frame, or only the summary.")
     ] = True,
@@ -142,9 +141,7 @@ def replay(
             "seconds).",
         ),
     ] = None,
-    arbitrator: Annotated[
-        str, typer.Option("--arbitrator", help="Arbitrator of the modular agent.")
-    ] = "combination",
+    arbitrator: ArbitratorOpt = "combination",
     rules: RulesOpt = "standard",
     out: Annotated[
         list[Path] | None,
