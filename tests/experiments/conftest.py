@@ -2,6 +2,7 @@
 
 import pytest
 
+from modarb.domain import WorldConfig
 from modarb.experiments import SweepConfig
 
 
@@ -15,5 +16,10 @@ def modules_file(modules9, tmp_path_factory):
 def tiny():
     """3 arbitrators x 3 x 2 settings x 4 maps, 2 settings per chunk: 9 chunks, 72 trials."""
     return SweepConfig(
-        maps=4, p_obstacle="0:0.4:0.2", p_chase="0.5,1.0", max_steps=60, chunk_trials=8, seed=7
+        maps=4,
+        p_obstacle="0:0.4:0.2",
+        p_chase="0.5,1.0",
+        world=WorldConfig(max_steps=60),
+        chunk_trials=8,
+        seed=7,
     )

@@ -29,15 +29,15 @@ def test_column_table_matches_the_schema():
 
 def test_documented_defaults_are_the_config_defaults():
     text = DOC.read_text()
-    c = SweepConfig()
+    c = SweepConfig().flat()
     rows = re.findall(r"^\| `(--[\w-]+)` \| `?([^|`]+?)`?(?: \(\d+ values\))? \|", text, flags=re.M)
     assert len(rows) == 8
     for flag, value in rows:
         field = flag[2:].replace("-", "_")
-        expected = getattr(c, field)
-        if isinstance(expected, tuple) and field.startswith("p_"):
-            assert expected == modarb.experiments.parse_grid(value, field), flag
-        elif isinstance(expected, tuple):
+        expected = c[field]
+        if isinstance(expected, list) and field.startswith("p_"):
+            assert tuple(expected) == modarb.experiments.parse_grid(value, field), flag
+        elif isinstance(expected, list):
             assert ",".join(expected) == value, flag
         else:
             assert type(expected)(value) == expected, flag

@@ -18,7 +18,12 @@ from modarb.experiments import SweepConfig, load_manifest, load_trials, run_swee
 from modarb.modules import load_modules
 
 CONFIG = dict(
-    maps=6, p_obstacle="0:0.5:0.1", p_chase="0.5,0.75,1", max_steps=300, chunk_trials=12, seed=11
+    maps=6,
+    p_obstacle="0:0.5:0.1",
+    p_chase="0.5,0.75,1",
+    world={"max_steps": 300},
+    chunk_trials=12,
+    seed=11,
 )  # 3 arbitrators x 9 blocks: 27 chunks
 
 CHILD_API = """

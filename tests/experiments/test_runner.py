@@ -92,7 +92,9 @@ def test_design_is_paired_every_arbitrator_meets_the_same_maps(run, tiny):
 def test_every_row_is_the_engine_trial_of_its_seed_and_setting(run, modules9, tiny):
     _, t = run
     d = t.to_pydict()
-    world = WorldConfig(size=tiny.size, p_prize=tiny.p_prize, max_steps=tiny.max_steps)
+    world = WorldConfig(
+        size=tiny.world.size, p_prize=tiny.world.p_prize, max_steps=tiny.world.max_steps
+    )
     for a in tiny.arbitrators:
         idx = [i for i, x in enumerate(d["arbitrator"]) if x == a]
         res = run_trials(
@@ -173,6 +175,26 @@ def test_a_different_sweep_in_the_same_folder_is_refused(run, modules9, tiny):
     assert "p_chase (run: [0.5, 1.0], now: [0.5])" in msg and "seed" not in msg
     # Where it runs may change between attempts.
     run_sweep(dataclasses.replace(tiny, workers=3), modules9, out)
+
+
+def test_a_folder_of_the_earlier_flat_config_form_resumes(run, modules9, tiny):
+    """A run folder whose manifest and config.toml hold the world's fields flat, as sweeps
+    wrote them before the world was one value, is the same sweep: it resumes."""
+    out, before = run
+    flat = tiny.flat()
+    m = json.loads((out / "manifest.json").read_text())
+    assert m["config"]["world"]["max_steps"] == 60 and m["identity"]["config"]["max_steps"] == 60
+    m["config"] = flat
+    m["status"] = "incomplete"
+    (out / "manifest.json").write_text(json.dumps(m))
+    lines = [f"{k} = {json.dumps(v)}" for k, v in flat.items() if v is not None]
+    (out / "config.toml").write_text("\n".join(lines) + "\n")
+    assert "[world]" not in (out / "config.toml").read_text()
+    assert SweepConfig.from_toml(out / "config.toml") == tiny
+    (out / "chunks" / "voting-000.parquet").unlink()
+    run_sweep(SweepConfig.from_toml(out / "config.toml"), modules9, out)
+    assert load_trials(out).equals(before)
+    assert load_manifest(out)["attempts"][-1]["chunks_run"] == 1
 
 
 def test_other_modules_are_refused(run, tiny):
@@ -287,15 +309,20 @@ def test_protocol_agent_at_the_centre_predator_top_left_same_map_counts(run, tin
     for seed, po, n_prizes, n_obs in zip(
         d["seed"], d["p_obstacle"], d["n_prizes"], d["n_obstacles"], strict=True
     ):
-        rows = draw_map(tiny.size, tiny.p_prize, po, seed).to_text().splitlines()
-        assert rows[0][0] == "X" and rows[tiny.size // 2][tiny.size // 2] == "A"
+        size = tiny.world.size
+        rows = draw_map(size, tiny.world.p_prize, po, seed).to_text().splitlines()
+        assert rows[0][0] == "X" and rows[size // 2][size // 2] == "A"
         text = "".join(rows)
         assert (text.count("*"), text.count("#")) == (n_prizes, n_obs)
 
 
 def test_a_dense_prize_world_with_few_obstacles_runs(modules9, tmp_path):
     config = SweepConfig(
-        arbitrators="voting", maps=2, p_prize=0.9, p_obstacle="0,0.05", p_chase="1", max_steps=30
+        arbitrators="voting",
+        maps=2,
+        p_obstacle="0,0.05",
+        p_chase="1",
+        world={"p_prize": 0.9, "max_steps": 30},
     )
     t = load_trials(run_sweep(config, modules9, tmp_path / "run"))
     assert t.num_rows == 4 and min(t["n_prizes"].to_pylist()) > 40

@@ -9,13 +9,19 @@ from typer.testing import CliRunner
 
 from modarb.analysis import optimal_gap as aog
 from modarb.cli import app
+from modarb.domain.config import WorldConfig
 from modarb.domain.layout import draw_map
 from modarb.engine import run_trials
 from modarb.exact import mdp
 from modarb.studies import optimal_gap as og
 
 TINY = dict(
-    maps=3, rollouts=8, max_steps=30, flat_maps=1, flat_steps=3_000, arbitrators=("combination",)
+    maps=3,
+    rollouts=8,
+    world={"max_steps": 30},
+    flat_maps=1,
+    flat_steps=3_000,
+    arbitrators=("combination",),
 )
 
 
@@ -35,8 +41,45 @@ TINY = dict(
     ],
 )
 def test_bad_options_name_their_field(field, value):
+    where = "world" if field in og.GAP_WORLD_FIELDS else field
     with pytest.raises(ValueError, match=f"^{field}"):
-        og.OptimalGapConfig(**{field: value})
+        og.OptimalGapConfig(**{where: {field: value} if where == "world" else value})
+
+
+def test_an_old_flat_config_loads_to_the_same_config_as_the_world_table():
+    flat = {**og.OptimalGapConfig().to_dict(), "world": None}
+    del flat["world"]
+    flat.update(size=4, p_obstacle=0.1, p_chase=0.75, p_prize=0.3, max_steps=50)  # as stored
+    new = og.OptimalGapConfig(
+        world=WorldConfig(size=4, p_obstacle=0.1, p_chase=0.75, p_prize=0.3, max_steps=50)
+    )
+    assert og.OptimalGapConfig.from_dict(flat) == new
+    assert og.OptimalGapConfig.from_dict(new.to_dict()) == new  # round trip
+    assert new.to_dict()["world"]["size"] == 4 and "size" not in new.to_dict()
+    assert aog.settings({"config": new.to_dict()})["p_chase"] == 0.75
+    assert aog.settings({"config": flat}) == flat
+    assert og.OptimalGapConfig().world == og.GAP_WORLD
+
+
+@pytest.mark.parametrize(
+    ("data", "message"),
+    [
+        ({"world": {"size": 2}}, r"^size must be an integer >= 3"),
+        ({"size": 2}, r"^size must be an integer >= 3"),
+        ({"world": {"rules": "original"}}, r"^unknown field\(s\) world\.rules"),
+        ({"size": 5, "world": {"size": 5}}, r"^size is given twice"),
+        ({"mapz": 5}, r"^unknown field\(s\) mapz; allowed: world, maps"),
+    ],
+)
+def test_bad_world_fields_give_one_line_naming_the_field(data, message):
+    with pytest.raises(ValueError, match=message) as info:
+        og.OptimalGapConfig.from_dict(data)
+    assert "\n" not in str(info.value)
+
+
+def test_the_study_plays_the_standard_rules_only():
+    with pytest.raises(ValueError, match=r"^rules must be 'standard'"):
+        og.OptimalGapConfig(world=WorldConfig(rules="original"))
 
 
 def test_maps_are_drawn_as_the_engine_draws_them_and_filtered_by_prizes():
@@ -53,7 +96,7 @@ def test_maps_are_drawn_as_the_engine_draws_them_and_filtered_by_prizes():
 def test_rollouts_on_a_fixed_map_never_beat_the_optimum(modules5):
     """The engine's mean cum_reward on one map stays below the exact optimum (gamma 1)."""
     layout = draw_map(5, 0.2, 0.2, og.map_seed(0, 0))
-    cfg = og.OptimalGapConfig(max_steps=40)
+    cfg = og.OptimalGapConfig(world={"max_steps": 40})
     model = mdp.build_model(layout, 1.0, cfg.world)
     opt = mdp.solve(model, 40).cum_reward[model.start]
     r = run_trials(

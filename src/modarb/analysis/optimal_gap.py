@@ -112,6 +112,15 @@ def gap_rows(study: Stored) -> list[GapRow]:
     return rows
 
 
+def settings(manifest: dict[str, Any]) -> dict[str, Any]:
+    """The study's config from its manifest with the world's fields beside the others:
+    ``config.world`` merged in (the present form), or ``config`` as it is (the earlier,
+    flat form)."""
+    c = dict(manifest["config"])
+    world = c.pop("world", None)
+    return {**world, **c} if isinstance(world, dict) else c
+
+
 def gap_table(out: str | os.PathLike[str]) -> pa.Table:
     """The gap table as a pyarrow table (one row per policy)."""
     rows = gap_rows(load(out))
@@ -268,7 +277,7 @@ def draw_figure(out: str | os.PathLike[str]) -> Path:
     ax.set_ylabel("share of random-to-optimum gap closed")
     ax.set_title("(c) flat tabular Q-learning on the full state", fontsize=10)
     ax.grid(alpha=0.3)
-    c = study.manifest["config"]
+    c = settings(study.manifest)
     fig.suptitle(
         f"Arbitrators against the exact optimum: {study.maps.num_rows} random {c['size']}x"
         f"{c['size']} maps, p_obstacle {c['p_obstacle']:g}, p_chase {c['p_chase']:g}, "
@@ -302,7 +311,7 @@ def section_blocks(out: str | os.PathLike[str], level: int = 2) -> list:
 
     study = load(out)
     m = study.manifest
-    c = m["config"]
+    c = settings(m)
     rows = gap_rows(study)
     maps = study.maps
     n = maps.num_rows
@@ -467,7 +476,7 @@ def write_report(out: str | os.PathLike[str]) -> tuple[Path, Path]:
     if not (out / FIGURE).is_file():
         draw_figure(out)
     s = study.manifest["seconds"]
-    c = study.manifest["config"]
+    c = settings(study.manifest)
     blocks = [
         doc.Heading(1, TITLE),
         doc.Para(

@@ -308,8 +308,7 @@ def _values(run: Run, summary: pa.Table) -> list:
 def _published(run: Run, summary: pa.Table, out_dir: Path | None) -> list:
     """For a run under the original rules: the comparison with the published result tables
     (:mod:`modarb.analysis.published`); nothing for any other run."""
-    cfg = run.manifest.get("config")
-    if not isinstance(cfg, dict) or cfg.get("rules", "standard") != "original":
+    if rules_of(run) != "original":
         return []
     from modarb.analysis.published import published_section
     from modarb.analysis.summary import summarize_by_difficulty

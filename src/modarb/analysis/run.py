@@ -38,9 +38,12 @@ class Run:
 
     def setting(self, key: str, default: Any = None) -> Any:
         """A setting of the run from its manifest: looked up under ``world`` (size, p_prize,
-        max_steps), then ``config`` (the resolved sweep config), then the top level;
-        ``default`` when none has it."""
-        for sub in (self.manifest.get("world"), self.manifest.get("config"), self.manifest):
+        max_steps, rules), then ``config.world`` and ``config`` (the resolved sweep config, in
+        its present and its earlier flat form), then the top level; ``default`` when none has
+        it."""
+        config = self.manifest.get("config")
+        inner = config.get("world") if isinstance(config, dict) else None
+        for sub in (self.manifest.get("world"), inner, config, self.manifest):
             if isinstance(sub, dict) and key in sub:
                 return sub[key]
         return default
@@ -71,9 +74,10 @@ def load_run(run_dir: str | os.PathLike[str]) -> Run:
 
 
 def rules_of(run: Run) -> str:
-    """The rule set a run was played under ('standard' for runs made before rule sets)."""
-    cfg = run.manifest.get("config")
-    return cfg.get("rules", "standard") if isinstance(cfg, dict) else "standard"
+    """The rule set a run was played under ('standard' for runs made before rule sets): the
+    manifest's ``world.rules``, else (the earlier flat config) ``config.rules``."""
+    rules = run.setting("rules", "standard")
+    return rules if isinstance(rules, str) else "standard"
 
 
 def on_thesis_axis(run: Run) -> Run:

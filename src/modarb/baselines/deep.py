@@ -526,9 +526,9 @@ def sweep_spec(config: SweepConfig) -> dict[str, Any]:
         "maps": config.maps,
         "p_obstacle": list(config.p_obstacle),
         "p_chase": list(config.p_chase),
-        "p_prize": config.p_prize,
-        "max_steps": config.max_steps,
-        "size": config.size,
+        "p_prize": config.world.p_prize,
+        "max_steps": config.world.max_steps,
+        "size": config.world.size,
         "seed": config.seed,
     }
 

@@ -156,8 +156,11 @@ def flag_of(field: str) -> str:
 
 
 def _default_text(value: Any) -> str:
+    from modarb.domain.rules import WorldRules
     from modarb.experiments.config import grid_text
 
+    if isinstance(value, WorldRules):
+        return value.name
     if isinstance(value, tuple) and value and all(isinstance(v, float) for v in value):
         return grid_text(value)
     if isinstance(value, tuple):

@@ -20,22 +20,25 @@ PANEL = "Baselines"
 
 def _eval_sweep(like: Path | None, maps, p_obstacle, p_chase, seed, max_steps):
     """The sweep whose maps a baseline plays: a run folder's (--like), else the options'."""
-    from dataclasses import replace
-
     from modarb.experiments import SweepConfig, load_manifest, parse_grid
+    from modarb.experiments.config import split_world
 
     base = SweepConfig()
     if like is not None:
-        cfg = dict(load_manifest(like).get("config", {}))
-        keep = ("maps", "p_obstacle", "p_chase", "p_prize", "max_steps", "size", "seed")
-        base = SweepConfig(**{k: cfg[k] for k in keep if k in cfg})
+        cfg, world = split_world(load_manifest(like).get("config", {}))
+        keep = ("maps", "p_obstacle", "p_chase", "seed")
+        keep_world = ("p_prize", "max_steps", "size")
+        base = SweepConfig(
+            **{k: cfg[k] for k in keep if k in cfg},
+            world={k: world[k] for k in keep_world if k in world},
+        )
     given: dict[str, Any] = {"maps": maps, "seed": seed, "max_steps": max_steps}
     given = {k: v for k, v in given.items() if v is not None}
     if p_obstacle is not None:
         given["p_obstacle"] = parse_grid(p_obstacle, "--p-obstacle")
     if p_chase is not None:
         given["p_chase"] = parse_grid(p_chase, "--p-chase")
-    return replace(base, **given)
+    return base.updated(**given)
 
 
 @app.command(rich_help_panel=PANEL)

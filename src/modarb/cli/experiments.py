@@ -15,7 +15,7 @@ from modarb.cli._common import (
     interrupted_code,
     rules_name,
 )
-from modarb.domain.config import ORIGINAL_P_CHASE
+from modarb.domain.config import ORIGINAL_P_CHASE, WorldConfig
 from modarb.experiments.config import SweepConfig, grid_text
 
 PANEL = "Experiments"
@@ -132,12 +132,12 @@ def sweep(
     ] = None,
     p_chase: Annotated[str | None, config_option(SweepConfig, "p_chase", show_default=True)] = None,
     p_prize: Annotated[
-        float | None, config_option(SweepConfig, "p_prize", show_default=True)
+        float | None, config_option(WorldConfig, "p_prize", show_default=True)
     ] = None,
     max_steps: Annotated[
-        int | None, config_option(SweepConfig, "max_steps", show_default=True)
+        int | None, config_option(WorldConfig, "max_steps", show_default=True)
     ] = None,
-    size: Annotated[int | None, config_option(SweepConfig, "size", show_default=True)] = None,
+    size: Annotated[int | None, config_option(WorldConfig, "size", show_default=True)] = None,
     seed: Annotated[int | None, config_option(SweepConfig, "seed", show_default=True)] = None,
     workers: Annotated[int | None, config_option(SweepConfig, "workers", show_default=True)] = None,
     backend: Annotated[str | None, config_option(SweepConfig, "backend", show_default=True)] = None,
@@ -148,10 +148,11 @@ def sweep(
     rules: Annotated[
         str | None,
         config_option(
-            SweepConfig,
+            WorldConfig,
             "rules",
             show_default=True,
-            note="With 'original' and no --p-chase, the p_chase grid is the original "
+            note="A sweep takes a named set, which also picks the agent's rules. With "
+            "'original' and no --p-chase, the p_chase grid is the original "
             f"experiment's {grid_text(ORIGINAL_P_CHASE)}.",
         ),
     ] = None,
@@ -169,7 +170,6 @@ def sweep(
     * `modarb sweep --modules modules.npz --out runs/p --plugin mine.py --arbitrators mine`
     """
     import os
-    from dataclasses import replace
 
     from modarb.experiments import parse_grid, run_sweep
     from modarb.modules import load_modules
@@ -197,7 +197,7 @@ def sweep(
             given["p_chase"] = parse_grid(p_chase, "--p-chase")
         elif rules == "original" and config is None:
             given["p_chase"] = ORIGINAL_P_CHASE
-        cfg = replace(base, **given)
+        cfg = base.updated(**given)
         ms = load_modules(modules)
     except ValueError as exc:
         fail(str(exc))

@@ -3,6 +3,7 @@ study``."""
 
 from __future__ import annotations
 
+from dataclasses import fields, replace
 from pathlib import Path
 from typing import Annotated
 
@@ -18,13 +19,15 @@ from modarb.cli._common import (
     check_out_folder,
     config_option,
     fail,
+    flag_of,
     intask_config,
     interrupted_code,
     load_modules_or_fail,
     plain_table,
     with_flag,
 )
-from modarb.studies.optimal_gap import OptimalGapConfig
+from modarb.domain.config import WorldConfig
+from modarb.studies.optimal_gap import GAP_WORLD_FIELDS, OptimalGapConfig
 
 PANEL = "Studies"
 
@@ -212,13 +215,18 @@ def optimal_gap(
     out: Annotated[
         Path, typer.Option("--out", help="Folder for the tables, figure and report.")
     ] = Path("runs/optimal-gap"),
-    size: Annotated[int, config_option(OptimalGapConfig, "size")] = _GAP.size,
+    size: Annotated[
+        int,
+        config_option(WorldConfig, "size", note="The exact model has (m^2)^2 x 2^prizes states."),
+    ] = _GAP.world.size,
     maps: Annotated[int, config_option(OptimalGapConfig, "maps")] = _GAP.maps,
     rollouts: Annotated[int, config_option(OptimalGapConfig, "rollouts")] = _GAP.rollouts,
-    p_obstacle: Annotated[float, config_option(OptimalGapConfig, "p_obstacle")] = _GAP.p_obstacle,
-    p_chase: Annotated[float, config_option(OptimalGapConfig, "p_chase")] = _GAP.p_chase,
-    p_prize: Annotated[float, config_option(OptimalGapConfig, "p_prize")] = _GAP.p_prize,
-    max_steps: Annotated[int, config_option(OptimalGapConfig, "max_steps")] = _GAP.max_steps,
+    p_obstacle: Annotated[float, config_option(WorldConfig, "p_obstacle")] = _GAP.world.p_obstacle,
+    p_chase: Annotated[float, config_option(WorldConfig, "p_chase")] = _GAP.world.p_chase,
+    p_prize: Annotated[float, config_option(WorldConfig, "p_prize")] = _GAP.world.p_prize,
+    max_steps: Annotated[
+        int, config_option(WorldConfig, "max_steps", note="Also the exact problem's horizon T.")
+    ] = _GAP.world.max_steps,
     gamma: Annotated[float, config_option(OptimalGapConfig, "gamma")] = _GAP.gamma,
     min_prizes: Annotated[int, config_option(OptimalGapConfig, "min_prizes")] = _GAP.min_prizes,
     max_prizes: Annotated[int, config_option(OptimalGapConfig, "max_prizes")] = _GAP.max_prizes,
@@ -249,13 +257,16 @@ def optimal_gap(
 
     try:
         cfg = OptimalGapConfig(
-            size=size,
+            world=replace(
+                _GAP.world,
+                size=size,
+                p_obstacle=p_obstacle,
+                p_chase=p_chase,
+                p_prize=p_prize,
+                max_steps=max_steps,
+            ),
             maps=maps,
             rollouts=rollouts,
-            p_obstacle=p_obstacle,
-            p_chase=p_chase,
-            p_prize=p_prize,
-            max_steps=max_steps,
             gamma=gamma,
             min_prizes=min_prizes,
             max_prizes=max_prizes,
@@ -265,7 +276,8 @@ def optimal_gap(
             flat_steps=flat_steps,
         )
     except ValueError as exc:
-        fail(with_flag(str(exc), OptimalGapConfig))
+        names = [f.name for f in fields(OptimalGapConfig)] + list(GAP_WORLD_FIELDS)
+        fail(with_flag(str(exc), {n: flag_of(n) for n in names}))
     if out.exists() and not out.is_dir():
         fail(f"--out: {out} is a file, expected a folder")
     say = lambda line: typer.echo(line, err=True)  # noqa: E731

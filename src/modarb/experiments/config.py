@@ -7,7 +7,9 @@ p_prize 0.2, 1000 steps, p_obstacle 0, 0.05, ..., 0.5 and p_chase 0.5, 0.55, ...
 
 A grid is written ``START:STOP:STEP`` (STOP included) or as a comma list; :func:`parse_grid`
 reads both. A config can come from a TOML file of the same field names
-(:meth:`SweepConfig.from_toml`) and goes back to one (:func:`to_toml`).
+(:meth:`SweepConfig.from_toml`) and goes back to one (:func:`to_toml`). The world every trial
+plays in is one value, ``world`` (a :class:`~modarb.domain.config.WorldConfig`), written as a
+``[world]`` table; files of the earlier flat form (``size = 9`` at the top level) still load.
 """
 
 from __future__ import annotations
@@ -15,8 +17,8 @@ from __future__ import annotations
 import itertools
 import math
 import tomllib
-from collections.abc import Sequence
-from dataclasses import dataclass, fields
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, fields
 from functools import cache
 from pathlib import Path
 from typing import Any
@@ -50,8 +52,15 @@ IDENTITY_FIELDS = (
     "seed",
     "chunk_trials",
 )
-"""Fields that fix a run's results and file layout; a run folder resumes only under the
-same values. The others (workers, backend, address) say where it runs and may change."""
+"""Settings that fix a run's results and file layout, under the flat names a run's identity
+has always used (``rules``, ``p_prize``, ``max_steps`` and ``size`` are the world's); a run
+folder resumes only under the same values. The others (workers, backend, address) say where
+it runs and may change. The world's rewards join the identity only when they differ from the
+thesis's, so that every run made before they could be set keeps its identity."""
+WORLD_FIELDS = ("size", "p_prize", "max_steps", "rules", "r_prize", "r_obstacle", "r_predator")
+"""The :class:`~modarb.domain.config.WorldConfig` fields a sweep's ``world`` table holds; its
+``p_obstacle`` and ``p_chase`` are the sweep's grids, one value per trial."""
+REWARD_FIELDS = ("r_prize", "r_obstacle", "r_predator")
 
 
 def _grid_error(field: str, text: str, reason: str) -> ValueError:
@@ -211,6 +220,60 @@ def _arbitrators_field(value: Any) -> tuple[str, ...]:
     return names
 
 
+def world_table(world: WorldConfig, names: Sequence[str] = WORLD_FIELDS) -> dict[str, Any]:
+    """The fields ``names`` of ``world`` as plain TOML/JSON values (rules by their set's name,
+    or a table of their fields when they are no named set)."""
+    out: dict[str, Any] = {}
+    for name in names:
+        v = getattr(world, name)
+        if name == "rules":
+            v = v.name if v.name != "custom" else v.to_dict()
+        out[name] = v
+    return out
+
+
+def split_world(
+    data: Mapping[str, Any], names: Sequence[str] = WORLD_FIELDS
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """``(others, world)``: a config mapping's own fields, and its world fields, read from a
+    ``world`` table or from the earlier flat form (``size = 9`` beside the config's own
+    fields), which still loads. A world field given both ways, a ``world`` that is not a
+    table, or a name of the table outside ``names`` is a ``ValueError`` naming it."""
+    others = dict(data)
+    table = others.pop("world", {})
+    if isinstance(table, WorldConfig):
+        table = world_table(table, names)
+    if not isinstance(table, Mapping):
+        raise ValueError(f"world must be a table of {', '.join(names)}, got {table!r}")
+    unknown = sorted(set(table) - set(names))
+    if unknown:
+        raise ValueError(
+            f"unknown field(s) world.{', world.'.join(unknown)}; "
+            f"allowed in world: {', '.join(names)}"
+        )
+    world = dict(table)
+    for name in names:
+        if name in others:
+            if name in world:
+                raise ValueError(f"{name} is given twice, at the top level and in world; keep one")
+            world[name] = others.pop(name)
+    return others, world
+
+
+def _sweep_world(
+    world: object, p_obstacle: Sequence[float], p_chase: Sequence[float]
+) -> WorldConfig:
+    """The sweep's world: ``world``'s fields with the grids' largest p_obstacle and p_chase,
+    so that the world's own checks see the worst case (each trial gets its own values)."""
+    if isinstance(world, WorldConfig):
+        given = world_table(world)
+    elif isinstance(world, Mapping):
+        _, given = split_world({"world": world})
+    else:
+        raise ValueError(f"world must be a WorldConfig or a table of its fields, got {world!r}")
+    return WorldConfig(**given, p_obstacle=max(p_obstacle), p_chase=max(p_chase))
+
+
 @dataclass(frozen=True)
 class SweepConfig:
     """One sweep: which arbitrators, which settings, how many maps, where it runs.
@@ -230,12 +293,10 @@ class SweepConfig:
     """Grid of obstacle probabilities per free cell (thesis: 0:0.5:0.05, 11 values)."""
     p_chase: tuple[float, ...] = THESIS_P_CHASE
     """Grid of probabilities that the predator chases (thesis: 0.5:1.0:0.05, 11 values)."""
-    p_prize: float = 0.2
-    """Probability that a free cell holds a prize (thesis: 0.2)."""
-    max_steps: int = 1000
-    """Steps after which a trial ends as a failure (thesis: 1000)."""
-    size: int = 9
-    """Side m of the m x m world (thesis: 9)."""
+    world: WorldConfig = field(default_factory=WorldConfig)
+    """The world every trial plays in (size, p_prize, max_steps, rewards, rules; thesis:
+    the defaults). Its p_obstacle and p_chase are set to the grids' largest; each trial gets
+    its own. Its rules must be a named set: the name also picks the agent's rules."""
     seed: int = 0
     """Root seed in [0, 2**63); the trial seed of a (setting, map) derives from it."""
     workers: int | None = None
@@ -249,11 +310,6 @@ class SweepConfig:
     chunk_trials: int = 3300
     """Target trials per chunk: a chunk is one arbitrator on a block of whole settings
     (default 3300 = 11 settings x 300 maps, 33 chunks for the thesis sweep)."""
-    rules: str = "standard"
-    """Rule set of the world and the agent: 'standard' (the thesis's text) or 'original'
-    (the rules its experiment ran, docs/domain.md). The original experiment ran the chase
-    probabilities 0:0.5:0.05, which the thesis labels 0.5 .. 1.0: give that p_chase grid
-    (ORIGINAL_P_CHASE)."""
     plugins: tuple[str, ...] = ()
     """Plugins imported before the arbitrators are checked, comma-separated: module names
     ('mypkg.arbs') or .py files that register arbitrators (docs/arbitrators.md)."""
@@ -265,25 +321,20 @@ class SweepConfig:
         set_(self, "maps", check_int(self.maps, "maps", 1, MAX_TRIALS))
         set_(self, "p_obstacle", _grid_field(self.p_obstacle, "p_obstacle"))
         set_(self, "p_chase", _grid_field(self.p_chase, "p_chase"))
-        if self.rules not in RULE_SETS:
-            raise ValueError(f"rules must be one of {', '.join(RULE_SETS)}; got {self.rules!r}")
+        world = _sweep_world(self.world, self.p_obstacle, self.p_chase)
+        if world.rules.name not in RULE_SETS:
+            raise ValueError(
+                f"rules must be one of {', '.join(RULE_SETS)} in a sweep (the name also picks "
+                f"the agent's rules); got custom rules {world.rules.to_dict()}"
+            )
+        set_(self, "world", world)
         if self.n_trials > MAX_TRIALS:
             raise ValueError(
                 f"maps: {len(self.arbitrators)} arbitrators x {self.n_settings} settings x "
                 f"{self.maps} maps = {self.n_trials:,} trials, more than {MAX_TRIALS:,} in one "
                 f"sweep; use fewer maps or settings, or split the sweep"
             )
-        world = WorldConfig(
-            size=self.size,
-            p_prize=self.p_prize,
-            p_obstacle=max(self.p_obstacle),
-            max_steps=self.max_steps,
-            rules=self.rules,
-        )
         world.require_random_maps()
-        set_(self, "p_prize", world.p_prize)
-        set_(self, "size", world.size)
-        set_(self, "max_steps", world.max_steps)
         seed = check_int(self.seed, "seed", 0)
         if seed > MAX_SEED:
             raise ValueError(f"seed must be an integer in [0, 2**63), got {seed}")
@@ -302,17 +353,10 @@ class SweepConfig:
         set_(self, "chunk_trials", check_int(self.chunk_trials, "chunk_trials", 1))
 
     @property
-    def world(self) -> WorldConfig:
-        """The world every trial plays in; each trial gets its own p_obstacle and p_chase
-        (the ones here are the grids' largest, so the world's own checks see the worst case)."""
-        return WorldConfig(
-            size=self.size,
-            p_prize=self.p_prize,
-            max_steps=self.max_steps,
-            p_obstacle=max(self.p_obstacle),
-            p_chase=max(self.p_chase),
-            rules=self.rules,
-        )
+    def rule_set(self) -> str:
+        """The name of the world's rule set ('standard' or 'original'), which also names the
+        agent's rules (:data:`~modarb.arbitration.rules.AGENT_RULES`)."""
+        return self.world.rules.name
 
     @property
     def n_settings(self) -> int:
@@ -330,37 +374,67 @@ class SweepConfig:
         return max(1, self.chunk_trials // self.maps)
 
     def to_dict(self) -> dict[str, Any]:
-        """Every field as plain JSON/TOML values (tuples become lists)."""
+        """Every field as plain JSON/TOML values (tuples become lists, the world a table of
+        :data:`WORLD_FIELDS`)."""
         out: dict[str, Any] = {}
         for f in fields(self):
             v = getattr(self, f.name)
+            if isinstance(v, WorldConfig):
+                v = world_table(v)
             out[f.name] = list(v) if isinstance(v, tuple) else v
         return out
 
-    def identity(self) -> dict[str, Any]:
-        """The :data:`IDENTITY_FIELDS` of :meth:`to_dict`: what a resumed run must share."""
+    def flat(self) -> dict[str, Any]:
+        """:meth:`to_dict` with the world's fields beside the others (the earlier form)."""
         d = self.to_dict()
-        return {k: d[k] for k in IDENTITY_FIELDS}
+        return {**d.pop("world"), **d}
+
+    def identity(self) -> dict[str, Any]:
+        """The :data:`IDENTITY_FIELDS` of :meth:`flat` (and any reward that is not the
+        thesis's): what a resumed run must share."""
+        d = self.flat()
+        out = {k: d[k] for k in IDENTITY_FIELDS}
+        thesis = WorldConfig()
+        out.update({k: d[k] for k in REWARD_FIELDS if d[k] != getattr(thesis, k)})
+        return out
+
+    def updated(self, **changes: Any) -> SweepConfig:
+        """This config with ``changes`` made, whose names may be its own fields or the
+        world's (:data:`WORLD_FIELDS`): ``config.updated(size=7, maps=10)``."""
+        world = world_table(self.world)
+        for name in WORLD_FIELDS:
+            if name in changes:
+                world[name] = changes.pop(name)
+        return SweepConfig._build({**self.to_dict(), "world": world, **changes})
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any], where: str = "config") -> SweepConfig:
-        """A config from a mapping of field names; unknown names are an error."""
-        if not isinstance(data, dict):
-            raise ValueError(f"{where}: expected a table of sweep fields")
+    def _build(cls, data: Mapping[str, Any]) -> SweepConfig:
         allowed = [f.name for f in fields(cls)]
-        unknown = sorted(set(data) - set(allowed))
+        unknown = sorted(set(data) - set(allowed) - set(WORLD_FIELDS))
         if unknown:
             raise ValueError(
-                f"{where}: unknown field(s) {', '.join(unknown)}; allowed: {', '.join(allowed)}"
+                f"unknown field(s) {', '.join(unknown)}; allowed: {', '.join(allowed)} "
+                f"(and, in world or at the top level, {', '.join(WORLD_FIELDS)})"
             )
+        others, world = split_world(data)
+        return cls(**others, world=world)
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], where: str = "config") -> SweepConfig:
+        """A config from a mapping of field names, the world's in a ``world`` table or (the
+        earlier, flat form) at the top level; unknown names are an error naming them."""
+        if not isinstance(data, Mapping):
+            raise ValueError(f"{where}: expected a table of sweep fields")
         try:
-            return cls(**data)
+            return cls._build(data)
         except ValueError as exc:
-            raise ValueError(f"{where}: {exc}") from None
+            text = str(exc)
+            raise ValueError(text if text.startswith(f"{where}:") else f"{where}: {text}") from None
 
     @classmethod
     def from_toml(cls, path: str | Path) -> SweepConfig:
-        """Read a TOML file whose top-level keys are field names (missing ones default).
+        """Read a TOML file whose top-level keys are field names (missing ones default), the
+        world's in a ``[world]`` table or, as earlier files wrote them, at the top level.
 
         Grids may be text (``p_obstacle = "0:0.5:0.05"``) or arrays of numbers.
         """
@@ -386,6 +460,8 @@ def _toml_value(v: Any) -> str:
         return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
     if isinstance(v, list):
         return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{k} = {_toml_value(x)}" for k, x in v.items()) + "}"
     raise TypeError(f"cannot write {v!r} to TOML")
 
 
@@ -393,13 +469,18 @@ def to_toml(config: SweepConfig) -> str:
     """The config as TOML that :meth:`SweepConfig.from_toml` reads back to an equal config
     (fields that are None are left out, so they take their defaults)."""
     lines = ["# modarb sweep config (resolved)"]
-    for k, v in config.to_dict().items():
+    d = config.to_dict()
+    world = d.pop("world")
+    for k, v in d.items():
         if v is not None:
             lines.append(f"{k} = {_toml_value(v)}")
+    lines += ["", "[world]"] + [f"{k} = {_toml_value(v)}" for k, v in world.items()]
     return "\n".join(lines) + "\n"
 
 
 @cache
 def field_docs() -> dict[str, str]:
-    """Each :class:`SweepConfig` field's docstring, as one line (the CLI's help texts)."""
-    return _field_docs(SweepConfig)
+    """Each :class:`SweepConfig` field's docstring, as one line (the CLI's help texts), and
+    each of :data:`WORLD_FIELDS` with :class:`~modarb.domain.config.WorldConfig`'s."""
+    world = _field_docs(WorldConfig)
+    return {**_field_docs(SweepConfig), **{k: world[k] for k in WORLD_FIELDS}}

@@ -23,8 +23,8 @@ from __future__ import annotations
 import json
 import os
 import time
-from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from collections.abc import Callable, Mapping
+from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -36,12 +36,12 @@ import pyarrow.parquet as pq
 from modarb._atomic import atomic_write
 from modarb._version import __version__
 from modarb.analysis.optimal_gap import gap_table
-from modarb.domain.config import WorldConfig, check_int, check_probability
+from modarb.domain.config import STANDARD_RULES, WorldConfig, check_int, check_probability
 from modarb.domain.layout import Map, draw_map
 from modarb.domain.rng import check_seed, spawn_seeds
 from modarb.exact import mdp
 from modarb.exact.flat import QLearningConfig, fraction_closed, q_learning
-from modarb.experiments.config import MAX_TRIALS
+from modarb.experiments.config import MAX_TRIALS, split_world, world_table
 from modarb.modules.artifact import ModuleSet
 from modarb.modules.cost import module_training_cost
 
@@ -51,24 +51,35 @@ MAX_CANDIDATES_PER_MAP = 100
 """Candidate maps drawn per kept map before giving up (the prize range is too narrow)."""
 
 
+GAP_WORLD = WorldConfig(size=5, max_steps=100)
+"""The study's default world: 5 x 5, p_prize 0.2, p_obstacle 0.2, p_chase 1, 100 steps, the
+thesis's rewards, the standard rules."""
+GAP_WORLD_FIELDS = (
+    "size",
+    "p_prize",
+    "p_obstacle",
+    "p_chase",
+    "max_steps",
+    "r_prize",
+    "r_obstacle",
+    "r_predator",
+)
+"""The world fields the study's ``world`` table holds (its rules are the standard ones)."""
+
+
 @dataclass(frozen=True)
 class OptimalGapConfig:
     """Settings of the optimality-gap study (``modarb optimal-gap``)."""
 
-    size: int = 5
-    """Side m of the small worlds (the exact model has (m^2)^2 x 2^n_prizes states)."""
+    world: WorldConfig = GAP_WORLD
+    """The world of every map and trial: size m (the exact model has (m^2)^2 x 2^n_prizes
+    states), p_prize and p_obstacle of the random maps, p_chase (the modules' training
+    value), max_steps (the steps of a trial, and the horizon T of the exact problem) and the
+    rewards. Default: :data:`GAP_WORLD`."""
     maps: int = 200
     """Random maps kept (those with min_prizes..max_prizes prizes)."""
     rollouts: int = 100
     """Engine trials per arbitrator and map (paired: every arbitrator gets the same seeds)."""
-    p_obstacle: float = 0.2
-    """Obstacle probability per cell of the random maps."""
-    p_chase: float = 1.0
-    """Probability that the predator chases (the modules' training value)."""
-    p_prize: float = 0.2
-    """Prize probability per cell of the random maps (thesis: 0.2)."""
-    max_steps: int = 100
-    """Steps of a trial, and the horizon T of the exact problem."""
     gamma: float = 1.0
     """Discount of the exact objective; 1.0 = expected cum_reward over T steps."""
     min_prizes: int = 1
@@ -85,7 +96,8 @@ class OptimalGapConfig:
     """Environment steps of flat Q-learning per map."""
 
     def __post_init__(self) -> None:
-        for name, low in (("size", 3), ("maps", 1), ("rollouts", 1), ("max_steps", 1)):
+        object.__setattr__(self, "world", _gap_world(self.world))
+        for name, low in (("maps", 1), ("rollouts", 1)):
             object.__setattr__(self, name, check_int(getattr(self, name), name, low))
         if self.maps * self.rollouts > MAX_TRIALS:
             raise ValueError(
@@ -97,18 +109,18 @@ class OptimalGapConfig:
         for name in ("flat_maps",):
             object.__setattr__(self, name, check_int(getattr(self, name), name, 0))
         object.__setattr__(self, "flat_steps", check_int(self.flat_steps, "flat_steps", 1))
-        for name in ("p_obstacle", "p_chase", "p_prize", "gamma"):
-            object.__setattr__(self, name, check_probability(getattr(self, name), name))
+        object.__setattr__(self, "gamma", check_probability(self.gamma, "gamma"))
         check_seed(self.seed)
         self.world.require_random_maps()
         if self.min_prizes > self.max_prizes:
             raise ValueError(
                 f"min_prizes must be at most max_prizes, got {self.min_prizes} > {self.max_prizes}"
             )
-        if mdp.n_model_states(self.size, self.max_prizes) > mdp.MAX_STATES:
+        size = self.world.size
+        if mdp.n_model_states(size, self.max_prizes) > mdp.MAX_STATES:
             raise ValueError(
-                f"max_prizes {self.max_prizes} at size {self.size} gives "
-                f"{mdp.n_model_states(self.size, self.max_prizes):,} states, more than the "
+                f"max_prizes {self.max_prizes} at size {size} gives "
+                f"{mdp.n_model_states(size, self.max_prizes):,} states, more than the "
                 f"exact solver's {mdp.MAX_STATES:,}; lower max_prizes or size"
             )
         if self.flat_maps > self.maps:
@@ -127,17 +139,6 @@ class OptimalGapConfig:
             raise ValueError(f"arbitrators must not repeat a name, got {list(names)}")
         object.__setattr__(self, "arbitrators", names)
 
-    @property
-    def world(self) -> WorldConfig:
-        """The world of every trial (rewards: the thesis's)."""
-        return WorldConfig(
-            size=self.size,
-            p_prize=self.p_prize,
-            p_obstacle=self.p_obstacle,
-            p_chase=self.p_chase,
-            max_steps=self.max_steps,
-        )
-
     def names(self) -> tuple[str, ...]:
         """The arbitrators compared: the given ones, or every registered one."""
         from modarb.arbitration import ARBITRATORS
@@ -145,9 +146,45 @@ class OptimalGapConfig:
         return self.arbitrators or tuple(ARBITRATORS)
 
     def to_dict(self) -> dict[str, Any]:
+        """Every field as plain JSON values, the world a table of :data:`GAP_WORLD_FIELDS`."""
         d = asdict(self)
+        d["world"] = world_table(self.world, GAP_WORLD_FIELDS)
         d["arbitrators"] = list(self.arbitrators)
         return d
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> OptimalGapConfig:
+        """A config from a mapping of field names, the world's in a ``world`` table or (the
+        earlier, flat form of stored manifests) at the top level, as :meth:`to_dict` and
+        earlier versions wrote them; unknown names are a ``ValueError`` naming them."""
+        if not isinstance(data, Mapping):
+            raise ValueError("expected a table of optimal-gap fields")
+        others, world = split_world(data, GAP_WORLD_FIELDS)
+        allowed = [f.name for f in fields(cls)]
+        unknown = sorted(set(others) - set(allowed))
+        if unknown:
+            raise ValueError(
+                f"unknown field(s) {', '.join(unknown)}; allowed: {', '.join(allowed)}"
+            )
+        if "arbitrators" in others:
+            others["arbitrators"] = tuple(others["arbitrators"])
+        return cls(**others, world=replace(GAP_WORLD, **world))
+
+
+def _gap_world(world: object) -> WorldConfig:
+    """``world`` (a WorldConfig, or a table of :data:`GAP_WORLD_FIELDS` on top of
+    :data:`GAP_WORLD`), refused unless it plays the standard rules."""
+    if isinstance(world, Mapping):
+        _, table = split_world({"world": world}, GAP_WORLD_FIELDS)
+        world = replace(GAP_WORLD, **table)
+    if not isinstance(world, WorldConfig):
+        raise ValueError(f"world must be a WorldConfig or a table of its fields, got {world!r}")
+    if world.rules != STANDARD_RULES:
+        raise ValueError(
+            f"rules must be 'standard' in the optimal-gap study (its maps, exact model and "
+            f"rollouts follow the thesis's text), got {world.rules.name!r}"
+        )
+    return world
 
 
 def map_seed(seed: int, candidate: int) -> int:
@@ -178,7 +215,8 @@ def select_maps(config: OptimalGapConfig) -> tuple[list[tuple[int, int, Map]], i
                 f"{config.min_prizes}..{config.max_prizes} prizes; widen the range"
             )
         s = map_seed(config.seed, j)
-        layout = draw_map(config.size, config.p_prize, config.p_obstacle, s)
+        w = config.world
+        layout = draw_map(w.size, w.p_prize, w.p_obstacle, s)
         if config.min_prizes <= layout.n_prizes <= config.max_prizes:
             kept.append((j, s, layout))
         j += 1
@@ -298,9 +336,9 @@ def run_optimal_gap(
 
     kept, skipped = select_maps(config)
     say(
-        f"optimal-gap: {len(kept)} maps of size {config.size} with {config.min_prizes}.."
+        f"optimal-gap: {len(kept)} maps of size {world.size} with {config.min_prizes}.."
         f"{config.max_prizes} prizes ({skipped} candidates skipped), {len(names)} "
-        f"arbitrators x {config.rollouts} rollouts, horizon {config.max_steps}, "
+        f"arbitrators x {config.rollouts} rollouts, horizon {world.max_steps}, "
         f"gamma {config.gamma:g}"
     )
     map_rows: list[dict[str, Any]] = []
@@ -309,10 +347,10 @@ def run_optimal_gap(
     t_exact = t_roll = t_flat = 0.0
     for i, (j, s, layout) in enumerate(kept):
         t0 = time.perf_counter()
-        model = mdp.build_model(layout, config.p_chase, world)
-        opt = mdp.solve(model, config.max_steps, config.gamma)
-        best = mdp.solve(model, config.max_steps, objective="success")
-        rand = mdp.evaluate(model, mdp.uniform_policy(model), config.max_steps, config.gamma)
+        model = mdp.build_model(layout, world.p_chase, world)
+        opt = mdp.solve(model, world.max_steps, config.gamma)
+        best = mdp.solve(model, world.max_steps, objective="success")
+        rand = mdp.evaluate(model, mdp.uniform_policy(model), world.max_steps, config.gamma)
         ov, osucc, ocum = opt.at(model.start)
         rv, rsucc, rcum = rand.at(model.start)
         map_rows.append(
@@ -339,7 +377,7 @@ def run_optimal_gap(
         for name in names:
             if i == 0:
                 say(f"optimal-gap: {name}: compiling the engine (once; cached on disk)")
-            r = run_trials(modules, name, seeds, p_chase=config.p_chase, world=world, layout=layout)
+            r = run_trials(modules, name, seeds, p_chase=world.p_chase, world=world, layout=layout)
             arb_rows.append(
                 {
                     "map": i,

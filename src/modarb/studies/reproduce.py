@@ -142,7 +142,7 @@ def _sweep(config, modules, run_dir: Path, modules_path: Path, say: Progress, la
 
     say(
         f"{label}: {len(config.arbitrators)} arbitrators x {config.n_settings} settings x "
-        f"{config.maps} maps = {config.n_trials} trials into {run_dir} ({config.rules} rules)"
+        f"{config.maps} maps = {config.n_trials} trials into {run_dir} ({config.rule_set} rules)"
     )
     say(f"{label}: engine ready in {warm_up(modules, config.arbitrators[0], config.world):.1f} s")
 
@@ -312,6 +312,7 @@ def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
 def _trained_original(out: Path, seeds: Sequence[int], maps: int, config_kw, say: Progress):
     """Modules trained by modarb under the original procedure, one folder per training seed,
     played under the original rules; their published-table counts."""
+    from modarb.domain.config import WorldConfig
     from modarb.experiments import SweepConfig
     from modarb.modules import load_modules
     from modarb.modules.config import TrainConfig
@@ -335,7 +336,12 @@ def _trained_original(out: Path, seeds: Sequence[int], maps: int, config_kw, say
             modules = train_modules(ORIGINAL_CLASSES, TrainConfig.original(seed=k))
             modules.save(path)
             say(f"trained: seed {k} trained in {time.perf_counter() - t0:.1f} s into {path}")
-        config = SweepConfig(arbitrators=("combination", "selection"), maps=maps, **config_kw)
+        config = SweepConfig(
+            arbitrators=("combination", "selection"),
+            maps=maps,
+            world=WorldConfig(rules="original"),
+            **config_kw,
+        )
         _sweep(config, modules, folder / "run", path, say, f"trained seed {k}")
         from modarb.analysis.summary import write_summary
 
@@ -378,7 +384,7 @@ def reproduce(
     from modarb.analysis.overview import write_overview
     from modarb.analysis.run import load_run
     from modarb.analysis.summary import headline
-    from modarb.domain.config import ORIGINAL_P_CHASE, THESIS_AXIS_OFFSET
+    from modarb.domain.config import ORIGINAL_P_CHASE, THESIS_AXIS_OFFSET, WorldConfig
     from modarb.experiments import SweepConfig
 
     say = progress or (lambda _msg: None)
@@ -393,7 +399,9 @@ def reproduce(
         std_grids["p_chase"] = p_chase
         orig_grids["p_chase"] = _thesis_grid(p_chase, -THESIS_AXIS_OFFSET)
     common = {"workers": workers, "seed": seed}
-    orig_config = SweepConfig(maps=maps, rules="original", **orig_grids, **common)
+    orig_config = SweepConfig(
+        maps=maps, world=WorldConfig(rules="original"), **orig_grids, **common
+    )
     std_config = SweepConfig(maps=maps, **std_grids, **common)
     if ablation_maps < 0:
         raise ValueError(f"ablation_maps must be an integer >= 0, got {ablation_maps}")
@@ -415,7 +423,7 @@ def reproduce(
     _write_csv(out / "voting.csv", voting)
 
     # 2. Modules trained by modarb under the original procedure.
-    orig_kw = {"rules": "original", **orig_grids, **common}
+    orig_kw = {**orig_grids, **common}
     published += _trained_original(out, orig_seeds, maps, orig_kw, say)
 
     # 3. Today's rules as the text reads.
