@@ -61,7 +61,7 @@ def test_config_file_with_overrides(modules_file, tmp_path):
     assert result.exit_code == 0, result.output
     m = load_manifest(out)
     assert m["config"]["arbitrators"] == ["voting"] and m["config"]["maps"] == 2
-    assert m["config"]["p_obstacle"] == [0.1] and m["config"]["max_steps"] == 40
+    assert m["config"]["p_obstacle"] == [0.1] and m["config"]["world"]["max_steps"] == 40
 
 
 def test_a_different_sweep_in_the_folder_names_the_fields(modules_file, tmp_path):
