@@ -13,6 +13,7 @@ trials table. Conventions:
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -57,6 +58,12 @@ def wilson_interval(successes: int, n: int, confidence: float = CONFIDENCE) -> t
     return (lo, hi)
 
 
+@functools.lru_cache(maxsize=4096)
+def _t_quantile(q: float, dof: int) -> float:
+    """Student t quantile (scipy's, computed once per (q, dof): summaries ask for thousands)."""
+    return float(_st.t.ppf(q, dof))
+
+
 def mean_interval(values, confidence: float = CONFIDENCE) -> tuple[float, float, float]:
     """``(mean, lo, hi)``: the sample mean with its Student t interval (``n - 1`` dof).
 
@@ -78,7 +85,7 @@ def mean_interval(values, confidence: float = CONFIDENCE) -> tuple[float, float,
     if n == 1:
         return (m, math.nan, math.nan)
     se = float(x.std(ddof=1)) / math.sqrt(n)
-    half = float(_st.t.ppf(0.5 + c / 2.0, n - 1)) * se
+    half = _t_quantile(0.5 + c / 2.0, n - 1) * se
     return (m, m - half, m + half)
 
 

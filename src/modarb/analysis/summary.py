@@ -24,6 +24,7 @@ Columns (every rate and share is a fraction in [0, 1]; steps in agent steps):
 
 from __future__ import annotations
 
+import itertools
 import os
 from collections.abc import Sequence
 from pathlib import Path
@@ -88,19 +89,32 @@ def _aggregate(trials: pa.Table, keys: tuple[str, ...]) -> pa.Table:
     cols = _columns(trials)
     order = arbitrator_order(cols["arbitrator"])
     rank = {a: i for i, a in enumerate(order)}
-    groups: dict[tuple, list[int]] = {}
-    arb_rank = [rank[a] for a in cols["arbitrator"]]
-    rest = [cols[k] for k in keys[1:]]
-    for i in range(trials.num_rows):
-        groups.setdefault((arb_rank[i], *(float(r[i]) for r in rest)), []).append(i)
+    arb_rank = np.array([rank[a] for a in cols["arbitrator"]], dtype=np.int64)
+    rest = [np.asarray(cols[k], dtype=np.float64) for k in keys[1:]]
+    # Group by (arbitrator rank, *keys), groups in sorted key order, each group's trials in
+    # table order (lexsort is stable).
+    perm = np.lexsort((*reversed(rest), arb_rank))
+    change = np.zeros(perm.size, dtype=bool)
+    if perm.size:
+        change[0] = True
+        for col in (arb_rank, *rest):
+            c = col[perm]
+            change[1:] |= c[1:] != c[:-1]
+    starts = np.flatnonzero(change)
+    bounds = np.append(starts, perm.size)
+    groups: dict[tuple, np.ndarray] = {}
+    for b, e in itertools.pairwise(bounds):
+        first = perm[b]
+        key = (int(arb_rank[first]), *(float(r[first]) for r in rest))
+        groups[key] = perm[b:e]
     rows: dict[str, list] = {k: [] for k in keys}
     stats: dict[str, list] = {}
 
     def put(name: str, value) -> None:
         stats.setdefault(name, []).append(value)
 
-    for key in sorted(groups):
-        idx = np.asarray(groups[key], dtype=np.int64)
+    for key in groups:
+        idx = groups[key]
         rows["arbitrator"].append(order[key[0]])
         for k, v in zip(keys[1:], key[1:], strict=True):
             rows[k].append(v)

@@ -10,6 +10,8 @@ randomness from a separate stream of it.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from modarb.domain.config import check_int
@@ -46,9 +48,17 @@ def trial_seeds(root_seed: int, n_obs: int, n_chase: int, maps: int) -> np.ndarr
     n_obs = check_int(n_obs, "n_obs", 0)
     n_chase = check_int(n_chase, "n_chase", 0)
     maps = check_int(maps, "maps", 0)
+    return _trial_seeds(root_seed, n_obs, n_chase, maps).copy()
+
+
+@functools.lru_cache(maxsize=8)
+def _trial_seeds(root_seed: int, n_obs: int, n_chase: int, maps: int) -> np.ndarray:
+    """:func:`trial_seeds`, computed once per shape (a study runs several sweeps on one grid;
+    each seed costs a SeedSequence)."""
     out = np.empty((n_obs, n_chase, maps), dtype=np.int64)
     for i in range(n_obs):
         for j in range(n_chase):
             for k in range(maps):
                 out[i, j, k] = trial_seed(root_seed, i, j, k)
+    out.flags.writeable = False
     return out
