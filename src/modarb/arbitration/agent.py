@@ -12,7 +12,7 @@ from modarb.arbitration.rules import VISION_PLANES, AgentRules, agent_rules
 from modarb.domain.rng import MAX_SEED, STREAM_AGENT, new_rng
 from modarb.domain.rules import ACTION_NAMES
 from modarb.modules.artifact import ModuleSet
-from modarb.modules.relstate import index_lut
+from modarb.modules.relstate import index_lut, offset_row
 
 PLANE_INDEX = {"prize": 2, "obstacle": 3, "predator": 1}
 INSTANCE_ORDER = VISION_PLANES
@@ -161,7 +161,7 @@ class ModularAgent:
                     dr, dc = int(r) - ar, int(c) - ac
                     if v is not None and (abs(dr) > v or abs(dc) > v):
                         continue  # beyond the class's vision: no instance
-                    row = lut[dr + m - 1, dc + m - 1]
+                    row = offset_row.py_func(lut, dr, dc)
                     meta.append((cls.name, (int(r), int(c)), (dr, dc)))
                     qs.append(table[row])
                     ws.append(weight[row])

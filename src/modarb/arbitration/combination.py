@@ -53,7 +53,7 @@ def prepare(t, obs_rows, n_obs, field, slot) -> int:
 
 
 @njit(cache=True, inline="always")
-def decide(t, field, slot, count, pred_row, prize_rows, n_prize, rng, buf) -> int:
+def decide(t, field, slot, count, pred_row, prize_rows, n_prize, rng, buf, work) -> int:
     """The decision of :func:`choose`, from the agent cell's precomputed ``field``
     (``pred_row < 0``: no predator instance)."""
     for a in range(4):

@@ -98,7 +98,9 @@ class EngineCode(Protocol):
 
     Obstacles never move, so ``prepare`` computes their share once per map and agent cell
     (on the agent's first visit), and ``decide`` adds the predator and the prizes at every
-    step. Both are ``@njit(inline="always")`` functions; the engine's tests check that they
+    step. Both are ``@njit(inline="always")`` functions that allocate nothing (the engine's
+    step loop is compiled without reference counting, so they use the ``buf`` and
+    ``work`` scratch given); the engine's tests check that they
     make the same draws as ``choose`` step for step.
     """
 
@@ -126,10 +128,13 @@ class EngineCode(Protocol):
         n_prize: int,
         rng: np.ndarray,
         buf: np.ndarray,
+        work: np.ndarray,
     ) -> int:
         """The action at one step: the cell's prepared ``field``, ``slot`` and ``count``, the
         predator's table row (``pred_row < 0``: no predator instance) and the seen prizes'
-        rows ``prize_rows[:n_prize]`` (row-major); ``buf`` is ``float64[4]`` scratch."""
+        rows ``prize_rows[:n_prize]`` (row-major); ``buf`` is ``float64[4]`` scratch,
+        ``work`` ``float64[>= 5 n]`` scratch for a decision on the ``n`` instances in
+        sight."""
         ...
 
 

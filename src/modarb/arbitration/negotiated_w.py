@@ -90,9 +90,9 @@ def prepare(t, obs_rows, n_obs, field, slot) -> int:
 
 
 @njit(cache=True, inline="always")
-def decide(t, field, slot, count, pred_row, prize_rows, n_prize, rng, buf) -> int:
+def decide(t, field, slot, count, pred_row, prize_rows, n_prize, rng, buf, work) -> int:
     """The decision of :func:`choose`, on the rows gathered in the canonical order
-    (``pred_row < 0``: no predator instance)."""
+    (``pred_row < 0``: no predator instance) into ``work``."""
     Q = t.Q
     has_pred = 1 if pred_row >= 0 else 0
     n = count + has_pred + n_prize
@@ -100,7 +100,7 @@ def decide(t, field, slot, count, pred_row, prize_rows, n_prize, rng, buf) -> in
         for b in range(4):
             buf[b] = 0.0
         return argmax_random_tie(buf, rng)
-    q = np.empty((n, 4))
+    q = work[: 4 * n].reshape((n, 4))
     for j in range(count):
         for b in range(4):
             q[j, b] = Q[0, slot[j], b]
@@ -110,8 +110,7 @@ def decide(t, field, slot, count, pred_row, prize_rows, n_prize, rng, buf) -> in
     for i in range(n_prize):
         for b in range(4):
             q[count + has_pred + i, b] = Q[2, prize_rows[i], b]
-    loss = np.empty(n)
-    a, _, _ = negotiate(q, n, rng, loss)
+    a, _, _ = negotiate(q, n, rng, work[4 * n : 5 * n])
     return a
 
 

@@ -102,7 +102,7 @@ def prepare(t, obs_rows, n_obs, field, slot) -> int:
 
 
 @njit(cache=True, inline="always")
-def decide(t, field, slot, count, pred_row, prize_rows, n_prize, rng, buf) -> int:
+def decide(t, field, slot, count, pred_row, prize_rows, n_prize, rng, buf, work) -> int:
     """The decision of :func:`choose`, from the agent cell's precomputed obstacle winners
     (``pred_row < 0``: no predator instance)."""
     W = t.W

@@ -75,7 +75,7 @@ from modarb.domain.rules import (
 )
 from modarb.engine.rollout import drop_prize, list_objects, thesis_classes
 from modarb.modules.artifact import ModuleSet
-from modarb.modules.relstate import index_lut
+from modarb.modules.relstate import index_lut, offset_row
 
 MODE_REFINE, MODE_LEARN_W = 0, 1
 W_STD, W_MAX_Q, W_LEARNED = 0, 1, 2
@@ -182,24 +182,23 @@ def w_update(w: np.ndarray, visits: np.ndarray, row: int, loss: float, alpha: fl
 @njit(cache=True)
 def _gather(state, obs_r, obs_c, n_obs, prize_r, prize_c, n_prize, m, lut, cls, rows, pos):
     """Instances in canonical order: class, table row and object cell of each; returns n."""
-    off = m - 1
     ar = state[AR]
     ac = state[AC]
     n = 0
     for j in range(n_obs):
         cls[n] = K_OBSTACLE
-        rows[n] = lut[obs_r[j] - ar + off, obs_c[j] - ac + off]
+        rows[n] = offset_row(lut, obs_r[j] - ar, obs_c[j] - ac)
         pos[n, 0] = obs_r[j]
         pos[n, 1] = obs_c[j]
         n += 1
     cls[n] = K_PREDATOR
-    rows[n] = lut[state[PR] - ar + off, state[PC] - ac + off]
+    rows[n] = offset_row(lut, state[PR] - ar, state[PC] - ac)
     pos[n, 0] = state[PR]
     pos[n, 1] = state[PC]
     n += 1
     for i in range(n_prize):
         cls[n] = K_PRIZE
-        rows[n] = lut[prize_r[i] - ar + off, prize_c[i] - ac + off]
+        rows[n] = offset_row(lut, prize_r[i] - ar, prize_c[i] - ac)
         pos[n, 0] = prize_r[i]
         pos[n, 1] = prize_c[i]
         n += 1
@@ -259,7 +258,6 @@ def _in_task(
     comp = np.zeros(3)
     buf = np.zeros(4)
     order = np.arange(nmax)  # the selection 'last' tie is not used here (standard rules)
-    off = m - 1
     for e in range(seeds.shape[0]):
         wrng = np.empty(1, dtype=np.uint64)
         wrng[0] = stream_state(seeds[e], STREAM_WORLD)
@@ -319,7 +317,7 @@ def _in_task(
                     yc = pos[i, 1]
                 r_i = class_reward[c] if contact else 0.0
                 end = contact and class_terminal[c]
-                y = lut[yr - nar + off, yc - nac + off]
+                y = offset_row(lut, yr - nar, yc - nac)
                 if mode == MODE_LEARN_W:
                     if i != winner:
                         t = qs[c]

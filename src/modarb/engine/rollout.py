@@ -55,7 +55,7 @@ from modarb.domain.rules import (
     world_rules,
 )
 from modarb.modules.artifact import ModuleSet
-from modarb.modules.relstate import index_lut
+from modarb.modules.relstate import index_lut, offset_row
 
 # Integer columns of the raw output.
 (
@@ -117,7 +117,7 @@ def _no_prepare(t, obs_rows, n_obs, field, slot) -> int:
 
 
 @njit(cache=True, inline="always")
-def _no_decide(fn, t, field, slot, count, pred_row, prize_rows, n_prize, rng, buf) -> int:
+def _no_decide(fn, t, field, slot, count, pred_row, prize_rows, n_prize, rng, buf, work) -> int:
     """The built-in kernel's stand-in for a user decision (never called)."""
     return 0
 
@@ -131,13 +131,14 @@ def _prepare_rows(t, obs_rows, n_obs, field, slot) -> int:
 
 
 @njit(cache=True, inline="always")
-def _decide_rows(fn, t, field, slot, count, pred_row, prize_rows, n_prize, rng, buf) -> int:
+def _decide_rows(fn, t, field, slot, count, pred_row, prize_rows, n_prize, rng, buf, work) -> int:
     """A user decision ``fn(q, w, n, tau, rng, scores)`` on the Q rows and weights of the
-    instances in sight, gathered in modarb's instance order (as ModularAgent passes them)."""
+    instances in sight, gathered (into ``work``) in modarb's instance order (as ModularAgent
+    passes them)."""
     has_pred = 1 if pred_row >= 0 else 0
     n = count + has_pred + n_prize
-    q = np.empty((n, 4))
-    w = np.empty(n)
+    q = work[: 4 * n].reshape((n, 4))
+    w = work[4 * n : 5 * n]
     for j in range(count):
         w[j] = t.W[0, slot[j]]
         for b in range(4):
@@ -160,82 +161,62 @@ def _decide_rows(fn, t, field, slot, count, pred_row, prize_rows, n_prize, rng, 
 
 
 @njit(cache=True, inline="always")
-def run_trial(
+def _steps(
     prepare,
     decide,
     fn,
     t: Tables,
-    seed: int,
-    p_obstacle: float,
-    p_chase: float,
-    base: Params,
-    m: int,
-    p_prize: float,
-    map_draw: int,
+    params: Params,
     vision: np.ndarray,
     lut: np.ndarray,
-    out_i: np.ndarray,
-    out_f: np.ndarray,
+    state: np.ndarray,
+    prize: np.ndarray,
+    obstacle: np.ndarray,
+    obs_r: np.ndarray,
+    obs_c: np.ndarray,
+    n_obs: int,
+    prize_r: np.ndarray,
+    prize_c: np.ndarray,
+    n_prize: int,
+    field: np.ndarray,
+    slots: np.ndarray,
+    counts: np.ndarray,
+    obs_rows: np.ndarray,
+    prize_rows: np.ndarray,
+    buf: np.ndarray,
+    comp: np.ndarray,
+    work: np.ndarray,
+    wrng: np.ndarray,
+    arng: np.ndarray,
     rec: np.ndarray,
     record: bool,
-    fixed: bool,
-    fix_state: np.ndarray,
-    fix_prize: np.ndarray,
-    fix_obstacle: np.ndarray,
-) -> None:
-    """Play one trial; write its metrics to ``out_i`` (int64[N_INT]), ``out_f`` (float64[2]).
+) -> tuple[int, int, int, int, float]:
+    """The steps of one trial on its drawn map, in place; returns ``(flags of the last step,
+    prizes collected, steps ending on an obstacle, prizes seen summed over steps,
+    cumulative reward)``.
+
+    Compiled (in :func:`_play`) without numba's reference counting (``_nrt=False``): it
+    allocates nothing, and
+    every array it touches is owned by the caller for the whole call, so the step loop makes
+    no atomic reference-count updates (they cost about a quarter of a step when this loop
+    was reference counted). ``counts[:m * m]`` must be -1 (no agent cell prepared yet).
 
     The decision reads ``t`` (the stacked tables of the obstacle, predator and prize
     classes, the temperature, the rule codes; see
     :class:`~modarb.arbitration.interface.Tables`): it is the built-in engine code of
     ``t.kind`` (a runtime value: one compiled kernel serves every built-in arbitrator) or,
     for :data:`~modarb.arbitration.PLUGIN`, ``prepare`` (once per agent cell) and ``decide``
-    (every step) with the user decision ``fn``. ``vision`` (``int64[3]``, same order) is how
-    far each class is seen.
-
-    With ``fixed``, the trial plays the map ``(fix_state, fix_prize, fix_obstacle)`` instead
-    of drawing one, and the predator's draws start at the beginning of the world stream (as
-    ``env.reset(seed=seed, options={"layout": ...})`` does); ``p_obstacle`` is then unused.
-
-    With ``record``, ``rec[k]`` receives step k's action and the positions after it.
+    (every step) with the user decision ``fn``. ``work`` is ``float64[>= 5 (m * m + 1)]``
+    scratch for the decisions. ``vision`` (``int64[3]``, same order)
+    is how far each class is seen. With ``record``, ``rec[k]`` receives step k's action and
+    the positions after it.
     """
-    params = trial_params(base, p_chase)
-    wrng = np.empty(1, dtype=np.uint64)
-    wrng[0] = stream_state(seed, STREAM_WORLD)
-    arng = np.empty(1, dtype=np.uint64)
-    arng[0] = stream_state(seed, STREAM_AGENT)
-    state = np.zeros(N_STATE, dtype=np.int64)
-    prize = np.zeros((m, m), dtype=np.uint8)
-    obstacle = np.zeros((m, m), dtype=np.uint8)
-    if fixed:
-        for i in range(N_STATE):
-            state[i] = fix_state[i]
-        for r in range(m):
-            for c in range(m):
-                prize[r, c] = fix_prize[r, c]
-                obstacle[r, c] = fix_obstacle[r, c]
-    else:
-        random_map(m, p_prize, p_obstacle, map_draw, wrng, state, prize, obstacle)
-
-    cells = m * m
-    obs_r = np.empty(cells, dtype=np.int64)
-    obs_c = np.empty(cells, dtype=np.int64)
-    prize_r = np.empty(cells, dtype=np.int64)
-    prize_c = np.empty(cells, dtype=np.int64)
-    n_obs, n_prize = list_objects(prize, obstacle, obs_r, obs_c, prize_r, prize_c)
-    n_prizes0 = n_prize
-    field = np.empty((cells, 4))
-    slots = np.empty((cells, max(n_obs, 1)), dtype=np.int64)
-    counts = np.full(cells, -1, dtype=np.int64)
-    obs_rows = np.empty(max(n_obs, 1), dtype=np.int64)
-    prize_rows = np.empty(max(n_prize, 1), dtype=np.int64)
-    buf = np.zeros(4)
-    comp = np.zeros(3)
-    off = m - 1
+    m = prize.shape[0]
     v_obs = vision[0]
     v_pred = vision[1]
     v_prize = vision[2]
-
+    see_all_prizes = v_prize >= m
+    kind = t.kind
     cum = 0.0
     collected = 0
     hits = 0
@@ -251,17 +232,17 @@ def run_trial(
                 dr = obs_r[jj] - ar
                 dc = obs_c[jj] - ac
                 if abs(dr) <= v_obs and abs(dc) <= v_obs:
-                    obs_rows[k] = lut[dr + off, dc + off]
+                    obs_rows[k] = offset_row(lut, dr, dc)
                     k += 1
             fc = field[cell]
             sc = slots[cell]
-            if t.kind == 0:
+            if kind == 0:
                 counts[cell] = combination.prepare(t, obs_rows, k, fc, sc)
-            elif t.kind == 1:
+            elif kind == 1:
                 counts[cell] = selection.prepare(t, obs_rows, k, fc, sc)
-            elif t.kind == 2:
+            elif kind == 2:
                 counts[cell] = voting.prepare(t, obs_rows, k, fc, sc)
-            elif t.kind == 3:
+            elif kind == 3:
                 counts[cell] = negotiated_w.prepare(t, obs_rows, k, fc, sc)
             else:
                 counts[cell] = prepare(t, obs_rows, k, fc, sc)
@@ -269,33 +250,33 @@ def run_trial(
         dc = state[PC] - ac
         pred_row = -1
         if abs(dr) <= v_pred and abs(dc) <= v_pred:
-            pred_row = lut[dr + off, dc + off]
+            pred_row = offset_row(lut, dr, dc)
         n_seen = 0
-        if v_prize >= m:  # every prize is seen: no vision test per prize
+        if see_all_prizes:  # no vision test per prize
             for i in range(n_prize):
-                prize_rows[i] = lut[prize_r[i] - ar + off, prize_c[i] - ac + off]
+                prize_rows[i] = offset_row(lut, prize_r[i] - ar, prize_c[i] - ac)
             n_seen = n_prize
         else:
             for i in range(n_prize):
                 dr = prize_r[i] - ar
                 dc = prize_c[i] - ac
                 if abs(dr) <= v_prize and abs(dc) <= v_prize:
-                    prize_rows[n_seen] = lut[dr + off, dc + off]
+                    prize_rows[n_seen] = offset_row(lut, dr, dc)
                     n_seen += 1
         prize_steps += n_seen
         fc = field[cell]
         sc = slots[cell]
         cnt = counts[cell]
-        if t.kind == 0:
-            a = combination.decide(t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf)
-        elif t.kind == 1:
-            a = selection.decide(t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf)
-        elif t.kind == 2:
-            a = voting.decide(t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf)
-        elif t.kind == 3:
-            a = negotiated_w.decide(t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf)
+        if kind == 0:
+            a = combination.decide(t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf, work)
+        elif kind == 1:
+            a = selection.decide(t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf, work)
+        elif kind == 2:
+            a = voting.decide(t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf, work)
+        elif kind == 3:
+            a = negotiated_w.decide(t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf, work)
         else:
-            a = decide(fn, t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf)
+            a = decide(fn, t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf, work)
         flags = step(state, prize, obstacle, a, params, wrng, comp, buf)
         cum += comp[0] + comp[1] + comp[2]
         if record:
@@ -312,16 +293,248 @@ def run_trial(
             hits += 1
         if flags & F_DONE:
             break
-    out_i[I_N_PRIZES] = n_prizes0
-    out_i[I_N_OBSTACLES] = n_obs
-    out_i[I_SUCCESS] = 1 if flags & F_SUCCESS else 0
-    out_i[I_CAPTURED] = 1 if flags & F_CAPTURED else 0
-    out_i[I_TRUNCATED] = 1 if flags & F_TRUNCATED else 0
-    out_i[I_STEPS] = state[STEPS]
-    out_i[I_COLLECTED] = collected
-    out_i[I_HITS] = hits
-    out_i[I_PRIZE_STEPS] = prize_steps
-    out_f[F_CUM_REWARD] = cum
+    return flags, collected, hits, prize_steps, cum
+
+
+@njit(cache=True, nogil=True, _nrt=False)
+def _play(
+    fn,
+    t,
+    params,
+    vision,
+    lut,
+    state,
+    prize,
+    obstacle,
+    obs_r,
+    obs_c,
+    n_obs,
+    prize_r,
+    prize_c,
+    n_prize,
+    field,
+    slots,
+    counts,
+    obs_rows,
+    prize_rows,
+    buf,
+    comp,
+    work,
+    wrng,
+    arng,
+    rec,
+    record,
+) -> tuple[int, int, int, int, float]:
+    """:func:`_steps` under a built-in arbitrator, compiled without numba's reference
+    counting (see there)."""
+    return _steps(
+        _no_prepare,
+        _no_decide,
+        fn,
+        t,
+        params,
+        vision,
+        lut,
+        state,
+        prize,
+        obstacle,
+        obs_r,
+        obs_c,
+        n_obs,
+        prize_r,
+        prize_c,
+        n_prize,
+        field,
+        slots,
+        counts,
+        obs_rows,
+        prize_rows,
+        buf,
+        comp,
+        work,
+        wrng,
+        arng,
+        rec,
+        record,
+    )
+
+
+@njit(cache=True, nogil=True, _nrt=False)
+def _play_user(
+    fn,
+    t,
+    params,
+    vision,
+    lut,
+    state,
+    prize,
+    obstacle,
+    obs_r,
+    obs_c,
+    n_obs,
+    prize_r,
+    prize_c,
+    n_prize,
+    field,
+    slots,
+    counts,
+    obs_rows,
+    prize_rows,
+    buf,
+    comp,
+    work,
+    wrng,
+    arng,
+    rec,
+    record,
+) -> tuple[int, int, int, int, float]:
+    """:func:`_steps` under the user decision ``fn``, without reference counting."""
+    return _steps(
+        _prepare_rows,
+        _decide_rows,
+        fn,
+        t,
+        params,
+        vision,
+        lut,
+        state,
+        prize,
+        obstacle,
+        obs_r,
+        obs_c,
+        n_obs,
+        prize_r,
+        prize_c,
+        n_prize,
+        field,
+        slots,
+        counts,
+        obs_rows,
+        prize_rows,
+        buf,
+        comp,
+        work,
+        wrng,
+        arng,
+        rec,
+        record,
+    )
+
+
+@njit(cache=True, inline="always")
+def _run_trials(
+    play,
+    fn,
+    lo,
+    hi,
+    t,
+    seeds,
+    p_obstacle,
+    p_chase,
+    base,
+    m,
+    p_prize,
+    map_draw,
+    vision,
+    lut,
+    out_i,
+    out_f,
+    rec,
+    record,
+    fixed,
+    fix_state,
+    fix_prize,
+    fix_obstacle,
+) -> None:
+    """Play trials ``lo .. hi - 1``: trial ``i`` from ``seeds[i]``, ``p_obstacle[i]`` and
+    ``p_chase[i]``, its metrics written to ``out_i[i]`` (int64[N_INT]) and ``out_f[i]``.
+
+    The work arrays are allocated once per call; per trial the map is drawn here (from
+    stream ``STREAM_WORLD``, the arbitrator drawing from ``STREAM_AGENT``) and ``play``
+    (:func:`_play`, or :func:`_play_user`) plays it. With ``fixed``, every trial plays the
+    map ``(fix_state, fix_prize, fix_obstacle)`` instead of drawing one, and the predator's
+    draws start at the beginning of the world stream (as ``env.reset(seed=seed,
+    options={"layout": ...})`` does); ``p_obstacle`` is then unused. With ``record``, trial ``lo``'s trajectory goes to
+    ``rec``.
+    """
+    cells = m * m
+    wrng = np.empty(1, dtype=np.uint64)
+    arng = np.empty(1, dtype=np.uint64)
+    state = np.zeros(N_STATE, dtype=np.int64)
+    prize = np.zeros((m, m), dtype=np.uint8)
+    obstacle = np.zeros((m, m), dtype=np.uint8)
+    obs_r = np.empty(cells, dtype=np.int64)
+    obs_c = np.empty(cells, dtype=np.int64)
+    prize_r = np.empty(cells, dtype=np.int64)
+    prize_c = np.empty(cells, dtype=np.int64)
+    field = np.empty((cells, 4))
+    counts = np.empty(cells, dtype=np.int64)
+    obs_rows = np.empty(cells, dtype=np.int64)
+    prize_rows = np.empty(cells, dtype=np.int64)
+    buf = np.zeros(4)
+    comp = np.zeros(3)
+    work = np.empty(5 * (cells + 1))  # every cell's object and the predator in sight
+    slot_store = np.empty(cells, dtype=np.int64)
+    for i in range(lo, hi):
+        seed = seeds[i]
+        params = trial_params(base, p_chase[i])
+        wrng[0] = stream_state(seed, STREAM_WORLD)
+        arng[0] = stream_state(seed, STREAM_AGENT)
+        if fixed:
+            for j in range(N_STATE):
+                state[j] = fix_state[j]
+            for r in range(m):
+                for c in range(m):
+                    prize[r, c] = fix_prize[r, c]
+                    obstacle[r, c] = fix_obstacle[r, c]
+        else:
+            random_map(m, p_prize, p_obstacle[i], map_draw, wrng, state, prize, obstacle)
+        n_obs, n_prize = list_objects(prize, obstacle, obs_r, obs_c, prize_r, prize_c)
+        width = max(n_obs, 1)
+        if slot_store.shape[0] < cells * width:
+            slot_store = np.empty(cells * width, dtype=np.int64)
+        slots = slot_store[: cells * width].reshape((cells, width))
+        for j in range(cells):
+            counts[j] = -1
+        flags, collected, hits, prize_steps, cum = play(
+            fn,
+            t,
+            params,
+            vision,
+            lut,
+            state,
+            prize,
+            obstacle,
+            obs_r,
+            obs_c,
+            n_obs,
+            prize_r,
+            prize_c,
+            n_prize,
+            field,
+            slots,
+            counts,
+            obs_rows,
+            prize_rows,
+            buf,
+            comp,
+            work,
+            wrng,
+            arng,
+            rec,
+            record and i == lo,
+        )
+        o = out_i[i]
+        o[I_N_PRIZES] = n_prize
+        o[I_N_OBSTACLES] = n_obs
+        o[I_SUCCESS] = 1 if flags & F_SUCCESS else 0
+        o[I_CAPTURED] = 1 if flags & F_CAPTURED else 0
+        o[I_TRUNCATED] = 1 if flags & F_TRUNCATED else 0
+        o[I_STEPS] = state[STEPS]
+        o[I_COLLECTED] = collected
+        o[I_HITS] = hits
+        o[I_PRIZE_STEPS] = prize_steps
+        out_f[i, F_CUM_REWARD] = cum
 
 
 @njit(cache=True, nogil=True)
@@ -349,32 +562,31 @@ def _run_chunk(
 ):
     """Trials ``lo .. hi - 1`` under a built-in arbitrator, without the GIL (threads run
     chunks side by side); with ``record``, trial ``lo``'s trajectory goes to ``rec`` (see
-    :func:`run_trial`). The engine's one compiled entry point for the built-ins:
-    :func:`run_trial` is inlined here."""
-    for i in range(lo, hi):
-        run_trial(
-            _no_prepare,
-            _no_decide,
-            0,
-            t,
-            seeds[i],
-            p_obstacle[i],
-            p_chase[i],
-            base,
-            m,
-            p_prize,
-            map_draw,
-            vision,
-            lut,
-            out_i[i],
-            out_f[i],
-            rec,
-            record,
-            fixed,
-            fix_state,
-            fix_prize,
-            fix_obstacle,
-        )
+    :func:`_run_trials`). The engine's one compiled entry point for the built-ins."""
+    _run_trials(
+        _play,
+        0,
+        lo,
+        hi,
+        t,
+        seeds,
+        p_obstacle,
+        p_chase,
+        base,
+        m,
+        p_prize,
+        map_draw,
+        vision,
+        lut,
+        out_i,
+        out_f,
+        rec,
+        record,
+        fixed,
+        fix_state,
+        fix_prize,
+        fix_obstacle,
+    )
 
 
 def _run_chunk_user(
@@ -403,30 +615,30 @@ def _run_chunk_user(
     """:func:`_run_chunk` with a user decision ``fn``, a first-class function of the type
     :data:`DECISION_TYPE`, so that one compiled kernel (compiled on first use, then cached
     on disk) serves every user arbitrator."""
-    for i in range(lo, hi):
-        run_trial(
-            _prepare_rows,
-            _decide_rows,
-            fn,
-            t,
-            seeds[i],
-            p_obstacle[i],
-            p_chase[i],
-            base,
-            m,
-            p_prize,
-            map_draw,
-            vision,
-            lut,
-            out_i[i],
-            out_f[i],
-            rec,
-            record,
-            fixed,
-            fix_state,
-            fix_prize,
-            fix_obstacle,
-        )
+    _run_trials(
+        _play_user,
+        fn,
+        lo,
+        hi,
+        t,
+        seeds,
+        p_obstacle,
+        p_chase,
+        base,
+        m,
+        p_prize,
+        map_draw,
+        vision,
+        lut,
+        out_i,
+        out_f,
+        rec,
+        record,
+        fixed,
+        fix_state,
+        fix_prize,
+        fix_obstacle,
+    )
 
 
 DECISION_ARGS = (

@@ -25,6 +25,19 @@ def state_index(dr: int, dc: int, trained_size: int) -> int:
     return (dr + trained_size - 1) * (2 * trained_size - 1) + (dc + trained_size - 1)
 
 
+@njit(cache=True)
+def offset_row(lut: np.ndarray, dr: int, dc: int) -> int:
+    """Table row of offset ``(dr, dc)`` (object minus agent) read from ``lut``, an
+    :func:`index_lut` of the world (``lut.shape[0] == 2m - 1``). The one lookup of an
+    instance's row: the engine, the in-task learners and ModularAgent all call it.
+
+    A plain compiled leaf rather than ``inline="always"``: numba's own inlining would add a
+    reference-count update of ``lut`` per call in reference-counted callers, while LLVM
+    inlines this small function without one."""
+    off = (lut.shape[0] - 1) // 2
+    return lut[dr + off, dc + off]
+
+
 def offset_of(index: int, trained_size: int) -> tuple[int, int]:
     """The offset ``(dr, dc)`` stored at row ``index``."""
     w = 2 * trained_size - 1
