@@ -454,8 +454,8 @@ def _run_trials(
     (:func:`_play`, or :func:`_play_user`) plays it. With ``fixed``, every trial plays the
     map ``(fix_state, fix_prize, fix_obstacle)`` instead of drawing one, and the predator's
     draws start at the beginning of the world stream (as ``env.reset(seed=seed,
-    options={"layout": ...})`` does); ``p_obstacle`` is then unused. With ``record``, trial ``lo``'s trajectory goes to
-    ``rec``.
+    options={"layout": ...})`` does); ``p_obstacle`` is then unused. With ``record``, trial
+    ``lo``'s trajectory goes to ``rec``.
     """
     cells = m * m
     wrng = np.empty(1, dtype=np.uint64)
