@@ -25,15 +25,20 @@ whatever a program imports first."""
 
 
 @cache
-def code_fingerprint() -> str:
-    """SHA-256 over the source of :data:`COMPILED_PACKAGES` (paths and contents)."""
+def source_fingerprint(*packages: str) -> str:
+    """SHA-256 over the source of modarb's subpackages ``packages`` (paths and contents)."""
     root = Path(__file__).resolve().parent
     h = hashlib.sha256()
-    for pkg in COMPILED_PACKAGES:
+    for pkg in packages:
         for path in sorted((root / pkg).rglob("*.py")):
             h.update(path.relative_to(root).as_posix().encode())
             h.update(path.read_bytes())
     return h.hexdigest()
+
+
+def code_fingerprint() -> str:
+    """SHA-256 over the source of :data:`COMPILED_PACKAGES` (paths and contents)."""
+    return source_fingerprint(*COMPILED_PACKAGES)
 
 
 def cache_dir() -> Path:

@@ -68,6 +68,22 @@ def test_reproduce_again_reuses_modules_and_runs(reproduced):
     assert (out / "original" / "run" / "trials.parquet").stat().st_mtime_ns == before
 
 
+def test_reproduce_again_keeps_an_analysis_nothing_changed_for(reproduced):
+    out, _ = reproduced
+    run = out / "original" / "run"
+    runner.invoke(app, ["reproduce", "--out", str(out), *TINY])  # the stamps are written
+    report = (run / "report.md").stat().st_mtime_ns
+    result = runner.invoke(app, ["reproduce", "--out", str(out), *TINY])
+    assert result.exit_code == 0, result.output
+    assert "original: summary, figures and report are up to date" in result.stderr
+    assert (run / "report.md").stat().st_mtime_ns == report
+    # A file of the analysis gone: it is redone.
+    (run / "figures" / "fig8_success.png").unlink()
+    result = runner.invoke(app, ["reproduce", "--out", str(out), *TINY])
+    assert "original: summary, figures and report are up to date" not in result.stderr
+    assert (run / "figures" / "fig8_success.png").is_file()
+
+
 def test_plot_redraws_from_the_stored_run(reproduced):
     out, _ = reproduced
     fig = out / "original" / "run" / "figures" / "fig7_cum_reward.png"

@@ -20,13 +20,16 @@
       voting.csv             greedy against softmax voting on the original run's maps
       report.md, report.html the overview: published comparisons, ablation, claims
 
-Every part is reused when it is complete and matches, so running again redoes only the
-analysis; an interrupted sweep resumes.
+Every part is reused when it is complete and matches: a sweep, and a run's summary, figures
+and report when nothing they read has changed (``analysis.stamp``: the run's manifest, the
+caller's facts, modarb's code); an interrupted sweep resumes.
 """
 
 from __future__ import annotations
 
 import csv
+import hashlib
+import json
 import os
 import time
 from collections.abc import Callable, Sequence
@@ -36,6 +39,9 @@ from typing import Any
 
 import numpy as np
 import pyarrow as pa
+
+from modarb._atomic import atomic_write
+from modarb._version import __version__
 
 Progress = Callable[[str], None]
 
@@ -204,13 +210,52 @@ def _analyse(
 
         joint = join_baselines(load_run(run_dir), list(baselines))
         say(f"baselines: {', '.join(b.name for b in joint.baselines)} played this sweep's maps")
+    stamp = _analysis_stamp(run_dir, extra, baselines, seed_runs)
+    done = run_dir / ANALYSIS_STAMP
+    try:
+        last = json.loads(done.read_text())
+        files = [run_dir / f for f in last["files"]]
+        if last["stamp"] == stamp and all(f.is_file() for f in files):
+            say(f"{label}: summary, figures and report are up to date (nothing they read changed)")
+            figures = [f for f in files if f.suffix == ".png"]
+            return run_dir / "summary.parquet", figures, run_dir / "report.md", joint
+    except (OSError, ValueError, KeyError, TypeError):
+        pass  # no stamp, or not one of ours: analyse
     say(f"{label}: summary, figures and report")
     summary = write_summary(run_dir, baselines)
     figures = draw_run(joint.combined) if joint is not None else draw_all(run_dir)
     report = write_report(
         run_dir, extra=extra, baselines=baselines, redraw=False, seed_runs=seed_runs
     )
+    written = [summary, report, report.with_suffix(".html"), *figures]
+    body = {"stamp": stamp, "files": [Path(f).relative_to(run_dir).as_posix() for f in written]}
+    atomic_write(done, lambda fh: fh.write(json.dumps(body, indent=1).encode()))
     return summary, figures, report, joint
+
+
+ANALYSIS_STAMP = "analysis.stamp"
+"""File in a run folder holding :func:`_analysis_stamp` of its last analysis."""
+
+
+def _analysis_stamp(run_dir: Path, extra: dict[str, Any], baselines, seed_runs) -> str:
+    """What a run's summary, figures and report are a function of: the run's manifest (its
+    chunks' SHA-256), those of the seed runs and baselines folded in, the caller's facts and
+    the code of modarb that reads them. A rerun whose stamp matches leaves them as they are."""
+    from modarb._jitcache import COMPILED_PACKAGES, source_fingerprint
+
+    def manifest(folder: Path) -> str:
+        path = Path(folder) / "manifest.json"
+        return hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else ""
+
+    parts = {
+        "run": manifest(run_dir),
+        "seed_runs": [manifest(p) for p in seed_runs],
+        "baselines": [manifest(p) for p in baselines],
+        "extra": extra,
+        "version": __version__,
+        "code": source_fingerprint("analysis", "studies", *COMPILED_PACKAGES),
+    }
+    return hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()
 
 
 def _published_counts(run_dir: Path, label: str) -> list[dict[str, Any]]:
@@ -292,7 +337,6 @@ def _voting(run_dir: Path, modules, say: Progress) -> list[dict[str, Any]]:
 
 
 def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
-    from modarb._atomic import atomic_write
 
     if not rows:
         return
