@@ -11,7 +11,7 @@ from modarb.baselines.trust import check_trusted, sidecar_path
 
 @pytest.fixture(scope="module")
 def tiny_model():
-    config = BaselineConfig(algo="ppo", timesteps=1, n_envs=1, hidden=(8,), size=5)
+    config = BaselineConfig(algo="ppo", timesteps=1, n_envs=1, hidden=(8,), world={"size": 5})
     return _make_model(config, _vec_env(config))
 
 

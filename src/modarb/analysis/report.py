@@ -671,7 +671,8 @@ def _baselines_section(joint: Joint, cost: dict[str, Any] | None) -> list:
         notes.append(
             f"{display_name(b.name)}: {cfg.get('algo')} trained for {_int(tr.get('env_steps'))} "
             f"env steps ({_int(tr.get('episodes'))} episodes capped at "
-            f"{cfg.get('train_max_steps')} steps, {cfg.get('n_envs')} envs, "
+            f"{(cfg.get('world') or {}).get('max_steps', cfg.get('train_max_steps'))} steps, "
+            f"{cfg.get('n_envs')} envs, "
             f"{tr.get('threads', 1)} CPU thread) in {_secs(tr.get('seconds'))} s; evaluated "
             f"with the {ev.get('policy')} policy on {_int(ev.get('trials'))} trials in "
             f"{_secs(ev.get('seconds'))} s; hyperparameters "

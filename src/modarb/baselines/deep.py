@@ -33,8 +33,8 @@ import json
 import os
 import platform
 import time
-from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field, fields, replace
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -50,7 +50,7 @@ from modarb.baselines.trust import check_trusted, write_sidecar
 from modarb.domain.config import THESIS_P_CHASE, THESIS_P_OBSTACLE, WorldConfig, check_int
 from modarb.domain.rng import MAX_SEED
 from modarb.engine.rollout import perc_collected
-from modarb.experiments.config import SweepConfig, parse_grid
+from modarb.experiments.config import SweepConfig, parse_grid, split_world, world_table
 from modarb.experiments.seeds import trial_seeds
 from modarb.experiments.storage import TRIAL_SCHEMA, read_manifest
 
@@ -121,6 +121,12 @@ def _tuple_grid(value: Any, name: str) -> tuple[float, ...]:
     return tuple(float(v) for v in value)
 
 
+BASELINE_WORLD_FIELDS = ("size", "p_prize", "max_steps")
+"""The fields of a baseline's training world that may be set."""
+TRAIN_WORLD = WorldConfig(max_steps=200)
+"""A baseline's default training world: the thesis's, training episodes capped at 200 steps."""
+
+
 @dataclass(frozen=True)
 class BaselineConfig:
     """One deep baseline's training: algorithm, budget, task distribution, network."""
@@ -137,12 +143,12 @@ class BaselineConfig:
     """Grid of p_obstacle drawn uniformly per training episode (thesis: 0:0.5:0.05)."""
     train_p_chase: tuple[float, ...] = THESIS_P_CHASE
     """Grid of p_chase drawn uniformly per training episode (thesis: 0.5:1.0:0.05)."""
-    train_max_steps: int = 200
-    """Step cap of a training episode (evaluation uses the sweep's, thesis 1000)."""
-    size: int = 9
-    """Side m of the m x m world."""
-    p_prize: float = 0.2
-    """Probability that a free cell holds a prize."""
+    world: WorldConfig = TRAIN_WORLD
+    """The training world: its ``size``, ``p_prize`` and ``max_steps``, the step cap of a
+    training episode (evaluation plays the sweep's world, thesis 1000); the text's rules and
+    rewards. A table of those fields is accepted, and so is the earlier flat form
+    (``size``, ``p_prize``, ``train_max_steps`` beside the other fields) in
+    :meth:`from_dict`."""
     n_envs: int = 8
     """Parallel training envs (in this process)."""
     hidden: tuple[int, ...] = (256, 256)
@@ -166,13 +172,26 @@ class BaselineConfig:
             raise ValueError(f"seed must be an integer in [0, 2**63), got {seed}")
         set_(self, "train_p_obstacle", _tuple_grid(self.train_p_obstacle, "train_p_obstacle"))
         set_(self, "train_p_chase", _tuple_grid(self.train_p_chase, "train_p_chase"))
-        check_int(self.train_max_steps, "train_max_steps", 1)
-        WorldConfig(
-            size=self.size,
-            p_prize=self.p_prize,
-            p_obstacle=max(self.train_p_obstacle),
-            max_steps=self.train_max_steps,
-        ).require_random_maps()
+        world = self.world
+        if isinstance(world, Mapping):
+            _, table = split_world({"world": world}, BASELINE_WORLD_FIELDS)
+            world = WorldConfig(**table)
+        if not isinstance(world, WorldConfig):
+            raise ValueError(f"world must be a WorldConfig or a table of its fields, got {world!r}")
+        standard = WorldConfig()
+        rewards = ("r_prize", "r_obstacle", "r_predator")
+        if world.rules != standard.rules or any(
+            getattr(world, r) != getattr(standard, r) for r in rewards
+        ):
+            raise ValueError(
+                "world: a baseline trains under the standard rules and the thesis's rewards; "
+                f"set only {', '.join(BASELINE_WORLD_FIELDS)}"
+            )
+        world = replace(
+            world, p_obstacle=max(self.train_p_obstacle), p_chase=max(self.train_p_chase)
+        )
+        world.require_random_maps()
+        set_(self, "world", world)
         check_int(self.n_envs, "n_envs", 1)
         hidden = tuple(self.hidden)
         if not hidden or any(
@@ -190,8 +209,28 @@ class BaselineConfig:
         return self.name or self.algo
 
     def to_dict(self) -> dict[str, Any]:
-        d = asdict(self)
+        d = {f.name: getattr(self, f.name) for f in fields(self)}
+        d["world"] = world_table(self.world, BASELINE_WORLD_FIELDS)
         return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> BaselineConfig:
+        """The config of :meth:`to_dict`, or of the earlier flat form (``size``, ``p_prize``
+        and ``train_max_steps`` as fields of their own)."""
+        data = dict(data)
+        if "train_max_steps" in data:
+            if "max_steps" in data or "max_steps" in dict(data.get("world") or {}):
+                raise ValueError("train_max_steps and world.max_steps: give one of them")
+            data["max_steps"] = data.pop("train_max_steps")
+        others, table = split_world(data, BASELINE_WORLD_FIELDS)
+        names = {f.name for f in fields(cls)}
+        unknown = sorted(set(others) - names)
+        if unknown:
+            raise ValueError(f"unknown baseline config field(s): {', '.join(unknown)}")
+        for name in ("train_p_obstacle", "train_p_chase", "hidden"):
+            if isinstance(others.get(name), list):
+                others[name] = tuple(others[name])
+        return cls(**others, world=WorldConfig(**table))
 
 
 @dataclass(frozen=True)
@@ -292,9 +331,9 @@ def _vec_env(config: BaselineConfig):
 
     def factory(i: int):
         return lambda: make_env(
-            size=config.size,
-            p_prize=config.p_prize,
-            max_steps=config.train_max_steps,
+            size=config.world.size,
+            p_prize=config.world.p_prize,
+            max_steps=config.world.max_steps,
             p_obstacle=config.train_p_obstacle,
             p_chase=config.train_p_chase,
             seed=int(np.random.SeedSequence(config.seed, spawn_key=(i,)).generate_state(1)[0]),

@@ -168,14 +168,15 @@ def baseline(
         "seed": "--train-seed",
         "train_p_obstacle": "--train-p-obstacle",
         "train_p_chase": "--train-p-chase",
-        "train_max_steps": "--train-max-steps",
         "checkpoint_every": "--checkpoint-every",
         "progress_every": "--progress-every",
         "maps": "--maps",
         "max_steps": "--max-steps",
         "policy": "--eval-policy",
     }
-    from modarb.baselines.deep import EVAL_POLICIES
+    from dataclasses import replace
+
+    from modarb.baselines.deep import EVAL_POLICIES, TRAIN_WORLD
     from modarb.experiments import parse_grid
 
     try:
@@ -192,6 +193,10 @@ def baseline(
                         f"{found['config'].get(key)!r}; use a new --out to train another"
                     )
         else:
+            try:
+                train_world = replace(TRAIN_WORLD, max_steps=train_max_steps)
+            except ValueError as exc:
+                raise ValueError(f"--train-max-steps: {exc}") from None
             config = BaselineConfig(
                 algo=algo or "ppo",
                 timesteps=300_000 if timesteps is None else timesteps,
@@ -199,7 +204,7 @@ def baseline(
                 seed=train_seed,
                 train_p_obstacle=parse_grid(train_p_obstacle, "--train-p-obstacle"),
                 train_p_chase=parse_grid(train_p_chase, "--train-p-chase"),
-                train_max_steps=train_max_steps,
+                world=train_world,
                 checkpoint_every=checkpoint_every,
                 progress_every=progress_every,
             )
