@@ -6,12 +6,17 @@ import ast
 import functools
 import inspect
 import itertools
+import re
 import textwrap
+
+_ROLE = re.compile(r":[a-z]+:`~?(?:[\w.]*\.)?(\w+)`")
+"""A Sphinx cross-reference (``:data:`~pkg.NAME```), shown in a help text as ``NAME``."""
 
 
 def field_docs(cls: type) -> dict[str, str]:
     """Each field of dataclass ``cls`` with the string literal that follows it in the class
-    body, as one line (``{}`` when the source cannot be read)."""
+    body, as one line with Sphinx cross-references as plain names (``{}`` when the source
+    cannot be read)."""
     return dict(_read(cls))
 
 
@@ -32,5 +37,5 @@ def _read(cls: type) -> dict[str, str]:
             and isinstance(b.value, ast.Constant)
             and isinstance(b.value.value, str)
         ):
-            docs[a.target.id] = " ".join(b.value.value.split())
+            docs[a.target.id] = _ROLE.sub(r"\1", " ".join(b.value.value.split()))
     return docs

@@ -180,6 +180,13 @@ def test_every_field_has_a_docstring_for_the_cli():
     assert all(len(d) > 20 for d in docs.values())
 
 
+def test_field_docs_show_cross_references_as_plain_names():
+    docs = field_docs()
+    assert "1 .. MAX_STEPS (1,000,000)" in docs["max_steps"]
+    assert "3 .. MAX_SIZE (100)" in docs["size"]
+    assert not any(":data:" in d or "`" in d for d in docs.values())
+
+
 # --- the world as one value, and the earlier flat form ---------------------------------------
 
 FLAT = """\
