@@ -82,6 +82,7 @@ def test_a_different_sweep_in_the_folder_names_the_fields(modules_file, tmp_path
         (["--p-obstacle", ""], "--p-obstacle: the grid is empty"),
         (["--p-obstacle", "-0.1,0.3"], "--p-obstacle: value -0.1 is outside [0, 1]"),
         (["--arbitrators", "combination,greedy"], "arbitrator must be one of combination"),
+        (["--arbitrators", "least-worst"], "'least-worst' (an arbitrator of your own: name its"),
         (["--maps", "0"], "maps must be an integer >= 1"),
         (["--maps", "1000000000000"], "maps must be an integer >= 1 and <= 10,000,000"),
         (["--maps", "1000000"], "maps: 3 arbitrators x 6 settings x 1000000 maps"),
@@ -90,8 +91,8 @@ def test_a_different_sweep_in_the_folder_names_the_fields(modules_file, tmp_path
         (["--p-prize", "1e-300", "--size", "3"], "p_prize 1e-300 is too small for size 3"),
         (["--backend", "mpi"], "backend must be one of local, ray"),
         (["--address", "auto"], "address is only used with backend 'ray'"),
-        (["--plugin", "no_such_plugin_mod"], "plugins: plugin: cannot import 'no_such_plugin_mod'"),
-        (["--plugin", "nowhere/arbs.py"], "plugins: plugin: no file 'nowhere/arbs.py'"),
+        (["--plugin", "no_such_plugin_mod"], "plugins: cannot import 'no_such_plugin_mod'"),
+        (["--plugin", "nowhere/arbs.py"], "plugins: no file 'nowhere/arbs.py'"),
     ],
 )
 def test_bad_options_fail_in_one_line_and_write_nothing(modules_file, tmp_path, args, message):

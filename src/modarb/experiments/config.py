@@ -194,7 +194,7 @@ def _plugins_field(value: Any) -> tuple[str, ...]:
     try:
         load_plugins(specs)
     except ValueError as exc:
-        raise ValueError(f"plugins: {exc}") from None
+        raise ValueError(f"plugins: {str(exc).removeprefix('plugin: ')}") from None
     return specs
 
 
@@ -213,7 +213,10 @@ def _arbitrators_field(value: Any) -> tuple[str, ...]:
         try:
             get_arbitrator(n)
         except ValueError as exc:
-            raise ValueError(f"arbitrators: {exc}") from None
+            raise ValueError(
+                f"arbitrators: {exc} (an arbitrator of your own: name its plugin in plugins, "
+                "--plugin; docs/arbitrators.md)"
+            ) from None
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
         raise ValueError(f"arbitrators: each name may appear once, {dup} repeat")
