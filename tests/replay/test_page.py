@@ -65,7 +65,7 @@ def test_plan_outputs(tmp_path):
         ([], None, "out must name"),
         ([tmp_path / "a.gif", tmp_path / "b.gif"], None, "two .gif files"),
         ([tmp_path / "a.gif", tmp_path / "b"], None, "must all be files"),
-        ([tmp_path / "a.gif"], ["gif"], "formats is for a folder"),
+        ([tmp_path / "a.gif"], ["gif"], "formats applies only when out is a folder"),
         ([tmp_path / "d"], ["webm"], "formats must be among"),
     ]:
         with pytest.raises(ValueError, match=match):

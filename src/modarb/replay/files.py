@@ -54,7 +54,9 @@ def plan_outputs(
             f"out {bad}: several outputs must all be files ending in .gif, .mp4 or .html"
         )
     if formats is not None:
-        raise ValueError("formats is for a folder out; the files' suffixes name their formats")
+        raise ValueError(
+            "formats applies only when out is a folder; the files' suffixes name their formats"
+        )
     plan: dict[str, Path] = {}
     for p in paths:
         f = p.suffix.lower().lstrip(".")
