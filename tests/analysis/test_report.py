@@ -131,7 +131,10 @@ def test_aggregate_section_with_intervals(report):
 def test_seed_runs_join_the_aggregates(tmp_path):
     from modarb.analysis.aggregate import aggregate, success_scores
 
-    runs = [write_run(tmp_path / f"s{k}", synthetic_trials(maps=8, seed=k)) for k in range(3)]
+    runs = [
+        write_run(tmp_path / f"s{k}", synthetic_trials(maps=8, seed=k), modules=_modules(k))
+        for k in range(3)
+    ]
     md = write_report(runs[0], seed_runs=runs[1:]).read_text()
     section = md.split("## Aggregate statistics", 1)[1].split("\n## ", 1)[0]
     assert "3 training seeds" in section and "CI over training seeds |" in section
@@ -141,6 +144,20 @@ def test_seed_runs_join_the_aggregates(tmp_path):
         success_scores([load_run(r).trials for r in runs]).values, over="settings+seeds"
     ).iqm["voting"]
     assert f"| Module Voting | IQM | {100 * want.value:.1f}% | [{100 * want.lo:.1f}, " in section
-    other = write_run(tmp_path / "other", synthetic_trials(maps=8, p_chase=(0.5,)))
+    other = write_run(
+        tmp_path / "other", synthetic_trials(maps=8, p_chase=(0.5,)), modules=_modules(9)
+    )
     with pytest.raises(ValueError, match="share a grid"):
         write_report(runs[0], seed_runs=[other])
+
+
+def _modules(k: int) -> dict:
+    """A manifest's ``modules`` entry with a checksum of its own per ``k``."""
+    return {"path": None, "checksum": f"{k:x}" * 64, "size": 9}
+
+
+def test_seed_runs_must_play_other_modules(tmp_path):
+    runs = [write_run(tmp_path / f"s{k}", synthetic_trials(maps=4, seed=k)) for k in range(2)]
+    with pytest.raises(ValueError, match=r"seed_runs: .*s1 played the same modules as .*s0"):
+        write_report(runs[0], seed_runs=runs[1:])
+    assert not (runs[0] / "report.md").exists()

@@ -459,6 +459,22 @@ def _estimate_cells(e, inner) -> list[str]:
     return cells
 
 
+def _check_distinct_modules(runs: Sequence[Run]) -> None:
+    """Fail unless every run played modules of its own (``seed_runs`` stand for other
+    training seeds, so two runs of one modules file would count one seed twice)."""
+    seen: dict[str, Path] = {}
+    for r in runs:
+        checksum = (r.manifest.get("modules") or {}).get("checksum")
+        if checksum is None:
+            continue
+        if checksum in seen:
+            raise ValueError(
+                f"seed_runs: {r.path} played the same modules as {seen[checksum]} (checksum "
+                f"{checksum[:12]}); each seed run needs modules of another training seed"
+            )
+        seen[checksum] = r.path
+
+
 def aggregate_section(
     run: Run, seed_runs: Sequence[Run] = (), out_dir: Path | None = None, seed: int = 0
 ) -> list:
@@ -766,6 +782,7 @@ def write_report(
     check_style(style)
     run = load_run(run_dir)
     others = [load_run(p) for p in seed_runs]
+    _check_distinct_modules([run, *others])
     out = run.path if out_dir is None else Path(out_dir)
     joint = cost = None
     if baselines:
