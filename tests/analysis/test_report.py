@@ -161,3 +161,20 @@ def test_seed_runs_must_play_other_modules(tmp_path):
     with pytest.raises(ValueError, match=r"seed_runs: .*s1 played the same modules as .*s0"):
         write_report(runs[0], seed_runs=runs[1:])
     assert not (runs[0] / "report.md").exists()
+
+
+def test_report_cli_refuses_a_bad_seed_run_before_writing(tmp_path):
+    from typer.testing import CliRunner
+
+    from modarb.cli import app
+
+    run = write_run(tmp_path / "s0", synthetic_trials(maps=4, seed=0), modules=_modules(0))
+    other = write_run(
+        tmp_path / "other", synthetic_trials(maps=4, p_chase=(0.5,)), modules=_modules(1)
+    )
+    out = tmp_path / "out"
+    result = CliRunner().invoke(
+        app, ["report", str(run), "--seed-run", str(other), "--out", str(out)]
+    )
+    assert result.exit_code == 2 and "share a grid" in result.output
+    assert not out.exists() or not any(out.iterdir())

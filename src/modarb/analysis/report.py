@@ -475,6 +475,19 @@ def _check_distinct_modules(runs: Sequence[Run]) -> None:
         seen[checksum] = r.path
 
 
+def check_seed_runs(run: Run, seed_runs: Sequence[str | os.PathLike[str]]) -> list[Run]:
+    """The seed runs of ``run`` loaded and checked (each a finished run of the same grid and
+    arbitrators, with modules of its own), so that a caller can refuse them before it writes
+    anything; ``ValueError`` names what is wrong."""
+    from modarb.analysis.aggregate import success_scores
+
+    others = [load_run(p) for p in seed_runs]
+    _check_distinct_modules([run, *others])
+    if others:
+        success_scores([r.trials for r in (run, *others)], arbitrators=run.arbitrators)
+    return others
+
+
 def aggregate_section(
     run: Run, seed_runs: Sequence[Run] = (), out_dir: Path | None = None, seed: int = 0
 ) -> list:
@@ -781,8 +794,7 @@ def write_report(
 
     check_style(style)
     run = load_run(run_dir)
-    others = [load_run(p) for p in seed_runs]
-    _check_distinct_modules([run, *others])
+    others = check_seed_runs(run, seed_runs)
     out = run.path if out_dir is None else Path(out_dir)
     joint = cost = None
     if baselines:

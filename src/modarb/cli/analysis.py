@@ -91,7 +91,7 @@ def report(
     * `modarb report runs/reproduce/standard/run --baseline runs/ppo`
     """
     from modarb.analysis.figures import check_style, draw_run
-    from modarb.analysis.report import write_report
+    from modarb.analysis.report import check_seed_runs, write_report
     from modarb.analysis.summary import write_summary
 
     baselines = list(with_baseline or [])
@@ -100,6 +100,7 @@ def report(
         from modarb.analysis.run import load_run
 
         check_style(style)
+        check_seed_runs(load_run(run), list(seed_run or []))  # before anything is written
         joint = join_baselines(load_run(run), baselines)
         summary = write_summary(run, baselines, out)
         figures = draw_run(joint.combined, out, style=style)
