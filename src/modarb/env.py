@@ -300,6 +300,15 @@ class PredatorPrizeEnv(gym.Env[np.ndarray, np.int64]):
         obs[PLANE_OBSTACLE] = self._obstacle
         return obs
 
+    @classmethod
+    def for_layout(cls, layout: str | None, size: int = 9, **kwargs: Any) -> PredatorPrizeEnv:
+        """An env for a text ``layout`` (its size then replaces ``size``), or for random
+        maps of side ``size`` when ``layout`` is None; ``kwargs`` as the constructor's. The
+        layout itself is given to ``reset(options={"layout": ...})``."""
+        if layout is not None:
+            size = parse_layout(layout).size
+        return cls(size=size, **kwargs)
+
     def _info(self) -> dict[str, Any]:
         return {
             "reward_components": self._components.copy(),

@@ -94,12 +94,10 @@ def make_env(
     layout: str | None,
     rules: str = "standard",
 ):
-    from modarb.domain.layout import parse_layout
     from modarb.env import PredatorPrizeEnv
 
-    if layout is not None:
-        size = parse_layout(layout).size
-    return PredatorPrizeEnv(
+    return PredatorPrizeEnv.for_layout(
+        layout,
         size=size,
         p_obstacle=p_obstacle,
         p_chase=p_chase,

@@ -111,11 +111,8 @@ def check_settings(
         raise ValueError(f"rules must be one of {', '.join(RULE_SETS)}; got {rules!r}")
     get_arbitrator(arbitrator).tau(tau)
     check_seed(seed)
-    if layout is not None:
-        from modarb.domain.layout import parse_layout
-
-        size = parse_layout(layout).size
-    return PredatorPrizeEnv(
+    return PredatorPrizeEnv.for_layout(
+        layout,
         size=size,
         p_obstacle=p_obstacle,
         p_chase=p_chase,
