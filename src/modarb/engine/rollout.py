@@ -111,18 +111,6 @@ def drop_prize(prize_r, prize_c, n_prize: int, r: int, c: int) -> int:
 
 
 @njit(cache=True, inline="always")
-def _no_prepare(t, obs_rows, n_obs, field, slot) -> int:
-    """The built-in kernel's stand-in for a user decision's ``prepare`` (never called)."""
-    return 0
-
-
-@njit(cache=True, inline="always")
-def _no_decide(fn, t, field, slot, count, pred_row, prize_rows, n_prize, rng, buf, work) -> int:
-    """The built-in kernel's stand-in for a user decision (never called)."""
-    return 0
-
-
-@njit(cache=True, inline="always")
 def _prepare_rows(t, obs_rows, n_obs, field, slot) -> int:
     """A user decision's ``prepare``: ``slot[:count]`` = the seen obstacles' rows, in order."""
     for j in range(n_obs):
@@ -160,10 +148,8 @@ def _decide_rows(fn, t, field, slot, count, pred_row, prize_rows, n_prize, rng, 
     return a
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, _nrt=False)
 def _steps(
-    prepare,
-    decide,
     fn,
     t: Tables,
     params: Params,
@@ -195,20 +181,21 @@ def _steps(
     prizes collected, steps ending on an obstacle, prizes seen summed over steps,
     cumulative reward)``.
 
-    Compiled (in :func:`_play`) without numba's reference counting (``_nrt=False``): it
-    allocates nothing, and
-    every array it touches is owned by the caller for the whole call, so the step loop makes
-    no atomic reference-count updates (they cost about a quarter of a step when this loop
-    was reference counted). ``counts[:m * m]`` must be -1 (no agent cell prepared yet).
+    Compiled on its own (once for the built-ins, once for user decisions), without numba's
+    reference counting (``_nrt=False``): it allocates nothing, and every array it touches is
+    owned by the caller for the whole call, so the step loop makes no atomic reference-count
+    updates (they cost about a quarter of a step when this loop was reference counted).
+    ``counts[:m * m]`` must be -1 (no agent cell prepared yet).
 
     The decision reads ``t`` (the stacked tables of the obstacle, predator and prize
     classes, the temperature, the rule codes; see
     :class:`~modarb.arbitration.interface.Tables`): it is the built-in engine code of
     ``t.kind`` (a runtime value: one compiled kernel serves every built-in arbitrator) or,
-    for :data:`~modarb.arbitration.PLUGIN`, ``prepare`` (once per agent cell) and ``decide``
-    (every step) with the user decision ``fn``. ``work`` is ``float64[>= 5 (m * m + 1)]``
-    scratch for the decisions. ``vision`` (``int64[3]``, same order)
-    is how far each class is seen. With ``record``, ``rec[k]`` receives step k's action and
+    for :data:`~modarb.arbitration.PLUGIN`, :func:`_prepare_rows` (once per agent cell) and
+    :func:`_decide_rows` (every step) with the user decision ``fn`` (``None`` for the
+    built-ins: numba then prunes that branch at compile time). ``work`` is ``float64[>= 5
+    (m * m + 1)]`` scratch for the decisions. ``vision`` (``int64[3]``, same order) is how
+    far each class is seen. With ``record``, ``rec[k]`` receives step k's action and
     the positions after it.
     """
     m = prize.shape[0]
@@ -244,8 +231,8 @@ def _steps(
                 counts[cell] = voting.prepare(t, obs_rows, k, fc, sc)
             elif kind == 3:
                 counts[cell] = negotiated_w.prepare(t, obs_rows, k, fc, sc)
-            else:
-                counts[cell] = prepare(t, obs_rows, k, fc, sc)
+            elif fn is not None:
+                counts[cell] = _prepare_rows(t, obs_rows, k, fc, sc)
         dr = state[PR] - ar
         dc = state[PC] - ac
         pred_row = -1
@@ -275,8 +262,10 @@ def _steps(
             a = voting.decide(t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf, work)
         elif kind == 3:
             a = negotiated_w.decide(t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf, work)
+        elif fn is not None:
+            a = _decide_rows(fn, t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf, work)
         else:
-            a = decide(fn, t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf, work)
+            a = 0  # unreachable: kind is a built-in's when fn is None
         flags = step(state, prize, obstacle, a, params, wrng, comp, buf)
         cum += comp[0] + comp[1] + comp[2]
         if record:
@@ -296,134 +285,8 @@ def _steps(
     return flags, collected, hits, prize_steps, cum
 
 
-@njit(cache=True, nogil=True, _nrt=False)
-def _play(
-    fn,
-    t,
-    params,
-    vision,
-    lut,
-    state,
-    prize,
-    obstacle,
-    obs_r,
-    obs_c,
-    n_obs,
-    prize_r,
-    prize_c,
-    n_prize,
-    field,
-    slots,
-    counts,
-    obs_rows,
-    prize_rows,
-    buf,
-    comp,
-    work,
-    wrng,
-    arng,
-    rec,
-    record,
-) -> tuple[int, int, int, int, float]:
-    """:func:`_steps` under a built-in arbitrator, compiled without numba's reference
-    counting (see there)."""
-    return _steps(
-        _no_prepare,
-        _no_decide,
-        fn,
-        t,
-        params,
-        vision,
-        lut,
-        state,
-        prize,
-        obstacle,
-        obs_r,
-        obs_c,
-        n_obs,
-        prize_r,
-        prize_c,
-        n_prize,
-        field,
-        slots,
-        counts,
-        obs_rows,
-        prize_rows,
-        buf,
-        comp,
-        work,
-        wrng,
-        arng,
-        rec,
-        record,
-    )
-
-
-@njit(cache=True, nogil=True, _nrt=False)
-def _play_user(
-    fn,
-    t,
-    params,
-    vision,
-    lut,
-    state,
-    prize,
-    obstacle,
-    obs_r,
-    obs_c,
-    n_obs,
-    prize_r,
-    prize_c,
-    n_prize,
-    field,
-    slots,
-    counts,
-    obs_rows,
-    prize_rows,
-    buf,
-    comp,
-    work,
-    wrng,
-    arng,
-    rec,
-    record,
-) -> tuple[int, int, int, int, float]:
-    """:func:`_steps` under the user decision ``fn``, without reference counting."""
-    return _steps(
-        _prepare_rows,
-        _decide_rows,
-        fn,
-        t,
-        params,
-        vision,
-        lut,
-        state,
-        prize,
-        obstacle,
-        obs_r,
-        obs_c,
-        n_obs,
-        prize_r,
-        prize_c,
-        n_prize,
-        field,
-        slots,
-        counts,
-        obs_rows,
-        prize_rows,
-        buf,
-        comp,
-        work,
-        wrng,
-        arng,
-        rec,
-        record,
-    )
-
-
 @njit(cache=True, inline="always")
 def _run_trials(
-    play,
     fn,
     lo,
     hi,
@@ -450,12 +313,12 @@ def _run_trials(
     ``p_chase[i]``, its metrics written to ``out_i[i]`` (int64[N_INT]) and ``out_f[i]``.
 
     The work arrays are allocated once per call; per trial the map is drawn here (from
-    stream ``STREAM_WORLD``, the arbitrator drawing from ``STREAM_AGENT``) and ``play``
-    (:func:`_play`, or :func:`_play_user`) plays it. With ``fixed``, every trial plays the
-    map ``(fix_state, fix_prize, fix_obstacle)`` instead of drawing one, and the predator's
-    draws start at the beginning of the world stream (as ``env.reset(seed=seed,
-    options={"layout": ...})`` does); ``p_obstacle`` is then unused. With ``record``, trial
-    ``lo``'s trajectory goes to ``rec``.
+    stream ``STREAM_WORLD``, the arbitrator drawing from ``STREAM_AGENT``) and
+    :func:`_steps` plays it (``fn``: ``None`` for the built-ins, else the user decision).
+    With ``fixed``, every trial plays the map ``(fix_state, fix_prize, fix_obstacle)``
+    instead of drawing one, and the predator's draws start at the beginning of the world
+    stream (as ``env.reset(seed=seed, options={"layout": ...})`` does); ``p_obstacle`` is
+    then unused. With ``record``, trial ``lo``'s trajectory goes to ``rec``.
     """
     cells = m * m
     wrng = np.empty(1, dtype=np.uint64)
@@ -496,7 +359,7 @@ def _run_trials(
         slots = slot_store[: cells * width].reshape((cells, width))
         for j in range(cells):
             counts[j] = -1
-        flags, collected, hits, prize_steps, cum = play(
+        flags, collected, hits, prize_steps, cum = _steps(
             fn,
             t,
             params,
@@ -564,8 +427,7 @@ def _run_chunk(
     chunks side by side); with ``record``, trial ``lo``'s trajectory goes to ``rec`` (see
     :func:`_run_trials`). The engine's one compiled entry point for the built-ins."""
     _run_trials(
-        _play,
-        0,
+        None,
         lo,
         hi,
         t,
@@ -616,7 +478,6 @@ def _run_chunk_user(
     :data:`DECISION_TYPE`, so that one compiled kernel (compiled on first use, then cached
     on disk) serves every user arbitrator."""
     _run_trials(
-        _play_user,
         fn,
         lo,
         hi,
