@@ -129,6 +129,25 @@ def test_chunking_and_per_trial_settings_do_not_change_results(modules9):
     assert one.cum_reward[0] == whole.cum_reward[123]
 
 
+@pytest.mark.parametrize("arbitrator", ["selection", "voting"])
+def test_growing_the_slot_room_mid_run_does_not_change_results(modules9, monkeypatch, arbitrator):
+    from modarb.engine import rollout
+
+    seeds = np.arange(300)
+    po = np.linspace(0, 0.5, len(seeds))
+    whole = run_trials(modules9, arbitrator, seeds, po, 0.75)
+    # Room for one obstacle per map: every map with more stops the kernel, which is called
+    # again from that trial with more room.
+    monkeypatch.setattr(rollout, "SLOT_WIDTH", 1)
+    calls = []
+    grow = rollout._padded
+    monkeypatch.setattr(rollout, "_padded", lambda *a: calls.append(a) or grow(*a))
+    regrown = run_trials(modules9, arbitrator, seeds, po, 0.75)
+    assert any(a[0] > 81 for a in calls if a[1] is np.int64)  # the store did grow
+    for name, col in whole.columns().items():
+        np.testing.assert_array_equal(col, regrown.columns()[name])
+
+
 def test_thread_count_does_not_change_results(tmp_path):
     code = textwrap.dedent("""
         import sys, numpy as np, numba

@@ -14,8 +14,10 @@ the agent's first visit to the cell (see each arbitrator's ``prepare``).
 
 from __future__ import annotations
 
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, fields, replace
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -285,6 +287,77 @@ def _steps(
     return flags, collected, hits, prize_steps, cum
 
 
+class Work(NamedTuple):
+    """One thread's work arrays for the compiled kernel (made in Python by :func:`work_arrays`,
+    so that the compiled code allocates nothing; see :func:`_run_trials`)."""
+
+    wrng: np.ndarray
+    arng: np.ndarray
+    state: np.ndarray
+    prize: np.ndarray
+    obstacle: np.ndarray
+    obs_r: np.ndarray
+    obs_c: np.ndarray
+    prize_r: np.ndarray
+    prize_c: np.ndarray
+    field: np.ndarray
+    counts: np.ndarray
+    obs_rows: np.ndarray
+    prize_rows: np.ndarray
+    buf: np.ndarray
+    comp: np.ndarray
+    work: np.ndarray
+    slot_store: np.ndarray
+    """``int64[k * m * m]``: room for the per-cell obstacle slots of maps with up to ``k``
+    obstacles; a trial whose map has more stops the kernel (see :func:`_run_trials`)."""
+    need: np.ndarray
+    """``int64[1]``: the slot room the stopping trial needs."""
+
+
+_PAD = 64
+"""Bytes of padding around every work array: two threads' arrays never share a cache line."""
+SLOT_WIDTH = 128
+"""Obstacles per map that a fresh :class:`Work` has slot room for (it grows on demand)."""
+
+
+def _padded(shape, dtype) -> np.ndarray:
+    """A zeroed C-contiguous array of ``shape`` that starts on a :data:`_PAD`-byte boundary,
+    with at least :data:`_PAD` unused bytes on each side."""
+    dtype = np.dtype(dtype)
+    size = int(np.prod(shape)) * dtype.itemsize
+    raw = np.zeros(size + 3 * _PAD, np.uint8)
+    start = _PAD + (-raw.ctypes.data) % _PAD
+    return raw[start : start + size].view(dtype).reshape(shape)
+
+
+def work_arrays(m: int, width: int = 0) -> Work:
+    """A fresh :class:`Work` for ``m x m`` maps, with slot room for ``width`` obstacles per
+    map (default ``min(m * m, SLOT_WIDTH)``)."""
+    cells = m * m
+    width = max(1, width or min(cells, SLOT_WIDTH))
+    i64 = np.int64
+    return Work(
+        wrng=_padded(1, np.uint64),
+        arng=_padded(1, np.uint64),
+        state=_padded(N_STATE, i64),
+        prize=_padded((m, m), np.uint8),
+        obstacle=_padded((m, m), np.uint8),
+        obs_r=_padded(cells, i64),
+        obs_c=_padded(cells, i64),
+        prize_r=_padded(cells, i64),
+        prize_c=_padded(cells, i64),
+        field=_padded((cells, 4), np.float64),
+        counts=_padded(cells, i64),
+        obs_rows=_padded(cells, i64),
+        prize_rows=_padded(cells, i64),
+        buf=_padded(4, np.float64),
+        comp=_padded(3, np.float64),
+        work=_padded(5 * (cells + 1), np.float64),  # every cell's object and the predator
+        slot_store=_padded(cells * width, i64),
+        need=_padded(1, i64),
+    )
+
+
 @njit(cache=True, inline="always")
 def _run_trials(
     fn,
@@ -308,36 +381,35 @@ def _run_trials(
     fix_state,
     fix_prize,
     fix_obstacle,
-) -> None:
+    w,
+) -> int:
     """Play trials ``lo .. hi - 1``: trial ``i`` from ``seeds[i]``, ``p_obstacle[i]`` and
-    ``p_chase[i]``, its metrics written to ``out_i[i]`` (int64[N_INT]) and ``out_f[i]``.
+    ``p_chase[i]``, its metrics written to ``out_i[i]`` (int64[N_INT]) and ``out_f[i]``;
+    returns ``hi``, or the first trial not played when its map has more obstacles than
+    ``w.slot_store`` has room for (``w.need[0]`` is then the room it needs; the caller grows
+    the store and calls again from there: trials share nothing, so this changes no result).
 
-    The work arrays are allocated once per call; per trial the map is drawn here (from
-    stream ``STREAM_WORLD``, the arbitrator drawing from ``STREAM_AGENT``) and
-    :func:`_steps` plays it (``fn``: ``None`` for the built-ins, else the user decision).
-    With ``fixed``, every trial plays the map ``(fix_state, fix_prize, fix_obstacle)``
-    instead of drawing one, and the predator's draws start at the beginning of the world
-    stream (as ``env.reset(seed=seed, options={"layout": ...})`` does); ``p_obstacle`` is
-    then unused. With ``record``, trial ``lo``'s trajectory goes to ``rec``.
+    ``w`` (:class:`Work`) holds the work arrays; nothing is allocated here. Per trial the map
+    is drawn here (from stream ``STREAM_WORLD``, the arbitrator drawing from
+    ``STREAM_AGENT``) and :func:`_steps` plays it (``fn``: ``None`` for the built-ins, else
+    the user decision). With ``fixed``, every trial plays the map ``(fix_state, fix_prize,
+    fix_obstacle)`` instead of drawing one, and the predator's draws start at the beginning of
+    the world stream (as ``env.reset(seed=seed, options={"layout": ...})`` does);
+    ``p_obstacle`` is then unused. With ``record``, trial ``lo``'s trajectory goes to ``rec``.
     """
     cells = m * m
-    wrng = np.empty(1, dtype=np.uint64)
-    arng = np.empty(1, dtype=np.uint64)
-    state = np.zeros(N_STATE, dtype=np.int64)
-    prize = np.zeros((m, m), dtype=np.uint8)
-    obstacle = np.zeros((m, m), dtype=np.uint8)
-    obs_r = np.empty(cells, dtype=np.int64)
-    obs_c = np.empty(cells, dtype=np.int64)
-    prize_r = np.empty(cells, dtype=np.int64)
-    prize_c = np.empty(cells, dtype=np.int64)
-    field = np.empty((cells, 4))
-    counts = np.empty(cells, dtype=np.int64)
-    obs_rows = np.empty(cells, dtype=np.int64)
-    prize_rows = np.empty(cells, dtype=np.int64)
-    buf = np.zeros(4)
-    comp = np.zeros(3)
-    work = np.empty(5 * (cells + 1))  # every cell's object and the predator in sight
-    slot_store = np.empty(cells, dtype=np.int64)
+    wrng = w.wrng
+    arng = w.arng
+    state = w.state
+    prize = w.prize
+    obstacle = w.obstacle
+    obs_r = w.obs_r
+    obs_c = w.obs_c
+    prize_r = w.prize_r
+    prize_c = w.prize_c
+    field = w.field
+    counts = w.counts
+    slot_store = w.slot_store
     for i in range(lo, hi):
         seed = seeds[i]
         params = trial_params(base, p_chase[i])
@@ -355,7 +427,8 @@ def _run_trials(
         n_obs, n_prize = list_objects(prize, obstacle, obs_r, obs_c, prize_r, prize_c)
         width = max(n_obs, 1)
         if slot_store.shape[0] < cells * width:
-            slot_store = np.empty(cells * width, dtype=np.int64)
+            w.need[0] = cells * width
+            return i
         slots = slot_store[: cells * width].reshape((cells, width))
         for j in range(cells):
             counts[j] = -1
@@ -377,11 +450,11 @@ def _run_trials(
             field,
             slots,
             counts,
-            obs_rows,
-            prize_rows,
-            buf,
-            comp,
-            work,
+            w.obs_rows,
+            w.prize_rows,
+            w.buf,
+            w.comp,
+            w.work,
             wrng,
             arng,
             rec,
@@ -398,9 +471,10 @@ def _run_trials(
         o[I_HITS] = hits
         o[I_PRIZE_STEPS] = prize_steps
         out_f[i, F_CUM_REWARD] = cum
+    return hi
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def _run_chunk(
     lo,
     hi,
@@ -422,11 +496,13 @@ def _run_chunk(
     fix_state,
     fix_prize,
     fix_obstacle,
-):
-    """Trials ``lo .. hi - 1`` under a built-in arbitrator, without the GIL (threads run
-    chunks side by side); with ``record``, trial ``lo``'s trajectory goes to ``rec`` (see
-    :func:`_run_trials`). The engine's one compiled entry point for the built-ins."""
-    _run_trials(
+    w,
+) -> int:
+    """Trials ``lo .. hi - 1`` under a built-in arbitrator with the work arrays ``w``,
+    without the GIL (threads run chunks side by side) and without reference counting (it
+    allocates nothing); returns the first trial not played (see :func:`_run_trials`). The
+    engine's one compiled entry point for the built-ins."""
+    return _run_trials(
         None,
         lo,
         hi,
@@ -448,6 +524,7 @@ def _run_chunk(
         fix_state,
         fix_prize,
         fix_obstacle,
+        w,
     )
 
 
@@ -473,11 +550,12 @@ def _run_chunk_user(
     fix_state,
     fix_prize,
     fix_obstacle,
-):
+    w,
+) -> int:
     """:func:`_run_chunk` with a user decision ``fn``, a first-class function of the type
     :data:`DECISION_TYPE`, so that one compiled kernel (compiled on first use, then cached
     on disk) serves every user arbitrator."""
-    _run_trials(
+    return _run_trials(
         fn,
         lo,
         hi,
@@ -499,6 +577,7 @@ def _run_chunk_user(
         fix_state,
         fix_prize,
         fix_obstacle,
+        w,
     )
 
 
@@ -525,10 +604,11 @@ def _user_kernel(args: tuple):
     if kernel is None:
         from modarb import _jitcache
 
-        sig = numba.types.void(numba.types.int64, numba.types.int64, DECISION_TYPE, *key)
+        work = numba.typeof(work_arrays(1))
+        sig = numba.types.int64(numba.types.int64, numba.types.int64, DECISION_TYPE, *key, work)
         previous = _jitcache.use_code_keyed_cache()
         try:
-            kernel = njit(sig, cache=True, nogil=True)(_run_chunk_user)
+            kernel = njit(sig, cache=True, nogil=True, _nrt=False)(_run_chunk_user)
         finally:
             _jitcache.restore(previous)
         _USER_KERNELS[key] = kernel
@@ -565,20 +645,43 @@ def check_decision(arb: Arbitrator) -> None:
         )
 
 
-def _run_many(kernel, n: int, *args) -> None:
-    """``kernel(lo, hi, *args)`` over trials ``0 .. n - 1``, split into chunks over
-    ``numba.get_num_threads()`` threads. One kernel serves every built-in arbitrator and
-    rule set (the arbitrator's id and the rule codes are runtime values, the same for every
-    step of a run). Trials share no state, so the split never changes a result."""
+def _play_range(kernel, lo: int, hi: int, args: tuple, work: list[Work], m: int) -> None:
+    """``kernel`` over trials ``lo .. hi - 1`` with the work arrays ``work[0]``, giving them
+    more slot room (and calling again from the trial that needed it) whenever a map has more
+    obstacles than they have room for."""
+    while lo < hi:
+        lo = kernel(lo, hi, *args, work[0])
+        if lo < hi:
+            need = int(work[0].need[0])
+            work[0] = work[0]._replace(slot_store=_padded(need, np.int64))
+
+
+def _run_many(kernel, n: int, m: int, *args) -> None:
+    """``kernel(lo, hi, *args, work)`` over trials ``0 .. n - 1`` of ``m x m`` maps, in
+    chunks over ``numba.get_num_threads()`` threads, each thread with its own work arrays
+    (:func:`work_arrays`). One kernel serves every built-in arbitrator and rule set (the
+    arbitrator's id and the rule codes are runtime values, the same for every step of a
+    run). Trials share no state, so the split never changes a result."""
     threads = max(1, min(numba.get_num_threads(), n))
     if threads == 1:
-        kernel(0, n, *args)
+        _play_range(kernel, 0, n, args, [work_arrays(m)], m)
         return
     # Small chunks balance the load (trial lengths vary by three orders of magnitude).
     size = max(1, min(256, n // (threads * 8) or 1))
-    bounds = [(lo, min(lo + size, n)) for lo in range(0, n, size)]
+    bounds = iter([(lo, min(lo + size, n)) for lo in range(0, n, size)])
+    lock = threading.Lock()
+
+    def worker() -> None:
+        work = [work_arrays(m)]
+        while True:
+            with lock:
+                chunk = next(bounds, None)
+            if chunk is None:
+                return
+            _play_range(kernel, chunk[0], chunk[1], args, work, m)
+
     with ThreadPoolExecutor(threads) as pool:
-        for f in [pool.submit(kernel, lo, hi, *args) for lo, hi in bounds]:
+        for f in [pool.submit(worker) for _ in range(threads)]:
             f.result()
 
 
@@ -866,7 +969,7 @@ def execute(
         kernel, args = _kernel_args(
             p, seeds, p_obstacle, p_chase, out_i, out_f, _NO_REC, False, *fixed
         )
-        _run_many(kernel, n, *args)
+        _run_many(kernel, n, p.world.size, *args)
     captured = out_i[:, I_CAPTURED].astype(bool)
     cum = out_f[:, F_CUM_REWARD].copy()
     return TrialResults(
@@ -914,7 +1017,7 @@ def record_trial(
     out_i = np.zeros((1, N_INT), dtype=np.int64)
     out_f = np.zeros((1, N_FLOAT))
     kernel, args = _kernel_args(p, seeds, po, pc, out_i, out_f, rec, True, *fixed)
-    kernel(0, 1, *args)
+    _play_range(kernel, 0, 1, args, [work_arrays(p.world.size)], p.world.size)
     return rec[: out_i[0, I_STEPS]].copy()
 
 
