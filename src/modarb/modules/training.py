@@ -224,8 +224,16 @@ def train_table(
     rng: np.ndarray,
     progress: np.ndarray,
     curve: np.ndarray,
-) -> np.ndarray:
-    """Train one module class; returns its Q table ``float64[(2m-1)**2, 4]``.
+    q: np.ndarray,
+    trace: np.ndarray,
+    trace_action: np.ndarray,
+    visited: np.ndarray,
+    in_list: np.ndarray,
+    n_list: np.ndarray,
+    scratch: np.ndarray,
+    order: np.ndarray,
+) -> None:
+    """Train one module class into ``q`` (``float64[(2m-1)**2, 4]``, zeros).
 
     ``placements`` (``int64[n, 4]``) are :func:`training_placements`' (those where contact
     on the start cell would end the episode are left out: such a start has no decision to
@@ -239,18 +247,14 @@ def train_table(
     ``e * b // total``, which sums its blocks' episodes, env steps, rewards and successes (a
     success is contact for a class with a positive reward, no contact for the others).
     Recording draws nothing: the tables do not depend on it.
+
+    The work arrays come from the caller (:func:`_train_work`, so that the compiled code
+    allocates nothing): ``trace`` (float64), ``trace_action``, ``visited`` (int64) and
+    ``in_list`` (bool), one entry per state, zeros; ``n_list`` int64[1], zero; ``scratch``
+    float64[4]; ``order`` ``arange(len(placements))``.
     """
-    ns = (2 * m - 1) * (2 * m - 1)
-    q = np.zeros((ns, N_ACTIONS))
-    trace = np.zeros(ns)
-    trace_action = np.zeros(ns, dtype=np.int64)
-    visited = np.zeros(ns, dtype=np.int64)
-    in_list = np.zeros(ns, dtype=np.bool_)
-    n_list = np.zeros(1, dtype=np.int64)
-    scratch = np.zeros(N_ACTIONS)
     n_place = placements.shape[0]
     total = episodes * n_place
-    order = np.arange(n_place)
     blocks = curve.shape[0]
     for k in range(total):
         eps = alpha = 0.0
@@ -307,7 +311,22 @@ def train_table(
         curve[row, 2] += ret
         if touched == (reward > 0.0):
             curve[row, 3] += 1.0
-    return q
+
+
+def _train_work(m: int, n_place: int) -> tuple[np.ndarray, ...]:
+    """:func:`train_table`'s ``q`` and work arrays for an ``m x m`` world and ``n_place``
+    placements."""
+    ns = (2 * m - 1) * (2 * m - 1)
+    return (
+        np.zeros((ns, N_ACTIONS)),
+        np.zeros(ns),
+        np.zeros(ns, dtype=np.int64),
+        np.zeros(ns, dtype=np.int64),
+        np.zeros(ns, dtype=np.bool_),
+        np.zeros(1, dtype=np.int64),
+        np.zeros(N_ACTIONS),
+        np.arange(n_place, dtype=np.int64),
+    )
 
 
 CURVE_POINTS = 200
@@ -366,7 +385,9 @@ def train_class_curve(
     )
     placements = training_placements(m, cls.terminal, original)
     curve = np.zeros((max(1, min(CURVE_POINTS, episodes * len(placements))), 4))
-    q = train_table(
+    work = _train_work(m, len(placements))
+    q = work[0]
+    train_table(
         m,
         cls.reward,
         cls.gamma,
@@ -384,6 +405,7 @@ def train_class_curve(
         rng,
         progress,
         curve,
+        *work,
     )
     if original:
         assert cls.vision is not None
