@@ -6,8 +6,10 @@ or is drawn by a softmax over the vote totals (``tau > 0``). An instance of weig
 four actions tied and casts no vote. Ties, within an instance and between totals, are broken
 by the rules' tie rule (uniform under the standard rules, coin flips under the original).
 
-Fast path: for every agent cell of a map, the seen obstacles of non-zero weight are listed in
-row-major order; voters are taken obstacles, predator, prizes, as in :func:`choose`.
+Fast path: for every agent cell of a map, the seen obstacles' votes are totalled once (in
+row-major order, so the totals are the same; when one of them has tied greedy actions they are
+listed instead, and voted step by step with their draws); voters are taken obstacles,
+predator, prizes, as in :func:`choose`.
 """
 
 from __future__ import annotations
@@ -43,24 +45,37 @@ def choose(q, w, n, tau, rng, trace, ap, order) -> int:
 
 @njit(cache=True, inline="always")
 def prepare(t, obs_rows, n_obs, field, slot) -> int:
-    """For one agent cell: ``slot[:count]`` = rows of the seen obstacles of non-zero weight."""
-    W = t.W
+    """For one agent cell: when no seen obstacle of non-zero weight has tied greedy actions
+    (no draw to make), ``field`` = their vote totals (added in row-major order, as
+    :func:`decide` would) and no slot; otherwise ``field`` = 0 and ``slot[:count]`` = their
+    rows, to be voted step by step (the draws in order)."""
+    W, G = t.W, t.G
+    for a in range(4):
+        field[a] = 0.0
     k = 0
+    tied = False
     for j in range(n_obs):
         r = obs_rows[j]
         if W[0, r] > 0.0:
             slot[k] = r
             k += 1
-    return k
+            if G[0, r] < 0:
+                tied = True
+    if tied:
+        return k
+    for j in range(k):
+        r = slot[j]
+        field[G[0, r]] += W[0, r]
+    return 0
 
 
 @njit(cache=True, inline="always")
 def decide(t, field, slot, count, pred_row, prize_rows, n_prize, rng, buf, work) -> int:
-    """The decision of :func:`choose`, from the agent cell's precomputed obstacle voters
-    (``pred_row < 0``: no predator instance)."""
+    """The decision of :func:`choose`, from the agent cell's obstacle votes (see
+    :func:`prepare`; ``pred_row < 0``: no predator instance)."""
     Q, W, G, tie = t.Q, t.W, t.G, t.ap.tie
     for a in range(4):
-        buf[a] = 0.0
+        buf[a] = field[a]
     for j in range(count):
         r = slot[j]
         buf[greedy_action(Q, G, 0, r, rng, tie)] += W[0, r]
