@@ -26,8 +26,9 @@ SCALING_SIZES = (9, 15, 25, 50)
 
 # Programs run in a fresh interpreter by :func:`measure_compile`: each prints the seconds
 # (wall, CPU) of the part after ``import modarb``.
+_TRAINER = "from modarb.modules import train_modules\ntrain_modules(size=3, episodes=1)\n"
 _PROBES = {
-    "trainer": ("from modarb.modules import train_modules\ntrain_modules(size=3, episodes=1)\n"),
+    "trainer": _TRAINER,
     "engine": (
         "import numpy as np\n"
         "from modarb import WorldConfig\n"
@@ -40,6 +41,9 @@ _PROBES = {
         "run_trials(ms, 'combination', np.zeros(1, np.int64), world=WorldConfig(size=3))\n"
     ),
 }
+_PROBES["together"] = _TRAINER + _PROBES["engine"]
+"""Both in one interpreter, as ``modarb reproduce`` compiles them: the leaves they share (the
+tie-breaking draws, the seed streams) compile once."""
 _TIMED = (
     "import time, sys\nw0 = time.perf_counter(); c0 = time.process_time()\n"
     "import modarb\nw1 = time.perf_counter(); c1 = time.process_time()\n"
@@ -69,9 +73,11 @@ def _probe(body: str, cache: str) -> tuple[float, float, float]:
 
 def measure_compile(log: Callable[[str], None] = print) -> dict[str, Any]:
     """Cold compile of each compiled part ``modarb reproduce`` needs, each in a fresh
-    interpreter with an empty numba cache (wall and CPU seconds; compiling is single-threaded,
-    so CPU seconds are the steadier figure on a shared machine), and the warm start: a fresh
-    interpreter with the cache present, from ``import modarb`` to the first trial played."""
+    interpreter with an empty numba cache, and of all of them in one (``"together"``, as
+    ``modarb reproduce`` compiles them; ``"total"`` is this one) (wall and CPU seconds;
+    compiling is single-threaded, so CPU seconds are the steadier figure on a shared
+    machine), and the warm start: a fresh interpreter with the cache present, from ``import
+    modarb`` to the first trial played."""
     import tempfile
 
     out: dict[str, Any] = {"compile_seconds": {}, "compile_cpu_seconds": {}}
@@ -80,18 +86,15 @@ def measure_compile(log: Callable[[str], None] = print) -> dict[str, Any]:
             wall, cpu, _ = _probe(body, f"{tmp}/{name}")
             out["compile_seconds"][name] = wall
             out["compile_cpu_seconds"][name] = cpu
-            log(f"  cold compile of the {name}: {wall:.2f} s ({cpu:.2f} s CPU)")
+            what = "trainer and engine in one interpreter" if name == "together" else name
+            log(f"  cold compile of the {what}: {wall:.2f} s ({cpu:.2f} s CPU)")
         # Warm: the engine's cache is on disk; time the import too.
         wall, cpu, imp = _probe(_PROBES["engine"], f"{tmp}/engine")
         out["warm_start_seconds"] = wall + imp
         out["import_seconds"] = imp
         log(f"  warm start (import modarb + first trial, cache present): {wall + imp:.2f} s")
-    out["compile_seconds"]["total"] = sum(out["compile_seconds"].values())
-    out["compile_cpu_seconds"]["total"] = sum(out["compile_cpu_seconds"].values())
-    log(
-        f"  cold compile in all: {out['compile_seconds']['total']:.2f} s "
-        f"({out['compile_cpu_seconds']['total']:.2f} s CPU)"
-    )
+    out["compile_seconds"]["total"] = out["compile_seconds"]["together"]
+    out["compile_cpu_seconds"]["total"] = out["compile_cpu_seconds"]["together"]
     return out
 
 
