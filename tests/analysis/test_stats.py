@@ -131,3 +131,70 @@ def test_wilcoxon_with_ties_is_exact():
     d = np.array([2.0, -1.0, 3.0, 1.0, 2.0, -2.0, 4.0, 1.0])
     want = stats.wilcoxon(d, method=stats.PermutationMethod()).pvalue
     assert wilcoxon_signed_rank(d, np.zeros_like(d)).p_value == pytest.approx(want)
+
+
+def _scipy_wilcoxon(d: np.ndarray) -> tuple[float, float]:
+    """scipy's signed-rank test on the non-zero differences, with the method modarb
+    documents (exact without ties up to 50, the permutation test with ties up to 13, else
+    the normal approximation with the tie correction)."""
+    from scipy import stats
+
+    nz = d[d != 0]
+    ties = np.unique(np.abs(nz)).size < nz.size
+    if ties and nz.size <= 13:
+        method = stats.PermutationMethod()
+    else:
+        method = "exact" if not ties and nz.size <= 50 else "asymptotic"
+    res = stats.wilcoxon(nz, zero_method="wilcox", alternative="two-sided", method=method)
+    return float(res.statistic), float(res.pvalue)
+
+
+@pytest.mark.parametrize("n", [1, 2, 5, 13, 14, 30, 49, 50, 51, 80, 300, 2000])
+@pytest.mark.parametrize("kind", ["untied", "ties", "rewards"])
+def test_wilcoxon_matches_scipy(n, kind):
+    # Every branch (exact null, enumeration with ties, normal approximation with ties) on
+    # samples like the report's: untied floats, small integers with many ties and zeros, and
+    # reward-like values (multiples of 10 with a -100 now and then).
+    rng = np.random.default_rng(n * 7 + len(kind))
+    for _ in range(2 if 10 < n < 20 else 5):  # scipy's permutation test is slow near 13
+        if kind == "untied":
+            a, b = rng.normal(size=n), rng.normal(size=n) + 0.3
+        elif kind == "ties":
+            a, b = rng.integers(-3, 4, n).astype(float), rng.integers(-3, 4, n).astype(float)
+        else:
+            a = 10.0 * rng.integers(-5, 15, n) - 100.0 * (rng.random(n) < 0.2)
+            b = 10.0 * rng.integers(-5, 12, n) - 100.0 * (rng.random(n) < 0.3)
+        d = a - b
+        t = wilcoxon_signed_rank(a, b)
+        if not np.any(d):
+            assert (t.statistic, t.p_value) == (0.0, 1.0)
+            continue
+        w, p = _scipy_wilcoxon(d)
+        assert t.statistic == w
+        assert t.p_value == pytest.approx(p, rel=1e-12, abs=1e-300)
+
+
+def test_wilcoxon_exact_tails_from_either_end():
+    # The exact null is summed from the nearer end; both sides of the mean, and the
+    # orientation swapped, agree with scipy.
+    from scipy import stats
+
+    for n in (6, 20, 50):
+        d = np.arange(1.0, n + 1)
+        for flip in range(0, n + 1, max(1, n // 7)):
+            e = d.copy()
+            e[:flip] *= -1
+            want = stats.wilcoxon(e, method="exact").pvalue
+            assert wilcoxon_signed_rank(e, np.zeros(n)).p_value == pytest.approx(want, rel=1e-12)
+            assert wilcoxon_signed_rank(np.zeros(n), e).p_value == pytest.approx(want, rel=1e-12)
+
+
+def test_binomial_two_sided_matches_scipy():
+    from scipy import stats
+
+    for n in (1, 7, 40, 333):
+        for k in range(0, n + 1, max(1, n // 9)):
+            want = min(1.0, 2.0 * stats.binom.cdf(min(k, n - k), n, 0.5))
+            assert binomial_two_sided(k, n) == pytest.approx(want, rel=1e-12)
+    with pytest.raises(ValueError, match="0 <= k <= n"):
+        binomial_two_sided(5, 4)

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy import stats as _st
+from scipy.special import ndtr as _ndtr
 
 CONFIDENCE = 0.95
 """Default confidence level of every interval (thesis figures show means only; we add 95 %)."""
@@ -98,9 +99,16 @@ def binomial_two_sided(k: int, n: int) -> float:
     k, n = int(k), int(n)
     if n < 0 or not 0 <= k <= n:
         raise ValueError(f"need 0 <= k <= n, got k={k}, n={n}")
+    return _binomial_two_sided(min(k, n - k), n)
+
+
+@functools.lru_cache(maxsize=65536)
+def _binomial_two_sided(k: int, n: int) -> float:
+    """:func:`binomial_two_sided` of ``k <= n - k`` (computed once per (k, n): a report asks
+    for the same counts many times)."""
     if n == 0:
         return 1.0
-    return float(min(1.0, 2.0 * _st.binom.cdf(min(k, n - k), n, 0.5)))
+    return float(min(1.0, 2.0 * _st.binom.cdf(k, n, 0.5)))
 
 
 def sign_test(n_plus: int, n_minus: int) -> float:
@@ -201,19 +209,104 @@ def paired_t_test(a, b) -> PairedTest:
 EXACT_TIES_MAX = 13
 """Up to this many non-zero differences with ties, the Wilcoxon p-value is computed from all
 2**n sign patterns (exact, as scipy's own permutation choice, but in one numpy pass)."""
+EXACT_MAX = 50
+"""Up to this many non-zero differences without ties, the Wilcoxon p-value comes from the
+exact null distribution (as scipy's ``method="exact"``)."""
 
 
-def _signed_rank_ties_p(d: np.ndarray) -> tuple[float, float]:
-    """``(W, p)`` of the two-sided signed-rank test by full enumeration, valid with ties."""
-    r = _st.rankdata(np.abs(d))
-    w_plus = float(r[d > 0].sum())
-    n = d.size
+def _abs_ranks(nz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(ranks, sizes)``: average ranks of ``|nz|`` (ties share the mean of their ranks, as
+    ``scipy.stats.rankdata``) and the size of each group of equal magnitudes. Ranks are whole
+    or half numbers, exact in float64."""
+    a = np.abs(nz)
+    order = np.argsort(a, kind="mergesort")
+    s = a[order]
+    first = np.empty(s.size, dtype=bool)
+    first[0] = True
+    np.not_equal(s[1:], s[:-1], out=first[1:])
+    starts = np.flatnonzero(first)
+    ends = np.append(starts[1:], s.size)
+    group_rank = (starts + ends + 1) / 2.0  # mean of ranks starts+1 .. ends
+    ranks = np.empty(s.size, dtype=np.float64)
+    ranks[order] = np.repeat(group_rank, ends - starts)
+    return ranks, (ends - starts).astype(np.float64)
+
+
+@functools.lru_cache(maxsize=EXACT_MAX + 1)
+def _null_pmf(n: int) -> np.ndarray:
+    """P[W+ = r], r = 0 .. n(n+1)/2, of the signed-rank statistic of ``n`` untied non-zero
+    differences under the null (each sign a fair coin): the recursion adding one rank at a
+    time, as scipy builds it, so that the p-values are scipy's to the last bit."""
+    c = np.ones(1, dtype=np.float64)
+    for k in range(1, n + 1):
+        prev = c
+        c = np.zeros(k * (k + 1) // 2 + 1, dtype=np.float64)
+        m = prev.size
+        c[:m] = prev * 0.5
+        c[-m:] += prev * 0.5
+    c.setflags(write=False)
+    return c
+
+
+def _exact_p(r_plus: float, n: int) -> float:
+    """Two-sided exact p-value of ``W+ = r_plus`` (untied, ``n`` differences):
+    ``2 min(P[W+ >= r], P[W+ <= r])`` clipped to 1, each tail summed from the nearer end
+    (scipy's ``WilcoxonDistribution``)."""
+    pmf = _null_pmf(n)
+    mean = n * (n + 1) / 4
+    lo, hi = math.floor(r_plus), math.ceil(r_plus)
+    sf = pmf[lo:].sum() if lo <= mean else 1 - pmf[:lo].sum()
+    cdf = pmf[: hi + 1].sum() if hi <= mean else 1 - pmf[hi + 1 :].sum()
+    return float(min(max(2 * min(float(sf), float(cdf)), 0.0), 1.0))
+
+
+def _normal_p(r_plus: float, n: int, sizes: np.ndarray) -> float:
+    """Two-sided p-value of ``W+ = r_plus`` by the normal approximation with the tie
+    correction of the variance and no continuity correction (scipy's
+    ``method="asymptotic"`` with its default ``correction=False``, operation for
+    operation)."""
+    count = float(n)
+    mn = count * (count + 1.0) * 0.25
+    se = count * (count + 1.0) * (2.0 * count + 1.0)
+    tie_correct = float(np.sum(sizes**3 - sizes))
+    se = math.sqrt((se - tie_correct / 2) / 24)
+    z = (r_plus - mn) / se
+    return float(2 * _ndtr(-abs(z)))
+
+
+def _signed_rank_ties_p(ranks: np.ndarray, positive: np.ndarray) -> float:
+    """Two-sided p-value of the signed-rank test by full enumeration of the 2**n sign
+    patterns, valid with ties (``ranks`` of ``|d|``, ``positive`` where ``d > 0``)."""
+    w_plus = float(ranks[positive].sum())
+    n = ranks.size
     signs = ((np.arange(2**n)[:, None] >> np.arange(n)) & 1).astype(bool)
-    null = (signs * r).sum(axis=1)
-    tol = 1e-9 * max(1.0, float(r.sum()))
+    null = (signs * ranks).sum(axis=1)
+    tol = 1e-9 * max(1.0, float(ranks.sum()))
     lower = float(np.mean(null <= w_plus + tol))
     upper = float(np.mean(null >= w_plus - tol))
-    return min(w_plus, float(r.sum()) - w_plus), min(1.0, 2.0 * min(lower, upper))
+    return min(1.0, 2.0 * min(lower, upper))
+
+
+def signed_rank_p(d) -> tuple[float, float]:
+    """``(W, p)`` of the two-sided Wilcoxon signed-rank test of differences ``d`` (zeros
+    dropped; W the smaller rank sum; ``(0, 1)`` when none is left), by the method
+    :func:`wilcoxon_signed_rank` documents."""
+    d = np.asarray(d, dtype=np.float64).ravel()
+    nz = d[d != 0.0]
+    if nz.size == 0:
+        return 0.0, 1.0
+    ranks, sizes = _abs_ranks(nz)
+    positive = nz > 0
+    r_plus = float(ranks[positive].sum())
+    r_minus = float(ranks[~positive].sum())
+    w = min(r_plus, r_minus)
+    n = nz.size
+    ties = sizes.size < n
+    if ties and n <= EXACT_TIES_MAX:
+        return w, _signed_rank_ties_p(ranks, positive)
+    if not ties and n <= EXACT_MAX:
+        return w, _exact_p(r_plus, n)
+    return w, _normal_p(r_plus, n, sizes)
 
 
 def wilcoxon_signed_rank(a, b) -> PairedTest:
@@ -221,22 +314,17 @@ def wilcoxon_signed_rank(a, b) -> PairedTest:
 
     Used for ``cum_reward``, steps and prizes collected, whose distributions are far from
     normal (a capture costs -100 at once). ``statistic`` is W, the smaller rank sum. The
-    p-value is exact for up to 50 differences without ties (scipy's exact null distribution)
-    and for up to :data:`EXACT_TIES_MAX` with ties (enumeration), else the normal
-    approximation with tie and continuity corrections. No non-zero difference gives p = 1.
+    p-value is exact for up to :data:`EXACT_MAX` differences without ties (the exact null
+    distribution) and for up to :data:`EXACT_TIES_MAX` with ties (enumeration), else the
+    normal approximation with the tie correction of the variance (no continuity correction,
+    scipy's default). No non-zero difference gives
+    p = 1. The p-values are ``scipy.stats.wilcoxon``'s (``zero_method="wilcox"``, the exact
+    or asymptotic method as above), computed here without its per-call overhead (the report
+    runs thousands of these tests).
     """
     x, y = _pairs(a, b, np.float64)
-    d = x - y
-    nz = d[d != 0.0]
-    if nz.size == 0:
-        return _paired("Wilcoxon signed-rank", x, y, 0.0, 1.0)
-    ties = np.unique(np.abs(nz)).size < nz.size
-    if ties and nz.size <= EXACT_TIES_MAX:
-        w, p = _signed_rank_ties_p(nz)
-        return _paired("Wilcoxon signed-rank", x, y, w, p)
-    method = "exact" if not ties and nz.size <= 50 else "asymptotic"
-    res = _st.wilcoxon(nz, zero_method="wilcox", alternative="two-sided", method=method)
-    return _paired("Wilcoxon signed-rank", x, y, float(res.statistic), float(res.pvalue))
+    w, p = signed_rank_p(x - y)
+    return _paired("Wilcoxon signed-rank", x, y, w, p)
 
 
 PAIRED_TESTS = {"binary": mcnemar_exact, "continuous": wilcoxon_signed_rank}
