@@ -49,6 +49,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pyarrow as pa
 
+from modarb.analysis._memo import derived
 from modarb.analysis.compare import ALPHA, Setting, compare_settings, pooled_test
 from modarb.analysis.metrics import (
     CUM_REWARD,
@@ -227,9 +228,21 @@ def combine(verdicts: list[str]) -> str:
     return DIFFER if DIFFER in verdicts else INCONCLUSIVE
 
 
-def _settings(trials: pa.Table) -> list[Setting]:
-    po, pc = (trials.column(c).to_numpy(zero_copy_only=False) for c in SETTING)
-    return sorted({(float(a), float(b)) for a, b in zip(po.tolist(), pc.tolist(), strict=True)})
+def settings_of(trials: pa.Table) -> list[Setting]:
+    """The distinct ``(p_obstacle, p_chase)`` of ``trials``, sorted (computed once per
+    table)."""
+
+    def compute() -> tuple[Setting, ...]:
+        po, pc = (
+            trials.column(c).to_numpy(zero_copy_only=False).astype(np.float64) for c in SETTING
+        )
+        order = np.lexsort((pc, po))
+        po, pc = po[order], pc[order]
+        new = np.ones(po.size, dtype=bool)
+        new[1:] = (po[1:] != po[:-1]) | (pc[1:] != pc[:-1])
+        return tuple(zip(po[new].tolist(), pc[new].tolist(), strict=True))
+
+    return list(derived(trials, "settings", compute))
 
 
 def difficulty_bands(
@@ -488,10 +501,16 @@ QUOTES = {
 def check_claims(trials: pa.Table, alpha: float = ALPHA) -> list[Claim]:
     """Test claims (a)-(e) of Chapter 4, 5 on ``trials`` (see the module docstring).
 
-    A claim whose arbitrators are missing from the run is inconclusive, saying so.
+    A claim whose arbitrators are missing from the run is inconclusive, saying so. The
+    claims are tested once per table and ``alpha`` (the run's report and ``modarb
+    reproduce``'s overview both show them).
     """
+    return list(derived(trials, ("claims", float(alpha)), lambda: _check_claims(trials, alpha)))
+
+
+def _check_claims(trials: pa.Table, alpha: float) -> list[Claim]:
     have = arbitrator_order(trials.column("arbitrator").to_pylist())
-    settings = _settings(trials)
+    settings = settings_of(trials)
     bands, _ = difficulty_bands(settings)
     band_text = {b: f"{b} tasks ({len(bands[b])} settings)" for b in BANDS}
 
@@ -614,7 +633,7 @@ def check_claims(trials: pa.Table, alpha: float = ALPHA) -> list[Claim]:
 
 def band_description(trials: pa.Table) -> str:
     """One sentence: how the run's settings split into easy / medium / difficult."""
-    bands, cuts = difficulty_bands(_settings(trials))
+    bands, cuts = difficulty_bands(settings_of(trials))
     counts = ", ".join(f"{b} {len(bands[b])}" for b in BANDS)
     return (
         f"Task difficulty = p_obstacle + p_chase; easy < {cuts[0]:.3f} <= medium < "

@@ -21,6 +21,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pac
 
+from modarb.analysis._memo import derived
 from modarb.analysis.metrics import Metric, check_trials, task_difficulty
 from modarb.analysis.stats import PAIRED_TESTS, PairedTest, sign_test
 
@@ -30,29 +31,53 @@ ALPHA = 0.05
 Setting = tuple[float, float]
 
 
-_KEY = np.dtype([("p_obstacle", np.float64), ("p_chase", np.float64), ("map_index", np.int64)])
+_KEY_NAMES = ("p_obstacle", "p_chase", "map_index")
+
+
+def _trial_keys(trials: pa.Table) -> np.ndarray:
+    """One int64 per trial, ordered as its ``(p_obstacle, p_chase, map_index)``: the three
+    columns' ranks among their distinct values, combined (computed once per table)."""
+
+    def compute() -> np.ndarray:
+        key = np.zeros(trials.num_rows, dtype=np.int64)
+        for name in _KEY_NAMES:
+            values, code = np.unique(
+                trials.column(name).to_numpy(zero_copy_only=False), return_inverse=True
+            )
+            key = key * values.size + code.ravel()
+        key.setflags(write=False)
+        return key
+
+    return derived(trials, "trial keys", compute)
+
+
+def _key_text(trials: pa.Table, row: int) -> tuple:
+    return tuple(trials.column(name)[int(row)].as_py() for name in _KEY_NAMES)
 
 
 def _keyed(trials: pa.Table, arbitrator: str) -> tuple[np.ndarray, np.ndarray]:
-    """``(rows, keys)``: the rows of ``arbitrator``'s trials and their ``(p_obstacle,
-    p_chase, map_index)``, sorted by key; ``ValueError`` for a repeated key."""
-    arb = pac.equal(trials.column("arbitrator"), arbitrator)
-    rows = np.nonzero(arb.to_numpy(zero_copy_only=False))[0]
-    if rows.size == 0:
-        have = sorted(set(trials.column("arbitrator").unique().to_pylist()))
-        raise ValueError(f"no trials of arbitrator {arbitrator!r}; the table has {have}")
-    keys = np.empty(rows.size, dtype=_KEY)
-    for name in _KEY.names:
-        keys[name] = trials.column(name).to_numpy(zero_copy_only=False)[rows]
-    order = np.argsort(keys, kind="stable", order=list(_KEY.names))
-    rows, keys = rows[order], keys[order]
-    same = np.nonzero(keys[1:] == keys[:-1])[0]
-    if same.size:
-        key = tuple(keys[same[0]].tolist())
-        raise ValueError(
-            f"arbitrator {arbitrator!r} has two trials at (p_obstacle, p_chase, map_index) = {key}"
-        )
-    return rows, keys
+    """``(rows, keys)``: the rows of ``arbitrator``'s trials and their keys
+    (:func:`_trial_keys`), sorted by key; ``ValueError`` for a repeated key."""
+
+    def compute() -> tuple[np.ndarray, np.ndarray]:
+        arb = pac.equal(trials.column("arbitrator"), arbitrator)
+        rows = np.nonzero(arb.to_numpy(zero_copy_only=False))[0]
+        if rows.size == 0:
+            have = sorted(set(trials.column("arbitrator").unique().to_pylist()))
+            raise ValueError(f"no trials of arbitrator {arbitrator!r}; the table has {have}")
+        keys = _trial_keys(trials)[rows]
+        order = np.argsort(keys, kind="stable")
+        rows, keys = rows[order], keys[order]
+        same = np.nonzero(keys[1:] == keys[:-1])[0]
+        if same.size:
+            key = _key_text(trials, rows[same[0]])
+            raise ValueError(
+                f"arbitrator {arbitrator!r} has two trials at (p_obstacle, p_chase, "
+                f"map_index) = {key}"
+            )
+        return rows, keys
+
+    return derived(trials, ("keyed", arbitrator), compute)
 
 
 @dataclass(frozen=True)
@@ -80,14 +105,14 @@ def paired_samples(trials: pa.Table, metric: Metric, a: str, b: str) -> Pairs:
     if a == b:
         raise ValueError(f"compare two different arbitrators, got {a!r} twice")
     (rows_a, keys_a), (rows_b, keys_b) = _keyed(trials, a), _keyed(trials, b)
-    keys, ia, ib = np.intersect1d(keys_a, keys_b, assume_unique=True, return_indices=True)
+    _, ia, ib = np.intersect1d(keys_a, keys_b, assume_unique=True, return_indices=True)
     ra, rb = rows_a[ia], rows_b[ib]
     seed = trials.column("seed").to_numpy(zero_copy_only=False)
     bad = np.nonzero(seed[ra] != seed[rb])[0]
     if bad.size:
         raise ValueError(
             f"arbitrators {a!r} and {b!r} played different seeds at (p_obstacle, "
-            f"p_chase, map_index) = {tuple(keys[int(bad[0])].tolist())}: trials are not paired"
+            f"p_chase, map_index) = {_key_text(trials, ra[int(bad[0])])}: trials are not paired"
         )
     success = trials.column("success").to_numpy(zero_copy_only=False).astype(bool)
     keep = metric.applies(success[ra]) & metric.applies(success[rb])
@@ -114,15 +139,10 @@ def _in(pairs: Pairs, settings: Iterable[Setting] | None) -> Pairs:
     if settings is None:
         return pairs
     wanted = {(float(p), float(c)) for p, c in settings}
-    mask = np.fromiter(
-        (
-            (p, c) in wanted
-            for p, c in zip(pairs.p_obstacle.tolist(), pairs.p_chase.tolist(), strict=True)
-        ),
-        dtype=bool,
-        count=pairs.a.size,
-    )
-    return pairs.select(mask)
+    want = np.array([complex(p, c) for p, c in wanted], dtype=np.complex128)
+    have = np.empty(pairs.a.size, dtype=np.complex128)
+    have.real, have.imag = pairs.p_obstacle, pairs.p_chase
+    return pairs.select(np.isin(have, want))
 
 
 def pooled_test(
@@ -234,11 +254,13 @@ def compare_settings(
     out."""
     pairs = _in(paired_samples(trials, metric, a, b), settings)
     tests: dict[Setting, PairedTest] = {}
-    keys = np.stack([pairs.p_obstacle, pairs.p_chase], axis=1) if pairs.a.size else None
-    if keys is not None:
-        uniq, inverse = np.unique(keys, axis=0, return_inverse=True)
-        order = np.argsort(inverse.ravel(), kind="stable")
-        groups = np.split(order, np.cumsum(np.bincount(inverse.ravel()))[:-1])
-        for (po, pc), m in zip(uniq.tolist(), groups, strict=True):
-            tests[(float(po), float(pc))] = _test(metric, pairs.a[m], pairs.b[m])
+    if pairs.a.size:
+        po, pc = pairs.p_obstacle, pairs.p_chase
+        order = np.lexsort((pc, po))  # by setting, each setting's pairs in their order
+        po_s, pc_s = po[order], pc[order]
+        new = np.ones(order.size, dtype=bool)
+        new[1:] = (po_s[1:] != po_s[:-1]) | (pc_s[1:] != pc_s[:-1])
+        starts = np.flatnonzero(new)
+        for start, m in zip(starts.tolist(), np.split(order, starts[1:]), strict=True):
+            tests[(float(po_s[start]), float(pc_s[start]))] = _test(metric, pairs.a[m], pairs.b[m])
     return SettingsComparison(metric=metric, a=a, b=b, alpha=float(alpha), tests=tests)

@@ -231,9 +231,6 @@ def task_difficulty(p_obstacle, p_chase) -> np.ndarray:
 def arbitrator_order(names) -> list[str]:
     """Distinct arbitrator names: the thesis's three first (combination, voting, selection),
     then the others in order of first appearance."""
-    seen: list[str] = []
-    for n in names:
-        if n not in seen:
-            seen.append(str(n))
+    seen = list(dict.fromkeys(map(str, names)))
     thesis = [n for n in ("combination", "voting", "selection") if n in seen]
     return thesis + [n for n in seen if n not in thesis]

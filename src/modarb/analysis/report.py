@@ -30,6 +30,7 @@ from modarb.analysis.claims import (
     check_claims,
     check_values,
     corner_region,
+    settings_of,
 )
 from modarb.analysis.compare import ALPHA
 from modarb.analysis.figures import FIG5, FIGURES, display_name, draw_run
@@ -327,16 +328,7 @@ def with_published_reward(trials: pa.Table) -> pa.Table:
 
 def _claims(run: Run) -> list:
     claims = check_claims(run.trials)
-    region, how = corner_region(
-        {
-            (float(a), float(b))
-            for a, b in zip(
-                run.trials.column("p_obstacle").to_pylist(),
-                run.trials.column("p_chase").to_pylist(),
-                strict=True,
-            )
-        }
-    )
+    region, how = corner_region(settings_of(run.trials))
     blocks: list = [
         doc.Heading(2, "The thesis's claims, tested"),
         doc.Para(
