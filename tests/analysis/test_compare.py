@@ -81,3 +81,24 @@ def test_unpaired_or_missing_trials_are_errors():
         paired_samples(concat(a, a, b), CUM_REWARD, "combination", "voting")
     with pytest.raises(ValueError, match="two different"):
         paired_samples(concat(a), CUM_REWARD, "combination", "combination")
+
+
+def test_derived_values_are_kept_per_table_while_it_lives():
+    import gc
+
+    import pyarrow as pa
+
+    from modarb.analysis import _memo
+
+    calls = []
+    t = pa.table({"x": [1, 2, 3]})
+    assert _memo.derived(t, "k", lambda: calls.append(1) or 42) == 42
+    assert _memo.derived(t, "k", lambda: calls.append(1) or 43) == 42  # computed once
+    assert _memo.derived(t, "other", lambda: 7) == 7
+    same_content = pa.table({"x": [1, 2, 3]})
+    assert _memo.derived(same_content, "k", lambda: 44) == 44  # by identity, not content
+    assert calls == [1]
+    n = len(_memo._DERIVED)
+    del t, same_content
+    gc.collect()
+    assert len(_memo._DERIVED) == n - 2

@@ -175,3 +175,42 @@ def test_plot_style_option(reproduced):
     assert "(a) one heatmap per arbitrator" not in md
     bad = runner.invoke(app, ["plot", str(run), "--style", "flat"])
     assert bad.exit_code == 2 and "style must be one of heatmap, 3d" in bad.output
+
+
+def test_rerun_rewrites_only_what_its_facts_changed(tmp_path):
+    """The first run trains the standard modules, the second reuses them: the standard
+    report's Setup then says so (rewritten), its summary and figures stay as they were, and
+    the overview's records come back from reproduce.stamp unchanged. A third run changes
+    nothing at all."""
+    out = tmp_path / "out"
+    opts = {**QUICK, "ablation_maps": 5, "trained_seeds": (0,), "train_seeds": (0,)}
+    first = reproduce(out, **opts)
+    run = out / "standard" / "run"
+    pictures = sorted((run / "figures").glob("*.png"))
+    kept = {p: p.stat().st_mtime_ns for p in [*pictures, run / "summary.parquet"]}
+    assert "| modules | trained in" in (run / "report.md").read_text()
+    overview = (out / "report.md").read_bytes()
+    lines: list[str] = []
+    second = reproduce(out, progress=lines.append, **opts)
+    assert "standard: summary and figures are up to date; report" in lines
+    assert "overview: counts, voting, ablation, claims and report are up to date" in lines
+    assert not any(line.startswith("ablation:") for line in lines)  # not replayed
+    assert (
+        "| modules | reused (checksum and training options match) |"
+        in (run / "report.md").read_text()
+    )
+    assert {p: p.stat().st_mtime_ns for p in kept} == kept
+    assert (out / "report.md").read_bytes() == overview
+    for name in ("published", "ablation", "claims", "voting"):
+        assert repr(getattr(second, name)) == repr(getattr(first, name)), name  # nan too
+    lines.clear()
+    reproduce(out, progress=lines.append, **opts)
+    assert "standard: summary, figures and report are up to date (nothing they read changed)" in (
+        lines
+    )
+    # A file of the overview gone: it is computed and written again.
+    (out / "ablation.csv").unlink()
+    lines.clear()
+    reproduce(out, progress=lines.append, **opts)
+    assert any(line.startswith("ablation:") for line in lines)
+    assert (out / "ablation.csv").is_file() and (out / "report.md").read_bytes() == overview

@@ -205,9 +205,19 @@ def display_name(arbitrator: str) -> str:
     return NAMES.get(arbitrator) or arbitrator_display_name(arbitrator)
 
 
+PNG_COMPRESS_LEVEL = 3
+"""zlib level of the PNG files: twice as fast to write as Pillow's default (6), the same
+pixels, files a few per cent larger."""
+
+
 def _save(fig: Figure, path: Path) -> Path:
     FigureCanvasAgg(fig)
-    return atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=DPI))
+    return atomic_write(
+        path,
+        lambda fh: fig.savefig(
+            fh, format="png", dpi=DPI, pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL}
+        ),
+    )
 
 
 def _col(table: pa.Table, name: str) -> np.ndarray:
@@ -586,7 +596,7 @@ def _heatmap(
         if text.lstrip("+-") in ("0", "0.0"):  # a rounded zero has no sign
             text = text.lstrip("+-")
         texts.append(text)
-    colours = [_text_colour(mesh.cmap(norm(v))) for v in z[i, j]]
+    colours = [_text_colour(rgba) for rgba in mesh.cmap(norm(z[i, j]))]  # one colour lookup
     _print_cells(ax, pc[j], po[i], texts, colours, _cell_font(ax, pc.size))
     ticks_x = pc if pc.size <= 6 else pc[::2]
     ticks_y = po if po.size <= 6 else po[::2]

@@ -848,16 +848,25 @@ def draw_published(
     7-10 beside the published values into ``out_dir`` (PNG files named ``published_*.png``);
     returns their paths. ``by_difficulty`` is
     :func:`~modarb.analysis.summary.summarize_by_difficulty` of the same run."""
-    out = Path(out_dir)
-    paths = [figure_differences(comparisons, out / f"{DIFFERENCES_STEM}.png")]
+    paths = published_figure_paths(comparisons, out_dir)
+    figure_differences(comparisons, paths[0])
+    rest = iter(paths[1:])
     for comp in comparisons:
         if comp.arbitrator == "combination":
-            paths.append(figure5_published(comp, out / f"{FIG5_STEM}.png"))
-    for name, shown in _SHOWN.items():
-        paths.append(
-            figure_metric_published(comparisons, by_difficulty, name, out / f"{shown.stem}.png")
-        )
+            figure5_published(comp, next(rest))
+    for name, path in zip(_SHOWN, rest, strict=True):
+        figure_metric_published(comparisons, by_difficulty, name, path)
     return paths
+
+
+def published_figure_paths(
+    comparisons: Sequence[PublishedComparison], out_dir: str | os.PathLike[str]
+) -> list[Path]:
+    """The files :func:`draw_published` writes for ``comparisons``, in its order."""
+    out = Path(out_dir)
+    paths = [out / f"{DIFFERENCES_STEM}.png"]
+    paths += [out / f"{FIG5_STEM}.png" for c in comparisons if c.arbitrator == "combination"]
+    return paths + [out / f"{shown.stem}.png" for shown in _SHOWN.values()]
 
 
 # --- the report's section ---------------------------------------------------------------------
@@ -978,11 +987,13 @@ def published_section(
     title: str = "Beside the published tables of the original experiment",
     level: int = 2,
     alpha: float = ALPHA,
+    draw: bool = True,
 ) -> list:
     """The report's blocks (:mod:`modarb.analysis.report`'s document model) comparing every
     arbitrator of ``summary`` that has a published table: an explanation, the counts table,
     the difference heatmap, one per-setting table per arbitrator and Figures 5 and 7-10
-    beside the published values. Figures are written to ``out_dir/figures/``.
+    beside the published values. Figures are written to ``out_dir/figures/`` (with ``draw``
+    False they are not: the caller knows the ones there are up to date).
     ``by_difficulty`` is :func:`~modarb.analysis.summary.summarize_by_difficulty` of the run
     behind ``summary``."""
     from modarb.analysis import document as doc
@@ -1038,7 +1049,10 @@ def published_section(
             )
         )
     fig_dir = Path(out_dir) / "figures"
-    paths = draw_published(comparisons, by_difficulty, fig_dir)
+    if draw:
+        paths = draw_published(comparisons, by_difficulty, fig_dir)
+    else:
+        paths = published_figure_paths(comparisons, fig_dir)
     blocks.append(
         doc.Image(
             paths[0],

@@ -24,6 +24,7 @@ import pyarrow as pa
 
 from modarb._atomic import atomic_write
 from modarb.analysis import document as doc
+from modarb.analysis._memo import derived
 from modarb.analysis.claims import (
     THESIS_VALUES,
     band_description,
@@ -306,7 +307,7 @@ def _values(run: Run, summary: pa.Table) -> list:
     return blocks
 
 
-def _published(run: Run, summary: pa.Table, out_dir: Path | None) -> list:
+def _published(run: Run, summary: pa.Table, out_dir: Path | None, draw: bool = True) -> list:
     """For a run under the original rules: the comparison with the published result tables
     (:mod:`modarb.analysis.published`); nothing for any other run."""
     if rules_of(run) != "original":
@@ -315,15 +316,20 @@ def _published(run: Run, summary: pa.Table, out_dir: Path | None) -> list:
     from modarb.analysis.summary import summarize_by_difficulty
 
     base = run.path if out_dir is None else out_dir
-    return published_section(summary, summarize_by_difficulty(run.trials), base)
+    return published_section(summary, summarize_by_difficulty(run.trials), base, draw=draw)
 
 
 def with_published_reward(trials: pa.Table) -> pa.Table:
-    """``trials`` with ``cum_reward`` replaced by the published count (a capture +100)."""
-    cum = trials.column("cum_reward").to_numpy(zero_copy_only=False)
-    cap = trials.column("captured").to_numpy(zero_copy_only=False)
-    i = trials.column_names.index("cum_reward")
-    return trials.set_column(i, "cum_reward", pa.array(published_reward(cum, cap)))
+    """``trials`` with ``cum_reward`` replaced by the published count (a capture +100); the
+    same table for the same ``trials`` (so that claims tested on it are tested once)."""
+
+    def replace() -> pa.Table:
+        cum = trials.column("cum_reward").to_numpy(zero_copy_only=False)
+        cap = trials.column("captured").to_numpy(zero_copy_only=False)
+        i = trials.column_names.index("cum_reward")
+        return trials.set_column(i, "cum_reward", pa.array(published_reward(cum, cap)))
+
+    return derived(trials, "published reward", replace)
 
 
 def _claims(run: Run) -> list:
@@ -428,12 +434,17 @@ def _verdict_sentence(verdict: str) -> str:
 
 
 def _figures(
-    run: Run, out_dir: Path | None = None, redraw: bool = False, style: str = "heatmap"
+    run: Run,
+    out_dir: Path | None = None,
+    redraw: bool = False,
+    style: str = "heatmap",
+    draw: bool = True,
 ) -> list:
     base = run.path if out_dir is None else out_dir
     out = base / "figures"
     expected = [s for s in FIGURES if s is not FIG5 or "combination" in run.arbitrators]
-    if redraw or not all((out / f"{s.stem}.png").is_file() for s in expected):
+    missing = not all((out / f"{s.stem}.png").is_file() for s in expected)
+    if draw and (redraw or missing):
         draw_run(run, base, style=style)
     blocks: list = [doc.Heading(2, "Figures")]
     for s in expected:
@@ -481,7 +492,11 @@ def check_seed_runs(run: Run, seed_runs: Sequence[str | os.PathLike[str]]) -> li
 
 
 def aggregate_section(
-    run: Run, seed_runs: Sequence[Run] = (), out_dir: Path | None = None, seed: int = 0
+    run: Run,
+    seed_runs: Sequence[Run] = (),
+    out_dir: Path | None = None,
+    seed: int = 0,
+    draw: bool = True,
 ) -> list:
     """The report's "Aggregate statistics" blocks (:mod:`modarb.analysis.aggregate`): the
     mean, median and IQM of each arbitrator's success rate over the settings, the
@@ -489,7 +504,7 @@ def aggregate_section(
     bootstrap intervals over the settings and, with ``seed_runs`` (the same sweep with
     modules of other training seeds), over training seeds too. Writes
     ``figures/aggregates.png`` and ``aggregates.csv`` under ``out_dir`` (default: the run
-    folder)."""
+    folder; the figure only with ``draw``)."""
     import pyarrow.csv as pacsv
 
     from modarb.analysis.aggregate import (
@@ -512,7 +527,9 @@ def aggregate_section(
             "seeds_hi", t.column("hi")
         )
     atomic_write(base / "aggregates.csv", lambda fh: pacsv.write_csv(table, fh))
-    path = figure_aggregates(agg, base / "figures" / f"{AGGREGATES_STEM}.png", seeds_only=inner)
+    path = base / "figures" / f"{AGGREGATES_STEM}.png"
+    if draw:
+        figure_aggregates(agg, path, seeds_only=inner)
     level = f"{100 * agg.confidence:g}%"
     over = "settings and training seeds" if several else "settings"
     header = ["arbitrator", "statistic", "estimate", f"{level} CI over {over}"]
@@ -712,6 +729,7 @@ def build_report(
     redraw: bool = True,
     style: str = "heatmap",
     seed_runs: Sequence[Run] = (),
+    draw: bool = True,
 ) -> list:
     """The report's blocks (headings, paragraphs, tables, images) for ``run``; with
     ``joint`` (the run and baselines evaluated on its maps) the baselines join the headline
@@ -719,7 +737,8 @@ def build_report(
     is added. Figures go to ``out_dir/figures`` (default: the run folder's), drawn in
     ``style`` (:data:`~modarb.analysis.figures.STYLES`); with ``joint`` they are redrawn
     unless ``redraw`` is False (the caller just drew them). ``seed_runs`` (the same sweep
-    with modules of other training seeds) join the aggregate statistics."""
+    with modules of other training seeds) join the aggregate statistics. With ``draw``
+    False no figure is drawn: the blocks link the files already in ``figures/``."""
     shown = run if joint is None else joint.combined
     summary = summarize(run.trials)
     thesis_run = on_thesis_axis(run)
@@ -744,12 +763,12 @@ def build_report(
         doc.Table(header, rows),
         *_axis_note(run),
         *_values(thesis_run, thesis_summary),
-        *_published(run, summary, out_dir),
+        *_published(run, summary, out_dir, draw),
         *_claims(thesis_run),
         *_published_reward_claim(thesis_run),
         *(_baselines_section(joint, cost) if joint is not None else []),
-        *aggregate_section(run, seed_runs, out_dir),
-        *_figures(shown, out_dir, redraw=joint is not None and redraw, style=style),
+        *aggregate_section(run, seed_runs, out_dir, draw=draw),
+        *_figures(shown, out_dir, redraw=joint is not None and redraw, style=style, draw=draw),
         *_method(),
     ]
     return blocks
@@ -763,6 +782,7 @@ def write_report(
     redraw: bool = True,
     style: str = "heatmap",
     seed_runs: Sequence[str | os.PathLike[str]] = (),
+    draw: bool = True,
 ) -> Path:
     """Write ``report.md`` and ``report.html`` into ``out_dir`` (default ``run_dir``);
     returns the Markdown path.
@@ -777,8 +797,10 @@ def write_report(
     (``modarb baseline``) evaluated on the run's maps: they join the headline and Figures
     7-10, the report gains a cost table, and ``cost.json`` (the module training cost) is
     written beside it. Figures missing from ``figures/`` are drawn first (all of them, with
-    baselines, unless ``redraw`` is False). Raises ``ValueError`` for a missing or
-    malformed run or baseline.
+    baselines, unless ``redraw`` is False). With ``draw`` False no figure is drawn at all:
+    the report links the ones in ``figures/``, which the caller knows are up to date (e.g.
+    only ``extra`` changed). Raises ``ValueError`` for a missing or malformed run or
+    baseline.
     """
     if extra is not None and not isinstance(extra, dict):
         raise ValueError(f"extra must be a dict of facts to print, got {type(extra).__name__}")
@@ -796,5 +818,5 @@ def write_report(
         cost = module_cost(run)
         text = json.dumps(cost, indent=2) + "\n"
         atomic_write(out / "cost.json", lambda fh: fh.write(text.encode()))
-    blocks = build_report(run, extra, joint, cost, out, redraw, style, others)
+    blocks = build_report(run, extra, joint, cost, out, redraw, style, others, draw)
     return doc.write(out, blocks, TITLE)[0]

@@ -6,7 +6,9 @@ two files.
 
 from __future__ import annotations
 
+import copy
 import os
+from collections import OrderedDict
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -14,6 +16,7 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
+from modarb.analysis._memo import derived
 from modarb.analysis.metrics import SETTING, arbitrator_order, check_trials
 from modarb.domain.config import THESIS_AXIS_OFFSET
 
@@ -62,6 +65,11 @@ def load_run(run_dir: str | os.PathLike[str]) -> Run:
     path = Path(run_dir)
     if not path.is_dir():
         raise ValueError(f"run folder {str(path)!r} does not exist")
+    key = _content_key(path)
+    if key is not None and key in _LOADED:
+        _LOADED.move_to_end(key)
+        known = _LOADED[key]
+        return Run(path=path, trials=known.trials, manifest=copy.deepcopy(known.manifest))
     manifest = load_manifest(path)
     trials = load_trials(path)
     try:
@@ -70,7 +78,32 @@ def load_run(run_dir: str | os.PathLike[str]) -> Run:
         raise ValueError(f"{str(path)!r}: {exc}") from None
     if trials.num_rows == 0:
         raise ValueError(f"run {str(path)!r} has no trials")
+    if key is not None:
+        _LOADED[key] = Run(path=path, trials=trials, manifest=copy.deepcopy(manifest))
+        while len(_LOADED) > _LOADED_MAX:
+            _LOADED.popitem(last=False)
     return Run(path=path, trials=trials, manifest=manifest)
+
+
+_LOADED: OrderedDict[tuple[str, str, str], Run] = OrderedDict()
+"""Runs read lately, by :func:`_content_key`: a run folder read again with the same bytes
+gives the same trials table, so what was derived from it (``analysis._memo``) is shared."""
+_LOADED_MAX = 8
+
+
+def _content_key(path: Path) -> tuple[str, str, str] | None:
+    """``(folder, SHA-256 of manifest.json, SHA-256 of trials.parquet)``, or None when a file
+    cannot be read (:func:`load_run` then reports why)."""
+    from modarb.experiments.storage import MANIFEST, TRIALS, sha256_file
+
+    try:
+        return (
+            str(path.resolve()),
+            sha256_file(path / MANIFEST),
+            sha256_file(path / TRIALS),
+        )
+    except OSError:
+        return None
 
 
 def rules_of(run: Run) -> str:
@@ -86,8 +119,12 @@ def on_thesis_axis(run: Run) -> Run:
     label the thesis's text and figures give it; any other run unchanged."""
     if rules_of(run) != "original":
         return run
-    pc = run.trials.column("p_chase").to_numpy(zero_copy_only=False)
-    shifted = np.round(pc + THESIS_AXIS_OFFSET, 9)
-    i = run.trials.column_names.index("p_chase")
-    trials = run.trials.set_column(i, "p_chase", pa.array(shifted, type=pa.float64()))
-    return Run(run.path, trials, run.manifest)
+
+    def shift() -> pa.Table:
+        pc = run.trials.column("p_chase").to_numpy(zero_copy_only=False)
+        shifted = np.round(pc + THESIS_AXIS_OFFSET, 9)
+        i = run.trials.column_names.index("p_chase")
+        return run.trials.set_column(i, "p_chase", pa.array(shifted, type=pa.float64()))
+
+    # The same shifted table for the same trials, so that what is derived from it is shared.
+    return Run(run.path, derived(run.trials, "thesis axis", shift), run.manifest)

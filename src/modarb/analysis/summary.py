@@ -35,6 +35,7 @@ import pyarrow.csv as pacsv
 import pyarrow.parquet as pq
 
 from modarb._atomic import atomic_write
+from modarb.analysis._memo import derived
 from modarb.analysis.metrics import (
     CUM_REWARD,
     CUM_REWARD_PUBLISHED,
@@ -153,7 +154,12 @@ def summarize(trials: pa.Table) -> pa.Table:
     p_chase; columns as in the module docstring plus ``task_difficulty``.
 
     Raises ``ValueError`` if ``trials`` lacks a column of a run's ``trials.parquet``.
+    Computed once per table (the figures, the report and the overview all read it).
     """
+    return derived(trials, "summarize", lambda: _summarize(trials))
+
+
+def _summarize(trials: pa.Table) -> pa.Table:
     t = _aggregate(trials, ("arbitrator", "p_obstacle", "p_chase"))
     diff = pa.array(
         task_difficulty(
@@ -168,12 +174,14 @@ def summarize(trials: pa.Table) -> pa.Table:
 def summarize_by_difficulty(trials: pa.Table) -> pa.Table:
     """One row per arbitrator and task difficulty ``p_obstacle + p_chase`` (all settings of
     that difficulty pooled): the data of the (b) panels of Figures 7-10."""
-    return _aggregate(trials, ("arbitrator", "task_difficulty"))
+    keys = ("arbitrator", "task_difficulty")
+    return derived(trials, keys, lambda: _aggregate(trials, keys))
 
 
 def headline(trials: pa.Table) -> pa.Table:
     """One row per arbitrator over every trial of the run (the report's headline table)."""
-    return _aggregate(trials, ("arbitrator",))
+    keys = ("arbitrator",)
+    return derived(trials, keys, lambda: _aggregate(trials, keys))
 
 
 def write_summary(

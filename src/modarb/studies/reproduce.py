@@ -20,9 +20,12 @@
       voting.csv             greedy against softmax voting on the original run's maps
       report.md, report.html the overview: published comparisons, ablation, claims
 
-Every part is reused when it is complete and matches: a sweep, and a run's summary, figures
-and report when nothing they read has changed (``analysis.stamp``: the run's manifest, the
-caller's facts, modarb's code); an interrupted sweep resumes.
+Every part is reused when it is complete and matches: a sweep, a run's summary, figures and
+report when nothing they read has changed (``analysis.stamp``: the run's manifest, the
+caller's facts, modarb's code; when only the facts changed, the report alone is rewritten),
+and the overview with its records (published counts, voting replay, ablation, claims) when
+no run, module set, option or code changed (``reproduce.stamp``); an interrupted sweep
+resumes.
 """
 
 from __future__ import annotations
@@ -211,7 +214,9 @@ def _analyse(
         joint = join_baselines(load_run(run_dir), list(baselines))
         say(f"baselines: {', '.join(b.name for b in joint.baselines)} played this sweep's maps")
     stamp = _analysis_stamp(run_dir, extra, baselines, seed_runs)
+    figures_stamp = _analysis_stamp(run_dir, None, baselines, seed_runs)
     done = run_dir / ANALYSIS_STAMP
+    draw = True
     try:
         last = json.loads(done.read_text())
         files = [run_dir / f for f in last["files"]]
@@ -219,16 +224,31 @@ def _analyse(
             say(f"{label}: summary, figures and report are up to date (nothing they read changed)")
             figures = [f for f in files if f.suffix == ".png"]
             return run_dir / "summary.parquet", figures, run_dir / "report.md", joint
+        pictures = [run_dir / f for f in last["pictures"]]
+        if last["figures_stamp"] == figures_stamp and all(f.is_file() for f in files + pictures):
+            draw = False  # only the caller's facts changed: the summary and figures stand
     except (OSError, ValueError, KeyError, TypeError):
         pass  # no stamp, or not one of ours: analyse
-    say(f"{label}: summary, figures and report")
-    summary = write_summary(run_dir, baselines)
-    figures = draw_run(joint.combined) if joint is not None else draw_all(run_dir)
+    if draw:
+        say(f"{label}: summary, figures and report")
+        summary = write_summary(run_dir, baselines)
+        figures = draw_run(joint.combined) if joint is not None else draw_all(run_dir)
+    else:
+        say(f"{label}: summary and figures are up to date; report")
+        summary = run_dir / "summary.parquet"
+        figures = [f for f in files if f.suffix == ".png"]
     report = write_report(
-        run_dir, extra=extra, baselines=baselines, redraw=False, seed_runs=seed_runs
+        run_dir, extra=extra, baselines=baselines, redraw=False, seed_runs=seed_runs, draw=draw
     )
     written = [summary, report, report.with_suffix(".html"), *figures]
-    body = {"stamp": stamp, "files": [Path(f).relative_to(run_dir).as_posix() for f in written]}
+    body = {
+        "stamp": stamp,
+        "figures_stamp": figures_stamp,
+        "files": [Path(f).relative_to(run_dir).as_posix() for f in written],
+        "pictures": sorted(
+            f.relative_to(run_dir).as_posix() for f in run_dir.glob("figures/*.png")
+        ),
+    }
     atomic_write(done, lambda fh: fh.write(json.dumps(body, indent=1).encode()))
     return summary, figures, report, joint
 
@@ -237,10 +257,12 @@ ANALYSIS_STAMP = "analysis.stamp"
 """File in a run folder holding :func:`_analysis_stamp` of its last analysis."""
 
 
-def _analysis_stamp(run_dir: Path, extra: dict[str, Any], baselines, seed_runs) -> str:
+def _analysis_stamp(run_dir: Path, extra: dict[str, Any] | None, baselines, seed_runs) -> str:
     """What a run's summary, figures and report are a function of: the run's manifest (its
     chunks' SHA-256), those of the seed runs and baselines folded in, the caller's facts and
-    the code of modarb that reads them. A rerun whose stamp matches leaves them as they are."""
+    the code of modarb that reads them. A rerun whose stamp matches leaves them as they are;
+    one whose stamp without the facts (``extra=None``: what the summary and figures read)
+    matches rewrites the report only."""
     from modarb._jitcache import COMPILED_PACKAGES, source_fingerprint
 
     def manifest(folder: Path) -> str:
@@ -353,9 +375,11 @@ def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
     atomic_write(path, write)
 
 
-def _trained_original(out: Path, seeds: Sequence[int], maps: int, config_kw, say: Progress):
+def _trained_original(
+    out: Path, seeds: Sequence[int], maps: int, config_kw, say: Progress
+) -> list[tuple[str, Path]]:
     """Modules trained by modarb under the original procedure, one folder per training seed,
-    played under the original rules; their published-table counts."""
+    played under the original rules; returns ``(label, run folder)`` of each."""
     from modarb.domain.config import WorldConfig
     from modarb.experiments import SweepConfig
     from modarb.modules import load_modules
@@ -367,7 +391,7 @@ def _trained_original(out: Path, seeds: Sequence[int], maps: int, config_kw, say
     from modarb.modules.classes import ORIGINAL_CLASSES
     from modarb.modules.training import train_modules
 
-    counts = []
+    runs = []
     for k in seeds:
         folder = out / "trained" / f"seed-{k}"
         folder.mkdir(parents=True, exist_ok=True)
@@ -387,11 +411,50 @@ def _trained_original(out: Path, seeds: Sequence[int], maps: int, config_kw, say
             **config_kw,
         )
         _sweep(config, modules, folder / "run", path, say, f"trained seed {k}")
-        from modarb.analysis.summary import write_summary
+        runs.append((f"trained by modarb, seed {k}", folder / "run"))
+    return runs
 
-        write_summary(folder / "run")  # `modarb plot` draws its figures and report on demand
-        counts += _published_counts(folder / "run", f"trained by modarb, seed {k}")
-    return counts
+
+OVERVIEW_STAMP = "reproduce.stamp"
+"""File in the output folder holding the overview's stamp and records (:func:`_overview`)."""
+
+
+def _overview_stamp(parts: dict[str, Any]) -> str:
+    """What the overview is a function of: the manifests of every run it reads, the module
+    sets the ablation and voting replay play, the options, modarb's version and code."""
+    from modarb._jitcache import COMPILED_PACKAGES, source_fingerprint
+
+    def manifest(folder: Path) -> str:
+        path = Path(folder) / "manifest.json"
+        return hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else ""
+
+    body = {
+        **{k: v for k, v in parts.items() if k != "runs"},
+        "runs": {k: manifest(v) for k, v in parts["runs"].items()},
+        "version": __version__,
+        "code": source_fingerprint("analysis", "studies", "experiments", *COMPILED_PACKAGES),
+    }
+    return hashlib.sha256(json.dumps(body, sort_keys=True, default=str).encode()).hexdigest()
+
+
+def _reused_overview(out: Path, stamp: str) -> dict[str, Any] | None:
+    """The records of the last overview when its stamp is ``stamp`` and its files are all
+    there, else None."""
+    try:
+        last = json.loads((out / OVERVIEW_STAMP).read_text())
+        if last["stamp"] != stamp or not all((out / f).is_file() for f in last["files"]):
+            return None
+        records = last["records"]
+        records["claims"] = {k: [tuple(c) for c in v] for k, v in records["claims"].items()}
+        return records
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return None  # no stamp, or not one of ours: compute
+
+
+def _json_value(x: Any) -> Any:
+    if isinstance(x, np.generic):
+        return x.item()
+    raise TypeError(f"not a record value: {type(x).__name__}")
 
 
 def reproduce(
@@ -462,22 +525,19 @@ def reproduce(
     summary, figures, _, _ = _analyse(
         orig_run, {"modules": "the original Q tables (imported)"}, say, "original"
     )
-    published = _published_counts(orig_run, "original tables")
-    voting = _voting(orig_run, original, say)
-    _write_csv(out / "voting.csv", voting)
 
     # 2. Modules trained by modarb under the original procedure.
     orig_kw = {**orig_grids, **common}
-    published += _trained_original(out, orig_seeds, maps, orig_kw, say)
+    trained = _trained_original(out, orig_seeds, maps, orig_kw, say)
 
     # 3. Today's rules as the text reads.
     std_path = out / "standard" / "modules.npz"
     std_run = out / "standard" / "run"
     modules, reused, train_seconds = _modules(std_path, std_run, say, std_seeds[0])
     std_headline = None
+    seed_runs: list[Path] = []
     if standard:
         seconds += _sweep(std_config, modules, std_run, std_path, say, "standard")
-        seed_runs = []
         for k in std_seeds[1:]:
             folder = out / "standard" / f"seed-{k}"
             folder.mkdir(parents=True, exist_ok=True)
@@ -490,9 +550,6 @@ def reproduce(
                 say,
                 f"standard seed {k}",
             )
-            from modarb.analysis.summary import write_summary
-
-            write_summary(folder / "run")
             seed_runs.append(folder / "run")
         extra = {
             "modules": (
@@ -506,30 +563,79 @@ def reproduce(
         std_trials = joint.combined.trials if joint is not None else load_run(std_run).trials
         std_headline = headline(std_trials)
 
-    # 4. Which differences explain the gap.
-    ablation: list[dict[str, Any]] = []
-    if ablation_maps:
-        from modarb.experiments.ablation import run_ablation
-
-        say(f"ablation: each original rule switched back alone, {ablation_maps} maps per cell")
-        ablation = run_ablation(original, modules, maps=ablation_maps, seed=seed, progress=say)
-        _write_csv(out / "ablation.csv", ablation)
-
-    claims = _claims(orig_run)
-    if standard:
-        claims.update(_claims(std_run))
     headlines = {"original": headline(load_run(orig_run).trials)}
     if std_headline is not None:
         headlines["standard"] = std_headline
-    report = write_overview(
-        out,
-        headlines=headlines,
-        published=published,
-        ablation=ablation,
-        claims=claims,
-        voting=voting,
-        runs={"original": orig_run, **({"standard": std_run} if standard else {})},
+    runs = {"original": orig_run, **({"standard": std_run} if standard else {})}
+
+    # 4. The overview: published counts, voting, ablation (which differences explain the
+    # gap), claims; reused when nothing it reads changed.
+    summarised = [r for _, r in trained] + seed_runs  # summaries only (`modarb plot` draws)
+    stamp = _overview_stamp(
+        {
+            "runs": {
+                **{str(p.relative_to(out)): p for p in (orig_run, *summarised)},
+                **({"standard": std_run} if standard else {}),
+                **{f"baseline {i}": Path(b) for i, b in enumerate(baselines)},
+            },
+            "modules": [original.checksum, modules.checksum],
+            "ablation_maps": ablation_maps,
+            "seed": seed,
+            "standard": standard,
+        }
     )
+    records = _reused_overview(out, stamp)
+    if records is not None:
+        say("overview: counts, voting, ablation, claims and report are up to date")
+        published, voting = records["published"], records["voting"]
+        ablation, claims = records["ablation"], records["claims"]
+        report = out / "report.md"
+    else:
+        from modarb.analysis.summary import write_summary
+
+        written = [
+            Path(write_summary(r)).relative_to(out) for r in summarised
+        ]  # (and summary.csv beside each)
+        published = _published_counts(orig_run, "original tables")
+        for label, run_dir in trained:
+            published += _published_counts(run_dir, label)
+        voting = _voting(orig_run, original, say)
+        _write_csv(out / "voting.csv", voting)
+        ablation: list[dict[str, Any]] = []
+        if ablation_maps:
+            from modarb.experiments.ablation import run_ablation
+
+            say(f"ablation: each original rule switched back alone, {ablation_maps} maps per cell")
+            ablation = run_ablation(original, modules, maps=ablation_maps, seed=seed, progress=say)
+            _write_csv(out / "ablation.csv", ablation)
+        claims = _claims(orig_run)
+        if standard:
+            claims.update(_claims(std_run))
+        report = write_overview(
+            out,
+            headlines=headlines,
+            published=published,
+            ablation=ablation,
+            claims=claims,
+            voting=voting,
+            runs=runs,
+        )
+        files = [Path(report).relative_to(out), Path(report).with_suffix(".html").relative_to(out)]
+        files += written + [w.with_suffix(".csv") for w in written]
+        tables = (("voting.csv", voting), ("ablation.csv", ablation))
+        files += [Path(n) for n, rows in tables if rows]
+        body = {
+            "stamp": stamp,
+            "files": [f.as_posix() for f in files],
+            "records": {
+                "published": published,
+                "voting": voting,
+                "ablation": ablation,
+                "claims": claims,
+            },
+        }
+        text = json.dumps(body, indent=1, default=_json_value)
+        atomic_write(out / OVERVIEW_STAMP, lambda fh: fh.write(text.encode()))
     return ReproduceResult(
         out_dir=out,
         modules_path=orig_path,
@@ -541,7 +647,7 @@ def reproduce(
         figures=figures,
         report=report,
         report_html=report.with_suffix(".html"),
-        headline=headline(load_run(orig_run).trials),
+        headline=headlines["original"],
         standard_run_dir=std_run if standard else None,
         standard_headline=std_headline,
         published=published,
