@@ -47,6 +47,7 @@ the same experiment differ at 5 % in about 5 % of the settings by chance alone (
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 from collections.abc import Sequence
@@ -252,6 +253,13 @@ def fisher_two_sided(k1: int, n1: int, k2: int, n2: int) -> float:
     for k, n in ((k1, n1), (k2, n2)):
         if n < 1 or not 0 <= k <= n:
             raise ValueError(f"need 0 <= successes <= n and n >= 1, got {k} of {n}")
+    return _fisher_two_sided(int(k1), int(n1), int(k2), int(n2))
+
+
+@functools.lru_cache(maxsize=16384)
+def _fisher_two_sided(k1: int, n1: int, k2: int, n2: int) -> float:
+    """:func:`fisher_two_sided`, computed once per table (the report and the overview test
+    the same counts)."""
     from scipy.stats import fisher_exact
 
     return float(fisher_exact([[k1, n1 - k1], [k2, n2 - k2]]).pvalue)
