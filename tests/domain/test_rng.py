@@ -13,6 +13,8 @@ from modarb.domain.rng import (
     new_rng,
     randint,
     sample_softmax,
+    spawn_seeds,
+    spawn_seeds_many,
     stream_state,
     uniform,
 )
@@ -92,3 +94,23 @@ def test_extreme_seeds_are_accepted():
     assert check_seed(0) == 0
     assert check_seed(np.int64(MAX_SEED)) == MAX_SEED
     new_rng(MAX_SEED, STREAM_WORLD)
+
+
+@pytest.mark.parametrize("root", [0, 1, 12345, 2**32, 2**40 + 7, 2**63 - 1])
+@pytest.mark.parametrize("width", [1, 2, 3, 5])
+def test_spawn_seeds_many_equals_spawn_seeds_row_by_row(root, width):
+    rng = np.random.default_rng(root % 1000 + width)
+    keys = rng.integers(0, 2**32, size=(150, width))
+    keys[:3] = 0
+    keys[3] = 2**32 - 1
+    want = [spawn_seeds(root, tuple(int(x) for x in row))[0] for row in keys]
+    np.testing.assert_array_equal(spawn_seeds_many(root, keys), want)
+
+
+def test_spawn_seeds_many_refuses_keys_outside_uint32():
+    with pytest.raises(ValueError, match="keys must be a 2-D array of integers in"):
+        spawn_seeds_many(0, np.array([[2**32]]))
+    with pytest.raises(ValueError, match="keys must be"):
+        spawn_seeds_many(0, np.array([1, 2]))
+    with pytest.raises(ValueError, match="root_seed must be an integer"):
+        spawn_seeds_many(-1, np.zeros((1, 1), np.int64))

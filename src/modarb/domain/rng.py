@@ -219,6 +219,76 @@ def spawn_seeds(root_seed: int, key: tuple[int, ...], n: int = 1) -> np.ndarray:
     return (ss.generate_state(n, np.uint64) >> np.uint64(1)).astype(np.int64)
 
 
+# numpy's SeedSequence hashing (numpy/random/bit_generator.pyx, after M. E. O'Neill's
+# seed_seq_fe): the constants of its two hash functions and of its mixer, on uint32 words.
+_U32 = np.uint32
+_SS_INIT_A, _SS_MULT_A = _U32(0x43B0D7E5), _U32(0x931E8875)
+_SS_INIT_B, _SS_MULT_B = _U32(0x8B51F9DD), _U32(0x58F38DED)
+_SS_MIX_L, _SS_MIX_R = _U32(0xCA01F9DD), _U32(0x4973F715)
+_SS_SHIFT = _U32(16)
+_SS_POOL = 4
+
+
+def _u32_words(value: int) -> list[int]:
+    """The uint32 words of a non-negative integer, least significant first (0: one word)."""
+    words = [value & 0xFFFFFFFF]
+    value >>= 32
+    while value:
+        words.append(value & 0xFFFFFFFF)
+        value >>= 32
+    return words
+
+
+def spawn_seeds_many(root_seed: int, keys: np.ndarray) -> np.ndarray:
+    """``int64[k]``: ``spawn_seeds(root_seed, tuple(keys[i]))[0]`` for every row of ``keys``
+    (``int[k, d]``, entries in ``[0, 2**32)``), computed for all rows at once: numpy's
+    SeedSequence pool mixing and state generation, word for word, on columns of uint32
+    (tests compare it with :func:`spawn_seeds` on random keys)."""
+    keys = np.asarray(keys)
+    if keys.ndim != 2 or (keys.size and (keys.min() < 0 or keys.max() > 0xFFFFFFFF)):
+        raise ValueError("keys must be a 2-D array of integers in [0, 2**32)")
+    k, d = keys.shape
+    run = _u32_words(check_seed(root_seed, "root_seed"))
+    if d and len(run) < _SS_POOL:
+        run += [0] * (_SS_POOL - len(run))
+    words = np.empty((k, len(run) + d), _U32)
+    words[:, : len(run)] = np.array(run, _U32)
+    words[:, len(run) :] = keys.astype(_U32)
+    const = [_SS_INIT_A]
+
+    def hashmix(v: np.ndarray) -> np.ndarray:
+        v = v ^ const[0]
+        const[0] = _U32(const[0] * _SS_MULT_A)
+        v = v * const[0]
+        return v ^ (v >> _SS_SHIFT)
+
+    def mix(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        r = _SS_MIX_L * x - _SS_MIX_R * y
+        return r ^ (r >> _SS_SHIFT)
+
+    with np.errstate(over="ignore"):
+        zero = np.zeros(k, _U32)
+        n_words = words.shape[1]
+        pool = [hashmix(words[:, i] if i < n_words else zero) for i in range(_SS_POOL)]
+        for src in range(_SS_POOL):
+            for dst in range(_SS_POOL):
+                if src != dst:
+                    pool[dst] = mix(pool[dst], hashmix(pool[src]))
+        for src in range(_SS_POOL, n_words):
+            for dst in range(_SS_POOL):
+                pool[dst] = mix(pool[dst], hashmix(words[:, src]))
+        # generate_state(1, uint64): two uint32 words, low first.
+        out = []
+        hb = _SS_INIT_B
+        for i in range(2):
+            v = pool[i] ^ hb
+            hb = _U32(hb * _SS_MULT_B)
+            v = v * hb
+            out.append((v ^ (v >> _SS_SHIFT)).astype(np.uint64))
+    state = out[0] | (out[1] << np.uint64(32))
+    return (state >> np.uint64(1)).astype(np.int64)
+
+
 def check_seed(seed: object, field: str = "seed") -> int:
     """Return ``seed`` as an int, or raise ``ValueError`` naming ``field``."""
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer):

@@ -15,7 +15,7 @@ import functools
 import numpy as np
 
 from modarb.domain.config import check_int
-from modarb.domain.rng import MAX_SEED, spawn_seeds
+from modarb.domain.rng import MAX_SEED, spawn_seeds, spawn_seeds_many
 
 SEED_RULE = (
     "SeedSequence(entropy=root_seed, spawn_key=(i_obstacle, i_chase, map_index))"
@@ -53,12 +53,10 @@ def trial_seeds(root_seed: int, n_obs: int, n_chase: int, maps: int) -> np.ndarr
 
 @functools.lru_cache(maxsize=8)
 def _trial_seeds(root_seed: int, n_obs: int, n_chase: int, maps: int) -> np.ndarray:
-    """:func:`trial_seeds`, computed once per shape (a study runs several sweeps on one grid;
-    each seed costs a SeedSequence)."""
-    out = np.empty((n_obs, n_chase, maps), dtype=np.int64)
-    for i in range(n_obs):
-        for j in range(n_chase):
-            for k in range(maps):
-                out[i, j, k] = trial_seed(root_seed, i, j, k)
+    """:func:`trial_seeds`, computed once per shape (a study runs several sweeps on one grid),
+    all keys at once (:func:`~modarb.domain.rng.spawn_seeds_many`, equal to
+    :func:`trial_seed` entry by entry)."""
+    keys = np.indices((n_obs, n_chase, maps)).reshape(3, -1).T
+    out = spawn_seeds_many(root_seed, keys).reshape((n_obs, n_chase, maps))
     out.flags.writeable = False
     return out
