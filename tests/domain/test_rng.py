@@ -13,6 +13,7 @@ from modarb.domain.rng import (
     new_rng,
     randint,
     sample_softmax,
+    softmax4,
     spawn_seeds,
     spawn_seeds_many,
     stream_state,
@@ -114,3 +115,16 @@ def test_spawn_seeds_many_refuses_keys_outside_uint32():
         spawn_seeds_many(0, np.array([1, 2]))
     with pytest.raises(ValueError, match="root_seed must be an integer"):
         spawn_seeds_many(-1, np.zeros((1, 1), np.int64))
+
+
+def test_softmax4_is_sample_softmax_on_four_values():
+    gen = np.random.default_rng(0)
+    for _ in range(5000):
+        v = gen.normal(size=4) * gen.choice([1e-3, 1.0, 30.0, 1e3])
+        if gen.random() < 0.3:  # ties with the maximum
+            v[gen.integers(4)] = v.max()
+        tau = float(gen.choice([0.05, 1.0, 5.0]))
+        seed = int(gen.integers(0, 2**62))
+        a = softmax4(v[0], v[1], v[2], v[3], tau, new_rng(seed, STREAM_AGENT))
+        rng = new_rng(seed, STREAM_AGENT)
+        assert a == sample_softmax(v.copy(), tau, rng)

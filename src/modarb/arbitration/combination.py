@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from modarb.domain.rng import greedy_or_softmax
+from modarb.domain.rng import greedy_or_softmax, softmax4
 
 NAME = "combination"
 DEFAULT_TAU = 1.0
@@ -55,16 +55,32 @@ def prepare(t, obs_rows, n_obs, field, slot) -> int:
 @njit(cache=True, inline="always")
 def decide(t, field, slot, count, pred_row, prize_rows, n_prize, rng, buf, work) -> int:
     """The decision of :func:`choose`, from the agent cell's precomputed ``field``
-    (``pred_row < 0``: no predator instance)."""
-    for a in range(4):
-        buf[a] = field[a]
+    (``pred_row < 0``: no predator instance). The sums stay in registers (the additions in
+    :func:`choose`'s order, so the same totals) and the softmax is
+    :func:`~modarb.domain.rng.softmax4`, :func:`~modarb.domain.rng.sample_softmax` on four
+    registers (the same draw)."""
+    Q = t.Q
+    s0 = field[0]
+    s1 = field[1]
+    s2 = field[2]
+    s3 = field[3]
     if pred_row >= 0:
-        for a in range(4):
-            buf[a] += t.Q[1, pred_row, a]
+        s0 += Q[1, pred_row, 0]
+        s1 += Q[1, pred_row, 1]
+        s2 += Q[1, pred_row, 2]
+        s3 += Q[1, pred_row, 3]
     for i in range(n_prize):
         r = prize_rows[i]
-        for a in range(4):
-            buf[a] += t.Q[2, r, a]
+        s0 += Q[2, r, 0]
+        s1 += Q[2, r, 1]
+        s2 += Q[2, r, 2]
+        s3 += Q[2, r, 3]
+    if t.tau > 0.0:
+        return softmax4(s0, s1, s2, s3, t.tau, rng)
+    buf[0] = s0
+    buf[1] = s1
+    buf[2] = s2
+    buf[3] = s3
     return greedy_or_softmax(buf, t.tau, rng, t.ap.tie)
 
 

@@ -159,6 +159,49 @@ def greedy_action(
     return argmax_tie(q[k, row], rng, rule)
 
 
+@njit(cache=True, inline="always")
+def softmax4(v0: float, v1: float, v2: float, v3: float, tau: float, rng: np.ndarray) -> int:
+    """:func:`sample_softmax` of four values held in registers: the same operations in the
+    same order, so the same draw and the same index."""
+    mx = v0
+    if v1 > mx:
+        mx = v1
+    if v2 > mx:
+        mx = v2
+    if v3 > mx:
+        mx = v3
+    e0 = 1.0 if v0 == mx else np.exp((v0 - mx) / tau)
+    e1 = 1.0 if v1 == mx else np.exp((v1 - mx) / tau)
+    e2 = 1.0 if v2 == mx else np.exp((v2 - mx) / tau)
+    e3 = 1.0 if v3 == mx else np.exp((v3 - mx) / tau)
+    total = e0
+    total += e1
+    total += e2
+    total += e3
+    u = uniform(rng) * total
+    acc = e0
+    if u < acc:
+        return 0
+    acc += e1
+    if u < acc:
+        return 1
+    acc += e2
+    if u < acc:
+        return 2
+    acc += e3
+    if u < acc:
+        return 3
+    if e3 > 0.0:
+        return 3
+    if e2 > 0.0:
+        return 2
+    if e1 > 0.0:
+        return 1
+    if e0 > 0.0:
+        return 0
+    return 3
+
+
 @njit(cache=True)
 def sample_softmax(values: np.ndarray, tau: float, rng: np.ndarray) -> int:
     """Draw index ``i`` with probability ``exp(values[i]/tau) / sum_j exp(values[j]/tau)``.
