@@ -517,14 +517,25 @@ def reproduce(
         raise ValueError(f"out: {out} exists and is not a folder")
     out.mkdir(parents=True, exist_ok=True)
 
-    # 1. The thesis as it was run.
-    orig_path = out / "original" / "modules.npz"
-    orig_run = out / "original" / "run"
-    original = _original_modules(orig_path, say)
-    seconds = _sweep(orig_config, original, orig_run, orig_path, say, "original")
-    summary, figures, _, _ = _analyse(
-        orig_run, {"modules": "the original Q tables (imported)"}, say, "original"
-    )
+    # 1. The thesis as it was run. The trainer compiles in a second process meanwhile (the
+    # engine's compilation takes one core), so that step 2 finds it compiled.
+    from modarb.modules.training import compile_in_background
+
+    trainer = compile_in_background()
+    try:
+        orig_path = out / "original" / "modules.npz"
+        orig_run = out / "original" / "run"
+        original = _original_modules(orig_path, say)
+        seconds = _sweep(orig_config, original, orig_run, orig_path, say, "original")
+        summary, figures, _, _ = _analyse(
+            orig_run, {"modules": "the original Q tables (imported)"}, say, "original"
+        )
+        if trainer is not None:
+            trainer.wait()
+    finally:
+        if trainer is not None and trainer.poll() is None:
+            trainer.terminate()
+            trainer.wait()
 
     # 2. Modules trained by modarb under the original procedure.
     orig_kw = {**orig_grids, **common}
