@@ -10,8 +10,7 @@ import modarb
 
 SRC = Path(modarb.__file__).parent
 RANK = {
-    "_atomic": 0, "_child": 0, "_fielddocs": 0, "_jitcache": 0, "_named": 0, "_version": 0,
-    "reference": 0,
+    "_atomic": 0, "_fielddocs": 0, "_jitcache": 0, "_named": 0, "_version": 0, "reference": 0,
     "domain": 1,
     "env": 2, "exact": 2, "modules": 2,
     "arbitration": 3,

@@ -20,8 +20,7 @@ import, lazy ones included)::
                    module classes, relative states, Q-table files, trainers | the exact model
                    and solver of small worlds | the Gymnasium adapter over domain
     domain         the grid world: config, layouts, rules of one step, generator, rendering
-    _atomic, _child, _named, _fielddocs, _jitcache, _version, reference
-                   helpers (atomic writes, second processes, ...) and shipped data
+    _atomic, _named, _fielddocs, _jitcache, _version, reference   helpers and shipped data
 
 Layers of one rank (modules, exact, env; engine, replay) do not import each other.
 """

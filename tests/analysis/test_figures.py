@@ -212,36 +212,3 @@ def test_many_arbitrators_and_an_unpaired_one_still_draw(tmp_path):
     check_pngs(paths, STEMS)
     w, h = png_size(run / "figures" / "fig8_success.png")
     assert w <= 3000 and h <= 3000
-
-
-def test_figures_drawn_in_a_second_process_are_the_same_pictures(
-    tmp_path, small_trials, monkeypatch
-):
-    import os
-
-    from PIL import Image
-
-    from modarb.analysis.figures import draw_all_in_background
-
-    monkeypatch.setattr(os, "cpu_count", lambda: 1)
-    assert draw_all_in_background(tmp_path) is None  # one core: nothing to overlap with
-    monkeypatch.setattr(os, "cpu_count", lambda: 2)
-    here = draw_all(write_run(tmp_path / "here", small_trials))
-    wait = draw_all_in_background(write_run(tmp_path / "there", small_trials))
-    assert wait is not None
-    there = wait()
-    assert [p.name for p in there] == [p.name for p in here]
-    for a, b in zip(here, there, strict=True):
-        assert np.array_equal(np.asarray(Image.open(a)), np.asarray(Image.open(b))), a.name
-
-
-def test_a_failing_background_drawing_names_the_folder(tmp_path, monkeypatch):
-    import os
-
-    from modarb.analysis.figures import draw_all_in_background
-
-    monkeypatch.setattr(os, "cpu_count", lambda: 2)
-    wait = draw_all_in_background(tmp_path / "nothing-here")
-    assert wait is not None
-    with pytest.raises(ValueError, match=r"drawing the figures of .*nothing-here failed: "):
-        wait()

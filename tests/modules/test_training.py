@@ -224,7 +224,7 @@ def test_compile_in_background_compiles_the_trainer_in_a_child(monkeypatch, tmp_
 
     monkeypatch.setattr(os, "cpu_count", lambda: 1)
     assert compile_in_background() is None  # one core: nothing to overlap with
-    monkeypatch.setattr(os, "cpu_count", lambda: 2)
+    monkeypatch.undo()
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
     child = compile_in_background()
     assert child is not None and child.wait(timeout=300) == 0

@@ -37,7 +37,6 @@ touches pyplot's global state or needs a display.
 from __future__ import annotations
 
 import os
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -936,34 +935,6 @@ def draw_all(run_dir: str | os.PathLike[str], style: str = "heatmap") -> list[Pa
     return draw_run(load_run(run_dir), style=style)
 
 
-def draw_all_in_background(
-    run_dir: str | os.PathLike[str], style: str = "heatmap"
-) -> Callable[[], list[Path]] | None:
-    """Start :func:`draw_all` of ``run_dir`` in a second process, so that the caller can go
-    on (e.g. build the run's report) on the other core; returns a function that waits for it
-    and returns the PNG paths (``ValueError`` with the child's last error line if it
-    failed), or ``None`` on a one-core machine (draw in this process then)."""
-    from modarb import _child
-
-    check_style(style)
-    code = (
-        "import sys\nfrom modarb.analysis.figures import draw_all\n"
-        "print('\\n'.join(map(str, draw_all(sys.argv[1], sys.argv[2]))))\n"
-    )
-    proc = _child.start(code, str(run_dir), style, capture=True)
-    if proc is None:
-        return None
-
-    def wait() -> list[Path]:
-        out, err = proc.communicate()
-        if proc.returncode != 0:
-            lines = err.strip().splitlines() or [f"exit status {proc.returncode}"]
-            raise ValueError(f"drawing the figures of {run_dir} failed: {lines[-1]}")
-        return [Path(line) for line in out.splitlines() if line]
-
-    return wait
-
-
 def draw_run(
     run: Run, out_dir: str | os.PathLike[str] | None = None, style: str = "heatmap"
 ) -> list[Path]:
@@ -1000,7 +971,6 @@ __all__ = [
     "colour",
     "difference_grid",
     "draw_all",
-    "draw_all_in_background",
     "draw_run",
     "figure_combination",
     "figure_metric",

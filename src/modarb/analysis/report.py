@@ -15,7 +15,7 @@ from __future__ import annotations
 import json
 import math
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -730,7 +730,6 @@ def build_report(
     style: str = "heatmap",
     seed_runs: Sequence[Run] = (),
     draw: bool = True,
-    draw_figures: bool = True,
 ) -> list:
     """The report's blocks (headings, paragraphs, tables, images) for ``run``; with
     ``joint`` (the run and baselines evaluated on its maps) the baselines join the headline
@@ -739,8 +738,7 @@ def build_report(
     ``style`` (:data:`~modarb.analysis.figures.STYLES`); with ``joint`` they are redrawn
     unless ``redraw`` is False (the caller just drew them). ``seed_runs`` (the same sweep
     with modules of other training seeds) join the aggregate statistics. With ``draw``
-    False no figure is drawn: the blocks link the files already in ``figures/``; with
-    ``draw_figures`` False the thesis's figures are not (someone else draws them)."""
+    False no figure is drawn: the blocks link the files already in ``figures/``."""
     shown = run if joint is None else joint.combined
     summary = summarize(run.trials)
     thesis_run = on_thesis_axis(run)
@@ -770,13 +768,7 @@ def build_report(
         *_published_reward_claim(thesis_run),
         *(_baselines_section(joint, cost) if joint is not None else []),
         *aggregate_section(run, seed_runs, out_dir, draw=draw),
-        *_figures(
-            shown,
-            out_dir,
-            redraw=joint is not None and redraw,
-            style=style,
-            draw=draw and draw_figures,
-        ),
+        *_figures(shown, out_dir, redraw=joint is not None and redraw, style=style, draw=draw),
         *_method(),
     ]
     return blocks
@@ -791,7 +783,6 @@ def write_report(
     style: str = "heatmap",
     seed_runs: Sequence[str | os.PathLike[str]] = (),
     draw: bool = True,
-    figures_pending: Callable[[], None] | None = None,
 ) -> Path:
     """Write ``report.md`` and ``report.html`` into ``out_dir`` (default ``run_dir``);
     returns the Markdown path.
@@ -808,11 +799,8 @@ def write_report(
     written beside it. Figures missing from ``figures/`` are drawn first (all of them, with
     baselines, unless ``redraw`` is False). With ``draw`` False no figure is drawn at all:
     the report links the ones in ``figures/``, which the caller knows are up to date (e.g.
-    only ``extra`` changed). ``figures_pending`` means that the thesis's figures
-    (:func:`~modarb.analysis.figures.draw_all`'s) are being drawn elsewhere meanwhile (e.g.
-    :func:`~modarb.analysis.figures.draw_all_in_background`): they are not drawn here, and
-    ``figures_pending()`` is called (it waits for them) before the report, which embeds
-    them, is written. Raises ``ValueError`` for a missing or malformed run or baseline.
+    only ``extra`` changed). Raises ``ValueError`` for a missing or malformed run or
+    baseline.
     """
     if extra is not None and not isinstance(extra, dict):
         raise ValueError(f"extra must be a dict of facts to print, got {type(extra).__name__}")
@@ -830,9 +818,5 @@ def write_report(
         cost = module_cost(run)
         text = json.dumps(cost, indent=2) + "\n"
         atomic_write(out / "cost.json", lambda fh: fh.write(text.encode()))
-    blocks = build_report(
-        run, extra, joint, cost, out, redraw, style, others, draw, figures_pending is None
-    )
-    if figures_pending is not None:
-        figures_pending()
+    blocks = build_report(run, extra, joint, cost, out, redraw, style, others, draw)
     return doc.write(out, blocks, TITLE)[0]

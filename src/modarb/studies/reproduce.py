@@ -202,7 +202,7 @@ def parse_seeds(text: str | int | Sequence[int], name: str = "train_seeds") -> t
 def _analyse(
     run_dir: Path, extra: dict[str, Any], say: Progress, label: str, baselines=(), seed_runs=()
 ):
-    from modarb.analysis.figures import draw_all, draw_all_in_background, draw_run
+    from modarb.analysis.figures import draw_all, draw_run
     from modarb.analysis.report import write_report
     from modarb.analysis.run import load_run
     from modarb.analysis.summary import write_summary
@@ -229,43 +229,17 @@ def _analyse(
             draw = False  # only the caller's facts changed: the summary and figures stand
     except (OSError, ValueError, KeyError, TypeError):
         pass  # no stamp, or not one of ours: analyse
-    pending = None
     if draw:
         say(f"{label}: summary, figures and report")
-        # The thesis's figures are drawn in a second process while this one writes the
-        # summary and builds the report (its own figures included), which embeds them.
-        drawn = draw_all_in_background(run_dir) if joint is None else None
-        figures: list[Path] = []
-        if drawn is not None:
-
-            def pending() -> None:
-                figures.extend(drawn())
-
-        try:
-            summary = write_summary(run_dir, baselines)
-            if drawn is None:
-                figures = draw_run(joint.combined) if joint is not None else draw_all(run_dir)
-            report = write_report(
-                run_dir,
-                extra=extra,
-                baselines=baselines,
-                redraw=False,
-                seed_runs=seed_runs,
-                figures_pending=pending,
-            )
-        finally:
-            if pending is not None and not figures:
-                try:
-                    pending()  # never leave the child behind
-                except ValueError:
-                    pass  # the error that stopped us is the one to report
+        summary = write_summary(run_dir, baselines)
+        figures = draw_run(joint.combined) if joint is not None else draw_all(run_dir)
     else:
         say(f"{label}: summary and figures are up to date; report")
         summary = run_dir / "summary.parquet"
         figures = [f for f in files if f.suffix == ".png"]
-        report = write_report(
-            run_dir, extra=extra, baselines=baselines, redraw=False, seed_runs=seed_runs, draw=False
-        )
+    report = write_report(
+        run_dir, extra=extra, baselines=baselines, redraw=False, seed_runs=seed_runs, draw=draw
+    )
     written = [summary, report, report.with_suffix(".html"), *figures]
     body = {
         "stamp": stamp,
