@@ -26,8 +26,11 @@ CONFIG = dict(
     seed=11,
 )  # 3 arbitrators x 9 blocks: 27 chunks
 
+# Each child restores Python's Ctrl-C handler first: a process started from a background job
+# of a non-interactive shell inherits SIGINT ignored, and Python then installs none.
 CHILD_API = """
-import sys, time
+import signal, sys, time
+signal.signal(signal.SIGINT, signal.default_int_handler)
 from modarb.experiments import SweepConfig, run_sweep
 from modarb.modules import load_modules
 config = SweepConfig(**{config})
@@ -37,7 +40,8 @@ run_sweep(config, load_modules(sys.argv[1]), sys.argv[2], modules_path=sys.argv[
 
 # The CLI in a child, with run_sweep wrapped so that its progress callback also sleeps.
 CHILD_CLI = """
-import sys, time
+import signal, sys, time
+signal.signal(signal.SIGINT, signal.default_int_handler)
 import modarb.experiments as ex
 real = ex.run_sweep
 def slow(*a, progress=None, **k):
