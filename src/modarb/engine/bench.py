@@ -138,7 +138,8 @@ def run_benchmark(
         log(
             f"  {arb:<12} {seconds[arb]:7.3f} s  {steps / 1e6:7.2f} M agent-steps  "
             f"{steps_per_second[arb] / 1e6:7.2f} M steps/s  "
-            f"({steps_per_second[arb] / threads / 1e6:.2f} M per thread)"
+            f"({steps_per_second[arb] / threads / 1e6:.2f} M per thread)  "
+            f"{len(seeds) / seconds[arb]:9,.0f} trials/s"
         )
     full = []
     for _ in range(repeats):
@@ -188,14 +189,20 @@ def run_benchmark(
             t0 = time.perf_counter()
             res = run_trials(modules, arb, seeds, po, pc)
             times.append(time.perf_counter() - t0)
-        literature[arb] = res.total_steps / statistics.median(times)
-        log(f"  {arb:<12} {literature[arb] / 1e6:7.2f} M steps/s")
+        seconds[arb] = statistics.median(times)
+        literature[arb] = res.total_steps / seconds[arb]
+        log(
+            f"  {arb:<14} {literature[arb] / 1e6:7.2f} M steps/s  "
+            f"{len(seeds) / seconds[arb]:9,.0f} trials/s  "
+            f"({res.total_steps / len(seeds):.1f} steps per trial)"
+        )
     steps_per_second.update(literature)
     return {
         **compiled,
         "steps_per_second": steps_per_second,
         "steps_per_second_per_thread": {k: v / threads for k, v in steps_per_second.items()},
         "seconds": seconds,
+        "trials_per_second": {k: len(seeds) / v for k, v in seconds.items()},
         "full_experiment_seconds": full_s,
         "full_experiment_trials": 3 * len(seeds),
         "threads": threads,
