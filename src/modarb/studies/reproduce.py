@@ -257,6 +257,13 @@ ANALYSIS_STAMP = "analysis.stamp"
 """File in a run folder holding :func:`_analysis_stamp` of its last analysis."""
 
 
+def _manifest_sha(folder: str | os.PathLike[str]) -> str:
+    """SHA-256 of a run folder's ``manifest.json`` (which lists its chunks' SHA-256), or ""
+    when it has none."""
+    path = Path(folder) / "manifest.json"
+    return hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else ""
+
+
 def _analysis_stamp(run_dir: Path, extra: dict[str, Any] | None, baselines, seed_runs) -> str:
     """What a run's summary, figures and report are a function of: the run's manifest (its
     chunks' SHA-256), those of the seed runs and baselines folded in, the caller's facts and
@@ -265,14 +272,10 @@ def _analysis_stamp(run_dir: Path, extra: dict[str, Any] | None, baselines, seed
     matches rewrites the report only."""
     from modarb._jitcache import COMPILED_PACKAGES, source_fingerprint
 
-    def manifest(folder: Path) -> str:
-        path = Path(folder) / "manifest.json"
-        return hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else ""
-
     parts = {
-        "run": manifest(run_dir),
-        "seed_runs": [manifest(p) for p in seed_runs],
-        "baselines": [manifest(p) for p in baselines],
+        "run": _manifest_sha(run_dir),
+        "seed_runs": [_manifest_sha(p) for p in seed_runs],
+        "baselines": [_manifest_sha(p) for p in baselines],
         "extra": extra,
         "version": __version__,
         "code": source_fingerprint("analysis", "studies", *COMPILED_PACKAGES),
@@ -424,13 +427,9 @@ def _overview_stamp(parts: dict[str, Any]) -> str:
     sets the ablation and voting replay play, the options, modarb's version and code."""
     from modarb._jitcache import COMPILED_PACKAGES, source_fingerprint
 
-    def manifest(folder: Path) -> str:
-        path = Path(folder) / "manifest.json"
-        return hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else ""
-
     body = {
         **{k: v for k, v in parts.items() if k != "runs"},
-        "runs": {k: manifest(v) for k, v in parts["runs"].items()},
+        "runs": {k: _manifest_sha(v) for k, v in parts["runs"].items()},
         "version": __version__,
         "code": source_fingerprint("analysis", "studies", "experiments", *COMPILED_PACKAGES),
     }
