@@ -67,9 +67,14 @@ def test_plan_outputs(tmp_path):
         ([tmp_path / "a.gif", tmp_path / "b"], None, "must all be files"),
         ([tmp_path / "a.gif"], ["gif"], "formats applies only when out is a folder"),
         ([tmp_path / "d"], ["webm"], "formats must be among"),
+        ([tmp_path / "x.png"], None, r"x.png: .png is not a replay format; .* \(e.g. x.gif\)"),
+        ([tmp_path / "a.gif", tmp_path / "b.htm"], None, r"\.htm is not .*e.g. b.html"),
     ]:
         with pytest.raises(ValueError, match=match):
             plan_outputs(out, formats, "s")
     (tmp_path / "plain").write_text("x")
     with pytest.raises(ValueError, match="is a file without"):
         plan_outputs([tmp_path / "plain"], None, "s")
+    assert not (tmp_path / "x.png").exists()  # refused before anything is made
+    # A folder whose name merely has a dot in it is still a folder.
+    assert plan_outputs([tmp_path / "runs.v2"], None, "s")["gif"] == tmp_path / "runs.v2/s.gif"

@@ -14,6 +14,12 @@ from modarb.replay.video import FORMATS, check_formats, write_gif, write_mp4
 DEFAULT_FORMATS = ("gif", "html")
 """Formats written into a folder when none are named (MP4 needs the ``video`` extra)."""
 WRITERS = {"gif": write_gif, "mp4": write_mp4, "html": write_html}
+FILE_LIKE = {
+    "apng": "gif", "avi": "mp4", "htm": "html", "jpeg": "gif", "jpg": "gif", "mkv": "mp4",
+    "mov": "mp4", "pdf": "html", "png": "gif", "svg": "html", "webm": "mp4", "webp": "gif",
+}  # fmt: skip
+"""Suffixes that name a file, not a folder, but no replay format: ``out`` ending in one is
+refused (rather than made a folder of that name), with the nearest format suggested."""
 
 
 def file_stem(arbitrator: str, seed: int) -> str:
@@ -38,6 +44,13 @@ def plan_outputs(
     paths = [Path(p) for p in out]
     if not paths:
         raise ValueError("out must name a folder or at least one .gif, .mp4 or .html file")
+    for p in paths:
+        near = FILE_LIKE.get(p.suffix.lower().lstrip("."))
+        if near is not None:
+            raise ValueError(
+                f"out {p}: {p.suffix} is not a replay format; name files ending in .gif, .mp4 "
+                f"or .html (e.g. {p.with_suffix('.' + near).name}), or a folder"
+            )
     suffixed = [p.suffix.lower().lstrip(".") in FORMATS for p in paths]
     if len(paths) == 1 and not suffixed[0]:
         folder = paths[0]
