@@ -52,3 +52,34 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(modules5, tmp_path, mon
     assert res.exit_code == 2 and "the 'video' extra" in res.output
     assert "modarb[video]" in res.output
     assert not out.exists()
+
+
+def test_replay_plays_an_arbitrator_of_a_plugin_file(modules5, tmp_path):
+    plugin = tmp_path / "replay_sum_plugin.py"
+    plugin.write_text(
+        "import numpy as np\n"
+        "from modarb.arbitration import register\n"
+        "def first_max(q, w, n, tau, rng, scores):\n"
+        "    scores[:] = q[:n].sum(axis=0) if n else 0.0\n"
+        "    return int(np.argmax(scores))\n"
+        "register('replay-first-max', first_max, summary='argmax of the summed Q rows')\n"
+    )
+    mods = str(modules5.save(tmp_path / "m.npz"))
+    out = tmp_path / "first.html"
+    args = ["replay", "--modules", mods, "--size", "5", "--max-steps", "8", "--out", str(out)]
+    res = runner.invoke(app, [*args, "--arbitrator", "replay-first-max"])
+    assert res.exit_code == 2 and "arbitrator must be one of" in res.output  # not loaded yet
+    try:
+        res = runner.invoke(
+            app, [*args, "--plugin", str(plugin), "--arbitrator", "replay-first-max"]
+        )
+        assert res.exit_code == 0, res.output
+        assert "replay-first-max, seed 0, 5 x 5" in res.output and out.stat().st_size > 1000
+    finally:
+        from modarb.arbitration import ARBITRATORS, unregister
+
+        if "replay-first-max" in ARBITRATORS:
+            unregister("replay-first-max")
+        sys.modules.pop("replay_sum_plugin", None)
+    res = runner.invoke(app, [*args, "--plugin", str(tmp_path / "missing.py")])
+    assert res.exit_code == 2 and "--plugin: no file" in res.output

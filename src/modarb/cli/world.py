@@ -159,6 +159,14 @@ def replay(
             "needs the video extra).",
         ),
     ] = None,
+    plugin: Annotated[
+        str | None,
+        typer.Option(
+            "--plugin",
+            help="Comma list of modules or .py files that register arbitrators of your own "
+            "(modarb.arbitration.register), loaded before --arbitrator is looked up.",
+        ),
+    ] = None,
 ) -> None:
     """Play one episode and write it as a GIF, an MP4 and one self-contained HTML page
     with a step slider showing what every module instance argued (open it in any browser,
@@ -169,6 +177,7 @@ def replay(
     * `modarb replay --arbitrator selection --max-steps 50`: GIF and HTML in runs/replay
     * `modarb replay --modules modules.npz --formats gif,mp4,html --out runs/replay`
     * `modarb replay --seed 3 --out episode.html`: one file, named by its suffix
+    * `modarb replay --plugin mine.py --arbitrator mine`: an arbitrator of your own
     """
     from modarb.replay import (
         MissingExtraError,
@@ -191,6 +200,13 @@ def replay(
         layout=text,
     )
     try:
+        if plugin is not None:
+            from modarb.arbitration import load_plugins
+
+            try:
+                load_plugins([p for p in plugin.split(",") if p.strip()])
+            except ValueError as exc:
+                raise ValueError(f"--{exc}") from None
         names = None if formats is None else [f.strip() for f in formats.split(",")]
         plan = plan_outputs(out or [Path("runs/replay")], names, file_stem(arbitrator, seed))
         check_settings(**settings)
