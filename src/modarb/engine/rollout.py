@@ -478,59 +478,6 @@ def _run_trials(
 def _run_chunk(
     lo,
     hi,
-    t,
-    seeds,
-    p_obstacle,
-    p_chase,
-    base,
-    m,
-    p_prize,
-    map_draw,
-    vision,
-    lut,
-    out_i,
-    out_f,
-    rec,
-    record,
-    fixed,
-    fix_state,
-    fix_prize,
-    fix_obstacle,
-    w,
-) -> int:
-    """Trials ``lo .. hi - 1`` under a built-in arbitrator with the work arrays ``w``,
-    without the GIL (threads run chunks side by side) and without reference counting (it
-    allocates nothing); returns the first trial not played (see :func:`_run_trials`). The
-    engine's one compiled entry point for the built-ins."""
-    return _run_trials(
-        None,
-        lo,
-        hi,
-        t,
-        seeds,
-        p_obstacle,
-        p_chase,
-        base,
-        m,
-        p_prize,
-        map_draw,
-        vision,
-        lut,
-        out_i,
-        out_f,
-        rec,
-        record,
-        fixed,
-        fix_state,
-        fix_prize,
-        fix_obstacle,
-        w,
-    )
-
-
-def _run_chunk_user(
-    lo,
-    hi,
     fn,
     t,
     seeds,
@@ -552,9 +499,13 @@ def _run_chunk_user(
     fix_obstacle,
     w,
 ) -> int:
-    """:func:`_run_chunk` with a user decision ``fn``, a first-class function of the type
-    :data:`DECISION_TYPE`, so that one compiled kernel (compiled on first use, then cached
-    on disk) serves every user arbitrator."""
+    """Trials ``lo .. hi - 1`` with the work arrays ``w``, without the GIL (threads run
+    chunks side by side) and without reference counting (it allocates nothing); returns the
+    first trial not played (see :func:`_run_trials`). The engine's one compiled entry point:
+    ``fn`` is ``None`` for the built-ins (compiled on first use, the user branch pruned), or
+    a user decision, a first-class function of the type :data:`DECISION_TYPE`, for which
+    :func:`_user_kernel` compiles this function once more, so that one kernel serves every
+    user arbitrator."""
     return _run_trials(
         fn,
         lo,
@@ -596,7 +547,7 @@ _USER_KERNELS: dict[tuple, object] = {}
 
 
 def _user_kernel(args: tuple):
-    """The compiled :func:`_run_chunk_user` for the argument types of ``args`` (the
+    """:func:`_run_chunk` compiled for a user decision and the argument types of ``args`` (the
     arguments after ``lo, hi, fn``): compiled with an explicit signature on first use, under
     modarb's code-keyed numba cache, so later processes load it from disk."""
     key = tuple(numba.typeof(a) for a in args)
@@ -608,7 +559,7 @@ def _user_kernel(args: tuple):
         sig = numba.types.int64(numba.types.int64, numba.types.int64, DECISION_TYPE, *key, work)
         previous = _jitcache.use_code_keyed_cache()
         try:
-            kernel = njit(sig, cache=True, nogil=True, _nrt=False)(_run_chunk_user)
+            kernel = njit(sig, cache=True, nogil=True, _nrt=False)(_run_chunk.py_func)
         finally:
             _jitcache.restore(previous)
         _USER_KERNELS[key] = kernel
@@ -949,7 +900,7 @@ def _kernel_args(p: EnginePlan, seeds, p_obstacle, p_chase, *rest) -> tuple:
         *rest,
     )
     if p.kind != PLUGIN:
-        return _run_chunk, args
+        return _run_chunk, (None, *args)
     return _user_kernel(args), (p.decide, *args)
 
 
