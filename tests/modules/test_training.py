@@ -215,17 +215,3 @@ def test_moves_used_by_trainer_are_the_domain_moves():
     # agrees with them: moving Right from (0, 0) changes the offset of an object at (0, 2).
     nr, nc = move(0, 0, 3, 5)
     assert (0 - nr, 2 - nc) == (0, 1)
-
-
-def test_compile_in_background_compiles_the_trainer_in_a_child(monkeypatch, tmp_path):
-    import os
-
-    from modarb.modules.training import compile_in_background
-
-    monkeypatch.setattr(os, "cpu_count", lambda: 1)
-    assert compile_in_background() is None  # one core: nothing to overlap with
-    monkeypatch.undo()
-    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
-    child = compile_in_background()
-    assert child is not None and child.wait(timeout=300) == 0
-    assert list(tmp_path.rglob("*training*.nbi"))  # the trainer's index, written by the child

@@ -214,3 +214,30 @@ def test_rerun_rewrites_only_what_its_facts_changed(tmp_path):
     reproduce(out, progress=lines.append, **opts)
     assert any(line.startswith("ablation:") for line in lines)
     assert (out / "ablation.csv").is_file() and (out / "report.md").read_bytes() == overview
+
+
+def test_the_worker_process_changes_no_file(tmp_path, monkeypatch):
+    """On two cores a worker process trains the module sets and analyses the runs; on one
+    core reproduce does it all itself: the same summaries, figures and records."""
+    import os
+
+    opts = {**QUICK, "ablation_maps": 5, "trained_seeds": (0,), "train_seeds": (0, 1)}
+    lines: list[str] = []
+    monkeypatch.setattr(os, "cpu_count", lambda: 2)
+    a = reproduce(tmp_path / "a", progress=lines.append, **opts)
+    assert any("beside the engine's compilation" in line for line in lines)
+    monkeypatch.setattr(os, "cpu_count", lambda: 1)
+    lines.clear()
+    b = reproduce(tmp_path / "b", progress=lines.append, **opts)
+    assert not any("beside the engine's compilation" in line for line in lines)
+    files = [
+        p.relative_to(tmp_path / "a")
+        for p in sorted((tmp_path / "a").rglob("*"))
+        if p.suffix in (".png", ".csv")
+    ]
+    assert len([f for f in files if f.suffix == ".png"]) >= 10
+    for f in files:
+        assert (tmp_path / "a" / f).read_bytes() == (tmp_path / "b" / f).read_bytes(), f
+    for name in ("published", "ablation", "claims", "voting"):
+        assert repr(getattr(a, name)) == repr(getattr(b, name)), name
+    assert a.figures == [tmp_path / "a" / f.relative_to(tmp_path / "b") for f in b.figures]

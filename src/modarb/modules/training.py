@@ -20,9 +20,6 @@ cleared and the original's coin-flip tie rule. Both procedures run the same comp
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -499,20 +496,3 @@ def train_modules_curves(
     assert all(t.shape == (n_states(config.size), N_ACTIONS) for t in tables.values())
     modules = ModuleSet(classes=classes, tables=tables, config=config, train_seconds=seconds)
     return modules, curves
-
-
-def compile_in_background() -> subprocess.Popen[bytes] | None:
-    """Start compiling the trainer (into numba's on-disk cache) in a second process, so that
-    a caller that plays trials first (which compiles the engine, single-threaded) finds the
-    trainer compiled when it trains: on a first run the two compilations overlap on two
-    cores. Returns the process (wait for it, or ``terminate`` it) or ``None`` when the
-    machine has one core. Harmless when the trainer is cached already (the child loads it)."""
-    if (os.cpu_count() or 1) < 2:
-        return None
-    code = "from modarb.modules.training import train_modules\ntrain_modules(size=3, episodes=1)"
-    return subprocess.Popen(
-        [sys.executable, "-c", code],
-        stdin=subprocess.DEVNULL,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )

@@ -82,34 +82,67 @@ class ReproduceResult:
     voting: list[dict[str, Any]] = field(default_factory=list)
 
 
-def _modules(path: Path, run_dir: Path, say: Progress, train_seed: int = 0):
-    """Reuse ``path`` when it matches the default training (with ``train_seed``), else train
-    (and save)."""
-    from modarb.modules import THESIS_CLASSES, TrainConfig, load_modules, train_modules
+def train_set(
+    procedure: str, seed: int, on_class: Callable[[str, float], None] | None = None
+) -> tuple[Any, float]:
+    """The module set a study trains: the thesis's classes with the default options and
+    ``seed`` (``procedure="standard"``), or the original experiment's classes under its
+    procedure (``"original"``); returns ``(ModuleSet, wall seconds)``."""
+    from modarb.modules import TrainConfig, train_modules
+    from modarb.modules.classes import ORIGINAL_CLASSES, THESIS_CLASSES
 
+    t0 = time.perf_counter()
+    if procedure == "original":
+        modules = train_modules(ORIGINAL_CLASSES, TrainConfig.original(seed=seed), on_class)
+    else:
+        modules = train_modules(THESIS_CLASSES, TrainConfig(seed=seed), on_class)
+    return modules, time.perf_counter() - t0
+
+
+def _reusable(path: Path, run_dir: Path, train_seed: int, say: Progress):
+    """The module set at ``path`` when it matches the default training with ``train_seed``;
+    None when there is none, or one a run does not use (it is then retrained);
+    ``ValueError`` when it differs and ``run_dir`` holds a run made with it."""
+    from modarb.modules import THESIS_CLASSES, TrainConfig, load_modules
+
+    if not path.exists():
+        return None
     wanted = TrainConfig(seed=train_seed)
-    if path.exists():
-        found = load_modules(path)  # ValueError (ModulesFileError) if it fails its checksum
-        same_classes = tuple(found.classes) == tuple(THESIS_CLASSES)
-        if found.config == wanted and same_classes:
-            say(f"modules: reusing {path} (checksum {found.checksum[:12]}, training options match)")
-            return found, True, 0.0
-        why = "training options" if found.config != wanted else "module classes"
-        if run_dir.exists():
-            raise ValueError(
-                f"{path} was trained with other {why} than the defaults, and {run_dir} holds "
-                f"a run made with it; choose a new --out folder or delete {path.parent}"
-            )
-        say(f"modules: {path} has other {why} than the defaults; retraining")
+    found = load_modules(path)  # ValueError (ModulesFileError) if it fails its checksum
+    if found.config == wanted and tuple(found.classes) == tuple(THESIS_CLASSES):
+        return found
+    why = "training options" if found.config != wanted else "module classes"
+    if run_dir.exists():
+        raise ValueError(
+            f"{path} was trained with other {why} than the defaults, and {run_dir} holds "
+            f"a run made with it; choose a new --out folder or delete {path.parent}"
+        )
+    say(f"modules: {path} has other {why} than the defaults; retraining")
+    return None
+
+
+def _modules(path: Path, run_dir: Path, say: Progress, train_seed: int = 0, pretrained=None):
+    """Reuse ``path`` when it matches the default training (with ``train_seed``), else train
+    (and save). ``pretrained`` maps the files a second process trained in this run to their
+    training seconds: they count as trained, not reused."""
+    from modarb.modules import THESIS_CLASSES, TrainConfig
+
+    found = _reusable(path, run_dir, train_seed, say)
+    if found is not None:
+        seconds = (pretrained or {}).get(str(path))
+        if seconds is not None:
+            say(f"modules: trained in {seconds:.2f} s beside the engine's compilation: {path}")
+            return found, False, seconds
+        say(f"modules: reusing {path} (checksum {found.checksum[:12]}, training options match)")
+        return found, True, 0.0
+    options = TrainConfig(seed=train_seed).to_dict()
     say(
         f"modules: training {len(THESIS_CLASSES)} classes with the default options "
-        f"({', '.join(f'{k}={v}' for k, v in wanted.to_dict().items())})"
+        f"({', '.join(f'{k}={v}' for k, v in options.items())})"
     )
-    t0 = time.perf_counter()
-    modules = train_modules(
-        config=wanted, on_class=lambda name, s: say(f"modules: {name} trained in {s:.2f} s")
+    modules, seconds = train_set(
+        "standard", train_seed, lambda name, s: say(f"modules: {name} trained in {s:.2f} s")
     )
-    seconds = time.perf_counter() - t0
     modules.save(path)
     say(f"modules: wrote {path} (checksum {modules.checksum[:12]})")
     return modules, False, seconds
@@ -253,6 +286,26 @@ def _analyse(
     return summary, figures, report, joint
 
 
+def _analysed(run_dir: Path, extra: dict[str, Any], seed_runs) -> bool:
+    """True when ``run_dir``'s summary, figures and report are up to date (no baselines)."""
+    try:
+        last = json.loads((run_dir / ANALYSIS_STAMP).read_text())
+        files = [run_dir / f for f in last["files"]]
+    except (OSError, ValueError, KeyError, TypeError):
+        return False
+    stamp = _analysis_stamp(run_dir, extra, (), seed_runs)
+    return last["stamp"] == stamp and all(f.is_file() for f in files)
+
+
+ANALYSIS_MODULES = [
+    "modarb.analysis.figures",
+    "modarb.analysis.report",
+    "modarb.analysis.published",
+    "modarb.analysis.claims",
+]
+"""What a run's analysis imports (matplotlib, scipy): the worker loads them while it would
+otherwise wait for a run."""
+
 ANALYSIS_STAMP = "analysis.stamp"
 """File in a run folder holding :func:`_analysis_stamp` of its last analysis."""
 
@@ -379,20 +432,14 @@ def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
 
 
 def _trained_original(
-    out: Path, seeds: Sequence[int], maps: int, config_kw, say: Progress
+    out: Path, seeds: Sequence[int], maps: int, config_kw, say: Progress, pretrained=None
 ) -> list[tuple[str, Path]]:
     """Modules trained by modarb under the original procedure, one folder per training seed,
-    played under the original rules; returns ``(label, run folder)`` of each."""
+    played under the original rules; returns ``(label, run folder)`` of each.
+    ``pretrained``: as :func:`_modules`."""
     from modarb.domain.config import WorldConfig
     from modarb.experiments import SweepConfig
     from modarb.modules import load_modules
-    from modarb.modules.config import TrainConfig
-
-    if "procedure" not in TrainConfig.__dataclass_fields__:
-        say("trained: this modarb has no original training procedure; skipped")
-        return []
-    from modarb.modules.classes import ORIGINAL_CLASSES
-    from modarb.modules.training import train_modules
 
     runs = []
     for k in seeds:
@@ -401,12 +448,15 @@ def _trained_original(
         path = folder / "modules.npz"
         if path.exists():
             modules = load_modules(path)
-            say(f"trained: reusing {path}")
+            seconds = (pretrained or {}).get(str(path))
+            if seconds is None:
+                say(f"trained: reusing {path}")
+            else:
+                say(f"trained: seed {k} trained in {seconds:.1f} s into {path}")
         else:
-            t0 = time.perf_counter()
-            modules = train_modules(ORIGINAL_CLASSES, TrainConfig.original(seed=k))
+            modules, seconds = train_set("original", k)
             modules.save(path)
-            say(f"trained: seed {k} trained in {time.perf_counter() - t0:.1f} s into {path}")
+            say(f"trained: seed {k} trained in {seconds:.1f} s into {path}")
         config = SweepConfig(
             arbitrators=("combination", "selection"),
             maps=maps,
@@ -516,136 +566,194 @@ def reproduce(
         raise ValueError(f"out: {out} exists and is not a folder")
     out.mkdir(parents=True, exist_ok=True)
 
-    # 1. The thesis as it was run. The trainer compiles in a second process meanwhile (the
-    # engine's compilation takes one core), so that step 2 finds it compiled.
-    from modarb.modules.training import compile_in_background
+    # On two cores or more, a worker process trains every module set modarb needs while
+    # this one compiles the engine (one core's work) for step 1, then analyses each
+    # finished run while the next sweeps play (see modarb.studies.jobs).
+    from modarb.studies import jobs
 
-    trainer = compile_in_background()
-    try:
-        orig_path = out / "original" / "modules.npz"
-        orig_run = out / "original" / "run"
-        original = _original_modules(orig_path, say)
-        seconds = _sweep(orig_config, original, orig_run, orig_path, say, "original")
-        summary, figures, _, _ = _analyse(
-            orig_run, {"modules": "the original Q tables (imported)"}, say, "original"
-        )
-        if trainer is not None:
-            trainer.wait()
-    finally:
-        if trainer is not None and trainer.poll() is None:
-            trainer.terminate()
-            trainer.wait()
-
-    # 2. Modules trained by modarb under the original procedure.
-    orig_kw = {**orig_grids, **common}
-    trained = _trained_original(out, orig_seeds, maps, orig_kw, say)
-
-    # 3. Today's rules as the text reads.
+    orig_path = out / "original" / "modules.npz"
+    orig_run = out / "original" / "run"
     std_path = out / "standard" / "modules.npz"
     std_run = out / "standard" / "run"
-    modules, reused, train_seconds = _modules(std_path, std_run, say, std_seeds[0])
-    std_headline = None
-    seed_runs: list[Path] = []
+    std_sets = [(std_path, std_run, std_seeds[0])]
     if standard:
-        seconds += _sweep(std_config, modules, std_run, std_path, say, "standard")
         for k in std_seeds[1:]:
             folder = out / "standard" / f"seed-{k}"
-            folder.mkdir(parents=True, exist_ok=True)
-            mods_k, _, _ = _modules(folder / "modules.npz", folder / "run", say, k)
-            seconds += _sweep(
-                std_config,
-                mods_k,
-                folder / "run",
-                folder / "modules.npz",
-                say,
-                f"standard seed {k}",
-            )
-            seed_runs.append(folder / "run")
-        extra = {
-            "modules": (
-                "reused (checksum and training options match)"
-                if reused
-                else f"trained in {train_seconds:.2f} s"
-            ),
-            "training seeds": ", ".join(map(str, std_seeds)),
-        }
-        _, _, _, joint = _analyse(std_run, extra, say, "standard", baselines, seed_runs)
-        std_trials = joint.combined.trials if joint is not None else load_run(std_run).trials
-        std_headline = headline(std_trials)
+            std_sets.append((folder / "modules.npz", folder / "run", k))
+    for path, run_dir, k in std_sets:
+        _reusable(path, run_dir, k, lambda _msg: None)  # a refusal comes before any work
+    to_train = [
+        {"kind": "train", "path": str(p), "procedure": "standard", "seed": k}
+        for p, _, k in std_sets
+        if not p.exists()
+    ] + [
+        {"kind": "train", "path": str(p), "procedure": "original", "seed": k}
+        for k in orig_seeds
+        if not (p := out / "trained" / f"seed-{k}" / "modules.npz").exists()
+    ]
+    worker = jobs.start(say)
+    queued: dict[str, int] = {}  # job -> its number in the worker's queue
 
-    headlines = {"original": headline(load_run(orig_run).trials)}
-    if std_headline is not None:
-        headlines["standard"] = std_headline
-    runs = {"original": orig_run, **({"standard": std_run} if standard else {})}
+    def done(name: str) -> tuple[bool, Any]:
+        return worker.result(queued[name]) if worker and name in queued else (False, None)
 
-    # 4. The overview: published counts, voting, ablation (which differences explain the
-    # gap), claims; reused when nothing it reads changed.
-    summarised = [r for _, r in trained] + seed_runs  # summaries only (`modarb plot` draws)
-    stamp = _overview_stamp(
-        {
-            "runs": {
-                **{str(p.relative_to(out)): p for p in (orig_run, *summarised)},
-                **({"standard": std_run} if standard else {}),
-                **{f"baseline {i}": Path(b) for i, b in enumerate(baselines)},
-            },
-            "modules": [original.checksum, modules.checksum],
-            "ablation_maps": ablation_maps,
-            "seed": seed,
-            "standard": standard,
-        }
-    )
-    records = _reused_overview(out, stamp)
-    if records is not None:
-        say("overview: counts, voting, ablation, claims and report are up to date")
-        published, voting = records["published"], records["voting"]
-        ablation, claims = records["ablation"], records["claims"]
-        report = out / "report.md"
-    else:
-        from modarb.analysis.summary import write_summary
+    def finish() -> tuple[Path, list[Path]]:
+        """The analyses the worker ran, found complete (or done here if it failed);
+        returns the original run's summary and figures."""
+        quiet = lambda _msg: None  # noqa: E731
+        orig_say = quiet if done("original")[0] else say
+        summary, figures, _, _ = _analyse(orig_run, orig_extra, orig_say, "original")
+        if "standard" in queued:
+            std_say = quiet if done("standard")[0] else say
+            _analyse(std_run, std_extra, std_say, "standard", (), seed_runs)
+        return summary, figures
 
-        written = [
-            Path(write_summary(r)).relative_to(out) for r in summarised
-        ]  # (and summary.csv beside each)
-        published = _published_counts(orig_run, "original tables")
-        for label, run_dir in trained:
-            published += _published_counts(run_dir, label)
-        voting = _voting(orig_run, original, say)
-        _write_csv(out / "voting.csv", voting)
-        ablation: list[dict[str, Any]] = []
-        if ablation_maps:
-            from modarb.experiments.ablation import run_ablation
+    try:
+        if worker is not None:
+            for job in to_train:
+                queued[job["path"]] = worker.submit(job)
+            worker.submit({"kind": "import", "modules": ANALYSIS_MODULES})
 
-            say(f"ablation: each original rule switched back alone, {ablation_maps} maps per cell")
-            ablation = run_ablation(original, modules, maps=ablation_maps, seed=seed, progress=say)
-            _write_csv(out / "ablation.csv", ablation)
-        claims = _claims(orig_run)
+        # 1. The thesis as it was run.
+        original = _original_modules(orig_path, say)
+        seconds = _sweep(orig_config, original, orig_run, orig_path, say, "original")
+        orig_extra = {"modules": "the original Q tables (imported)"}
+        orig_job = {"run_dir": str(orig_run), "extra": orig_extra, "label": "original"}
+        if worker is not None and not _analysed(orig_run, orig_extra, []):
+            queued["original"] = worker.submit({"kind": "analyse", **orig_job, "seed_runs": []})
+        pretrained = {}
+        for job in to_train:
+            ok, r = done(job["path"])
+            if ok and r is not None:
+                pretrained[r["path"]] = r["seconds"]
+
+        # 2. Today's rules as the text reads.
+        modules, reused, train_seconds = _modules(std_path, std_run, say, std_seeds[0], pretrained)
+        std_headline = None
+        seed_runs: list[Path] = []
         if standard:
-            claims.update(_claims(std_run))
-        report = write_overview(
-            out,
-            headlines=headlines,
-            published=published,
-            ablation=ablation,
-            claims=claims,
-            voting=voting,
-            runs=runs,
+            seconds += _sweep(std_config, modules, std_run, std_path, say, "standard")
+            for path, run_dir, k in std_sets[1:]:
+                path.parent.mkdir(parents=True, exist_ok=True)
+                mods_k, _, _ = _modules(path, run_dir, say, k, pretrained)
+                seconds += _sweep(std_config, mods_k, run_dir, path, say, f"standard seed {k}")
+                seed_runs.append(run_dir)
+            std_extra = {
+                "modules": (
+                    "reused (checksum and training options match)"
+                    if reused
+                    else f"trained in {train_seconds:.2f} s"
+                ),
+                "training seeds": ", ".join(map(str, std_seeds)),
+            }
+            if (
+                worker is not None
+                and not baselines
+                and not _analysed(std_run, std_extra, seed_runs)
+            ):
+                # (with baselines, the analysis joins them here)
+                std_job = {"run_dir": str(std_run), "extra": std_extra, "label": "standard"}
+                seeds_job = {"seed_runs": [str(r) for r in seed_runs]}
+                queued["standard"] = worker.submit({"kind": "analyse", **std_job, **seeds_job})
+            joint = None
+            if "standard" not in queued:
+                _, _, _, joint = _analyse(std_run, std_extra, say, "standard", baselines, seed_runs)
+            std_headline = headline(
+                joint.combined.trials if joint is not None else load_run(std_run).trials
+            )
+
+        if worker is not None:
+            worker.close()  # no more jobs
+
+        # 3. Modules trained by modarb under the original procedure.
+        orig_kw = {**orig_grids, **common}
+        trained = _trained_original(out, orig_seeds, maps, orig_kw, say, pretrained)
+
+        headlines = {"original": headline(load_run(orig_run).trials)}
+        if std_headline is not None:
+            headlines["standard"] = std_headline
+        runs = {"original": orig_run, **({"standard": std_run} if standard else {})}
+
+        # 4. The overview: published counts, voting, ablation (which differences explain the
+        # gap), claims; reused when nothing it reads changed.
+        summarised = [r for _, r in trained] + seed_runs  # summaries only (`modarb plot` draws)
+        stamp = _overview_stamp(
+            {
+                "runs": {
+                    **{str(p.relative_to(out)): p for p in (orig_run, *summarised)},
+                    **({"standard": std_run} if standard else {}),
+                    **{f"baseline {i}": Path(b) for i, b in enumerate(baselines)},
+                },
+                "modules": [original.checksum, modules.checksum],
+                "ablation_maps": ablation_maps,
+                "seed": seed,
+                "standard": standard,
+            }
         )
-        files = [Path(report).relative_to(out), Path(report).with_suffix(".html").relative_to(out)]
-        files += written + [w.with_suffix(".csv") for w in written]
-        tables = (("voting.csv", voting), ("ablation.csv", ablation))
-        files += [Path(n) for n, rows in tables if rows]
-        body = {
-            "stamp": stamp,
-            "files": [f.as_posix() for f in files],
-            "records": {
-                "published": published,
-                "voting": voting,
-                "ablation": ablation,
-                "claims": claims,
-            },
-        }
-        text = json.dumps(body, indent=1, default=_json_value)
-        atomic_write(out / OVERVIEW_STAMP, lambda fh: fh.write(text.encode()))
+        records = _reused_overview(out, stamp)
+        if records is not None:
+            summary, figures = finish()
+            say("overview: counts, voting, ablation, claims and report are up to date")
+            published, voting = records["published"], records["voting"]
+            ablation, claims = records["ablation"], records["claims"]
+            report = out / "report.md"
+        else:
+            from modarb.analysis.summary import write_summary
+
+            written = [
+                Path(write_summary(r)).relative_to(out) for r in summarised
+            ]  # (and summary.csv beside each)
+            published = _published_counts(orig_run, "original tables")
+            for label, run_dir in trained:
+                published += _published_counts(run_dir, label)
+            voting = _voting(orig_run, original, say)
+            _write_csv(out / "voting.csv", voting)
+            ablation: list[dict[str, Any]] = []
+            if ablation_maps:
+                from modarb.experiments.ablation import run_ablation
+
+                say(
+                    f"ablation: each original rule switched back alone, {ablation_maps} maps a cell"
+                )
+                ablation = run_ablation(
+                    original, modules, maps=ablation_maps, seed=seed, progress=say
+                )
+                _write_csv(out / "ablation.csv", ablation)
+            claims = _claims(orig_run)
+            if standard:
+                claims.update(_claims(std_run))
+            summary, figures = finish()
+            report = write_overview(
+                out,
+                headlines=headlines,
+                published=published,
+                ablation=ablation,
+                claims=claims,
+                voting=voting,
+                runs=runs,
+            )
+            files = [
+                Path(report).relative_to(out),
+                Path(report).with_suffix(".html").relative_to(out),
+            ]
+            files += written + [w.with_suffix(".csv") for w in written]
+            tables = (("voting.csv", voting), ("ablation.csv", ablation))
+            files += [Path(n) for n, rows in tables if rows]
+            body = {
+                "stamp": stamp,
+                "files": [f.as_posix() for f in files],
+                "records": {
+                    "published": published,
+                    "voting": voting,
+                    "ablation": ablation,
+                    "claims": claims,
+                },
+            }
+            text = json.dumps(body, indent=1, default=_json_value)
+            atomic_write(out / OVERVIEW_STAMP, lambda fh: fh.write(text.encode()))
+    finally:
+        if worker is not None:
+            worker.stop()
     return ReproduceResult(
         out_dir=out,
         modules_path=orig_path,
