@@ -5,32 +5,25 @@ from __future__ import annotations
 
 import os
 
-import numpy as np
-
-from modarb.modules import load_modules
 from modarb.studies import jobs
-from modarb.studies.reproduce import train_set
 
 
-def test_train_job_writes_the_set_the_caller_would_train(tmp_path):
-    path = tmp_path / "a" / "modules.npz"
-    worker = jobs.start(print)
+def test_engine_job_compiles_the_engine_into_the_cache_for_this_process(tmp_path, monkeypatch):
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    said: list[str] = []
+    worker = jobs.start(said.append)
     assert worker is not None
     try:
-        job = {"kind": "train", "path": str(path), "procedure": "original", "seed": 3}
-        first, second = worker.submit(job), worker.submit(job)
-        ok, result = worker.result(first)
-        assert ok and result["path"] == str(path) and result["seconds"] > 0
-        assert worker.result(second) == (True, None)  # the file exists by then: left alone
+        first = worker.submit({"kind": "engine", "arbitrator": "voting", "rules": "original"})
+        second = worker.submit({"kind": "import", "modules": ["modarb.analysis.report"]})
+        ok, seconds = worker.result(first)
+        assert ok and seconds > 0
+        assert worker.result(second) == (True, None)
         worker.close()
         assert worker.proc.wait(timeout=60) == 0  # ends once its queue is done
     finally:
         worker.stop()
-    here, _ = train_set("original", 3)
-    found = load_modules(path)
-    assert found.checksum == here.checksum
-    for name in here.tables:
-        np.testing.assert_array_equal(found.tables[name], here.tables[name])
+    assert list(tmp_path.rglob("*rollout*.nbi"))  # the engine's index, written by the child
 
 
 def test_no_worker_on_one_core(monkeypatch):

@@ -2,9 +2,10 @@
 
 ``modarb reproduce`` is one core's work at a time in two long stretches: numba compiling the
 engine (single-threaded) and matplotlib drawing a run's figures (single-threaded), while the
-sweeps between them use every core. On a machine with two cores or more it therefore trains
-its module sets in a worker process while the engine compiles, and the worker then analyses
-each finished run while the next sweeps play (:func:`start`).
+sweeps between them use every core. On a machine with two cores or more it therefore
+compiles the engine (into numba's on-disk cache) in a worker process while it imports and
+trains its module sets itself, and the worker then analyses each finished run while the
+next sweeps play (:func:`start`).
 
 A job is a JSON object, sent on a line of the child's standard input; the child runs its
 jobs in order and writes one JSON object per line to its standard output: ``{"say":
@@ -111,31 +112,20 @@ def start(say: Progress) -> Background | None:
     return Background(say)
 
 
-_compiled: list[bool] = []
-
-
-def _train(job: dict[str, Any], say: Progress) -> dict[str, Any] | None:
-    from modarb.modules import train_modules
-    from modarb.studies.reproduce import train_set
-
-    path = Path(job["path"])
-    if path.exists():
-        return None  # the caller checks and reuses (or refuses) what is there
-    if not _compiled:  # compile (or load) the trainer first: the seconds are training's
-        train_modules(size=3, episodes=1)
-        _compiled.append(True)
-    modules, seconds = train_set(job["procedure"], int(job["seed"]))
-    path.parent.mkdir(parents=True, exist_ok=True)
-    modules.save(path)
-    return {"path": str(path), "seconds": seconds}
-
-
 def _analyse(job: dict[str, Any], say: Progress) -> dict[str, Any]:
     from modarb.studies.reproduce import _analyse as analyse
 
     run_dir = Path(job["run_dir"])
     analyse(run_dir, job["extra"], say, job["label"], (), [Path(p) for p in job["seed_runs"]])
     return {"run_dir": str(run_dir)}
+
+
+def _engine(job: dict[str, Any], say: Progress) -> float:
+    from modarb.domain.config import WorldConfig
+    from modarb.engine import warm_up
+    from modarb.modules.original import import_original
+
+    return warm_up(import_original(), job["arbitrator"], WorldConfig(rules=job["rules"]))
 
 
 def _import(job: dict[str, Any], say: Progress) -> None:
@@ -146,7 +136,7 @@ def _import(job: dict[str, Any], say: Progress) -> None:
 
 
 RUNNERS: dict[str, Callable[[dict[str, Any], Progress], Any]] = {
-    "train": _train,
+    "engine": _engine,
     "analyse": _analyse,
     "import": _import,
 }

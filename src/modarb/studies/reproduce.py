@@ -130,8 +130,7 @@ def _modules(path: Path, run_dir: Path, say: Progress, train_seed: int = 0, pret
     found = _reusable(path, run_dir, train_seed, say)
     if found is not None:
         seconds = (pretrained or {}).get(str(path))
-        if seconds is not None:
-            say(f"modules: trained in {seconds:.2f} s beside the engine's compilation: {path}")
+        if seconds is not None:  # trained above, in this run
             return found, False, seconds
         say(f"modules: reusing {path} (checksum {found.checksum[:12]}, training options match)")
         return found, True, 0.0
@@ -448,11 +447,8 @@ def _trained_original(
         path = folder / "modules.npz"
         if path.exists():
             modules = load_modules(path)
-            seconds = (pretrained or {}).get(str(path))
-            if seconds is None:
+            if str(path) not in (pretrained or {}):
                 say(f"trained: reusing {path}")
-            else:
-                say(f"trained: seed {k} trained in {seconds:.1f} s into {path}")
         else:
             modules, seconds = train_set("original", k)
             modules.save(path)
@@ -566,9 +562,9 @@ def reproduce(
         raise ValueError(f"out: {out} exists and is not a folder")
     out.mkdir(parents=True, exist_ok=True)
 
-    # On two cores or more, a worker process trains every module set modarb needs while
-    # this one compiles the engine (one core's work) for step 1, then analyses each
-    # finished run while the next sweeps play (see modarb.studies.jobs).
+    # On two cores or more, a worker process compiles the engine (one core's work) while
+    # this one trains every module set modarb needs; the worker then analyses each finished
+    # run while the next sweeps play (see modarb.studies.jobs).
     from modarb.studies import jobs
 
     orig_path = out / "original" / "modules.npz"
@@ -582,12 +578,9 @@ def reproduce(
             std_sets.append((folder / "modules.npz", folder / "run", k))
     for path, run_dir, k in std_sets:
         _reusable(path, run_dir, k, lambda _msg: None)  # a refusal comes before any work
-    to_train = [
-        {"kind": "train", "path": str(p), "procedure": "standard", "seed": k}
-        for p, _, k in std_sets
-        if not p.exists()
-    ] + [
-        {"kind": "train", "path": str(p), "procedure": "original", "seed": k}
+    to_train = [(p, "standard", k) for p, _, k in std_sets if not p.exists()]
+    to_train += [
+        (p, "original", k)
         for k in orig_seeds
         if not (p := out / "trained" / f"seed-{k}" / "modules.npz").exists()
     ]
@@ -609,10 +602,28 @@ def reproduce(
         return summary, figures
 
     try:
+        pretrained: dict[str, float] = {}
         if worker is not None:
-            for job in to_train:
-                queued[job["path"]] = worker.submit(job)
+            engine = {
+                "kind": "engine",
+                "arbitrator": orig_config.arbitrators[0],
+                "rules": "original",
+            }
+            queued["engine"] = worker.submit(engine)
             worker.submit({"kind": "import", "modules": ANALYSIS_MODULES})
+            if to_train:
+                from modarb.modules import train_modules
+
+                train_modules(size=3, episodes=1)  # compiles the trainer: the seconds below
+            for path, procedure, k in to_train:  # are training's
+                modules_k, pretrained[str(path)] = train_set(procedure, k)
+                path.parent.mkdir(parents=True, exist_ok=True)
+                modules_k.save(path)
+                say(
+                    f"modules: {procedure} seed {k} trained in {pretrained[str(path)]:.2f} s "
+                    f"while the engine compiles: {path}"
+                )
+            done("engine")  # compiled into the cache: the sweep loads it
 
         # 1. The thesis as it was run.
         original = _original_modules(orig_path, say)
@@ -621,11 +632,6 @@ def reproduce(
         orig_job = {"run_dir": str(orig_run), "extra": orig_extra, "label": "original"}
         if worker is not None and not _analysed(orig_run, orig_extra, []):
             queued["original"] = worker.submit({"kind": "analyse", **orig_job, "seed_runs": []})
-        pretrained = {}
-        for job in to_train:
-            ok, r = done(job["path"])
-            if ok and r is not None:
-                pretrained[r["path"]] = r["seconds"]
 
         # 2. Today's rules as the text reads.
         modules, reused, train_seconds = _modules(std_path, std_run, say, std_seeds[0], pretrained)
