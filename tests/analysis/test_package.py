@@ -19,3 +19,14 @@ def test_import_is_cheap():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_cli_and_package_import_neither_matplotlib_nor_scipy_stats():
+    # `modarb --help` and `import modarb` load them only when a command draws or tests.
+    code = (
+        "import sys, modarb, modarb.cli; "
+        "print(sorted({m.split('.')[0] + ('.stats' if m.startswith('scipy.stats') else '') "
+        "for m in sys.modules if m.startswith(('matplotlib', 'scipy.stats'))}))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"

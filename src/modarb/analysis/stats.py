@@ -18,8 +18,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import stats as _st
-from scipy.special import ndtr as _ndtr
+
+# scipy.stats is imported where a function needs it (it takes most of a second to load, and
+# the CLI imports this module for commands that never compute an interval).
 
 CONFIDENCE = 0.95
 """Default confidence level of every interval (thesis figures show means only; we add 95 %)."""
@@ -48,7 +49,7 @@ def wilson_interval(successes: int, n: int, confidence: float = CONFIDENCE) -> t
         raise ValueError(f"need 0 <= successes <= n, got successes={successes}, n={n}")
     if n == 0:
         return (math.nan, math.nan)
-    z = float(_st.norm.ppf(0.5 + c / 2.0))
+    z = _normal_quantile(0.5 + c / 2.0)
     p = k / n
     denom = 1.0 + z * z / n
     centre = (p + z * z / (2.0 * n)) / denom
@@ -59,10 +60,21 @@ def wilson_interval(successes: int, n: int, confidence: float = CONFIDENCE) -> t
     return (lo, hi)
 
 
+@functools.lru_cache(maxsize=64)
+def _normal_quantile(q: float) -> float:
+    """Standard normal quantile (scipy's, computed once per q: a summary asks for one per
+    setting)."""
+    from scipy import stats
+
+    return float(stats.norm.ppf(q))
+
+
 @functools.lru_cache(maxsize=4096)
 def _t_quantile(q: float, dof: int) -> float:
     """Student t quantile (scipy's, computed once per (q, dof): summaries ask for thousands)."""
-    return float(_st.t.ppf(q, dof))
+    from scipy import stats
+
+    return float(stats.t.ppf(q, dof))
 
 
 def mean_interval(values, confidence: float = CONFIDENCE) -> tuple[float, float, float]:
@@ -108,7 +120,9 @@ def _binomial_two_sided(k: int, n: int) -> float:
     for the same counts many times)."""
     if n == 0:
         return 1.0
-    return float(min(1.0, 2.0 * _st.binom.cdf(k, n, 0.5)))
+    from scipy import stats
+
+    return float(min(1.0, 2.0 * stats.binom.cdf(k, n, 0.5)))
 
 
 def sign_test(n_plus: int, n_minus: int) -> float:
@@ -202,7 +216,9 @@ def paired_t_test(a, b) -> PairedTest:
     if sd == 0.0:
         return _paired("paired t", x, y, math.copysign(math.inf, float(d[0])), 0.0)
     t = float(d.mean()) / (sd / math.sqrt(d.size))
-    p = 2.0 * float(_st.t.sf(abs(t), d.size - 1))
+    from scipy import stats
+
+    p = 2.0 * float(stats.t.sf(abs(t), d.size - 1))
     return _paired("paired t", x, y, t, p)
 
 
@@ -271,7 +287,9 @@ def _normal_p(r_plus: float, n: int, sizes: np.ndarray) -> float:
     tie_correct = float(np.sum(sizes**3 - sizes))
     se = math.sqrt((se - tie_correct / 2) / 24)
     z = (r_plus - mn) / se
-    return float(2 * _ndtr(-abs(z)))
+    from scipy.special import ndtr
+
+    return float(2 * ndtr(-abs(z)))
 
 
 def _signed_rank_ties_p(ranks: np.ndarray, positive: np.ndarray) -> float:
