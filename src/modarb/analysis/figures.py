@@ -37,13 +37,15 @@ touches pyplot's global state or needs a display.
 from __future__ import annotations
 
 import os
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
+from matplotlib import rc_context
 from matplotlib.artist import Artist
-from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.backends.backend_agg import FigureCanvasAgg, RendererAgg
 from matplotlib.collections import PathCollection
 from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
@@ -210,14 +212,46 @@ PNG_COMPRESS_LEVEL = 3
 pixels, files a few per cent larger."""
 
 
+class _Canvas(FigureCanvasAgg):
+    """The Agg canvas, its renderer shared with the figure drawn before it in this thread
+    when both have one size and dpi (Figures 7-10 of a run do). matplotlib keeps its cache
+    of text sizes per renderer, and those figures print the same tick labels and titles;
+    a renderer's pixels are cleared before each draw and read out by ``savefig`` before
+    the next figure is drawn."""
+
+    _last = threading.local()
+
+    def get_renderer(self):
+        w, h = self.get_width_height(physical=True)
+        key = (w, h, self.figure.dpi)
+        last = getattr(self._last, "renderer", None)
+        if last is None or last[0] != key:
+            last = (key, RendererAgg(w, h, self.figure.dpi))
+            self._last.renderer = last
+        self.renderer = last[1]
+        return self.renderer
+
+
 def _save(fig: Figure, path: Path) -> Path:
-    FigureCanvasAgg(fig)
+    _Canvas(fig)
     return atomic_write(
         path,
         lambda fh: fig.savefig(
             fh, format="png", dpi=DPI, pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL}
         ),
     )
+
+
+_TITLE_AT_TOP = {"axes.titley": 1.0}
+
+
+def _axes(fig: Figure, *spec):
+    """``fig.add_subplot(*spec)``, a 2-D axes with its ticks at the bottom, whose title is
+    fixed at the top edge (``axes.titley`` 1.0). That is where matplotlib's automatic title
+    position puts it for such axes; finding it measures every y tick label at each draw
+    (about a tenth of drawing a heatmap figure)."""
+    with rc_context(_TITLE_AT_TOP):
+        return fig.add_subplot(*spec)
 
 
 def _col(table: pa.Table, name: str) -> np.ndarray:
@@ -297,7 +331,7 @@ def figure_tasks(run: Run, path: Path) -> Path:
                 f"{m.n_obstacles} obstacles, but the stored trial has {row['n_prizes']} and "
                 f"{row['n_obstacles']}: size {size} or p_prize {p_prize} differ from the run's"
             )
-        ax = fig.add_subplot(1, 2, k + 1)
+        ax = _axes(fig, 1, 2, k + 1)
         ax.imshow(render_rgb(m.state, m.prize, m.obstacle), interpolation="nearest")
         ax.set_xticks([])
         ax.set_yticks([])
@@ -330,7 +364,7 @@ def _surface_axes(fig: Figure, pos, po: np.ndarray, pc: np.ndarray):
         ax.set_ylabel("p_chase", fontsize=8, labelpad=2)
         ax.tick_params(labelsize=7, pad=0)
         return ax, True
-    ax = fig.add_subplot(*pos)
+    ax = _axes(fig, *pos)
     ax.grid(alpha=0.3)
     ax.tick_params(labelsize=8)
     if po.size > 1:
@@ -600,9 +634,9 @@ def _heatmap(
     _print_cells(ax, pc[j], po[i], texts, colours, _cell_font(ax, pc.size))
     ticks_x = pc if pc.size <= 6 else pc[::2]
     ticks_y = po if po.size <= 6 else po[::2]
+    ax.tick_params(labelsize=8)  # before the ticks exist: each is made with it
     ax.set_xticks(ticks_x, [f"{v:g}" for v in ticks_x])
     ax.set_yticks(ticks_y, [f"{v:g}" for v in ticks_y])
-    ax.tick_params(labelsize=8)
     ax.set_xlabel("p_chase", fontsize=9)
     ax.set_ylabel("p_obstacle", fontsize=9)
     return mesh
@@ -624,7 +658,7 @@ def mark_significant(ax, grid: DifferenceGrid) -> tuple[Line2D, list[Rectangle]]
         rect = Rectangle(
             (ex[b], ey[a]), ex[b + 1] - ex[b], ey[a + 1] - ey[a], fill=False, lw=1.8, ec="black"
         )
-        ax.add_patch(rect)
+        ax.add_artist(rect)  # inside the mesh: the data limits stand (add_patch's cost)
         frames.append(rect)
     return dots, frames
 
@@ -675,7 +709,7 @@ def _combination_heatmaps(run: Run, summary: pa.Table, path: Path, arbitrator: s
     fig = Figure(figsize=(17.0, 6.8))
     gs = fig.add_gridspec(1, 3, wspace=0.22)
     for k, metric in enumerate((SUCCESS, STEPS_SUCCESS, PERC_COLLECTED_FAILED)):
-        ax = fig.add_subplot(gs[0, k])
+        ax = _axes(fig, gs[0, k])
         z = _grid(summary, arbitrator, metric.mean_col, po, pc) * metric.scale
         lo, hi, clipped = _limits([z], metric.bounds)
         norm = Normalize(lo, hi)
@@ -726,7 +760,7 @@ def _metric_heatmaps(
     decimals = _decimals(*values.values())
     mesh = None
     for k, arb in enumerate(order):
-        ax = fig.add_subplot(gs[k // ncols, k % ncols])
+        ax = _axes(fig, gs[k // ncols, k % ncols])
         mesh = _heatmap(ax, po, pc, values[arb], norm, _cmap(metric), decimals)
         ax.set_title(f"(a) {display_name(arb)}", fontsize=10, color=colour(arb, order))
     assert mesh is not None
@@ -749,7 +783,7 @@ def _metric_heatmaps(
     ddec = _decimals(*diffs)
     dmesh = None
     for k, arb in enumerate(others):
-        ax = fig.add_subplot(gs[rows_a + k // ncols, k % ncols])
+        ax = _axes(fig, gs[rows_a + k // ncols, k % ncols])
         g = grids[arb]
         if g is None:
             ax.text(0.5, 0.5, "not paired with Module Combination:\nno difference drawn",
@@ -777,7 +811,7 @@ def _metric_heatmaps(
             fontsize=9,
         )
     slot = len(others)
-    bx = fig.add_subplot(gs[rows_a + slot // ncols, slot % ncols])
+    bx = _axes(fig, gs[rows_a + slot // ncols, slot % ncols])
     _difficulty_panel(bx, by_difficulty, metric, order, _max_steps(run))
     handles: list[Artist] = [Patch(color=colour(a, order), label=display_name(a)) for a in order]
     if others:
@@ -912,7 +946,7 @@ def figure_metric(
         ax.set_ylabel(metric.label, fontsize=9)
         ax.set_title("(a) over the grid (one value on an axis: no surface)", fontsize=10)
 
-    bx = fig.add_subplot(1, 2, 2)
+    bx = _axes(fig, 1, 2, 2)
     _difficulty_panel(bx, by_difficulty, metric, order, max_steps)
     handles = [Patch(color=colour(a, order), label=display_name(a)) for a in order]
     fig.legend(handles=handles, loc="lower center", ncol=len(handles), frameon=False, fontsize=9)

@@ -603,9 +603,9 @@ def _heat(ax, po, pc, z, vmin, vmax, cmap, title):
     ax.set_ylabel("p_obstacle", fontsize=8)
     ticks_x = pc if pc.size <= 6 else pc[::2]
     ticks_y = po if po.size <= 6 else po[::2]
+    ax.tick_params(labelsize=7)  # before the ticks exist: each is made with it
     ax.set_xticks(ticks_x, [f"{v:g}" for v in ticks_x])
     ax.set_yticks(ticks_y, [f"{v:g}" for v in ticks_y])
-    ax.tick_params(labelsize=7)
     return mesh
 
 
@@ -637,13 +637,15 @@ def _pair(
 ):
     """Ours and the published values of one criterion side by side on the colour scale
     ``limits``; panel titles ``'{title}: ours'`` and ``'{title}: published'``."""
+    from modarb.analysis.figures import _axes
+
     po, pc = _axes_grid(comp.table)
     ours, pub = _values(comp, shown)
     vmin, vmax = limits
     sub = grid_cell.subgridspec(1, 3, width_ratios=(1, 1, 0.05), wspace=0.3)
     mesh = None
     for k, (z, who) in enumerate(((ours, "ours"), (pub, "published"))):
-        ax = fig.add_subplot(sub[0, k])
+        ax = _axes(fig, sub[0, k])
         mesh = _heat(ax, po, pc, z, vmin, vmax, shown.cmap, f"{title}: {who}")
         if not xlabel:
             ax.set_xlabel("")
@@ -663,7 +665,7 @@ def figure_differences(comparisons: Sequence[PublishedComparison], path: Path) -
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch, Rectangle
 
-    from modarb.analysis.figures import _save, display_name
+    from modarb.analysis.figures import _axes, _save, display_name
 
     if not comparisons:
         raise ValueError("nothing to draw: no arbitrator with a published table")
@@ -673,7 +675,7 @@ def figure_differences(comparisons: Sequence[PublishedComparison], path: Path) -
     m = len(comparisons)
     fig = Figure(figsize=(6.0 * m + 1.2, 6.0))
     gs = fig.add_gridspec(1, m + 1, width_ratios=(*([1.0] * m), 0.05), wspace=0.25)
-    axes = [fig.add_subplot(gs[0, k]) for k in range(m)]
+    axes = [_axes(fig, gs[0, k]) for k in range(m)]
     mesh = None
     for ax, comp in zip(axes, comparisons, strict=True):
         po, pc = _axes_grid(comp.table)
@@ -692,21 +694,17 @@ def figure_differences(comparisons: Sequence[PublishedComparison], path: Path) -
         differs = _on_grid(comp.table, "differs", po, pc) == 1.0
         holm_ = _on_grid(comp.table, "differs_holm", po, pc) == 1.0
         ex, ey = _edges(pc), _edges(po)
-        for i in range(po.size):
-            for j in range(pc.size):
-                if holm_[i, j]:
-                    ax.add_patch(
-                        Rectangle(
-                            (ex[j], ey[i]),
-                            ex[j + 1] - ex[j],
-                            ey[i + 1] - ey[i],
-                            fill=False,
-                            lw=1.6,
-                            ec="black",
-                        )
-                    )
-                if differs[i, j]:
-                    ax.plot(pc[j], po[i], "o", color="black", ms=3.5)
+        for i, j in zip(*np.nonzero(holm_), strict=True):
+            # add_artist: a frame lies inside the mesh, so the data limits need no update
+            ax.add_artist(
+                Rectangle(
+                    (ex[j], ey[i]), ex[j + 1] - ex[j], ey[i + 1] - ey[i], fill=False, lw=1.6,
+                    ec="black",
+                )
+            )  # fmt: skip
+        i, j = np.nonzero(differs)
+        if i.size:  # one line of dots (drawn above the frames, as lines are)
+            ax.plot(pc[j], po[i], "o", color="black", ms=3.5, ls="")
     assert mesh is not None
     cb = fig.colorbar(mesh, cax=fig.add_subplot(gs[0, m]))
     cb.set_label("ours - published success rate (percentage points)", fontsize=8)
@@ -797,7 +795,7 @@ def figure_metric_published(
     from matplotlib.figure import Figure
     from matplotlib.lines import Line2D
 
-    from modarb.analysis.figures import _save, colour, display_name
+    from modarb.analysis.figures import _axes, _save, colour, display_name
 
     shown = _SHOWN[name]
     rows = max(1, len(comparisons))
@@ -808,7 +806,7 @@ def figure_metric_published(
         # differ by far more than ours from the published, which a common scale would hide.
         limits = _limits(*_values(comp, shown))
         _pair(fig, gs[k, 0], comp, shown, display_name(comp.arbitrator), k == rows - 1, limits)
-    bx = fig.add_subplot(gs[:, 1])
+    bx = _axes(fig, gs[:, 1])
     order = list(dict.fromkeys(by_difficulty.column("arbitrator").to_pylist()))
     for arb in order:
         x, y, lo, hi = _ours_pooled(by_difficulty, arb, shown)
