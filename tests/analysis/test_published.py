@@ -369,3 +369,24 @@ def test_report_of_other_runs_has_none(reports):
         folder, md = reports[rules]
         assert "Beside the published tables" not in md
         assert not (folder / "figures" / "published_differences.png").exists()
+
+
+def test_fisher_equals_scipy_to_the_bit():
+    """modarb's Fisher test runs scipy's steps on scipy's hypergeometric kernels: the same
+    p-values as scipy.stats.fisher_exact, exactly, over small, large, extreme and balanced
+    tables."""
+    from scipy.stats import fisher_exact
+
+    from modarb.analysis.published import _fisher_two_sided
+
+    rng = np.random.default_rng(0)
+    tables = [(0, 300, 0, 300), (300, 300, 300, 300), (0, 1, 1, 1), (150, 300, 150, 300)]
+    for n1, n2 in ((5, 5), (30, 17), (300, 300), (300, 100), (1000, 300)):
+        for _ in range(400):
+            tables.append((int(rng.integers(0, n1 + 1)), n1, int(rng.integers(0, n2 + 1)), n2))
+    for n in (300, 1000):  # near-equal proportions: the search on both sides of the mode
+        for k in range(0, n + 1, 7):
+            tables.append((k, n, min(n, k + int(rng.integers(-3, 4)) % n), n))
+    for k1, n1, k2, n2 in tables:
+        expected = float(fisher_exact([[k1, n1 - k1], [k2, n2 - k2]]).pvalue)
+        assert _fisher_two_sided(k1, n1, k2, n2) == expected, (k1, n1, k2, n2)
