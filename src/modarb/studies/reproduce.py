@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import csv
 import hashlib
+import importlib
 import json
 import os
 import time
@@ -301,9 +302,11 @@ ANALYSIS_MODULES = [
     "modarb.analysis.report",
     "modarb.analysis.published",
     "modarb.analysis.claims",
+    "modarb.analysis.overview",
+    "scipy.stats",
 ]
-"""What a run's analysis imports (matplotlib, scipy): the worker loads them while it would
-otherwise wait for a run."""
+"""What the analyses import (matplotlib, scipy): the worker loads them while it would
+otherwise wait for a run, the main process while it waits for the engine."""
 
 ANALYSIS_STAMP = "analysis.stamp"
 """File in a run folder holding :func:`_analysis_stamp` of its last analysis."""
@@ -623,6 +626,8 @@ def reproduce(
                     f"modules: {procedure} seed {k} trained in {pretrained[str(path)]:.2f} s "
                     f"while the engine compiles: {path}"
                 )
+            for name in ANALYSIS_MODULES:  # needed later; loaded while the engine compiles
+                importlib.import_module(name)
             done("engine")  # compiled into the cache: the sweep loads it
 
         # 1. The thesis as it was run.
