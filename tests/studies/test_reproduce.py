@@ -225,11 +225,11 @@ def test_the_worker_process_changes_no_file(tmp_path, monkeypatch):
     lines: list[str] = []
     monkeypatch.setattr(os, "cpu_count", lambda: 2)
     a = reproduce(tmp_path / "a", progress=lines.append, **opts)
-    assert any("while the engine compiles" in line for line in lines)
+    assert any("in a worker process" in line for line in lines)
     monkeypatch.setattr(os, "cpu_count", lambda: 1)
     lines.clear()
     b = reproduce(tmp_path / "b", progress=lines.append, **opts)
-    assert not any("while the engine compiles" in line for line in lines)
+    assert not any("in a worker process" in line for line in lines)
     files = [
         p.relative_to(tmp_path / "a")
         for p in sorted((tmp_path / "a").rglob("*"))

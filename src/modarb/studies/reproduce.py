@@ -613,6 +613,7 @@ def reproduce(
                 "rules": "original",
             }
             queued["engine"] = worker.submit(engine)
+            say("engine: compiling (or loading from numba's cache) in a worker process")
             worker.submit({"kind": "import", "modules": ANALYSIS_MODULES})
             if to_train:
                 from modarb.modules import train_modules
@@ -622,13 +623,13 @@ def reproduce(
                 modules_k, pretrained[str(path)] = train_set(procedure, k)
                 path.parent.mkdir(parents=True, exist_ok=True)
                 modules_k.save(path)
-                say(
-                    f"modules: {procedure} seed {k} trained in {pretrained[str(path)]:.2f} s "
-                    f"while the engine compiles: {path}"
-                )
+                seconds = pretrained[str(path)]
+                say(f"modules: {procedure} seed {k} trained in {seconds:.2f} s into {path}")
             for name in ANALYSIS_MODULES:  # needed later; loaded while the engine compiles
                 importlib.import_module(name)
-            done("engine")  # compiled into the cache: the sweep loads it
+            ok, compiled = done("engine")  # compiled into the cache: the sweep loads it
+            if ok:
+                say(f"engine: ready in {compiled:.1f} s in the worker")
 
         # 1. The thesis as it was run.
         original = _original_modules(orig_path, say)
