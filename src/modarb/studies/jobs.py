@@ -59,7 +59,10 @@ class Background:
             except ValueError:
                 continue  # not one of ours: ignore
             if "say" in msg:
-                self._say(str(msg["say"]))
+                try:
+                    self._say(str(msg["say"]))
+                except Exception:  # a failing progress callback must not stop the reader:
+                    pass  # the child would then block on a full pipe
             elif "done" in msg:
                 with self._cond:
                     self._results[int(msg["done"])] = msg.get("result")
