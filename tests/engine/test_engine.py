@@ -163,15 +163,15 @@ def test_thread_count_does_not_change_results(tmp_path):
         np.savez(sys.argv[1], **out)
     """)
     results = []
-    for threads in (1, 2):
+    env = dict(os.environ, NUMBA_NUM_THREADS="3")  # 3 does not divide the 400 trials
+    for threads in (1, 2, 3):
         path = tmp_path / f"t{threads}.npz"
-        subprocess.run(
-            [sys.executable, "-c", code, str(path), str(threads)], check=True, env=dict(os.environ)
-        )
+        subprocess.run([sys.executable, "-c", code, str(path), str(threads)], check=True, env=env)
         with np.load(path) as z:
             results.append({k: z[k] for k in z.files})
     for k in results[0]:
-        np.testing.assert_array_equal(results[0][k], results[1][k])
+        for other in results[1:]:
+            np.testing.assert_array_equal(results[0][k], other[k])
 
 
 def test_results_have_sensible_metrics(modules9):

@@ -37,3 +37,26 @@ def test_two_worker_processes_play_w_learned_modules_like_one(modules9_wh, tiny,
     one = load_trials(run_sweep(cfg, modules9_wh, tmp_path / "one"))
     two = run_sweep(dataclasses.replace(cfg, workers=2), modules9_wh, tmp_path / "two")
     assert load_trials(two).equals(one)
+
+
+def test_one_ahead_keeps_order_and_computes_the_next_item_while_the_caller_works():
+    import threading
+
+    from modarb.experiments.backends import _one_ahead
+
+    started: list[int] = []
+    gate = threading.Event()
+
+    def fn(x: int) -> int:
+        started.append(x)
+        if x == 1:
+            gate.set()  # item 1 runs while the caller still holds item 0
+        return 10 * x
+
+    out = []
+    for r in _one_ahead(fn, range(4)):
+        if r == 0:
+            assert gate.wait(timeout=10)
+        out.append(r)
+    assert out == [0, 10, 20, 30] and started == [0, 1, 2, 3]
+    assert list(_one_ahead(fn, [])) == []

@@ -14,7 +14,6 @@ the agent's first visit to the cell (see each arbitrator's ``prepare``).
 
 from __future__ import annotations
 
-import threading
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, fields, replace
 from typing import NamedTuple
@@ -607,32 +606,39 @@ def _play_range(kernel, lo: int, hi: int, args: tuple, work: list[Work], m: int)
             work[0] = work[0]._replace(slot_store=_padded(need, np.int64))
 
 
+def _threads(n: int) -> int:
+    """Engine threads for ``n`` trials: ``numba.get_num_threads()``, at most one per trial."""
+    return max(1, min(numba.get_num_threads(), n))
+
+
+def _dealt(n: int, threads: int) -> np.ndarray:
+    """The order in which :func:`_run_many` plays ``n`` trials on ``threads`` threads: dealt
+    out round robin (trial ``i`` to thread ``i % threads``), each thread's trials then one
+    contiguous range. Every thread thus plays a sample of the whole batch (trial lengths vary
+    by three orders of magnitude, settings by chunk), in one call without the GIL."""
+    return np.concatenate([np.arange(k, n, threads) for k in range(threads)])
+
+
 def _run_many(kernel, n: int, m: int, *args) -> None:
-    """``kernel(lo, hi, *args, work)`` over trials ``0 .. n - 1`` of ``m x m`` maps, in
-    chunks over ``numba.get_num_threads()`` threads, each thread with its own work arrays
-    (:func:`work_arrays`). One kernel serves every built-in arbitrator and rule set (the
-    arbitrator's id and the rule codes are runtime values, the same for every step of a
-    run). Trials share no state, so the split never changes a result."""
-    threads = max(1, min(numba.get_num_threads(), n))
+    """``kernel(lo, hi, *args, work)`` over trials ``0 .. n - 1`` of ``m x m`` maps: one
+    contiguous range per thread of :func:`_threads` (the caller deals the trials out, see
+    :func:`_dealt`), each thread with its own work arrays (:func:`work_arrays`). A thread
+    takes the GIL only to start and to end, so the engine plays on while the caller's
+    threads run Python (a sweep storing its last chunk). One kernel serves every built-in
+    arbitrator and rule set (the arbitrator's id and the rule codes are runtime values).
+    Trials share no state, so the split never changes a result."""
+    threads = _threads(n)
     if threads == 1:
         _play_range(kernel, 0, n, args, [work_arrays(m)], m)
         return
-    # Small chunks balance the load (trial lengths vary by three orders of magnitude).
-    size = max(1, min(256, n // (threads * 8) or 1))
-    bounds = iter([(lo, min(lo + size, n)) for lo in range(0, n, size)])
-    lock = threading.Lock()
+    cuts = [len(range(k, n, threads)) for k in range(threads)]
+    bounds = np.concatenate([[0], np.cumsum(cuts)]).tolist()
 
-    def worker() -> None:
-        work = [work_arrays(m)]
-        while True:
-            with lock:
-                chunk = next(bounds, None)
-            if chunk is None:
-                return
-            _play_range(kernel, chunk[0], chunk[1], args, work, m)
+    def worker(k: int) -> None:
+        _play_range(kernel, bounds[k], bounds[k + 1], args, [work_arrays(m)], m)
 
     with ThreadPoolExecutor(threads) as pool:
-        for f in [pool.submit(worker) for _ in range(threads)]:
+        for f in [pool.submit(worker, k) for k in range(threads)]:
             f.result()
 
 
@@ -917,10 +923,16 @@ def execute(
     out_i = np.zeros((n, N_INT), dtype=np.int64)
     out_f = np.zeros((n, N_FLOAT), dtype=np.float64)
     if n:
+        order = _dealt(n, _threads(n))
+        dealt_i = np.zeros_like(out_i)
+        dealt_f = np.zeros_like(out_f)
         kernel, args = _kernel_args(
-            p, seeds, p_obstacle, p_chase, out_i, out_f, _NO_REC, False, *fixed
-        )
+            p, seeds[order], p_obstacle[order], p_chase[order], dealt_i, dealt_f, _NO_REC,
+            False, *fixed,
+        )  # fmt: skip
         _run_many(kernel, n, p.world.size, *args)
+        out_i[order] = dealt_i
+        out_f[order] = dealt_f
     captured = out_i[:, I_CAPTURED].astype(bool)
     cum = out_f[:, F_CUM_REWARD].copy()
     return TrialResults(

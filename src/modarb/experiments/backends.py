@@ -26,7 +26,13 @@ import sys
 import threading
 import time
 from collections.abc import Iterable, Iterator
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures import (
+    FIRST_COMPLETED,
+    Future,
+    ProcessPoolExecutor,
+    ThreadPoolExecutor,
+    wait,
+)
 from dataclasses import dataclass
 from typing import Any
 
@@ -194,6 +200,26 @@ def _run_local_chunk(task: ChunkTask) -> ChunkResult:
     return execute_chunk(_WORKER["modules"], _WORKER["world"], task)
 
 
+_END = object()
+
+
+def _one_ahead(fn, items: Iterable[Any]) -> Iterator[Any]:
+    """``fn(item)`` for each of ``items``, in order, each computed in a second thread while
+    the caller handles the previous result: the engine plays the next chunk while the sweep
+    stores the last (the engine's threads hold no GIL while they play). Results and their
+    order are those of a plain loop; a caller that stops early waits for the chunk in
+    flight."""
+    it = iter(items)
+    with ThreadPoolExecutor(1, thread_name_prefix="modarb-chunk") as ex:
+        item = next(it, _END)
+        pending = ex.submit(fn, item) if item is not _END else None
+        while pending is not None:
+            result = pending.result()
+            item = next(it, _END)
+            pending = ex.submit(fn, item) if item is not _END else None
+            yield result
+
+
 class LocalBackend:
     """Chunks on this machine: in this process (``workers=1``) or in ``workers`` spawned
     processes, each with ``NUMBA_NUM_THREADS // workers`` engine threads, which first load
@@ -252,8 +278,7 @@ class LocalBackend:
 
     def run(self, tasks: Iterable[ChunkTask]) -> Iterator[ChunkResult]:
         if self._pool is None:
-            for task in tasks:
-                yield execute_chunk(self.modules, self.world, task)
+            yield from _one_ahead(lambda t: execute_chunk(self.modules, self.world, t), tasks)
             return
         pending: set[Future[ChunkResult]] = {self._pool.submit(_run_local_chunk, t) for t in tasks}
         while pending:
