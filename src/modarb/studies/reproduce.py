@@ -536,9 +536,6 @@ def reproduce(
     standard run's maps. Raises ``ValueError`` for bad options, files that fail their
     checksum, or folders that hold other runs.
     """
-    from modarb.analysis.overview import write_overview
-    from modarb.analysis.run import load_run
-    from modarb.analysis.summary import headline
     from modarb.domain.config import ORIGINAL_P_CHASE, THESIS_AXIS_OFFSET, WorldConfig
     from modarb.experiments import SweepConfig
 
@@ -630,6 +627,10 @@ def reproduce(
             ok, compiled = done("engine")  # compiled into the cache: the sweep loads it
             if ok:
                 say(f"engine: ready in {compiled:.1f} s in the worker")
+
+        from modarb.analysis.overview import write_overview  # (matplotlib: after the
+        from modarb.analysis.run import load_run  # worker has started)
+        from modarb.analysis.summary import headline
 
         # 1. The thesis as it was run.
         original = _original_modules(orig_path, say)
