@@ -35,22 +35,18 @@ WEIGHTS = "std"
 
 
 @njit(cache=True)
-def negotiate(q: np.ndarray, n: int, rng: np.ndarray, loss: np.ndarray) -> tuple[int, int, float]:
-    """``(action, leader, W_leader)`` of the negotiation over rows ``q[:n]`` (``n >= 1``);
-    ``loss`` is ``float64[>= n]`` scratch."""
+def negotiate(
+    q: np.ndarray, top: np.ndarray, n: int, rng: np.ndarray, loss: np.ndarray
+) -> tuple[int, int, float]:
+    """``(action, leader, W_leader)`` of the negotiation over rows ``q[:n]`` (``n >= 1``)
+    whose largest values are ``top[:n]`` (:func:`row_max`); ``loss`` is ``float64[>= n]``
+    scratch."""
     k = randint(rng, n) if n > 1 else 0
     wk = 0.0
     a = argmax_random_tie(q[k], rng)
     while n > 1:
         for i in range(n):
-            if i == k:
-                loss[i] = -np.inf
-            else:
-                best = q[i, 0]
-                for b in range(1, 4):
-                    if q[i, b] > best:
-                        best = q[i, b]
-                loss[i] = best - q[i, a]
+            loss[i] = -np.inf if i == k else top[i] - q[i, a]
         j = argmax_random_tie(loss[:n], rng)
         if not loss[j] > wk:
             break
@@ -58,6 +54,16 @@ def negotiate(q: np.ndarray, n: int, rng: np.ndarray, loss: np.ndarray) -> tuple
         wk = loss[j]
         a = argmax_random_tie(q[k], rng)
     return a, k, wk
+
+
+@njit(cache=True, inline="always")
+def row_max(row: np.ndarray) -> float:
+    """The largest of a Q row's four values."""
+    best = row[0]
+    for b in range(1, 4):
+        if row[b] > best:
+            best = row[b]
+    return best
 
 
 @njit(cache=True)
@@ -73,7 +79,10 @@ def choose(q, w, n, tau, rng, trace, ap, order) -> int:
             trace[b] = 0.0
         return argmax_random_tie(np.zeros(4), rng)
     loss = np.empty(max(n, 1))
-    a, k, wk = negotiate(q, n, rng, loss)
+    top = np.empty(max(n, 1))
+    for i in range(n):
+        top[i] = row_max(q[i])
+    a, k, wk = negotiate(q, top, n, rng, loss)
     for i in range(n + 4):
         trace[i] = -1.0 if i < n else 0.0
     trace[k] = a
@@ -93,7 +102,6 @@ def prepare(t, obs_rows, n_obs, field, slot) -> int:
 def decide(t, field, slot, count, pred_row, prize_rows, n_prize, rng, buf, work) -> int:
     """The decision of :func:`choose`, on the rows gathered in the canonical order
     (``pred_row < 0``: no predator instance) into ``work``."""
-    Q = t.Q
     has_pred = 1 if pred_row >= 0 else 0
     n = count + has_pred + n_prize
     if n == 0:
@@ -101,17 +109,26 @@ def decide(t, field, slot, count, pred_row, prize_rows, n_prize, rng, buf, work)
             buf[b] = 0.0
         return argmax_random_tie(buf, rng)
     q = work[: 4 * n].reshape((n, 4))
+    top = work[5 * n : 6 * n]
     for j in range(count):
-        for b in range(4):
-            q[j, b] = Q[0, slot[j], b]
+        _gather(t, 0, slot[j], q[j], top, j)
     if has_pred:
-        for b in range(4):
-            q[count, b] = Q[1, pred_row, b]
+        _gather(t, 1, pred_row, q[count], top, count)
     for i in range(n_prize):
-        for b in range(4):
-            q[count + has_pred + i, b] = Q[2, prize_rows[i], b]
-    a, _, _ = negotiate(q, n, rng, work[4 * n : 5 * n])
+        _gather(t, 2, prize_rows[i], q[count + has_pred + i], top, count + has_pred + i)
+    a, _, _ = negotiate(q, top, n, rng, work[4 * n : 5 * n])
     return a
+
+
+@njit(cache=True, inline="always")
+def _gather(t, k, r, dest, top, i) -> None:
+    """Copy ``Q[k, r]`` into ``dest`` and its largest value into ``top[i]``: read at the
+    greedy action ``G[k, r]`` when that is unique (the same value :func:`row_max` finds)."""
+    Q = t.Q
+    for b in range(4):
+        dest[b] = Q[k, r, b]
+    g = t.G[k, r]
+    top[i] = Q[k, r, g] if g >= 0 else row_max(Q[k, r])
 
 
 def explain(advice, w, trace, action, mode) -> tuple[str, str]:
