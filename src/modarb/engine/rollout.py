@@ -611,34 +611,33 @@ def _threads(n: int) -> int:
     return max(1, min(numba.get_num_threads(), n))
 
 
-def _dealt(n: int, threads: int) -> np.ndarray:
-    """The order in which :func:`_run_many` plays ``n`` trials on ``threads`` threads: dealt
-    out round robin (trial ``i`` to thread ``i % threads``), each thread's trials then one
-    contiguous range. Every thread thus plays a sample of the whole batch (trial lengths vary
-    by three orders of magnitude, settings by chunk), in one call without the GIL."""
-    return np.concatenate([np.arange(k, n, threads) for k in range(threads)])
+def _dealt(n: int, threads: int) -> tuple[np.ndarray, list[int]]:
+    """The order in which :func:`_run_many` plays ``n`` trials on ``threads`` threads, and
+    each thread's range in it: the trials dealt out round robin (trial ``i`` to thread ``i %
+    threads``), each thread's then one contiguous range ``bounds[k] .. bounds[k + 1] - 1``.
+    Every thread thus plays a sample of the whole batch (trial lengths vary by three orders
+    of magnitude, settings by chunk), in one call without the GIL."""
+    parts = [np.arange(k, n, threads) for k in range(threads)]
+    bounds = np.cumsum([0] + [len(part) for part in parts]).tolist()
+    return np.concatenate(parts), bounds
 
 
-def _run_many(kernel, n: int, m: int, *args) -> None:
-    """``kernel(lo, hi, *args, work)`` over trials ``0 .. n - 1`` of ``m x m`` maps: one
-    contiguous range per thread of :func:`_threads` (the caller deals the trials out, see
-    :func:`_dealt`), each thread with its own work arrays (:func:`work_arrays`). A thread
-    takes the GIL only to start and to end, so the engine plays on while the caller's
-    threads run Python (a sweep storing its last chunk). One kernel serves every built-in
-    arbitrator and rule set (the arbitrator's id and the rule codes are runtime values).
-    Trials share no state, so the split never changes a result."""
-    threads = _threads(n)
-    if threads == 1:
-        _play_range(kernel, 0, n, args, [work_arrays(m)], m)
-        return
-    cuts = [len(range(k, n, threads)) for k in range(threads)]
-    bounds = np.concatenate([[0], np.cumsum(cuts)]).tolist()
+def _run_many(kernel, bounds: list[int], m: int, *args) -> None:
+    """``kernel(lo, hi, *args, work)`` over trials ``bounds[k] .. bounds[k + 1] - 1`` of
+    ``m x m`` maps, one thread per range (:func:`_dealt`), each with its own work arrays
+    (:func:`work_arrays`). A thread takes the GIL only to start and to end, so the engine
+    plays on while the caller's threads run Python (a sweep storing its last chunk). One
+    kernel serves every built-in arbitrator and rule set (the arbitrator's id and the rule
+    codes are runtime values). Trials share no state, so the split never changes a result."""
 
     def worker(k: int) -> None:
         _play_range(kernel, bounds[k], bounds[k + 1], args, [work_arrays(m)], m)
 
-    with ThreadPoolExecutor(threads) as pool:
-        for f in [pool.submit(worker, k) for k in range(threads)]:
+    if len(bounds) == 2:
+        worker(0)
+        return
+    with ThreadPoolExecutor(len(bounds) - 1) as pool:
+        for f in [pool.submit(worker, k) for k in range(len(bounds) - 1)]:
             f.result()
 
 
@@ -923,14 +922,14 @@ def execute(
     out_i = np.zeros((n, N_INT), dtype=np.int64)
     out_f = np.zeros((n, N_FLOAT), dtype=np.float64)
     if n:
-        order = _dealt(n, _threads(n))
+        order, bounds = _dealt(n, _threads(n))
         dealt_i = np.zeros_like(out_i)
         dealt_f = np.zeros_like(out_f)
         kernel, args = _kernel_args(
             p, seeds[order], p_obstacle[order], p_chase[order], dealt_i, dealt_f, _NO_REC,
             False, *fixed,
         )  # fmt: skip
-        _run_many(kernel, n, p.world.size, *args)
+        _run_many(kernel, bounds, p.world.size, *args)
         out_i[order] = dealt_i
         out_f[order] = dealt_f
     captured = out_i[:, I_CAPTURED].astype(bool)

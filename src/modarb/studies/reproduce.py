@@ -124,8 +124,9 @@ def _reusable(path: Path, run_dir: Path, train_seed: int, say: Progress):
 
 def _modules(path: Path, run_dir: Path, say: Progress, train_seed: int = 0, pretrained=None):
     """Reuse ``path`` when it matches the default training (with ``train_seed``), else train
-    (and save). ``pretrained`` maps the files a second process trained in this run to their
-    training seconds: they count as trained, not reused."""
+    (and save). ``pretrained`` maps the files trained earlier in this run to their
+    training seconds (the sets :func:`reproduce` trains before the sweeps): they count as
+    trained in this run, not reused."""
     from modarb.modules import THESIS_CLASSES, TrainConfig
 
     found = _reusable(path, run_dir, train_seed, say)
@@ -248,20 +249,22 @@ def _analyse(
         say(f"baselines: {', '.join(b.name for b in joint.baselines)} played this sweep's maps")
     stamp = _analysis_stamp(run_dir, extra, baselines, seed_runs)
     figures_stamp = _analysis_stamp(run_dir, None, baselines, seed_runs)
-    done = run_dir / ANALYSIS_STAMP
+    found = _last_analysis(run_dir)
+    if _up_to_date(found, stamp):
+        say(f"{label}: summary, figures and report are up to date (nothing they read changed)")
+        figures = [f for f in found[1] if f.suffix == ".png"]
+        return run_dir / "summary.parquet", figures, run_dir / "report.md", joint
     draw = True
-    try:
-        last = json.loads(done.read_text())
-        files = [run_dir / f for f in last["files"]]
-        if last["stamp"] == stamp and all(f.is_file() for f in files):
-            say(f"{label}: summary, figures and report are up to date (nothing they read changed)")
-            figures = [f for f in files if f.suffix == ".png"]
-            return run_dir / "summary.parquet", figures, run_dir / "report.md", joint
-        pictures = [run_dir / f for f in last["pictures"]]
-        if last["figures_stamp"] == figures_stamp and all(f.is_file() for f in files + pictures):
-            draw = False  # only the caller's facts changed: the summary and figures stand
-    except (OSError, ValueError, KeyError, TypeError):
-        pass  # no stamp, or not one of ours: analyse
+    if found is not None:
+        last, files = found
+        try:
+            pictures = [run_dir / f for f in last["pictures"]]
+            if last["figures_stamp"] == figures_stamp and all(
+                f.is_file() for f in files + pictures
+            ):
+                draw = False  # only the caller's facts changed: the summary and figures stand
+        except (KeyError, TypeError):
+            pass  # not one of ours: analyse
     if draw:
         say(f"{label}: summary, figures and report")
         summary = write_summary(run_dir, baselines)
@@ -282,19 +285,31 @@ def _analyse(
             f.relative_to(run_dir).as_posix() for f in run_dir.glob("figures/*.png")
         ),
     }
-    atomic_write(done, lambda fh: fh.write(json.dumps(body, indent=1).encode()))
+    atomic_write(run_dir / ANALYSIS_STAMP, lambda fh: fh.write(json.dumps(body, indent=1).encode()))
     return summary, figures, report, joint
+
+
+def _last_analysis(run_dir: Path) -> tuple[dict[str, Any], list[Path]] | None:
+    """The record of ``run_dir``'s last analysis (``analysis.stamp``) and the files it
+    wrote, or None when there is no stamp or not one of ours."""
+    try:
+        last = json.loads((run_dir / ANALYSIS_STAMP).read_text())
+        return last, [run_dir / f for f in last["files"]]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def _up_to_date(found: tuple[dict[str, Any], list[Path]] | None, stamp: str) -> bool:
+    """Whether the last analysis (:func:`_last_analysis`) was made from ``stamp`` and its
+    files are all there."""
+    return (
+        found is not None and found[0].get("stamp") == stamp and all(f.is_file() for f in found[1])
+    )
 
 
 def _analysed(run_dir: Path, extra: dict[str, Any], seed_runs) -> bool:
     """True when ``run_dir``'s summary, figures and report are up to date (no baselines)."""
-    try:
-        last = json.loads((run_dir / ANALYSIS_STAMP).read_text())
-        files = [run_dir / f for f in last["files"]]
-    except (OSError, ValueError, KeyError, TypeError):
-        return False
-    stamp = _analysis_stamp(run_dir, extra, (), seed_runs)
-    return last["stamp"] == stamp and all(f.is_file() for f in files)
+    return _up_to_date(_last_analysis(run_dir), _analysis_stamp(run_dir, extra, (), seed_runs))
 
 
 ANALYSIS_MODULES = [
