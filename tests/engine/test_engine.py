@@ -60,6 +60,30 @@ def test_engine_trials_equal_env_episodes(modules9, modules9_w, arbitrator):
         assert res.perc_collected[s] == pytest.approx(100 * info["collected"] / info["n_prizes"])
 
 
+@pytest.fixture(scope="module")
+def modules9_ties(modules9):
+    """modules9 with every Q value rounded to a coarse step: many Q rows with tied greedy
+    actions, instances of equal weight and equal losses (every tie-breaking path draws)."""
+    from modarb.modules.artifact import ModuleSet
+
+    tables = {name: np.round(q * 2.0) / 2.0 for name, q in modules9.tables.items()}
+    return ModuleSet(modules9.classes, tables, modules9.config)
+
+
+@pytest.mark.parametrize("arbitrator", ["selection", "top-q", "voting", "negotiated-w"])
+def test_engine_equals_env_episodes_when_values_tie(modules9_ties, arbitrator):
+    world = WorldConfig(p_obstacle=0.4, p_chase=0.8, max_steps=120)
+    seeds = np.arange(150)
+    res = run_trials(modules9_ties, arbitrator, seeds, world=world)
+    for s in seeds:
+        traj, cum, info, _term, _trunc = play_env(modules9_ties, arbitrator, int(s), world)
+        np.testing.assert_array_equal(
+            traj, record_trial(modules9_ties, arbitrator, int(s), world=world)
+        )
+        assert res.cum_reward[s] == cum
+        assert res.steps[s] == info["steps"]
+
+
 LAYOUT6 = """
 X....*
 .#..*.

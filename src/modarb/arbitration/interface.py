@@ -32,6 +32,14 @@ class Tables(NamedTuple):
     learned W)."""
     G: np.ndarray
     """``int64[3, S]``: each state's unique greedy action, -1 where actions tie."""
+    V: np.ndarray
+    """``float64[3, S, 4]``: each state's vote, as Module Voting casts it: ``W`` on the
+    unique greedy action and 0 elsewhere (all 0 where ``W`` is 0), or ``[-1, 0, 0, 0]`` where
+    ``W > 0`` and the greedy actions tie (the vote is then drawn at each step). Empty
+    (``S = 0``) for the other arbitrators."""
+    w_obstacle_max: float
+    """The largest weight in ``W[0]`` (-inf if empty): an instance of greater weight
+    outranks every obstacle instance."""
     tau: float
     """Temperature (0 = greedy)."""
     ap: ArbParams
@@ -113,7 +121,7 @@ class EngineCode(Protocol):
         slot: np.ndarray,
     ) -> int:
         """For one agent cell, from the table rows ``obs_rows[:n_obs]`` of the obstacles seen
-        there (row-major): fill ``field`` (``float64[4]``) and ``slot`` (``int64[>= n_obs]``)
+        there (row-major): fill ``field`` (``float64[12]``) and ``slot`` (``int64[>= n_obs]``)
         and return a count, all three handed back to :meth:`decide` at that cell."""
         ...
 

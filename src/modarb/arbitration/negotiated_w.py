@@ -13,9 +13,11 @@ No W is stored: the strengths are worked out afresh at every step by a negotiati
 ``W_k`` strictly increases and takes one of finitely many values, so the negotiation ends
 (it usually takes one to three rounds). Greedy ties are broken uniformly at random.
 
-Engine path: the instances' Q rows are gathered per step in the canonical order (obstacles
-of the agent's cell, listed once per cell by :func:`prepare`, then predator and prizes) and
-the same :func:`negotiate` runs on them, so both paths make the same draws.
+The per-state strength it reads (``WEIGHTS``) is ``max_a Q``, the value every loss is taken
+from. Engine path: :func:`prepare` summarises the obstacles of an agent cell once (per
+action: their largest loss, how many reach it, the first), and :func:`decide` negotiates on
+that summary, the predator and the prizes, in the canonical order (obstacles, predator,
+prizes), making :func:`negotiate`'s draws.
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ DEFAULT_TAU = 0.0
 FIXED_TAU = True
 SUMMARY = "a leader proposes; the instance that would lose most (W) takes over, until none objects"
 SINGLE_DECIDER = True
-WEIGHTS = "std"
+WEIGHTS = "max_q"
 
 
 @njit(cache=True)
@@ -92,43 +94,112 @@ def choose(q, w, n, tau, rng, trace, ap, order) -> int:
 
 @njit(cache=True, inline="always")
 def prepare(t, obs_rows, n_obs, field, slot) -> int:
-    """For one agent cell: ``slot[:count]`` = the seen obstacles' table rows, in order."""
+    """For one agent cell: ``slot[:count]`` = the seen obstacles' table rows, in order, and
+    per action ``a`` what they would lose if ``a`` were taken, ``max Q - Q[a]`` (``t.W`` is
+    max Q): ``field[a]`` the largest loss (-inf without obstacles), ``field[4 + a]`` how many
+    reach it and ``field[8 + a]`` the first of them (its index in ``slot``)."""
+    Q = t.Q
+    W = t.W
+    for a in range(4):
+        field[a] = -np.inf
+        field[4 + a] = 0.0
+        field[8 + a] = 0.0
     for j in range(n_obs):
-        slot[j] = obs_rows[j]
+        r = obs_rows[j]
+        slot[j] = r
+        for a in range(4):
+            loss = W[0, r] - Q[0, r, a]
+            if loss > field[a]:
+                field[a] = loss
+                field[4 + a] = 1.0
+                field[8 + a] = j
+            elif loss == field[a]:
+                field[4 + a] += 1.0
     return n_obs
 
 
 @njit(cache=True, inline="always")
+def _row(slot, count, pred_row, prize_rows, has_pred, i) -> tuple[int, int]:
+    """``(class, table row)`` of instance ``i`` in the canonical order."""
+    if i < count:
+        return 0, slot[i]
+    if has_pred and i == count:
+        return 1, pred_row
+    return 2, prize_rows[i - count - has_pred]
+
+
+@njit(cache=True, inline="always")
 def decide(t, field, slot, count, pred_row, prize_rows, n_prize, rng, buf, work) -> int:
-    """The decision of :func:`choose`, on the rows gathered in the canonical order
-    (``pred_row < 0``: no predator instance) into ``work``."""
+    """The decision of :func:`choose` (``pred_row < 0``: no predator instance), same draws.
+
+    ``t.W`` is each state's max Q. Every round takes the largest loss from the cell's
+    obstacle summary (:func:`prepare`) and the predator's and prizes' losses; the instances
+    are scanned again only to find the one a uniform tie draws. The leader's own loss is 0
+    (its greedy action holds its max Q), so it can be counted: when the largest loss is
+    above 0 the leader is not among the tied, and when it is 0 every instance ties at 0 and
+    :func:`negotiate`'s draw among the ``n - 1`` others is made (no one objects)."""
+    Q = t.Q
+    W = t.W
     has_pred = 1 if pred_row >= 0 else 0
     n = count + has_pred + n_prize
     if n == 0:
         for b in range(4):
             buf[b] = 0.0
         return argmax_random_tie(buf, rng)
-    q = work[: 4 * n].reshape((n, 4))
-    top = work[5 * n : 6 * n]
-    for j in range(count):
-        _gather(t, 0, slot[j], q[j], top, j)
-    if has_pred:
-        _gather(t, 1, pred_row, q[count], top, count)
-    for i in range(n_prize):
-        _gather(t, 2, prize_rows[i], q[count + has_pred + i], top, count + has_pred + i)
-    a, _, _ = negotiate(q, top, n, rng, work[4 * n : 5 * n])
-    return a
+    k = randint(rng, n) if n > 1 else 0
+    wk = 0.0
+    while True:
+        c, r = _row(slot, count, pred_row, prize_rows, has_pred, k)
+        a = t.G[c, r]
+        if a < 0:
+            a = argmax_random_tie(Q[c, r], rng)
+        if n == 1:
+            return a
+        best = field[a]
+        ties = int(field[4 + a])
+        first = int(field[8 + a])
+        if has_pred:
+            loss = W[1, pred_row] - Q[1, pred_row, a]
+            if loss > best:
+                best = loss
+                ties = 1
+                first = count
+            elif loss == best:
+                ties += 1
+        for i in range(n_prize):
+            r = prize_rows[i]
+            loss = W[2, r] - Q[2, r, a]
+            if loss > best:
+                best = loss
+                ties = 1
+                first = count + has_pred + i
+            elif loss == best:
+                ties += 1
+        if best == 0.0:  # all tie at 0: the draw among the others, then no objection
+            if n > 2:
+                randint(rng, n - 1)
+            return a
+        j = first
+        if ties > 1:
+            kk = randint(rng, ties)
+            j = _tied(t, slot, count, pred_row, prize_rows, has_pred, n, a, best, first, kk)
+        if not best > wk:
+            return a
+        k = j
+        wk = best
 
 
-@njit(cache=True, inline="always")
-def _gather(t, k, r, dest, top, i) -> None:
-    """Copy ``Q[k, r]`` into ``dest`` and its largest value into ``top[i]``: read at the
-    greedy action ``G[k, r]`` when that is unique (the same value :func:`row_max` finds)."""
-    Q = t.Q
-    for b in range(4):
-        dest[b] = Q[k, r, b]
-    g = t.G[k, r]
-    top[i] = Q[k, r, g] if g >= 0 else row_max(Q[k, r])
+@njit(cache=True)
+def _tied(t, slot, count, pred_row, prize_rows, has_pred, n, a, best, first, kk) -> int:
+    """Index of the ``kk``-th instance (from 0, canonical order, from ``first`` on) whose
+    loss under action ``a`` is ``best``."""
+    for i in range(first, n):
+        c, r = _row(slot, count, pred_row, prize_rows, has_pred, i)
+        if t.W[c, r] - t.Q[c, r, a] == best:
+            if kk == 0:
+                return i
+            kk -= 1
+    return n - 1  # unreachable
 
 
 def explain(advice, w, trace, action, mode) -> tuple[str, str]:

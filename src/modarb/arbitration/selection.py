@@ -102,6 +102,21 @@ def prepare(t, obs_rows, n_obs, field, slot) -> int:
 
 
 @njit(cache=True, inline="always")
+def outranked(t, pred_row, prize_rows, n_prize) -> bool:
+    """Whether the predator or a seen prize outweighs every obstacle state
+    (``t.w_obstacle_max``): then no obstacle can win or tie at this step, and :func:`decide`
+    needs no :func:`prepare` of the agent's cell (an idle field: ``-inf``, no slot)."""
+    top = t.w_obstacle_max
+    W = t.W
+    if pred_row >= 0 and W[1, pred_row] > top:
+        return True
+    for i in range(n_prize):
+        if W[2, prize_rows[i]] > top:
+            return True
+    return False
+
+
+@njit(cache=True, inline="always")
 def decide(t, field, slot, count, pred_row, prize_rows, n_prize, rng, buf, work) -> int:
     """The decision of :func:`choose`, from the agent cell's precomputed obstacle winners
     (``pred_row < 0``: no predator instance)."""

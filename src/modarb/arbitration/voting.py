@@ -6,10 +6,11 @@ or is drawn by a softmax over the vote totals (``tau > 0``). An instance of weig
 four actions tied and casts no vote. Ties, within an instance and between totals, are broken
 by the rules' tie rule (uniform under the standard rules, coin flips under the original).
 
-Fast path: for every agent cell of a map, the seen obstacles' votes are totalled once (in
-row-major order, so the totals are the same; when one of them has tied greedy actions they are
-listed instead, and voted step by step with their draws); voters are taken obstacles,
-predator, prizes, as in :func:`choose`.
+Fast path: every state's vote is a row of four numbers (:func:`votes`), so the totals are
+sums of rows, as Module Combination's are. For every agent cell of a map, the seen
+obstacles' votes are totalled once (in row-major order, so the totals are the same; when one
+of them has tied greedy actions they are listed instead, and voted step by step with their
+draws); voters are taken obstacles, predator, prizes, as in :func:`choose`.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from modarb.domain.rng import argmax_tie, greedy_action, greedy_or_softmax
+from modarb.domain.rng import argmax_tie, greedy_or_softmax
 
 NAME = "voting"
 DEFAULT_TAU = 0.0
@@ -69,26 +70,78 @@ def prepare(t, obs_rows, n_obs, field, slot) -> int:
     return 0
 
 
+def votes(W: np.ndarray, G: np.ndarray) -> np.ndarray:
+    """``float64[..., 4]``: every state's vote (``Tables.V``): its weight ``W`` on its
+    unique greedy action ``G`` and 0 elsewhere (all 0 where ``W`` is 0); ``[-1, 0, 0, 0]``
+    where ``W > 0`` and the greedy actions tie (``G < 0``: the vote is drawn at each step)."""
+    V = np.zeros((*W.shape, 4))
+    cast = (W > 0.0) & (G >= 0)
+    idx = np.nonzero(cast)
+    V[(*idx, G[cast])] = W[cast]
+    V[..., 0][(W > 0.0) & (G < 0)] = -1.0
+    return V
+
+
+@njit(cache=True)
+def _drawn(q, v, tie, rng, s0, s1, s2, s3):
+    """The totals with the vote ``v`` of a state whose greedy actions in ``q`` tie, drawn
+    by the tie rule ``tie``."""
+    a = argmax_tie(q, rng, tie)
+    if a == 0:
+        s0 += v
+    elif a == 1:
+        s1 += v
+    elif a == 2:
+        s2 += v
+    else:
+        s3 += v
+    return s0, s1, s2, s3
+
+
 @njit(cache=True, inline="always")
 def decide(t, field, slot, count, pred_row, prize_rows, n_prize, rng, buf, work) -> int:
     """The decision of :func:`choose`, from the agent cell's obstacle votes (see
-    :func:`prepare`; ``pred_row < 0``: no predator instance)."""
-    Q, W, G, tie = t.Q, t.W, t.G, t.ap.tie
-    for a in range(4):
-        buf[a] = field[a]
+    :func:`prepare`; ``pred_row < 0``: no predator instance). The totals stay in registers:
+    each instance adds its row of ``t.V`` (0 on the actions it does not vote for, so the
+    totals are :func:`choose`'s to the bit), and a tied instance draws its vote in its turn."""
+    V = t.V
+    s0 = field[0]
+    s1 = field[1]
+    s2 = field[2]
+    s3 = field[3]
     for j in range(count):
         r = slot[j]
-        buf[greedy_action(Q, G, 0, r, rng, tie)] += W[0, r]
+        if V[0, r, 0] < 0.0:
+            s0, s1, s2, s3 = _drawn(t.Q[0, r], t.W[0, r], t.ap.tie, rng, s0, s1, s2, s3)
+        else:
+            s0 += V[0, r, 0]
+            s1 += V[0, r, 1]
+            s2 += V[0, r, 2]
+            s3 += V[0, r, 3]
     if pred_row >= 0:
-        wp = W[1, pred_row]
-        if wp > 0.0:
-            buf[greedy_action(Q, G, 1, pred_row, rng, tie)] += wp
+        if V[1, pred_row, 0] < 0.0:
+            s0, s1, s2, s3 = _drawn(
+                t.Q[1, pred_row], t.W[1, pred_row], t.ap.tie, rng, s0, s1, s2, s3
+            )
+        else:
+            s0 += V[1, pred_row, 0]
+            s1 += V[1, pred_row, 1]
+            s2 += V[1, pred_row, 2]
+            s3 += V[1, pred_row, 3]
     for i in range(n_prize):
         r = prize_rows[i]
-        v = W[2, r]
-        if v > 0.0:
-            buf[greedy_action(Q, G, 2, r, rng, tie)] += v
-    return greedy_or_softmax(buf, t.tau, rng, tie)
+        if V[2, r, 0] < 0.0:
+            s0, s1, s2, s3 = _drawn(t.Q[2, r], t.W[2, r], t.ap.tie, rng, s0, s1, s2, s3)
+        else:
+            s0 += V[2, r, 0]
+            s1 += V[2, r, 1]
+            s2 += V[2, r, 2]
+            s3 += V[2, r, 3]
+    buf[0] = s0
+    buf[1] = s1
+    buf[2] = s2
+    buf[3] = s3
+    return greedy_or_softmax(buf, t.tau, rng, t.ap.tie)
 
 
 def explain(advice, w, trace, action, mode) -> tuple[str, str]:

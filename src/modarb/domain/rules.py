@@ -440,12 +440,11 @@ def random_map(
                     continue
                 if (r == ar and c == ac) or (r == 0 and c == 0):
                     continue
-                u = uniform(rng)
-                if u < p_prize:
-                    prize[r, c] = 1
-                    n += 1
-                elif u < p_prize + p_obstacle:
-                    obstacle[r, c] = 1
+                u = uniform(rng)  # without branches: the outcomes are random
+                is_prize = u < p_prize
+                prize[r, c] = is_prize
+                obstacle[r, c] = (not is_prize) and u < p_prize + p_obstacle
+                n += 1 if is_prize else 0
         if n > 0 or draw == MAP_INDEPENDENT:
             break
     state[AR] = ar

@@ -23,6 +23,7 @@ import numpy as np
 from numba import njit
 
 from modarb.arbitration import (
+    ENGINES,
     PLUGIN,
     Arbitrator,
     combination,
@@ -81,20 +82,20 @@ REC_ACTION, REC_AR, REC_AC, REC_PR, REC_PC = range(5)
 @njit(cache=True)
 def list_objects(prize, obstacle, obs_r, obs_c, prize_r, prize_c) -> tuple[int, int]:
     """Write the cells of the obstacles and of the prizes, row-major, into ``obs_r/obs_c``
-    and ``prize_r/prize_c`` (each at least ``m * m`` long); returns both counts."""
+    and ``prize_r/prize_c`` (each at least ``m * m`` long); returns both counts. Written
+    without branches (every cell is written, the count moves on where there is an object):
+    a random map's cells would mispredict them."""
     m = prize.shape[0]
     n_obs = 0
     n_prize = 0
     for r in range(m):
         for c in range(m):
-            if obstacle[r, c]:
-                obs_r[n_obs] = r
-                obs_c[n_obs] = c
-                n_obs += 1
-            if prize[r, c]:
-                prize_r[n_prize] = r
-                prize_c[n_prize] = c
-                n_prize += 1
+            obs_r[n_obs] = r
+            obs_c[n_obs] = c
+            n_obs += 1 if obstacle[r, c] else 0
+            prize_r[n_prize] = r
+            prize_c[n_prize] = c
+            n_prize += 1 if prize[r, c] else 0
     return n_obs, n_prize
 
 
@@ -214,26 +215,6 @@ def _steps(
         ar = state[AR]
         ac = state[AC]
         cell = ar * m + ac
-        if counts[cell] < 0:
-            k = 0
-            for jj in range(n_obs):
-                dr = obs_r[jj] - ar
-                dc = obs_c[jj] - ac
-                if abs(dr) <= v_obs and abs(dc) <= v_obs:
-                    obs_rows[k] = offset_row(lut, dr, dc)
-                    k += 1
-            fc = field[cell]
-            sc = slots[cell]
-            if kind == 0:
-                counts[cell] = combination.prepare(t, obs_rows, k, fc, sc)
-            elif kind == 1:
-                counts[cell] = selection.prepare(t, obs_rows, k, fc, sc)
-            elif kind == 2:
-                counts[cell] = voting.prepare(t, obs_rows, k, fc, sc)
-            elif kind == 3:
-                counts[cell] = negotiated_w.prepare(t, obs_rows, k, fc, sc)
-            elif fn is not None:
-                counts[cell] = _prepare_rows(t, obs_rows, k, fc, sc)
         dr = state[PR] - ar
         dc = state[PC] - ac
         pred_row = -1
@@ -255,6 +236,28 @@ def _steps(
         fc = field[cell]
         sc = slots[cell]
         cnt = counts[cell]
+        if cnt < 0 and kind == 1 and selection.outranked(t, pred_row, prize_rows, n_seen):
+            fc[0] = -np.inf  # no obstacle can win at this step: the cell waits unprepared
+            cnt = 0
+        elif cnt < 0:
+            k = 0
+            for jj in range(n_obs):
+                dr = obs_r[jj] - ar
+                dc = obs_c[jj] - ac
+                if abs(dr) <= v_obs and abs(dc) <= v_obs:
+                    obs_rows[k] = offset_row(lut, dr, dc)
+                    k += 1
+            if kind == 0:
+                cnt = combination.prepare(t, obs_rows, k, fc, sc)
+            elif kind == 1:
+                cnt = selection.prepare(t, obs_rows, k, fc, sc)
+            elif kind == 2:
+                cnt = voting.prepare(t, obs_rows, k, fc, sc)
+            elif kind == 3:
+                cnt = negotiated_w.prepare(t, obs_rows, k, fc, sc)
+            elif fn is not None:
+                cnt = _prepare_rows(t, obs_rows, k, fc, sc)
+            counts[cell] = cnt
         if kind == 0:
             a = combination.decide(t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf, work)
         elif kind == 1:
@@ -345,7 +348,7 @@ def work_arrays(m: int, width: int = 0) -> Work:
         obs_c=_padded(cells, i64),
         prize_r=_padded(cells, i64),
         prize_c=_padded(cells, i64),
-        field=_padded((cells, 4), np.float64),
+        field=_padded((cells, 12), np.float64),
         counts=_padded(cells, i64),
         obs_rows=_padded(cells, i64),
         prize_rows=_padded(cells, i64),
@@ -706,13 +709,17 @@ class EnginePlan:
     """``int64[3, S]``: unique greedy actions (-1 where tied), same order."""
     vision: np.ndarray
     """``int64[3]``: how far each class is seen (the world's size: everything)."""
+    V: np.ndarray
+    """``float64[3, S, 4]``: the votes of Module Voting's engine (see
+    :class:`~modarb.arbitration.interface.Tables`), empty for the other arbitrators."""
     decide: object = None
     """A user arbitrator's compiled decision (``kind`` is then
     :data:`~modarb.arbitration.PLUGIN`), else ``None``."""
 
     def tables(self) -> Tables:
         """What the compiled decisions read (:class:`~modarb.arbitration.interface.Tables`)."""
-        return Tables(self.kind, self.Q, self.W, self.G, self.tau, self.agent.params())
+        w0 = float(self.W[0].max()) if self.W[0].size else -np.inf
+        return Tables(self.kind, self.Q, self.W, self.G, self.V, w0, self.tau, self.agent.params())
 
 
 def thesis_classes(modules: ModuleSet) -> tuple[str, str, str]:
@@ -789,7 +796,8 @@ def plan(
     W = np.ascontiguousarray(np.stack([arb.weights(modules, n) for n in names]))
     G = np.ascontiguousarray(np.stack([modules.greedy[n] for n in names]))
     vision = class_vision(modules, names, agent, world.size)
-    return EnginePlan(arb.kind, tau, world, agent, lut, Q, W, G, vision, arb.decide)
+    V = voting.votes(W, G) if arb.kind == ENGINES.index(voting) else np.zeros((3, 0, 4))
+    return EnginePlan(arb.kind, tau, world, agent, lut, Q, W, G, vision, V, arb.decide)
 
 
 _NO_REC = np.zeros((1, 5), dtype=np.int64)
