@@ -9,7 +9,10 @@ the action from the softmax of ``[selection_score on the winner's action, 0 else
 tau``.
 
 Fast path: for every agent cell of a map, the obstacles' largest weight and the obstacles
-that reach it are precomputed; per step they compete with the predator and the prizes.
+that reach it are precomputed; per step they compete with the predator and the prizes. A step
+at which the predator or a prize outweighs every obstacle state (:func:`outranked`) needs no
+obstacle at all, so the cell is prepared only on a visit where an obstacle could win (Top Q's
+obstacle states have max Q <= 0, so its agent rarely prepares one).
 Instances are ordered obstacles, predator, prizes, as in :func:`choose`, so the random
 tie-break draws the same instance on both paths.
 """

@@ -9,7 +9,9 @@ trial is step for step the episode that ``modarb/PredatorPrize-v0`` plays with
 :class:`~modarb.arbitration.agent.ModularAgent` for the same seed.
 
 The static obstacles' share of each decision is computed once per map and agent cell, on
-the agent's first visit to the cell (see each arbitrator's ``prepare``).
+the agent's first visit to the cell (see each arbitrator's ``prepare``; Module Selection's
+engine waits for a visit at which an obstacle could win, see
+:func:`~modarb.arbitration.selection.outranked`).
 """
 
 from __future__ import annotations
