@@ -99,44 +99,31 @@ def _drawn(q, v, tie, rng, s0, s1, s2, s3):
 
 
 @njit(cache=True, inline="always")
+def _cast(t, k, r, rng, s0, s1, s2, s3):
+    """The totals with the vote of state ``r`` of class ``k``: its row of ``t.V`` added, or
+    for a state whose greedy actions tie, its vote drawn (:func:`_drawn`)."""
+    V = t.V
+    if V[k, r, 0] < 0.0:
+        return _drawn(t.Q[k, r], t.W[k, r], t.ap.tie, rng, s0, s1, s2, s3)
+    return s0 + V[k, r, 0], s1 + V[k, r, 1], s2 + V[k, r, 2], s3 + V[k, r, 3]
+
+
+@njit(cache=True, inline="always")
 def decide(t, field, slot, count, pred_row, prize_rows, n_prize, rng, buf, work) -> int:
     """The decision of :func:`choose`, from the agent cell's obstacle votes (see
     :func:`prepare`; ``pred_row < 0``: no predator instance). The totals stay in registers:
     each instance adds its row of ``t.V`` (0 on the actions it does not vote for, so the
     totals are :func:`choose`'s to the bit), and a tied instance draws its vote in its turn."""
-    V = t.V
     s0 = field[0]
     s1 = field[1]
     s2 = field[2]
     s3 = field[3]
     for j in range(count):
-        r = slot[j]
-        if V[0, r, 0] < 0.0:
-            s0, s1, s2, s3 = _drawn(t.Q[0, r], t.W[0, r], t.ap.tie, rng, s0, s1, s2, s3)
-        else:
-            s0 += V[0, r, 0]
-            s1 += V[0, r, 1]
-            s2 += V[0, r, 2]
-            s3 += V[0, r, 3]
+        s0, s1, s2, s3 = _cast(t, 0, slot[j], rng, s0, s1, s2, s3)
     if pred_row >= 0:
-        if V[1, pred_row, 0] < 0.0:
-            s0, s1, s2, s3 = _drawn(
-                t.Q[1, pred_row], t.W[1, pred_row], t.ap.tie, rng, s0, s1, s2, s3
-            )
-        else:
-            s0 += V[1, pred_row, 0]
-            s1 += V[1, pred_row, 1]
-            s2 += V[1, pred_row, 2]
-            s3 += V[1, pred_row, 3]
+        s0, s1, s2, s3 = _cast(t, 1, pred_row, rng, s0, s1, s2, s3)
     for i in range(n_prize):
-        r = prize_rows[i]
-        if V[2, r, 0] < 0.0:
-            s0, s1, s2, s3 = _drawn(t.Q[2, r], t.W[2, r], t.ap.tie, rng, s0, s1, s2, s3)
-        else:
-            s0 += V[2, r, 0]
-            s1 += V[2, r, 1]
-            s2 += V[2, r, 2]
-            s3 += V[2, r, 3]
+        s0, s1, s2, s3 = _cast(t, 2, prize_rows[i], rng, s0, s1, s2, s3)
     buf[0] = s0
     buf[1] = s1
     buf[2] = s2

@@ -152,6 +152,21 @@ def _decide_rows(fn, t, field, slot, count, pred_row, prize_rows, n_prize, rng, 
     return a
 
 
+@njit(cache=True, inline="always")
+def _in_sight(lut, obj_r, obj_c, n, ar, ac, vision, rows) -> int:
+    """``rows[:k]`` = the relative-state rows of the first ``n`` objects at ``obj_r/obj_c``
+    that the agent at ``(ar, ac)`` sees (within ``vision`` cells on both axes), in order;
+    returns ``k``."""
+    k = 0
+    for j in range(n):
+        dr = obj_r[j] - ar
+        dc = obj_c[j] - ac
+        if abs(dr) <= vision and abs(dc) <= vision:
+            rows[k] = offset_row(lut, dr, dc)
+            k += 1
+    return k
+
+
 @njit(cache=True, nogil=True, _nrt=False)
 def _steps(
     fn,
@@ -228,12 +243,7 @@ def _steps(
                 prize_rows[i] = offset_row(lut, prize_r[i] - ar, prize_c[i] - ac)
             n_seen = n_prize
         else:
-            for i in range(n_prize):
-                dr = prize_r[i] - ar
-                dc = prize_c[i] - ac
-                if abs(dr) <= v_prize and abs(dc) <= v_prize:
-                    prize_rows[n_seen] = offset_row(lut, dr, dc)
-                    n_seen += 1
+            n_seen = _in_sight(lut, prize_r, prize_c, n_prize, ar, ac, v_prize, prize_rows)
         prize_steps += n_seen
         fc = field[cell]
         sc = slots[cell]
@@ -242,13 +252,7 @@ def _steps(
             fc[0] = -np.inf  # no obstacle can win at this step: the cell waits unprepared
             cnt = 0
         elif cnt < 0:
-            k = 0
-            for jj in range(n_obs):
-                dr = obs_r[jj] - ar
-                dc = obs_c[jj] - ac
-                if abs(dr) <= v_obs and abs(dc) <= v_obs:
-                    obs_rows[k] = offset_row(lut, dr, dc)
-                    k += 1
+            k = _in_sight(lut, obs_r, obs_c, n_obs, ar, ac, v_obs, obs_rows)
             if kind == 0:
                 cnt = combination.prepare(t, obs_rows, k, fc, sc)
             elif kind == 1:
