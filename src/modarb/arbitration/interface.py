@@ -141,7 +141,7 @@ class EngineCode(Protocol):
         """The action at one step: the cell's prepared ``field``, ``slot`` and ``count``, the
         predator's table row (``pred_row < 0``: no predator instance) and the seen prizes'
         rows ``prize_rows[:n_prize]`` (row-major); ``buf`` is ``float64[4]`` scratch,
-        ``work`` ``float64[>= 6 n]`` scratch for a decision on the ``n`` instances in
+        ``work`` ``float64[>= 5 n]`` scratch for a decision on the ``n`` instances in
         sight."""
         ...
 

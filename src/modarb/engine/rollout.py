@@ -212,7 +212,7 @@ def _steps(
     ``t.kind`` (a runtime value: one compiled kernel serves every built-in arbitrator) or,
     for :data:`~modarb.arbitration.PLUGIN`, :func:`_prepare_rows` (once per agent cell) and
     :func:`_decide_rows` (every step) with the user decision ``fn`` (``None`` for the
-    built-ins: numba then prunes that branch at compile time). ``work`` is ``float64[>= 6
+    built-ins: numba then prunes that branch at compile time). ``work`` is ``float64[>= 5
     (m * m + 1)]`` scratch for the decisions. ``vision`` (``int64[3]``, same order) is how
     far each class is seen. With ``record``, ``rec[k]`` receives step k's action and
     the positions after it.
@@ -360,7 +360,7 @@ def work_arrays(m: int, width: int = 0) -> Work:
         prize_rows=_padded(cells, i64),
         buf=_padded(4, np.float64),
         comp=_padded(3, np.float64),
-        work=_padded(6 * (cells + 1), np.float64),  # every cell's object and the predator
+        work=_padded(5 * (cells + 1), np.float64),  # every cell's object and the predator
         slot_store=_padded(cells * width, i64),
         need=_padded(1, i64),
     )
