@@ -127,11 +127,11 @@ def reproduce(
     * `modarb reproduce --out runs/r2 --maps 100 --seed 7`
     * `modarb reproduce --train-seeds 0:5`: five training seeds, folded into the aggregates
     """
-    from modarb.analysis.overview import ablation_rows, published_rows
-    from modarb.analysis.report import format_headline
     from modarb.studies.reproduce import parse_seeds
     from modarb.studies.reproduce import reproduce as run_reproduction
 
+    # (the analyses' modules, matplotlib and scipy, are imported by the run itself while
+    # its worker compiles the engine: importing them here would only delay that worker)
     try:
         if train_seeds is not None and (train_seed is not None or trained_seeds is not None):
             raise ValueError(
@@ -164,6 +164,9 @@ def reproduce(
             err=True,
         )
         raise typer.Exit(code=interrupted_code(exc)) from None
+    from modarb.analysis.overview import ablation_rows, published_rows
+    from modarb.analysis.report import format_headline
+
     typer.echo(f"original run: {result.run_dir}")
     if result.standard_run_dir is not None:
         typer.echo(f"standard run: {result.standard_run_dir}")
