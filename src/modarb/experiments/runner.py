@@ -384,6 +384,13 @@ def _assemble(
     return table
 
 
+MANIFEST_EVERY = 2.0
+"""Seconds between rewrites of the manifest while chunks are stored. Each chunk carries its
+own record (:func:`_store_chunk`), from which a rerun rebuilds the chunk list, so a manifest
+a few chunks behind loses nothing; rewriting it after every chunk of a large sweep costs
+the engine a noticeable share of a core (its JSON grows with the chunk list)."""
+
+
 def run_sweep(
     config: SweepConfig,
     modules: ModuleSet,
@@ -497,7 +504,10 @@ def run_sweep(
         manifest["attempts"].append(attempt)
         chunks = {s.name: _chunk_entry(s, config.maps, stored.get(s.name)) for s in specs}
 
+        saved = [0.0]  # when the manifest was last written
+
         def save(status: str) -> None:
+            saved[0] = time.time()
             attempt["seconds"] = round(time.time() - t_start, 3)
             manifest["status"] = status
             manifest["chunks"] = [chunks[s.name] for s in specs]
@@ -519,7 +529,8 @@ def run_sweep(
                     chunks[spec.name] = _chunk_entry(spec, config.maps, meta)
                     attempt["chunks_run"] += 1
                     trials_run += chunks[spec.name]["trials"]
-                    save("incomplete")
+                    if time.time() - saved[0] >= MANIFEST_EVERY:
+                        save("incomplete")
                     _report(progress, chunks, config.n_trials, trials_run, len(stored), t_start)
             table = _assemble(out, config, specs, seeds)
             storage.write_table_atomic(out / storage.TRIALS, table)
