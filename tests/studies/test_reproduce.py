@@ -217,7 +217,7 @@ def test_rerun_rewrites_only_what_its_facts_changed(tmp_path):
 
 
 def test_the_worker_process_changes_no_file(tmp_path, monkeypatch):
-    """On two cores a worker process trains the module sets and analyses the runs; on one
+    """On two cores worker processes compile the engine and analyse the runs; on one
     core reproduce does it all itself: the same summaries, figures and records."""
     import os
 

@@ -320,8 +320,8 @@ ANALYSIS_MODULES = [
     "modarb.analysis.overview",
     "scipy.stats",
 ]
-"""What the analyses import (matplotlib, scipy): the worker loads them while it would
-otherwise wait for a run, the main process while it waits for the engine."""
+"""What the analyses import (matplotlib, scipy): the main process and then the analyses'
+worker load them on the core that would otherwise wait for the engine to compile."""
 
 ANALYSIS_STAMP = "analysis.stamp"
 """File in a run folder holding :func:`_analysis_stamp` of its last analysis."""
@@ -578,8 +578,9 @@ def reproduce(
     out.mkdir(parents=True, exist_ok=True)
 
     # On two cores or more, a worker process compiles the engine (one core's work) while
-    # this one trains every module set modarb needs; the worker then analyses each finished
-    # run while the next sweeps play (see modarb.studies.jobs).
+    # this one trains every module set modarb needs; once that is done, a second worker
+    # imports the analyses' libraries on the core that would otherwise wait for the engine,
+    # then analyses each finished run while the next sweeps play (see modarb.studies.jobs).
     from modarb.studies import jobs
 
     orig_path = out / "original" / "modules.npz"
@@ -599,11 +600,15 @@ def reproduce(
         for k in orig_seeds
         if not (p := out / "trained" / f"seed-{k}" / "modules.npz").exists()
     ]
-    worker = jobs.start(say)
-    queued: dict[str, int] = {}  # job -> its number in the worker's queue
+    compiler = jobs.start(say)
+    worker: jobs.Background | None = None  # the analyses' (started once training is done)
+    queued: dict[str, tuple[jobs.Background, int]] = {}  # job -> its worker and number there
 
     def done(name: str) -> tuple[bool, Any]:
-        return worker.result(queued[name]) if worker and name in queued else (False, None)
+        if name not in queued:
+            return False, None
+        background, k = queued[name]
+        return background.result(k)
 
     def finish() -> tuple[Path, list[Path]]:
         """The analyses the worker ran, found complete (or done here if it failed);
@@ -618,15 +623,15 @@ def reproduce(
 
     try:
         pretrained: dict[str, float] = {}
-        if worker is not None:
+        if compiler is not None:
             engine = {
                 "kind": "engine",
                 "arbitrator": orig_config.arbitrators[0],
                 "rules": "original",
             }
-            queued["engine"] = worker.submit(engine)
+            queued["engine"] = (compiler, compiler.submit(engine))
+            compiler.close()  # its one job: it ends once the engine is in numba's cache
             say("engine: compiling (or loading from numba's cache) in a worker process")
-            worker.submit({"kind": "import", "modules": ANALYSIS_MODULES})
             if to_train:
                 from modarb.modules import train_modules
 
@@ -639,6 +644,9 @@ def reproduce(
                 say(f"modules: {procedure} seed {k} trained in {seconds:.2f} s into {path}")
             for name in ANALYSIS_MODULES:  # needed later; loaded while the engine compiles
                 importlib.import_module(name)
+            worker = jobs.start(say)
+            if worker is not None:
+                worker.submit({"kind": "import", "modules": ANALYSIS_MODULES})
             ok, compiled = done("engine")  # compiled into the cache: the sweep loads it
             if ok:
                 say(f"engine: ready in {compiled:.1f} s in the worker")
@@ -653,7 +661,8 @@ def reproduce(
         orig_extra = {"modules": "the original Q tables (imported)"}
         orig_job = {"run_dir": str(orig_run), "extra": orig_extra, "label": "original"}
         if worker is not None and not _analysed(orig_run, orig_extra, []):
-            queued["original"] = worker.submit({"kind": "analyse", **orig_job, "seed_runs": []})
+            job = {"kind": "analyse", **orig_job, "seed_runs": []}
+            queued["original"] = (worker, worker.submit(job))
 
         # 2. Today's rules as the text reads.
         modules, reused, train_seconds = _modules(std_path, std_run, say, std_seeds[0], pretrained)
@@ -682,7 +691,8 @@ def reproduce(
                 # (with baselines, the analysis joins them here)
                 std_job = {"run_dir": str(std_run), "extra": std_extra, "label": "standard"}
                 seeds_job = {"seed_runs": [str(r) for r in seed_runs]}
-                queued["standard"] = worker.submit({"kind": "analyse", **std_job, **seeds_job})
+                job = {"kind": "analyse", **std_job, **seeds_job}
+                queued["standard"] = (worker, worker.submit(job))
             joint = None
             if "standard" not in queued:
                 _, _, _, joint = _analyse(std_run, std_extra, say, "standard", baselines, seed_runs)
@@ -780,8 +790,9 @@ def reproduce(
             text = json.dumps(body, indent=1, default=_json_value)
             atomic_write(out / OVERVIEW_STAMP, lambda fh: fh.write(text.encode()))
     finally:
-        if worker is not None:
-            worker.stop()
+        for background in (compiler, worker):
+            if background is not None:
+                background.stop()
     return ReproduceResult(
         out_dir=out,
         modules_path=orig_path,
