@@ -4,6 +4,8 @@ progress relayed, and a failed job leaves the work to the caller."""
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
 
 from modarb.studies import jobs
 
@@ -24,6 +26,22 @@ def test_engine_job_compiles_the_engine_into_the_cache_for_this_process(tmp_path
     finally:
         worker.stop()
     assert list(tmp_path.rglob("*rollout*.nbi"))  # the engine's index, written by the child
+
+    # The leaves reproduce's main process compiles while a worker compiles the engine
+    # (compile_leaves) are those the engine's compile wrote: all of them load from it.
+    code = (
+        "from modarb.engine.rollout import compile_leaves, _leaf_signatures\n"
+        "compile_leaves()\n"
+        "for f, _ in _leaf_signatures():\n"
+        "    print(f.py_func.__name__, sum(f.stats.cache_hits.values()),"
+        " sum(f.stats.cache_misses.values()))\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True,
+        env=dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path)),
+    ).stdout  # fmt: skip
+    rows = [line.split() for line in out.splitlines()]
+    assert len(rows) == 6 and all(r[1:] == ["1", "0"] for r in rows), out
 
 
 def test_no_worker_on_one_core(monkeypatch):

@@ -997,6 +997,45 @@ def record_trial(
     return rec[: out_i[0, I_STEPS]].copy()
 
 
+def _leaf_signatures() -> list[tuple[object, tuple]]:
+    """The functions :func:`_steps` calls out of line (not inlined), each with the argument
+    types it passes them. A test checks that the engine's own compile writes each of them
+    to numba's cache with exactly these types."""
+    from modarb.arbitration import negotiated_w, selection, voting
+    from modarb.arbitration.rules import ArbParams
+    from modarb.domain import rng
+
+    t = numba.types
+    f8, i8 = t.float64, t.int64
+    f1, u1, i1, i2 = t.float64[::1], t.uint64[::1], t.int64[::1], t.int64[:, ::1]
+    ap = ArbParams(0, 0, 0.0)
+    q = np.zeros((3, 0, 4))
+    tables = Tables(0, q, np.zeros((3, 0)), np.zeros((3, 0), np.int64), q, 0.0, 0.0, ap)
+    return [
+        (offset_row, (i2, i8, i8)),
+        (rng.greedy_or_softmax, (f1, f8, u1, i8)),
+        (selection._scored, (i8, f8, numba.typeof(ap), u1, f1)),
+        (voting._drawn, (f1, f8, i8, u1, f8, f8, f8, f8)),
+        (negotiated_w._tied, (numba.typeof(tables), i1, i8, i8, i1, i8, i8, i8, f8, i8, i8)),
+        (drop_prize, (i1, i1, i8, i8, i8)),
+    ]
+
+
+def compile_leaves() -> float:
+    """Compile (or load from numba's disk cache) the functions the engine calls out of line,
+    for the argument types it calls them with; returns the seconds it took. A process that
+    runs this while another compiles the engine (``modarb reproduce``: the main process,
+    while a worker compiles) puts them in the cache before the compiling one reaches them,
+    about halfway through, so that it loads them instead (a few seconds less). A leaf
+    that process reaches first is compiled by both, with the same result."""
+    import time
+
+    t0 = time.perf_counter()
+    for fn, sig in _leaf_signatures():
+        fn.compile(sig)  # type: ignore[attr-defined]
+    return time.perf_counter() - t0
+
+
 def warm_up(
     modules: ModuleSet,
     arbitrator: str,

@@ -632,6 +632,9 @@ def reproduce(
             queued["engine"] = (compiler, compiler.submit(engine))
             compiler.close()  # its one job: it ends once the engine is in numba's cache
             say("engine: compiling (or loading from numba's cache) in a worker process")
+            from modarb.engine.rollout import compile_leaves
+
+            compile_leaves()  # the worker reaches them later and loads them from the cache
             if to_train:
                 from modarb.modules import train_modules
 
