@@ -998,9 +998,10 @@ def record_trial(
 
 
 def _leaf_signatures() -> list[tuple[object, tuple]]:
-    """The functions :func:`_steps` calls out of line (not inlined), each with the argument
-    types it passes them. A test checks that the engine's own compile writes each of them
-    to numba's cache with exactly these types."""
+    """The functions the engine calls out of line (not inlined), each with the argument
+    types it passes them: first the map's (which a compile of the engine reaches early),
+    then those :func:`_steps` calls (reached about halfway). A test checks that the engine's
+    own compile writes each of them to numba's cache with exactly these types."""
     from modarb.arbitration import negotiated_w, selection, voting
     from modarb.arbitration.rules import ArbParams
     from modarb.domain import rng
@@ -1008,10 +1009,13 @@ def _leaf_signatures() -> list[tuple[object, tuple]]:
     t = numba.types
     f8, i8 = t.float64, t.int64
     f1, u1, i1, i2 = t.float64[::1], t.uint64[::1], t.int64[::1], t.int64[:, ::1]
+    b2 = t.uint8[:, ::1]
     ap = ArbParams(0, 0, 0.0)
     q = np.zeros((3, 0, 4))
     tables = Tables(0, q, np.zeros((3, 0)), np.zeros((3, 0), np.int64), q, 0.0, 0.0, ap)
     return [
+        (list_objects, (b2, b2, i1, i1, i1, i1)),
+        (random_map, (i8, f8, f8, i8, u1, i1, b2, b2)),
         (offset_row, (i2, i8, i8)),
         (rng.greedy_or_softmax, (f1, f8, u1, i8)),
         (selection._scored, (i8, f8, numba.typeof(ap), u1, f1)),
