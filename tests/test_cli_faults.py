@@ -10,6 +10,7 @@ import pytest
 from typer.testing import CliRunner
 
 import modarb._atomic as atomic
+import modarb.experiments.runner as experiments_runner
 from modarb import cli
 from modarb.cli import app
 
@@ -62,7 +63,9 @@ def test_a_full_disk_during_a_sweep_is_one_line_exit_74_and_the_rerun_resumes(
         monkeypatch, capsys, "sweep", "--modules", small_modules, "--out", reference, *TINY
     )
     assert code in (0, None)
-    # manifest, config.toml, chunk 1, manifest, then the disk is full.
+    # manifest, config.toml, chunk 1, manifest, then the disk is full (the manifest is
+    # rewritten after every chunk here, as it is when a chunk takes 2 s or more).
+    monkeypatch.setattr(experiments_runner, "MANIFEST_EVERY", 0.0)
     monkeypatch.setattr(atomic, "os", _DiskFillsUp(after=4))
     code, err = _main(monkeypatch, capsys, "sweep", "--modules", small_modules, "--out", out, *TINY)
     assert code == cli.EXIT_IO_ERROR == 74

@@ -763,7 +763,8 @@ def reproduce(
             claims = _claims(orig_run)
             if standard:
                 claims.update(_claims(std_run))
-            summary, figures = finish()
+            # The overview only links the runs' reports: written while the worker may still
+            # be drawing them, then the analyses are waited for.
             report = write_overview(
                 out,
                 headlines=headlines,
@@ -773,6 +774,7 @@ def reproduce(
                 voting=voting,
                 runs=runs,
             )
+            summary, figures = finish()
             files = [
                 Path(report).relative_to(out),
                 Path(report).with_suffix(".html").relative_to(out),
