@@ -35,10 +35,22 @@ from modarb.arbitration import (
     voting,
 )
 from modarb.arbitration.interface import Tables
-from modarb.arbitration.rules import AGENT_RULES, VISION_PLANES, AgentRules, agent_rules
+from modarb.arbitration.rules import (
+    AGENT_RULES,
+    VISION_PLANES,
+    AgentRules,
+    ArbParams,
+    agent_rules,
+)
 from modarb.domain.config import WorldConfig, check_probability
 from modarb.domain.layout import Map
-from modarb.domain.rng import STREAM_AGENT, STREAM_WORLD, check_seed, stream_state
+from modarb.domain.rng import (
+    STREAM_AGENT,
+    STREAM_WORLD,
+    check_seed,
+    greedy_or_softmax,
+    stream_state,
+)
 from modarb.domain.rules import (
     AC,
     AR,
@@ -1002,10 +1014,6 @@ def _leaf_signatures() -> list[tuple[object, tuple]]:
     types it passes them: first the map's (which a compile of the engine reaches early),
     then those :func:`_steps` calls (reached about halfway). A test checks that the engine's
     own compile writes each of them to numba's cache with exactly these types."""
-    from modarb.arbitration import negotiated_w, selection, voting
-    from modarb.arbitration.rules import ArbParams
-    from modarb.domain import rng
-
     t = numba.types
     f8, i8 = t.float64, t.int64
     f1, u1, i1, i2 = t.float64[::1], t.uint64[::1], t.int64[::1], t.int64[:, ::1]
@@ -1017,7 +1025,7 @@ def _leaf_signatures() -> list[tuple[object, tuple]]:
         (list_objects, (b2, b2, i1, i1, i1, i1)),
         (random_map, (i8, f8, f8, i8, u1, i1, b2, b2)),
         (offset_row, (i2, i8, i8)),
-        (rng.greedy_or_softmax, (f1, f8, u1, i8)),
+        (greedy_or_softmax, (f1, f8, u1, i8)),
         (selection._scored, (i8, f8, numba.typeof(ap), u1, f1)),
         (voting._drawn, (f1, f8, i8, u1, f8, f8, f8, f8)),
         (negotiated_w._tied, (numba.typeof(tables), i1, i8, i8, i1, i8, i8, i8, f8, i8, i8)),
