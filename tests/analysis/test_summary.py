@@ -165,3 +165,17 @@ def test_every_rate_of_the_summary_is_a_fraction(small_trials):
     assert row["collected_failed_mean"] == pytest.approx(want)
     pairs = paired_samples(trials, PERC_COLLECTED_FAILED, "combination", "voting")
     assert pairs.a.max() <= 1.0 and pairs.b.max() <= 1.0
+
+
+def test_arbitrator_codes_in_order_of_first_appearance_for_plain_and_dictionary_columns():
+    from modarb.analysis.metrics import arbitrator_codes, arbitrator_order
+
+    names = ["selection", "top-q", "selection", "combination", "top-q", "voting"]
+    plain = pa.table({"arbitrator": pa.chunked_array([names[:2], names[2:]])})
+    for table in (plain, pa.table({"arbitrator": pa.array(names).dictionary_encode()})):
+        found, codes = arbitrator_codes(table)
+        assert found == ("selection", "top-q", "combination", "voting")
+        assert [found[c] for c in codes] == names
+        assert not codes.flags.writeable
+        assert arbitrator_order(found) == arbitrator_order(names)
+    assert arbitrator_codes(plain)[1] is arbitrator_codes(plain)[1]  # once per table

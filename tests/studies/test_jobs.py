@@ -64,3 +64,25 @@ def test_a_failing_job_ends_the_worker_and_later_jobs_are_not_done(tmp_path):
     finally:
         worker.stop()  # harmless once it ended
     assert worker.submit({"kind": "import", "modules": ["json"]}) == 2  # no error either
+
+
+def test_an_analyse_job_returns_the_claims_checked_in_process(tmp_path):
+    from analysis.helpers import synthetic_trials, write_run  # tests/analysis (on sys.path)
+    from modarb.studies.reproduce import _claims
+
+    skill = {"combination": 0.1, "voting": 0.0, "selection": -0.1}
+    trials = synthetic_trials(("combination", "voting", "selection"), maps=30, skill=skill)
+    run = write_run(tmp_path / "run", trials)
+    worker = jobs.start(print)
+    assert worker is not None
+    try:
+        job = {"kind": "analyse", "run_dir": str(run), "extra": {}, "label": "x", "seed_runs": []}
+        k = worker.submit(job)
+        ok, result = worker.result(k)
+        assert ok and worker.ready(k)
+    finally:
+        worker.stop()
+    assert (run / "report.md").is_file()
+    here = _claims(run)
+    assert here and all(here.values())
+    assert {name: [tuple(c) for c in v] for name, v in result["claims"].items()} == here

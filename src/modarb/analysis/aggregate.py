@@ -49,7 +49,7 @@ from dataclasses import dataclass
 import numpy as np
 import pyarrow as pa
 
-from modarb.analysis.metrics import SETTING, arbitrator_order, check_trials
+from modarb.analysis.metrics import SETTING, arbitrator_codes, arbitrator_order, check_trials
 
 REPS = 2000
 """Bootstrap replicates of every interval (rliable's default for interval estimates)."""
@@ -333,6 +333,17 @@ class Scores:
     """Arbitrator -> ``(n_seeds, n_settings)`` success rates (fractions)."""
 
 
+def _distinct_settings(po: np.ndarray, pc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(keys, inverse)``: the distinct ``(po, pc)`` pairs as rows of ``keys``, sorted by
+    ``po`` then ``pc``, and each trial's row in it (``np.unique`` of the stacked pairs along
+    axis 0, on two 1-D ``np.unique`` calls: several times faster on 10**5 trials)."""
+    u_po, i_po = np.unique(po, return_inverse=True)
+    u_pc, i_pc = np.unique(pc, return_inverse=True)
+    flat, inverse = np.unique(i_po.ravel() * u_pc.size + i_pc.ravel(), return_inverse=True)
+    keys = np.stack([u_po[flat // u_pc.size], u_pc[flat % u_pc.size]], axis=1)
+    return keys, inverse.ravel()
+
+
 def success_scores(trials: Sequence[pa.Table], arbitrators: Sequence[str] | None = None) -> Scores:
     """Each setting's success rate per arbitrator, one row per trials table (one table per
     training seed, e.g. the standard run of each seed). ``arbitrators`` defaults to those of
@@ -347,25 +358,22 @@ def success_scores(trials: Sequence[pa.Table], arbitrators: Sequence[str] | None
     per_table = []
     for table in trials:
         check_trials(table)
-        arb = np.asarray(table.column("arbitrator").to_pylist(), dtype=object)
+        present, codes = arbitrator_codes(table)
         po = table.column(SETTING[0]).to_numpy(zero_copy_only=False).astype(np.float64)
         pc = table.column(SETTING[1]).to_numpy(zero_copy_only=False).astype(np.float64)
         ok = table.column("success").to_numpy(zero_copy_only=False).astype(np.float64)
-        per_table.append((arb, np.round(po, 9), np.round(pc, 9), ok))
-    names = tuple(
-        arbitrator_order(per_table[0][0].tolist()) if arbitrators is None else arbitrators
-    )
+        per_table.append((present, codes, np.round(po, 9), np.round(pc, 9), ok))
+    names = tuple(arbitrator_order(per_table[0][0]) if arbitrators is None else arbitrators)
     if not names:
         raise ValueError("arbitrators: need at least one")
     settings: tuple[tuple[float, float], ...] | None = None
     values: dict[str, list[np.ndarray]] = {a: [] for a in names}
-    for k, (arb, po, pc, ok) in enumerate(per_table):
+    for k, (present, codes, po, pc, ok) in enumerate(per_table):
         for a in names:
-            sel = arb == a
+            sel = codes == present.index(a) if a in present else np.zeros(0, dtype=bool)
             if not sel.any():
                 raise ValueError(f"trials table {k} has no trials of arbitrator {a!r}")
-            keys, inverse = np.unique(np.stack([po[sel], pc[sel]], axis=1), axis=0,
-                                      return_inverse=True)  # fmt: skip
+            keys, inverse = _distinct_settings(po[sel], pc[sel])
             here = tuple((float(p), float(q)) for p, q in keys.tolist())
             if settings is None:
                 settings = here

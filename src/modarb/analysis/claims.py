@@ -58,6 +58,7 @@ from modarb.analysis.metrics import (
     STEPS_SUCCESS,
     SUCCESS,
     Metric,
+    arbitrator_codes,
     arbitrator_order,
     task_difficulty,
 )
@@ -509,7 +510,7 @@ def check_claims(trials: pa.Table, alpha: float = ALPHA) -> list[Claim]:
 
 
 def _check_claims(trials: pa.Table, alpha: float) -> list[Claim]:
-    have = arbitrator_order(trials.column("arbitrator").to_pylist())
+    have = arbitrator_order(arbitrator_codes(trials)[0])
     settings = settings_of(trials)
     bands, _ = difficulty_bands(settings)
     band_text = {b: f"{b} tasks ({len(bands[b])} settings)" for b in BANDS}

@@ -14,7 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 import pyarrow as pa
+import pyarrow.compute as pac
 
+from modarb.analysis._memo import derived
 from modarb.experiments.storage import R_PREDATOR
 
 TRIAL_COLUMNS: dict[str, pa.DataType] = {
@@ -234,3 +236,22 @@ def arbitrator_order(names) -> list[str]:
     seen = list(dict.fromkeys(map(str, names)))
     thesis = [n for n in ("combination", "voting", "selection") if n in seen]
     return thesis + [n for n in seen if n not in thesis]
+
+
+def arbitrator_codes(table: pa.Table) -> tuple[tuple[str, ...], np.ndarray]:
+    """``(names, codes)``: the distinct values of ``table``'s ``arbitrator`` column in order
+    of first appearance, and each row's index into ``names`` (``int64``, read-only).
+    Computed once per table (a trials table has 10**5 rows, whose names as Python strings
+    cost tens of milliseconds each time they are listed)."""
+
+    def compute() -> tuple[tuple[str, ...], np.ndarray]:
+        col = table.column("arbitrator")
+        if pa.types.is_dictionary(col.type):
+            col = col.cast(pa.string())
+        names = pac.unique(col)
+        codes = pac.index_in(col, value_set=names).to_numpy(zero_copy_only=False)
+        codes = codes.astype(np.int64)
+        codes.setflags(write=False)
+        return tuple(map(str, names.to_pylist())), codes
+
+    return derived(table, "arbitrator codes", compute)

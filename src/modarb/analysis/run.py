@@ -17,7 +17,7 @@ import numpy as np
 import pyarrow as pa
 
 from modarb.analysis._memo import derived
-from modarb.analysis.metrics import SETTING, arbitrator_order, check_trials
+from modarb.analysis.metrics import SETTING, arbitrator_codes, arbitrator_order, check_trials
 from modarb.domain.config import THESIS_AXIS_OFFSET
 
 
@@ -32,7 +32,7 @@ class Run:
     @property
     def arbitrators(self) -> list[str]:
         """Arbitrators present in the trials, thesis's three first."""
-        return arbitrator_order(self.trials.column("arbitrator").to_pylist())
+        return arbitrator_order(arbitrator_codes(self.trials)[0])
 
     def grid(self) -> tuple[np.ndarray, np.ndarray]:
         """Sorted distinct ``p_obstacle`` and ``p_chase`` values present in the trials."""

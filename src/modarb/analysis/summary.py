@@ -42,6 +42,7 @@ from modarb.analysis.metrics import (
     PERC_COLLECTED_FAILED,
     STEPS_SUCCESS,
     SUCCESS,
+    arbitrator_codes,
     arbitrator_order,
     check_trials,
     published_reward,
@@ -62,7 +63,6 @@ def _columns(trials: pa.Table) -> dict[str, np.ndarray]:
     check_trials(trials)
     out: dict[str, np.ndarray] = {}
     for name in (
-        "arbitrator",
         "p_obstacle",
         "p_chase",
         "success",
@@ -74,9 +74,7 @@ def _columns(trials: pa.Table) -> dict[str, np.ndarray]:
         "obstacle_hits",
     ):
         col = trials.column(name)
-        if name == "arbitrator":
-            out[name] = np.asarray(col.to_pylist(), dtype=object)
-        elif name in ("success", "captured", "truncated"):
+        if name in ("success", "captured", "truncated"):
             out[name] = col.to_numpy(zero_copy_only=False).astype(bool)
         else:
             out[name] = col.to_numpy(zero_copy_only=False).astype(np.float64)
@@ -88,9 +86,9 @@ def _columns(trials: pa.Table) -> dict[str, np.ndarray]:
 def _aggregate(trials: pa.Table, keys: tuple[str, ...]) -> pa.Table:
     """One row per distinct value of ``keys`` (arbitrator first), sorted."""
     cols = _columns(trials)
-    order = arbitrator_order(cols["arbitrator"])
-    rank = {a: i for i, a in enumerate(order)}
-    arb_rank = np.array([rank[a] for a in cols["arbitrator"]], dtype=np.int64)
+    names, codes = arbitrator_codes(trials)
+    order = arbitrator_order(names)
+    arb_rank = np.array([order.index(a) for a in names], dtype=np.int64)[codes]
     rest = [np.asarray(cols[k], dtype=np.float64) for k in keys[1:]]
     # Group by (arbitrator rank, *keys), groups in sorted key order, each group's trials in
     # table order (lexsort is stable).

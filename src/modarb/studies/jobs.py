@@ -83,6 +83,12 @@ class Background:
         self._submitted += 1
         return self._submitted - 1
 
+    def ready(self, k: int) -> bool:
+        """Whether job ``k`` has ended (done, or the child ended without it): then
+        :meth:`result` returns at once."""
+        with self._cond:
+            return k in self._results or self._ended
+
     def result(self, k: int) -> tuple[bool, Any]:
         """Wait for job ``k``; ``(True, its result)``, or ``(False, None)`` when the child
         ended (failed or was stopped) before completing it."""
@@ -117,11 +123,14 @@ def start(say: Progress) -> Background | None:
 
 
 def _analyse(job: dict[str, Any], say: Progress) -> dict[str, Any]:
+    """The run's summary, figures and report; returns the claims checked on it (which the
+    report has just derived from the same trials: the caller need not test them again)."""
     from modarb.studies.reproduce import _analyse as analyse
+    from modarb.studies.reproduce import _claims
 
     run_dir = Path(job["run_dir"])
     analyse(run_dir, job["extra"], say, job["label"], (), [Path(p) for p in job["seed_runs"]])
-    return {"run_dir": str(run_dir)}
+    return {"run_dir": str(run_dir), "claims": _claims(run_dir)}
 
 
 def _engine(job: dict[str, Any], say: Progress) -> float:

@@ -610,6 +610,15 @@ def reproduce(
         background, k = queued[name]
         return background.result(k)
 
+    def claims_of(name: str, run_dir: Path) -> dict[str, list[tuple[str, str, str]]]:
+        """The claims checked on a run: those the worker returned with its analysis when
+        that is done, else tested here (rather than wait for the worker)."""
+        if name in queued and queued[name][0].ready(queued[name][1]):
+            ok, result = done(name)
+            if ok and isinstance(result, dict) and isinstance(result.get("claims"), dict):
+                return {k: [tuple(c) for c in v] for k, v in result["claims"].items()}
+        return _claims(run_dir)
+
     def finish() -> tuple[Path, list[Path]]:
         """The analyses the worker ran, found complete (or done here if it failed);
         returns the original run's summary and figures."""
@@ -760,9 +769,9 @@ def reproduce(
                     original, modules, maps=ablation_maps, seed=seed, progress=say
                 )
                 _write_csv(out / "ablation.csv", ablation)
-            claims = _claims(orig_run)
+            claims = claims_of("original", orig_run)
             if standard:
-                claims.update(_claims(std_run))
+                claims.update(claims_of("standard", std_run))
             # The overview only links the runs' reports: written while the worker may still
             # be drawing them, then the analyses are waited for.
             report = write_overview(
