@@ -391,36 +391,36 @@ def _voting(run_dir: Path, modules, say: Progress) -> list[dict[str, Any]]:
     original config.py sets) and combination on the original run's own maps: success per
     task band on the thesis's axis."""
     from modarb.analysis.claims import difficulty_bands
+    from modarb.analysis.metrics import arbitrator_codes
     from modarb.analysis.run import load_run
     from modarb.domain.config import THESIS_AXIS_OFFSET
     from modarb.engine import run_trials
 
     trials = load_run(run_dir).trials
-    arb = np.asarray(trials.column("arbitrator").to_pylist(), dtype=object)
-    if not {"voting", "combination"} <= set(arb.tolist()):
+    names, codes = arbitrator_codes(trials)
+    if not {"voting", "combination"} <= set(names):
         return []
     col = {c: trials.column(c).to_numpy(zero_copy_only=False) for c in trials.column_names}
-    v = arb == "voting"
+    v = codes == names.index("voting")
+    is_comb = codes == names.index("combination")
     soft = run_trials(
         modules, "voting", col["seed"][v], col["p_obstacle"][v], col["p_chase"][v],
         rules="original", tau=1.0,
     )  # fmt: skip
     say("voting: softmax voting (tau 1) replayed on the original run's maps")
     pc_thesis = np.round(col["p_chase"] + THESIS_AXIS_OFFSET, 9)
-    settings = {(float(a), float(b)) for a, b in zip(col["p_obstacle"], pc_thesis, strict=True)}
-    bands, _ = difficulty_bands(settings)
+    pairs, of_trial = np.unique(
+        np.stack([col["p_obstacle"], pc_thesis], axis=1), axis=0, return_inverse=True
+    )
+    settings = [(float(a), float(b)) for a, b in pairs.tolist()]
+    bands, _ = difficulty_bands(set(settings))
     rows = []
     for band, members in bands.items():
         member = set(members)
-        mask = np.array(
-            [
-                (float(a), float(b)) in member
-                for a, b in zip(col["p_obstacle"], pc_thesis, strict=True)
-            ]
-        )
+        mask = np.isin(of_trial.ravel(), [k for k, s in enumerate(settings) if s in member])
         row: dict[str, Any] = {"band": band, "settings": len(members)}
         for name, sel, succ in (
-            ("combination", mask & (arb == "combination"), col["success"]),
+            ("combination", mask & is_comb, col["success"]),
             ("voting (greedy)", mask & v, col["success"]),
         ):
             row[name] = float(np.mean(succ[sel])) if sel.any() else float("nan")
