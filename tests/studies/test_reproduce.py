@@ -179,26 +179,30 @@ def test_plot_style_option(reproduced):
 
 def test_rerun_rewrites_only_what_its_facts_changed(tmp_path):
     """The first run trains the standard modules, the second reuses them: the standard
-    report's Setup then says so (rewritten), its summary and figures stay as they were, and
-    the overview's records come back from reproduce.stamp unchanged. A third run changes
-    nothing at all."""
+    report's Setup describes them in the same words (their recorded training time), so its
+    summary, figures and report stay as they were, and the overview's records come back
+    from reproduce.stamp unchanged. A third run changes nothing at all."""
     out = tmp_path / "out"
     opts = {**QUICK, "ablation_maps": 5, "trained_seeds": (0,), "train_seeds": (0,)}
     first = reproduce(out, **opts)
     run = out / "standard" / "run"
     pictures = sorted((run / "figures").glob("*.png"))
     kept = {p: p.stat().st_mtime_ns for p in [*pictures, run / "summary.parquet"]}
-    assert "| modules | trained in" in (run / "report.md").read_text()
+    seconds = sum(load_modules(out / "standard" / "modules.npz").train_seconds.values())
+    row = f"| modules | trained by modarb in {seconds:.2f} s (as its modules file records) |"
+    report = (run / "report.md").read_bytes()
+    assert row in report.decode()
+    kept[run / "report.md"] = (run / "report.md").stat().st_mtime_ns
     overview = (out / "report.md").read_bytes()
     lines: list[str] = []
     second = reproduce(out, progress=lines.append, **opts)
-    assert "standard: summary and figures are up to date; report" in lines
+    assert any(line.startswith("modules: reusing") for line in lines)
+    assert (
+        "standard: summary, figures and report are up to date (nothing they read changed)" in lines
+    )
     assert "overview: counts, voting, ablation, claims and report are up to date" in lines
     assert not any(line.startswith("ablation:") for line in lines)  # not replayed
-    assert (
-        "| modules | reused (checksum and training options match) |"
-        in (run / "report.md").read_text()
-    )
+    assert (run / "report.md").read_bytes() == report
     assert {p: p.stat().st_mtime_ns for p in kept} == kept
     assert (out / "report.md").read_bytes() == overview
     for name in ("published", "ablation", "claims", "voting"):

@@ -149,6 +149,16 @@ def _modules(path: Path, run_dir: Path, say: Progress, train_seed: int = 0, pret
     return modules, False, seconds
 
 
+def _trained_text(modules) -> str:
+    """How the report's Setup describes a module set modarb trained: its training time as
+    the modules file records it. The same words whether this run trained the set or reused
+    it (the log says which), so a rerun finds the report up to date."""
+    seconds = getattr(modules, "train_seconds", None) or {}
+    if not seconds:
+        return "trained by modarb (the modules file records no training time)"
+    return f"trained by modarb in {sum(seconds.values()):.2f} s (as its modules file records)"
+
+
 def _thesis_grid(value: Any, offset: float) -> Any:
     """A grid given on the thesis's axis, moved by ``offset`` (the original runs' chase)."""
     if value is None:
@@ -688,11 +698,7 @@ def reproduce(
                 seconds += _sweep(std_config, mods_k, run_dir, path, say, f"standard seed {k}")
                 seed_runs.append(run_dir)
             std_extra = {
-                "modules": (
-                    "reused (checksum and training options match)"
-                    if reused
-                    else f"trained in {train_seconds:.2f} s"
-                ),
+                "modules": _trained_text(modules),
                 "training seeds": ", ".join(map(str, std_seeds)),
             }
             if (
