@@ -417,3 +417,18 @@ def test_a_run_written_before_cum_reward_published_loads_with_it_derived(run):
         again.column("cum_reward_published").to_numpy(),
         t.column("cum_reward_published").to_numpy(),
     )
+
+
+def test_a_complete_intact_run_is_not_read_again(run, modules9, tiny, monkeypatch):
+    from modarb.experiments import storage
+
+    out, _ = run
+    read = []
+    real = storage.read_verified_chunk
+    monkeypatch.setattr(storage, "read_verified_chunk", lambda p: read.append(p) or real(p))
+    events = []
+    run_sweep(tiny, modules9, out, progress=events.append)
+    assert read == [] and events[-1].chunks_done == events[-1].chunks_total == 9
+    (out / "trials.parquet").write_bytes(b"damaged")  # now the chunks are needed
+    run_sweep(tiny, modules9, out)
+    assert len(read) == 9
