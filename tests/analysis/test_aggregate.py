@@ -162,12 +162,12 @@ def test_success_scores_from_trials_tables():
 
 
 def test_distinct_settings_equal_numpy_unique_of_the_stacked_pairs():
-    from modarb.analysis.aggregate import _distinct_settings
+    from modarb.analysis.metrics import distinct_settings
 
     rng = np.random.default_rng(3)
     po = np.round(rng.choice([0.0, 0.05, 0.5, 0.25], size=500), 9)
     pc = np.round(rng.choice([1.0, 0.5, 0.75], size=500), 9)
-    keys, inverse = _distinct_settings(po, pc)
+    keys, inverse = distinct_settings(po, pc)
     want_keys, want_inverse = np.unique(np.stack([po, pc], axis=1), axis=0, return_inverse=True)
     assert np.array_equal(keys, want_keys)
     assert np.array_equal(inverse, want_inverse.ravel())

@@ -49,7 +49,13 @@ from dataclasses import dataclass
 import numpy as np
 import pyarrow as pa
 
-from modarb.analysis.metrics import SETTING, arbitrator_codes, arbitrator_order, check_trials
+from modarb.analysis.metrics import (
+    SETTING,
+    arbitrator_codes,
+    arbitrator_order,
+    check_trials,
+    distinct_settings,
+)
 
 REPS = 2000
 """Bootstrap replicates of every interval (rliable's default for interval estimates)."""
@@ -333,17 +339,6 @@ class Scores:
     """Arbitrator -> ``(n_seeds, n_settings)`` success rates (fractions)."""
 
 
-def _distinct_settings(po: np.ndarray, pc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(keys, inverse)``: the distinct ``(po, pc)`` pairs as rows of ``keys``, sorted by
-    ``po`` then ``pc``, and each trial's row in it (``np.unique`` of the stacked pairs along
-    axis 0, on two 1-D ``np.unique`` calls: several times faster on 10**5 trials)."""
-    u_po, i_po = np.unique(po, return_inverse=True)
-    u_pc, i_pc = np.unique(pc, return_inverse=True)
-    flat, inverse = np.unique(i_po.ravel() * u_pc.size + i_pc.ravel(), return_inverse=True)
-    keys = np.stack([u_po[flat // u_pc.size], u_pc[flat % u_pc.size]], axis=1)
-    return keys, inverse.ravel()
-
-
 def success_scores(trials: Sequence[pa.Table], arbitrators: Sequence[str] | None = None) -> Scores:
     """Each setting's success rate per arbitrator, one row per trials table (one table per
     training seed, e.g. the standard run of each seed). ``arbitrators`` defaults to those of
@@ -373,7 +368,7 @@ def success_scores(trials: Sequence[pa.Table], arbitrators: Sequence[str] | None
             sel = codes == present.index(a) if a in present else np.zeros(0, dtype=bool)
             if not sel.any():
                 raise ValueError(f"trials table {k} has no trials of arbitrator {a!r}")
-            keys, inverse = _distinct_settings(po[sel], pc[sel])
+            keys, inverse = distinct_settings(po[sel], pc[sel])
             here = tuple((float(p), float(q)) for p, q in keys.tolist())
             if settings is None:
                 settings = here

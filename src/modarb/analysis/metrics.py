@@ -255,3 +255,14 @@ def arbitrator_codes(table: pa.Table) -> tuple[tuple[str, ...], np.ndarray]:
         return tuple(map(str, names.to_pylist())), codes
 
     return derived(table, "arbitrator codes", compute)
+
+
+def distinct_settings(po: np.ndarray, pc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(keys, inverse)``: the distinct ``(po, pc)`` pairs as rows of ``keys``, sorted by
+    ``po`` then ``pc``, and each trial's row in it (``np.unique`` of the stacked pairs along
+    axis 0, on two 1-D ``np.unique`` calls: several times faster on 10**5 trials)."""
+    u_po, i_po = np.unique(po, return_inverse=True)
+    u_pc, i_pc = np.unique(pc, return_inverse=True)
+    flat, inverse = np.unique(i_po.ravel() * u_pc.size + i_pc.ravel(), return_inverse=True)
+    keys = np.stack([u_po[flat // u_pc.size], u_pc[flat % u_pc.size]], axis=1)
+    return keys, inverse.ravel()

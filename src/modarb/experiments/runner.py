@@ -442,28 +442,24 @@ def run_sweep(
         created, lock = _make_out_dir(out)
         stack.callback(lock.close)
         storage.remove_temporaries(out)
-        if (
+        finished = (
             previous is not None
             and previous.get("status") == "complete"
             and _trials_intact(out, previous)
-        ):
-            # Finished, and its table is the one recorded: nothing to read or verify (the
-            # chunks only matter for a sweep still to be completed or rebuilt).
-            listed = {c.get("name"): c for c in previous.get("chunks") or [] if isinstance(c, dict)}
-            if all(listed.get(s.name, {}).get("done") is True for s in specs):
-                _report(
-                    progress, {s.name: listed[s.name] for s in specs}, config.n_trials, 0,
-                    len(specs), time.time(),
-                )  # fmt: skip
-                return out
+        )
+        entries = (previous or {}).get("chunks") or []
+        listed = {c.get("name"): c for c in entries if isinstance(c, dict)}
+        if finished and all(listed.get(s.name, {}).get("done") is True for s in specs):
+            # Its table is the one recorded and its manifest lists every chunk: nothing to
+            # read or verify (the chunks only matter to a sweep still to be finished or rebuilt).
+            _report(
+                progress, {s.name: listed[s.name] for s in specs}, config.n_trials, 0,
+                len(specs), time.time(),
+            )  # fmt: skip
+            return out
         stored = _stored_chunks(out, specs, config.maps, ident_hash)
         missing = [s for s in specs if s.name not in stored]
-        if (
-            not missing
-            and previous is not None
-            and previous.get("status") == "complete"
-            and _trials_intact(out, previous)
-        ):
+        if not missing and finished:
             _report(
                 progress,
                 {s.name: _chunk_entry(s, config.maps, stored[s.name]) for s in specs},

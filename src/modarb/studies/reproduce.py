@@ -153,7 +153,7 @@ def _trained_text(modules) -> str:
     """How the report's Setup describes a module set modarb trained: its training time as
     the modules file records it. The same words whether this run trained the set or reused
     it (the log says which), so a rerun finds the report up to date."""
-    seconds = getattr(modules, "train_seconds", None) or {}
+    seconds = modules.train_seconds
     if not seconds:
         return "trained by modarb (the modules file records no training time)"
     return f"trained by modarb in {sum(seconds.values()):.2f} s (as its modules file records)"
@@ -401,7 +401,7 @@ def _voting(run_dir: Path, modules, say: Progress) -> list[dict[str, Any]]:
     original config.py sets) and combination on the original run's own maps: success per
     task band on the thesis's axis."""
     from modarb.analysis.claims import difficulty_bands
-    from modarb.analysis.metrics import arbitrator_codes
+    from modarb.analysis.metrics import arbitrator_codes, distinct_settings
     from modarb.analysis.run import load_run
     from modarb.domain.config import THESIS_AXIS_OFFSET
     from modarb.engine import run_trials
@@ -419,15 +419,13 @@ def _voting(run_dir: Path, modules, say: Progress) -> list[dict[str, Any]]:
     )  # fmt: skip
     say("voting: softmax voting (tau 1) replayed on the original run's maps")
     pc_thesis = np.round(col["p_chase"] + THESIS_AXIS_OFFSET, 9)
-    pairs, of_trial = np.unique(
-        np.stack([col["p_obstacle"], pc_thesis], axis=1), axis=0, return_inverse=True
-    )
+    pairs, of_trial = distinct_settings(col["p_obstacle"], pc_thesis)
     settings = [(float(a), float(b)) for a, b in pairs.tolist()]
     bands, _ = difficulty_bands(set(settings))
     rows = []
     for band, members in bands.items():
         member = set(members)
-        mask = np.isin(of_trial.ravel(), [k for k, s in enumerate(settings) if s in member])
+        mask = np.isin(of_trial, [k for k, s in enumerate(settings) if s in member])
         row: dict[str, Any] = {"band": band, "settings": len(members)}
         for name, sel, succ in (
             ("combination", mask & is_comb, col["success"]),
