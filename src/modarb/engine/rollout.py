@@ -64,7 +64,6 @@ from modarb.domain.rules import (
     PC,
     PR,
     STEPS,
-    Params,
     random_map,
     step,
     trial_params,
@@ -179,137 +178,9 @@ def _in_sight(lut, obj_r, obj_c, n, ar, ac, vision, rows) -> int:
     return k
 
 
-@njit(cache=True, nogil=True, _nrt=False)
-def _steps(
-    fn,
-    t: Tables,
-    params: Params,
-    vision: np.ndarray,
-    lut: np.ndarray,
-    state: np.ndarray,
-    prize: np.ndarray,
-    obstacle: np.ndarray,
-    obs_r: np.ndarray,
-    obs_c: np.ndarray,
-    n_obs: int,
-    prize_r: np.ndarray,
-    prize_c: np.ndarray,
-    n_prize: int,
-    field: np.ndarray,
-    slots: np.ndarray,
-    counts: np.ndarray,
-    obs_rows: np.ndarray,
-    prize_rows: np.ndarray,
-    buf: np.ndarray,
-    comp: np.ndarray,
-    work: np.ndarray,
-    wrng: np.ndarray,
-    arng: np.ndarray,
-    rec: np.ndarray,
-    record: bool,
-) -> tuple[int, int, int, int, float]:
-    """The steps of one trial on its drawn map, in place; returns ``(flags of the last step,
-    prizes collected, steps ending on an obstacle, prizes seen summed over steps,
-    cumulative reward)``.
-
-    Compiled on its own (once for the built-ins, once for user decisions), without numba's
-    reference counting (``_nrt=False``): it allocates nothing, and every array it touches is
-    owned by the caller for the whole call, so the step loop makes no atomic reference-count
-    updates (they cost about a quarter of a step when this loop was reference counted).
-    ``counts[:m * m]`` must be -1 (no agent cell prepared yet).
-
-    The decision reads ``t`` (the stacked tables of the obstacle, predator and prize
-    classes, the temperature, the rule codes; see
-    :class:`~modarb.arbitration.interface.Tables`): it is the built-in engine code of
-    ``t.kind`` (a runtime value: one compiled kernel serves every built-in arbitrator) or,
-    for :data:`~modarb.arbitration.PLUGIN`, :func:`_prepare_rows` (once per agent cell) and
-    :func:`_decide_rows` (every step) with the user decision ``fn`` (``None`` for the
-    built-ins: numba then prunes that branch at compile time). ``work`` is ``float64[>= 5
-    (m * m + 1)]`` scratch for the decisions. ``vision`` (``int64[3]``, same order) is how
-    far each class is seen. With ``record``, ``rec[k]`` receives step k's action and
-    the positions after it.
-    """
-    m = prize.shape[0]
-    v_obs = vision[0]
-    v_pred = vision[1]
-    v_prize = vision[2]
-    see_all_prizes = v_prize >= m
-    kind = t.kind
-    cum = 0.0
-    collected = 0
-    hits = 0
-    prize_steps = 0
-    flags = 0
-    while True:
-        ar = state[AR]
-        ac = state[AC]
-        cell = ar * m + ac
-        dr = state[PR] - ar
-        dc = state[PC] - ac
-        pred_row = -1
-        if abs(dr) <= v_pred and abs(dc) <= v_pred:
-            pred_row = offset_row(lut, dr, dc)
-        n_seen = 0
-        if see_all_prizes:  # no vision test per prize
-            for i in range(n_prize):
-                prize_rows[i] = offset_row(lut, prize_r[i] - ar, prize_c[i] - ac)
-            n_seen = n_prize
-        else:
-            n_seen = _in_sight(lut, prize_r, prize_c, n_prize, ar, ac, v_prize, prize_rows)
-        prize_steps += n_seen
-        fc = field[cell]
-        sc = slots[cell]
-        cnt = counts[cell]
-        if cnt < 0 and kind == 1 and selection.outranked(t, pred_row, prize_rows, n_seen):
-            fc[0] = -np.inf  # no obstacle can win at this step: the cell waits unprepared
-            cnt = 0
-        elif cnt < 0:
-            k = _in_sight(lut, obs_r, obs_c, n_obs, ar, ac, v_obs, obs_rows)
-            if kind == 0:
-                cnt = combination.prepare(t, obs_rows, k, fc, sc)
-            elif kind == 1:
-                cnt = selection.prepare(t, obs_rows, k, fc, sc)
-            elif kind == 2:
-                cnt = voting.prepare(t, obs_rows, k, fc, sc)
-            elif kind == 3:
-                cnt = negotiated_w.prepare(t, obs_rows, k, fc, sc)
-            elif fn is not None:
-                cnt = _prepare_rows(t, obs_rows, k, fc, sc)
-            counts[cell] = cnt
-        if kind == 0:
-            a = combination.decide(t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf, work)
-        elif kind == 1:
-            a = selection.decide(t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf, work)
-        elif kind == 2:
-            a = voting.decide(t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf, work)
-        elif kind == 3:
-            a = negotiated_w.decide(t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf, work)
-        elif fn is not None:
-            a = _decide_rows(fn, t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf, work)
-        else:
-            a = 0  # unreachable: kind is a built-in's when fn is None
-        flags = step(state, prize, obstacle, a, params, wrng, comp, buf)
-        cum += comp[0] + comp[1] + comp[2]
-        if record:
-            t_ = state[STEPS] - 1
-            rec[t_, REC_ACTION] = a
-            rec[t_, REC_AR] = state[AR]
-            rec[t_, REC_AC] = state[AC]
-            rec[t_, REC_PR] = state[PR]
-            rec[t_, REC_PC] = state[PC]
-        if flags & F_COLLECTED:
-            collected += 1
-            n_prize = drop_prize(prize_r, prize_c, n_prize, state[AR], state[AC])
-        if flags & F_ON_OBSTACLE:
-            hits += 1
-        if flags & F_DONE:
-            break
-    return flags, collected, hits, prize_steps, cum
-
-
 class Work(NamedTuple):
     """One thread's work arrays for the compiled kernel (made in Python by :func:`work_arrays`,
-    so that the compiled code allocates nothing; see :func:`_run_trials`)."""
+    so that the compiled code allocates nothing; see :func:`_run_chunk`)."""
 
     wrng: np.ndarray
     arng: np.ndarray
@@ -329,7 +200,7 @@ class Work(NamedTuple):
     work: np.ndarray
     slot_store: np.ndarray
     """``int64[k * m * m]``: room for the per-cell obstacle slots of maps with up to ``k``
-    obstacles; a trial whose map has more stops the kernel (see :func:`_run_trials`)."""
+    obstacles; a trial whose map has more stops the kernel (see :func:`_run_chunk`)."""
     need: np.ndarray
     """``int64[1]``: the slot room the stopping trial needs."""
 
@@ -378,11 +249,11 @@ def work_arrays(m: int, width: int = 0) -> Work:
     )
 
 
-@njit(cache=True, inline="always")
-def _run_trials(
-    fn,
+@njit(cache=True, nogil=True, _nrt=False)
+def _run_chunk(
     lo,
     hi,
+    fn,
     t,
     seeds,
     p_obstacle,
@@ -409,13 +280,33 @@ def _run_trials(
     ``w.slot_store`` has room for (``w.need[0]`` is then the room it needs; the caller grows
     the store and calls again from there: trials share nothing, so this changes no result).
 
-    ``w`` (:class:`Work`) holds the work arrays; nothing is allocated here. Per trial the map
-    is drawn here (from stream ``STREAM_WORLD``, the arbitrator drawing from
-    ``STREAM_AGENT``) and :func:`_steps` plays it (``fn``: ``None`` for the built-ins, else
-    the user decision). With ``fixed``, every trial plays the map ``(fix_state, fix_prize,
-    fix_obstacle)`` instead of drawing one, and the predator's draws start at the beginning of
-    the world stream (as ``env.reset(seed=seed, options={"layout": ...})`` does);
-    ``p_obstacle`` is then unused. With ``record``, trial ``lo``'s trajectory goes to ``rec``.
+    The engine's one compiled entry point, called without the GIL (threads run chunks side
+    by side) and compiled without numba's reference counting (``_nrt=False``): it allocates
+    nothing (``w``, a :class:`Work`, holds the work arrays, owned by the caller for the whole
+    call), so the step loop makes no atomic reference-count updates (they cost about a
+    quarter of a step when this loop was reference counted). The trial loop and the step
+    loop are one compiled function: numba links a called function's code into its caller and
+    optimises and compiles it once more there, which a separate step function cost.
+
+    Per trial the map is drawn here (from stream ``STREAM_WORLD``, the arbitrator drawing
+    from ``STREAM_AGENT``), then its steps are played in place. With ``fixed``, every trial
+    plays the map ``(fix_state, fix_prize, fix_obstacle)`` instead of drawing one, and the
+    predator's draws start at the beginning of the world stream (as ``env.reset(seed=seed,
+    options={"layout": ...})`` does); ``p_obstacle`` is then unused. With ``record``, trial
+    ``lo``'s trajectory goes to ``rec``: ``rec[k]`` receives step k's action and the positions
+    after it.
+
+    The decision reads ``t`` (the stacked tables of the obstacle, predator and prize
+    classes, the temperature, the rule codes; see
+    :class:`~modarb.arbitration.interface.Tables`): it is the built-in engine code of
+    ``t.kind`` (a runtime value: one compiled kernel serves every built-in arbitrator) or,
+    for :data:`~modarb.arbitration.PLUGIN`, :func:`_prepare_rows` (once per agent cell) and
+    :func:`_decide_rows` (every step) with the user decision ``fn``: ``None`` for the
+    built-ins (numba then prunes that branch at compile time), or a first-class function of
+    the type :data:`DECISION_TYPE`, for which :func:`_user_kernel` compiles this function once
+    more, so that one kernel serves every user arbitrator. ``w.work`` is ``float64[>= 5 (m *
+    m + 1)]`` scratch for the decisions. ``vision`` (``int64[3]``: obstacle, predator, prize)
+    is how far each class is seen.
     """
     cells = m * m
     wrng = w.wrng
@@ -430,6 +321,16 @@ def _run_trials(
     field = w.field
     counts = w.counts
     slot_store = w.slot_store
+    obs_rows = w.obs_rows
+    prize_rows = w.prize_rows
+    buf = w.buf
+    comp = w.comp
+    work = w.work
+    v_obs = vision[0]
+    v_pred = vision[1]
+    v_prize = vision[2]
+    see_all_prizes = v_prize >= m
+    kind = t.kind
     for i in range(lo, hi):
         seed = seeds[i]
         params = trial_params(base, p_chase[i])
@@ -451,35 +352,82 @@ def _run_trials(
             return i
         slots = slot_store[: cells * width].reshape((cells, width))
         for j in range(cells):
-            counts[j] = -1
-        flags, collected, hits, prize_steps, cum = _steps(
-            fn,
-            t,
-            params,
-            vision,
-            lut,
-            state,
-            prize,
-            obstacle,
-            obs_r,
-            obs_c,
-            n_obs,
-            prize_r,
-            prize_c,
-            n_prize,
-            field,
-            slots,
-            counts,
-            w.obs_rows,
-            w.prize_rows,
-            w.buf,
-            w.comp,
-            w.work,
-            wrng,
-            arng,
-            rec,
-            record and i == lo,
-        )
+            counts[j] = -1  # no agent cell prepared yet
+        recording = record and i == lo
+        n_left = n_prize  # prizes still on the map
+        cum = 0.0
+        collected = 0
+        hits = 0
+        prize_steps = 0
+        flags = 0
+        while True:
+            ar = state[AR]
+            ac = state[AC]
+            cell = ar * m + ac
+            dr = state[PR] - ar
+            dc = state[PC] - ac
+            pred_row = -1
+            if abs(dr) <= v_pred and abs(dc) <= v_pred:
+                pred_row = offset_row(lut, dr, dc)
+            n_seen = 0
+            if see_all_prizes:  # no vision test per prize
+                for j in range(n_left):
+                    prize_rows[j] = offset_row(lut, prize_r[j] - ar, prize_c[j] - ac)
+                n_seen = n_left
+            else:
+                n_seen = _in_sight(lut, prize_r, prize_c, n_left, ar, ac, v_prize, prize_rows)
+            prize_steps += n_seen
+            fc = field[cell]
+            sc = slots[cell]
+            cnt = counts[cell]
+            if cnt < 0 and kind == 1 and selection.outranked(t, pred_row, prize_rows, n_seen):
+                fc[0] = -np.inf  # no obstacle can win at this step: the cell waits unprepared
+                cnt = 0
+            elif cnt < 0:
+                k = _in_sight(lut, obs_r, obs_c, n_obs, ar, ac, v_obs, obs_rows)
+                if kind == 0:
+                    cnt = combination.prepare(t, obs_rows, k, fc, sc)
+                elif kind == 1:
+                    cnt = selection.prepare(t, obs_rows, k, fc, sc)
+                elif kind == 2:
+                    cnt = voting.prepare(t, obs_rows, k, fc, sc)
+                elif kind == 3:
+                    cnt = negotiated_w.prepare(t, obs_rows, k, fc, sc)
+                elif fn is not None:
+                    cnt = _prepare_rows(t, obs_rows, k, fc, sc)
+                counts[cell] = cnt
+            if kind == 0:
+                a = combination.decide(
+                    t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf, work
+                )
+            elif kind == 1:
+                a = selection.decide(t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf, work)
+            elif kind == 2:
+                a = voting.decide(t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf, work)
+            elif kind == 3:
+                a = negotiated_w.decide(
+                    t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf, work
+                )
+            elif fn is not None:
+                a = _decide_rows(fn, t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf, work)
+            else:
+                a = 0  # unreachable: kind is a built-in's when fn is None
+            flags = step(state, prize, obstacle, a, params, wrng, comp, buf)
+            cum += comp[0] + comp[1] + comp[2]
+            if recording:
+                t_ = state[STEPS] - 1
+                rec[t_, REC_ACTION] = a
+                rec[t_, REC_AR] = state[AR]
+                rec[t_, REC_AC] = state[AC]
+                rec[t_, REC_PR] = state[PR]
+                rec[t_, REC_PC] = state[PC]
+            if flags & F_COLLECTED:
+                collected += 1
+                n_left = drop_prize(prize_r, prize_c, n_left, state[AR], state[AC])
+            if flags & F_ON_OBSTACLE:
+                hits += 1
+            if flags & F_DONE:
+                break
         o = out_i[i]
         o[I_N_PRIZES] = n_prize
         o[I_N_OBSTACLES] = n_obs
@@ -492,64 +440,6 @@ def _run_trials(
         o[I_PRIZE_STEPS] = prize_steps
         out_f[i, F_CUM_REWARD] = cum
     return hi
-
-
-@njit(cache=True, nogil=True, _nrt=False)
-def _run_chunk(
-    lo,
-    hi,
-    fn,
-    t,
-    seeds,
-    p_obstacle,
-    p_chase,
-    base,
-    m,
-    p_prize,
-    map_draw,
-    vision,
-    lut,
-    out_i,
-    out_f,
-    rec,
-    record,
-    fixed,
-    fix_state,
-    fix_prize,
-    fix_obstacle,
-    w,
-) -> int:
-    """Trials ``lo .. hi - 1`` with the work arrays ``w``, without the GIL (threads run
-    chunks side by side) and without reference counting (it allocates nothing); returns the
-    first trial not played (see :func:`_run_trials`). The engine's one compiled entry point:
-    ``fn`` is ``None`` for the built-ins (compiled on first use, the user branch pruned), or
-    a user decision, a first-class function of the type :data:`DECISION_TYPE`, for which
-    :func:`_user_kernel` compiles this function once more, so that one kernel serves every
-    user arbitrator."""
-    return _run_trials(
-        fn,
-        lo,
-        hi,
-        t,
-        seeds,
-        p_obstacle,
-        p_chase,
-        base,
-        m,
-        p_prize,
-        map_draw,
-        vision,
-        lut,
-        out_i,
-        out_f,
-        rec,
-        record,
-        fixed,
-        fix_state,
-        fix_prize,
-        fix_obstacle,
-        w,
-    )
 
 
 DECISION_ARGS = (
@@ -1012,7 +902,7 @@ def record_trial(
 def _leaf_signatures() -> list[tuple[object, tuple]]:
     """The functions the engine calls out of line (not inlined), each with the argument
     types it passes them: first the map's (which a compile of the engine reaches early),
-    then those :func:`_steps` calls (reached about halfway). A test checks that the engine's
+    then those the step loop calls (reached about halfway). A test checks that the engine's
     own compile writes each of them to numba's cache with exactly these types."""
     t = numba.types
     f8, i8 = t.float64, t.int64
