@@ -4,9 +4,10 @@
 engine (single-threaded) and matplotlib drawing a run's figures (single-threaded), while the
 sweeps between them use every core. On a machine with two cores or more it therefore
 compiles the engine (into numba's on-disk cache) in a worker process while it imports and
-trains its module sets itself; a second worker, started once the training is done,
-imports matplotlib and scipy while the engine still compiles, then analyses each finished
-run while the next sweeps play (:func:`start`).
+trains its module sets itself; a second worker, started once the engine is compiled or the
+main process has trained and imported what it needs (whichever comes first, so that neither
+core waits), imports matplotlib and scipy, then analyses each finished run while the next
+sweeps play (:func:`start`).
 
 A job is a JSON object, sent on a line of the child's standard input; the child runs its
 jobs in order and writes one JSON object per line to its standard output: ``{"say":

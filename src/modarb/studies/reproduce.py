@@ -330,8 +330,20 @@ ANALYSIS_MODULES = [
     "modarb.analysis.overview",
     "scipy.stats",
 ]
-"""What the analyses import (matplotlib, scipy): the main process and then the analyses'
-worker load them on the core that would otherwise wait for the engine to compile."""
+"""What the analyses import (matplotlib, scipy): the analyses' worker and the main process
+load them before the first sweep."""
+
+
+def _analyses_worker(say: Progress):
+    """The analyses' worker (:func:`modarb.studies.jobs.start`), its first job importing
+    :data:`ANALYSIS_MODULES`; ``None`` on one core."""
+    from modarb.studies import jobs
+
+    worker = jobs.start(say)
+    if worker is not None:
+        worker.submit({"kind": "import", "modules": ANALYSIS_MODULES})
+    return worker
+
 
 ANALYSIS_STAMP = "analysis.stamp"
 """File in a run folder holding :func:`_analysis_stamp` of its last analysis."""
@@ -586,8 +598,8 @@ def reproduce(
     out.mkdir(parents=True, exist_ok=True)
 
     # On two cores or more, a worker process compiles the engine (one core's work) while
-    # this one trains every module set modarb needs; once that is done, a second worker
-    # imports the analyses' libraries on the core that would otherwise wait for the engine,
+    # this one trains every module set modarb needs; once either is done, a second worker
+    # imports the analyses' libraries on the core that would otherwise wait for the other,
     # then analyses each finished run while the next sweeps play (see modarb.studies.jobs).
     from modarb.studies import jobs
 
@@ -609,7 +621,7 @@ def reproduce(
         if not (p := out / "trained" / f"seed-{k}" / "modules.npz").exists()
     ]
     compiler = jobs.start(say)
-    worker: jobs.Background | None = None  # the analyses' (started once training is done)
+    worker: jobs.Background | None = None  # the analyses' (see above)
     queued: dict[str, tuple[jobs.Background, int]] = {}  # job -> its worker and number there
 
     def done(name: str) -> tuple[bool, Any]:
@@ -656,17 +668,19 @@ def reproduce(
                 from modarb.modules import train_modules
 
                 train_modules(size=3, episodes=1)  # compiles the trainer: the seconds below
+            started = False  # the analyses' worker: once the engine's worker has ended
             for path, procedure, k in to_train:  # are training's
                 modules_k, pretrained[str(path)] = train_set(procedure, k)
                 path.parent.mkdir(parents=True, exist_ok=True)
                 modules_k.save(path)
                 seconds = pretrained[str(path)]
                 say(f"modules: {procedure} seed {k} trained in {seconds:.2f} s into {path}")
+                if not started and compiler.ready(queued["engine"][1]):
+                    worker, started = _analyses_worker(say), True  # on the core it freed
             for name in ANALYSIS_MODULES:  # needed later; loaded while the engine compiles
                 importlib.import_module(name)
-            worker = jobs.start(say)
-            if worker is not None:
-                worker.submit({"kind": "import", "modules": ANALYSIS_MODULES})
+            if not started:  # (not before: a third process would slow the engine's compile)
+                worker = _analyses_worker(say)
             ok, compiled = done("engine")  # compiled into the cache: the sweep loads it
             if ok:
                 say(f"engine: ready in {compiled:.1f} s in the worker")
