@@ -668,18 +668,17 @@ def reproduce(
                 from modarb.modules import train_modules
 
                 train_modules(size=3, episodes=1)  # compiles the trainer: the seconds below
-            started = False  # the analyses' worker: once the engine's worker has ended
             for path, procedure, k in to_train:  # are training's
                 modules_k, pretrained[str(path)] = train_set(procedure, k)
                 path.parent.mkdir(parents=True, exist_ok=True)
                 modules_k.save(path)
                 seconds = pretrained[str(path)]
                 say(f"modules: {procedure} seed {k} trained in {seconds:.2f} s into {path}")
-                if not started and compiler.ready(queued["engine"][1]):
-                    worker, started = _analyses_worker(say), True  # on the core it freed
+                if worker is None and compiler.ready(queued["engine"][1]):
+                    worker = _analyses_worker(say)  # on the core the engine's worker freed
             for name in ANALYSIS_MODULES:  # needed later; loaded while the engine compiles
                 importlib.import_module(name)
-            if not started:  # (not before: a third process would slow the engine's compile)
+            if worker is None:  # (not before: a third process would slow the engine's compile)
                 worker = _analyses_worker(say)
             ok, compiled = done("engine")  # compiled into the cache: the sweep loads it
             if ok:
