@@ -1,8 +1,10 @@
 """numba's cache is keyed by the compiled code, so an edit can never meet a stale caller."""
 
+import gc
 import os
 import subprocess
 import sys
+import types
 
 import numba.core.config
 
@@ -89,3 +91,57 @@ def test_an_edited_rule_reaches_the_cached_exact_solver(tmp_path):
         )
     )
     assert probe() == 30.0
+
+
+def _compiled_in(module: str):
+    """A fresh numba function whose ``py_func`` belongs to ``module`` (not yet compiled)."""
+    namespace: dict = {"__name__": module}
+    exec("def f(x):\n    return x + 1\n", namespace)
+    return numba.njit(namespace["f"])
+
+
+def test_the_collector_runs_less_while_numba_compiles_modarb_only():
+    from numba.core import event
+
+    class Seen(event.Listener):
+        def __init__(self):
+            self.at_start = []
+
+        def on_start(self, ev):  # registered after modarb's: sees what it set
+            self.at_start.append(gc.get_threshold())
+
+        def on_end(self, ev):
+            pass
+
+    assert _jitcache.collect_less_while_compiling() is _jitcache.collect_less_while_compiling()
+    seen = Seen()
+    before = gc.get_threshold()
+    event.register("numba:compile", seen)
+    try:
+        assert _compiled_in("modarb.probe")(1) == 2
+        assert _compiled_in("someone.else")(1) == 2
+    finally:
+        event.unregister("numba:compile", seen)
+    raised = tuple(max(a, b) for a, b in zip(before, _jitcache.COMPILE_GC_THRESHOLD, strict=True))
+    assert seen.at_start == [raised, before]
+    assert gc.get_threshold() == before  # given back once the compile ended
+
+
+def test_nested_compiles_give_the_thresholds_back_once_the_outer_one_ends():
+    listener = _jitcache.CollectLess()
+    before = gc.get_threshold()
+
+    class Ev:
+        def __init__(self, module):
+            self.data = {"dispatcher": types.SimpleNamespace(py_func=_compiled_in(module).py_func)}
+
+    listener.on_start(Ev("modarb.outer"))
+    listener.on_start(Ev("numba.np.inner"))  # a compile nested in modarb's
+    listener.on_end(Ev("numba.np.inner"))
+    assert gc.get_threshold() != before
+    listener.on_end(Ev("modarb.outer"))
+    assert gc.get_threshold() == before
+    listener.on_start(Ev("other.module"))  # not modarb's: nothing changes, nothing to undo
+    assert gc.get_threshold() == before
+    listener.on_end(Ev("other.module"))
+    assert gc.get_threshold() == before and listener.depth == 0

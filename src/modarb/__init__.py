@@ -28,6 +28,7 @@ Layers of one rank (modules, exact, env; engine, replay) do not import each othe
 from modarb import _jitcache
 
 _previous_cache = _jitcache.use_code_keyed_cache()
+_jitcache.collect_less_while_compiling()
 
 # Declare every compiled function under the keyed cache (_jitcache.COMPILED_PACKAGES).
 import modarb.engine  # noqa: E402

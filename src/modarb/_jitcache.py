@@ -8,10 +8,15 @@ subpackage, so a changed rule can never meet a stale compiled caller. The folder
 ``$NUMBA_CACHE_DIR`` when that is set, else under ``$XDG_CACHE_HOME/modarb`` (``~/.cache``).
 Only modarb's own functions are affected: numba's setting is restored after they are
 declared.
+
+While numba compiles one of modarb's functions, Python's cyclic garbage collector runs less
+often (:func:`collect_less_while_compiling`): the compiler makes millions of short-lived
+objects, and each full collection traverses every object of the process.
 """
 
 from __future__ import annotations
 
+import gc
 import hashlib
 import os
 import sys
@@ -78,3 +83,60 @@ def restore(previous: tuple[str, str]) -> None:
     import numba.core.config as config
 
     config.CACHE_DIR = previous[0]  # type: ignore[attr-defined]
+
+
+COMPILE_GC_THRESHOLD = (5_000, 10, 1_000)
+"""Python's garbage-collector thresholds while numba compiles a modarb function (the
+default is ``(700, 10, 10)``): young collections a seventh as often and almost no full ones,
+which traverse every object of the process (numba's and LLVM's included). A cold compile of
+the engine and its leaves spent 2.0 s of 21 CPU-s in full collections before, 0.1 s after
+(docs/performance.md)."""
+
+
+class CollectLess:
+    """While numba compiles a function of ``modarb`` (with the compiles nested in it), the
+    garbage collector's thresholds are :data:`COMPILE_GC_THRESHOLD`; the thresholds found
+    before are restored when it ends. Fed numba's ``"numba:compile"`` events, which are sent
+    only when a function is compiled, not when it is loaded from the cache; numba compiles
+    under one lock, so the events of one process never interleave."""
+
+    def __init__(self) -> None:
+        self.depth = 0
+        self.saved: tuple[int, int, int] | None = None
+
+    def on_start(self, event) -> None:
+        if self.depth == 0:
+            dispatcher = (event.data or {}).get("dispatcher")
+            module = getattr(getattr(dispatcher, "py_func", None), "__module__", None) or ""
+            if not module.startswith("modarb."):
+                return  # someone else's function: their process, their settings
+            self.saved = gc.get_threshold()
+            gc.set_threshold(
+                *(max(a, b) for a, b in zip(self.saved, COMPILE_GC_THRESHOLD, strict=True))
+            )
+        self.depth += 1
+
+    def on_end(self, event) -> None:
+        if self.depth == 0:
+            return
+        self.depth -= 1
+        if self.depth == 0 and self.saved is not None:
+            gc.set_threshold(*self.saved)
+            self.saved = None
+
+
+_REGISTERED: list[CollectLess] = []
+
+
+def collect_less_while_compiling() -> CollectLess:
+    """Register a :class:`CollectLess` for numba's compile events, once per process
+    (``modarb/__init__.py`` does); returns it."""
+    if not _REGISTERED:
+        from numba.core import event
+
+        class Listener(CollectLess, event.Listener):
+            pass
+
+        _REGISTERED.append(Listener())
+        event.register("numba:compile", _REGISTERED[0])
+    return _REGISTERED[0]

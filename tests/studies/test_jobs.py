@@ -86,3 +86,14 @@ def test_an_analyse_job_returns_the_claims_checked_in_process(tmp_path):
     here = _claims(run)
     assert here and all(here.values())
     assert {name: [tuple(c) for c in v] for name, v in result["claims"].items()} == here
+
+
+def test_an_import_job_freezes_what_it_imported():
+    import gc
+
+    gc.unfreeze()
+    try:
+        jobs.RUNNERS["import"]({"kind": "import", "modules": ["json"]}, lambda _m: None)
+        assert gc.get_freeze_count() > 0  # later full collections skip these objects
+    finally:
+        gc.unfreeze()
