@@ -92,8 +92,11 @@ def test_an_import_job_freezes_what_it_imported():
     import gc
 
     gc.unfreeze()
+    before = gc.get_threshold()
     try:
         jobs.RUNNERS["import"]({"kind": "import", "modules": ["json"]}, lambda _m: None)
         assert gc.get_freeze_count() > 0  # later full collections skip these objects
+        assert gc.get_threshold() == (700, 10, 100)  # and come a tenth as often
     finally:
         gc.unfreeze()
+        gc.set_threshold(*before)

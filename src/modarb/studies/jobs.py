@@ -151,16 +151,19 @@ def _import(job: dict[str, Any], say: Progress) -> None:
 
 
 def _keep_imported() -> None:
-    """Move every object alive now out of the garbage collector's sight (``gc.freeze``): the
-    libraries imported, numba's compiled functions. A full collection then traverses only
-    what the process makes afterwards: the analyses' worker spent about 1.7 s of its 22 CPU-s
-    in full collections of matplotlib's, scipy's and arrow's objects before, 1.1 s after.
-    Only a worker does it, once it has imported what its jobs need (the caller's process is
-    left as it is): nothing frozen is ever collected, which costs nothing for objects that
-    live until the process ends."""
+    """Move every object alive now out of the garbage collector's sight (``gc.freeze``: the
+    libraries imported, numba's compiled functions), and make full collections a tenth as
+    frequent (``gc.set_threshold(700, 10, 100)``; young ones stay as they are, and they are
+    where a drawn figure's cycles end). A full collection traverses every object of the
+    process, and the analyses' worker made eight of them over matplotlib's, scipy's and
+    arrow's objects: 1.7-1.9 s of its 18-22 CPU-s before, 0.25 s after, for about 100 MB
+    more at its peak (580 MB). Only a worker does this, once it has imported what its jobs
+    need (the caller's process is left as it is): nothing frozen is ever collected, which
+    costs nothing for objects that live until the process ends."""
     import gc
 
     gc.freeze()
+    gc.set_threshold(700, 10, 100)
 
 
 RUNNERS: dict[str, Callable[[dict[str, Any], Progress], Any]] = {
