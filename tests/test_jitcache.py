@@ -7,6 +7,7 @@ import sys
 import types
 
 import numba.core.config
+import pytest
 
 from modarb import _jitcache
 
@@ -93,10 +94,10 @@ def test_an_edited_rule_reaches_the_cached_exact_solver(tmp_path):
     assert probe() == 30.0
 
 
-def _compiled_in(module: str):
+def _compiled_in(module: str, body: str = "x + 1"):
     """A fresh numba function whose ``py_func`` belongs to ``module`` (not yet compiled)."""
     namespace: dict = {"__name__": module}
-    exec("def f(x):\n    return x + 1\n", namespace)
+    exec(f"def f(x):\n    return {body}\n", namespace)
     return numba.njit(namespace["f"])
 
 
@@ -125,6 +126,9 @@ def test_the_collector_runs_less_while_numba_compiles_modarb_only():
     raised = tuple(max(a, b) for a, b in zip(before, _jitcache.COMPILE_GC_THRESHOLD, strict=True))
     assert seen.at_start == [raised, before]
     assert gc.get_threshold() == before  # given back once the compile ended
+    with pytest.raises(numba.core.errors.TypingError):
+        _compiled_in("modarb.probe", "x + 'a'")(1)
+    assert gc.get_threshold() == before  # and when it fails
 
 
 def test_nested_compiles_give_the_thresholds_back_once_the_outer_one_ends():
