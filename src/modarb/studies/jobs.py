@@ -12,7 +12,8 @@ sweeps play (:func:`start`).
 A job is a JSON object, sent on a line of the child's standard input; the child runs its
 jobs in order and writes one JSON object per line to its standard output: ``{"say":
 message}`` for progress, ``{"done": k, "result": ...}`` when job ``k`` ends (an ``import``
-job loads modules a later job needs, while the child would otherwise wait). Everything a
+job loads modules a later job needs, while the child would otherwise wait, then takes
+them out of the garbage collector's sight: :func:`_keep_imported`). Everything a
 job writes is written atomically and is the same bytes as when the main process does it
 itself: the caller waits for a job (:meth:`Background.result`), then runs the same step in
 process, which finds the child's files complete and reuses them, or, if the child failed or
