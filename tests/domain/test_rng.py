@@ -8,8 +8,14 @@ from modarb.domain.rng import (
     STREAM_AGENT,
     STREAM_TRAIN,
     STREAM_WORLD,
+    TIE_COIN,
+    TIE_UNIFORM,
+    argmax4_tie,
     argmax_random_tie,
+    argmax_tie,
     check_seed,
+    draw_tied,
+    greedy_sets,
     new_rng,
     randint,
     sample_softmax,
@@ -128,3 +134,51 @@ def test_softmax4_is_sample_softmax_on_four_values():
         a = softmax4(v[0], v[1], v[2], v[3], tau, new_rng(seed, STREAM_AGENT))
         rng = new_rng(seed, STREAM_AGENT)
         assert a == sample_softmax(v.copy(), tau, rng)
+
+
+def _rows_with_ties(gen: np.random.Generator, n: int) -> np.ndarray:
+    """``n`` rows of four values, drawn from a few levels so that ties are common."""
+    return gen.choice([-10.0, -1.0, 0.0, -0.0, 2.5, 7.0], size=(n, 4))
+
+
+def test_greedy_sets_list_the_largest_entries_in_order():
+    q = np.array([[1.0, 3.0, 3.0, 0.0], [5.0, 0.0, 0.0, 0.0], [2.0, 2.0, 2.0, 2.0]])
+    assert greedy_sets(q).tolist() == [[2, 1, 2, -1, -1], [1, 0, -1, -1, -1], [4, 0, 1, 2, 3]]
+    gen = np.random.default_rng(3)
+    q = _rows_with_ties(gen, 2000).reshape(10, 200, 4)
+    sets = greedy_sets(q)
+    assert sets.shape == (10, 200, 5)
+    for row, s in zip(q.reshape(-1, 4), sets.reshape(-1, 5), strict=True):
+        assert s[1 : 1 + s[0]].tolist() == np.flatnonzero(row == row.max()).tolist()
+        assert (s[1 + s[0] :] == -1).all()
+
+
+@pytest.mark.parametrize("rule", [TIE_UNIFORM, TIE_COIN])
+def test_draw_tied_is_argmax_tie_without_the_row(rule):
+    gen = np.random.default_rng(4)
+    q = _rows_with_ties(gen, 4000)
+    sets = greedy_sets(q)
+    drawn = 0
+    for row, s in zip(q, sets, strict=True):
+        if s[0] < 2:
+            continue
+        seed = int(gen.integers(0, 2**62))
+        a, b = new_rng(seed, STREAM_AGENT), new_rng(seed, STREAM_AGENT)
+        assert draw_tied(s, a, rule) == argmax_tie(row, b, rule)
+        assert a[0] == b[0]  # the same draws
+        drawn += 1
+    assert drawn > 1000
+
+
+@pytest.mark.parametrize("rule", [TIE_UNIFORM, TIE_COIN])
+def test_argmax4_tie_is_argmax_tie_on_four_values(rule):
+    gen = np.random.default_rng(5)
+    rows = np.concatenate([_rows_with_ties(gen, 3000), gen.normal(size=(3000, 4))])
+    for row in rows:
+        seed = int(gen.integers(0, 2**62))
+        a, b = new_rng(seed, STREAM_AGENT), new_rng(seed, STREAM_AGENT)
+        buf = np.zeros(4)
+        assert argmax4_tie(row[0], row[1], row[2], row[3], a, rule, buf) == argmax_tie(
+            row.copy(), b, rule
+        )
+        assert a[0] == b[0]

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from modarb.domain.rng import greedy_or_softmax, softmax4
+from modarb.domain.rng import argmax4_tie, greedy_or_softmax, softmax4
 
 NAME = "combination"
 DEFAULT_TAU = 1.0
@@ -58,7 +58,7 @@ def decide(t, field, slot, count, pred_row, prize_rows, n_prize, rng, buf, work)
     (``pred_row < 0``: no predator instance). The sums stay in registers (the additions in
     :func:`choose`'s order, so the same totals) and the softmax is
     :func:`~modarb.domain.rng.softmax4`, :func:`~modarb.domain.rng.sample_softmax` on four
-    registers (the same draw)."""
+    registers (the same draw); greedy, :func:`~modarb.domain.rng.argmax4_tie` of them."""
     Q = t.Q
     s0 = field[0]
     s1 = field[1]
@@ -77,11 +77,7 @@ def decide(t, field, slot, count, pred_row, prize_rows, n_prize, rng, buf, work)
         s3 += Q[2, r, 3]
     if t.tau > 0.0:
         return softmax4(s0, s1, s2, s3, t.tau, rng)
-    buf[0] = s0
-    buf[1] = s1
-    buf[2] = s2
-    buf[3] = s3
-    return greedy_or_softmax(buf, t.tau, rng, t.ap.tie)
+    return argmax4_tie(s0, s1, s2, s3, rng, t.ap.tie, buf)
 
 
 def explain(advice, w, trace, action, mode) -> tuple[str, str]:

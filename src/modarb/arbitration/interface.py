@@ -32,6 +32,10 @@ class Tables(NamedTuple):
     learned W)."""
     G: np.ndarray
     """``int64[3, S]``: each state's unique greedy action, -1 where actions tie."""
+    T: np.ndarray
+    """``int64[3, S, 5]``: each state's greedy actions, how many then which
+    (:func:`~modarb.domain.rng.greedy_sets`), from which
+    :func:`~modarb.domain.rng.draw_tied` draws among tied ones without scanning ``Q``."""
     V: np.ndarray
     """``float64[3, S, 4]``: each state's vote, as Module Voting casts it: ``W`` on the
     unique greedy action and 0 elsewhere (all 0 where ``W`` is 0), or ``[-1, 0, 0, 0]`` where

@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from modarb.domain.rng import argmax_tie, greedy_or_softmax
+from modarb.domain.rng import argmax4_tie, argmax_tie, draw_tied, greedy_or_softmax
 
 NAME = "voting"
 DEFAULT_TAU = 0.0
@@ -83,28 +83,26 @@ def votes(W: np.ndarray, G: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
-def _drawn(q, v, tie, rng, s0, s1, s2, s3):
-    """The totals with the vote ``v`` of a state whose greedy actions in ``q`` tie, drawn
-    by the tie rule ``tie``."""
-    a = argmax_tie(q, rng, tie)
-    if a == 0:
-        s0 += v
-    elif a == 1:
-        s1 += v
-    elif a == 2:
-        s2 += v
-    else:
-        s3 += v
+def _drawn(tied, v, tie, rng, s0, s1, s2, s3):
+    """The totals with the vote ``v`` of a state whose greedy actions ``tied`` tie (a row of
+    ``Tables.T``), drawn by the tie rule ``tie`` as :func:`choose`'s ``argmax_tie`` draws it
+    and added to that total alone, without a branch on the action drawn (which a branch
+    would mispredict)."""
+    a = draw_tied(tied, rng, tie)
+    s0 = s0 + v if a == 0 else s0
+    s1 = s1 + v if a == 1 else s1
+    s2 = s2 + v if a == 2 else s2
+    s3 = s3 + v if a == 3 else s3
     return s0, s1, s2, s3
 
 
 @njit(cache=True, inline="always")
 def _cast(t, k, r, rng, s0, s1, s2, s3):
     """The totals with the vote of state ``r`` of class ``k``: its row of ``t.V`` added, or
-    for a state whose greedy actions tie, its vote drawn (:func:`_drawn`)."""
+    for a state whose greedy actions tie, its vote drawn (:func:`_drawn`, out of line)."""
     V = t.V
     if V[k, r, 0] < 0.0:
-        return _drawn(t.Q[k, r], t.W[k, r], t.ap.tie, rng, s0, s1, s2, s3)
+        return _drawn(t.T[k, r], t.W[k, r], t.ap.tie, rng, s0, s1, s2, s3)
     return s0 + V[k, r, 0], s1 + V[k, r, 1], s2 + V[k, r, 2], s3 + V[k, r, 3]
 
 
@@ -113,7 +111,9 @@ def decide(t, field, slot, count, pred_row, prize_rows, n_prize, rng, buf, work)
     """The decision of :func:`choose`, from the agent cell's obstacle votes (see
     :func:`prepare`; ``pred_row < 0``: no predator instance). The totals stay in registers:
     each instance adds its row of ``t.V`` (0 on the actions it does not vote for, so the
-    totals are :func:`choose`'s to the bit), and a tied instance draws its vote in its turn."""
+    totals are :func:`choose`'s to the bit), and a tied instance draws its vote in its turn.
+    Greedy (``tau == 0``), the winner is :func:`~modarb.domain.rng.argmax4_tie` of the
+    registers."""
     s0 = field[0]
     s1 = field[1]
     s2 = field[2]
@@ -124,6 +124,8 @@ def decide(t, field, slot, count, pred_row, prize_rows, n_prize, rng, buf, work)
         s0, s1, s2, s3 = _cast(t, 1, pred_row, rng, s0, s1, s2, s3)
     for i in range(n_prize):
         s0, s1, s2, s3 = _cast(t, 2, prize_rows[i], rng, s0, s1, s2, s3)
+    if t.tau == 0.0:
+        return argmax4_tie(s0, s1, s2, s3, rng, t.ap.tie, buf)
     buf[0] = s0
     buf[1] = s1
     buf[2] = s2

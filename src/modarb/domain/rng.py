@@ -147,6 +147,57 @@ def argmax_tie(values: np.ndarray, rng: np.ndarray, rule: int) -> int:
 
 
 @njit(cache=True, inline="always")
+def draw_tied(tied: np.ndarray, rng: np.ndarray, rule: int) -> int:
+    """:func:`argmax_tie` of a row whose largest entries are ``tied[1 : 1 + n]`` (``n =
+    tied[0] >= 2``, in increasing order; see :func:`greedy_sets`): the same draws and the same
+    index, without reading the row. Branch-free but for the draws themselves."""
+    n = tied[0]
+    if rule == TIE_COIN:
+        a = tied[1]
+        for j in range(2, n + 1):
+            if uniform(rng) >= 0.5:
+                a = tied[j]
+        return a
+    return tied[1 + randint(rng, n)]
+
+
+def greedy_sets(q: np.ndarray) -> np.ndarray:
+    """``int64[..., 5]``: for every row of ``q`` (``[..., 4]``), how many entries equal its
+    largest, then their indices in increasing order (-1 after): what :func:`draw_tied`
+    reads."""
+    q = np.asarray(q, dtype=np.float64)
+    top = q == q.max(axis=-1, keepdims=True)
+    out = np.full((*q.shape[:-1], 5), -1, dtype=np.int64)
+    out[..., 0] = top.sum(axis=-1)
+    # Ties first, in increasing index order: a stable sort of "not tied".
+    order = np.argsort(~top, axis=-1, kind="stable")
+    out[..., 1:] = np.where(np.take_along_axis(top, order, axis=-1), order, -1)
+    return np.ascontiguousarray(out)
+
+
+@njit(cache=True)
+def argmax4_tie(v0: float, v1: float, v2: float, v3: float, rng, rule: int, buf) -> int:
+    """:func:`argmax_tie` of four values held in registers (``buf``, ``float64[4]``, receives
+    them when two or more tie): the same index and the same draws. The maximum and the
+    unique case are found without branches, which a greedy decision on varying totals
+    would mispredict."""
+    m01 = v0 if v0 >= v1 else v1
+    m23 = v2 if v2 >= v3 else v3
+    best = m01 if m01 >= m23 else m23
+    e0 = v0 == best
+    e1 = v1 == best
+    e2 = v2 == best
+    e3 = v3 == best
+    if np.int64(e0) + np.int64(e1) + np.int64(e2) + np.int64(e3) == 1:
+        return 0 if e0 else (1 if e1 else (2 if e2 else 3))
+    buf[0] = v0
+    buf[1] = v1
+    buf[2] = v2
+    buf[3] = v3
+    return argmax_tie(buf, rng, rule)
+
+
+@njit(cache=True, inline="always")
 def greedy_action(
     q: np.ndarray, unique: np.ndarray, k: int, row: int, rng: np.ndarray, rule: int
 ) -> int:

@@ -47,8 +47,10 @@ from modarb.domain.layout import Map
 from modarb.domain.rng import (
     STREAM_AGENT,
     STREAM_WORLD,
+    argmax4_tie,
     check_seed,
     greedy_or_softmax,
+    greedy_sets,
     stream_state,
 )
 from modarb.domain.rules import (
@@ -617,6 +619,9 @@ class EnginePlan:
     """``int64[3, S]``: unique greedy actions (-1 where tied), same order."""
     vision: np.ndarray
     """``int64[3]``: how far each class is seen (the world's size: everything)."""
+    T: np.ndarray
+    """``int64[3, S, 5]``: each state's greedy actions (:func:`~modarb.domain.rng.greedy_sets`),
+    same order."""
     V: np.ndarray
     """``float64[3, S, 4]``: the votes of Module Voting's engine (see
     :class:`~modarb.arbitration.interface.Tables`), empty for the other arbitrators."""
@@ -627,7 +632,9 @@ class EnginePlan:
     def tables(self) -> Tables:
         """What the compiled decisions read (:class:`~modarb.arbitration.interface.Tables`)."""
         w0 = float(self.W[0].max()) if self.W[0].size else -np.inf
-        return Tables(self.kind, self.Q, self.W, self.G, self.V, w0, self.tau, self.agent.params())
+        return Tables(
+            self.kind, self.Q, self.W, self.G, self.T, self.V, w0, self.tau, self.agent.params()
+        )
 
 
 def thesis_classes(modules: ModuleSet) -> tuple[str, str, str]:
@@ -705,7 +712,8 @@ def plan(
     G = np.ascontiguousarray(np.stack([modules.greedy[n] for n in names]))
     vision = class_vision(modules, names, agent, world.size)
     V = voting.votes(W, G) if arb.kind == ENGINES.index(voting) else np.zeros((3, 0, 4))
-    return EnginePlan(arb.kind, tau, world, agent, lut, Q, W, G, vision, V, arb.decide)
+    T = greedy_sets(Q)
+    return EnginePlan(arb.kind, tau, world, agent, lut, Q, W, G, vision, T, V, arb.decide)
 
 
 _NO_REC = np.zeros((1, 5), dtype=np.int64)
@@ -910,14 +918,16 @@ def _leaf_signatures() -> list[tuple[object, tuple]]:
     b2 = t.uint8[:, ::1]
     ap = ArbParams(0, 0, 0.0)
     q = np.zeros((3, 0, 4))
-    tables = Tables(0, q, np.zeros((3, 0)), np.zeros((3, 0), np.int64), q, 0.0, 0.0, ap)
+    g = np.zeros((3, 0), np.int64)
+    tables = Tables(0, q, np.zeros((3, 0)), g, np.zeros((3, 0, 5), np.int64), q, 0.0, 0.0, ap)
     return [
         (list_objects, (b2, b2, i1, i1, i1, i1)),
         (random_map, (i8, f8, f8, i8, u1, i1, b2, b2)),
         (offset_row, (i2, i8, i8)),
         (greedy_or_softmax, (f1, f8, u1, i8)),
+        (argmax4_tie, (f8, f8, f8, f8, u1, i8, f1)),
+        (voting._drawn, (i1, f8, i8, u1, f8, f8, f8, f8)),
         (selection._scored, (i8, f8, numba.typeof(ap), u1, f1)),
-        (voting._drawn, (f1, f8, i8, u1, f8, f8, f8, f8)),
         (negotiated_w._tied, (numba.typeof(tables), i1, i8, i8, i1, i8, i8, i8, f8, i8, i8)),
         (drop_prize, (i1, i1, i8, i8, i8)),
     ]
