@@ -7,6 +7,7 @@ import os
 import subprocess
 import sys
 
+from modarb.engine.rollout import _leaf_signatures
 from modarb.studies import jobs
 
 
@@ -41,7 +42,8 @@ def test_engine_job_compiles_the_engine_into_the_cache_for_this_process(tmp_path
         env=dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path)),
     ).stdout  # fmt: skip
     rows = [line.split() for line in out.splitlines()]
-    assert len(rows) == 8 and all(r[1:] == ["1", "0"] for r in rows), out
+    leaves = [f.py_func.__name__ for f, _ in _leaf_signatures()]
+    assert [r[0] for r in rows] == leaves and all(r[1:] == ["1", "0"] for r in rows), out
 
 
 def test_no_worker_on_one_core(monkeypatch):
