@@ -26,7 +26,7 @@ import numpy as np
 from numba import njit
 
 from modarb.arbitration.explain import marked
-from modarb.domain.rng import argmax_random_tie, randint
+from modarb.domain.rng import TIE_UNIFORM, argmax_random_tie, draw_tied, randint
 
 NAME = "negotiated-w"
 DEFAULT_TAU = 0.0
@@ -151,8 +151,8 @@ def decide(t, field, slot, count, pred_row, prize_rows, n_prize, rng, buf, work)
     while True:
         c, r = _row(slot, count, pred_row, prize_rows, has_pred, k)
         a = t.G[c, r]
-        if a < 0:
-            a = argmax_random_tie(Q[c, r], rng)
+        if a < 0:  # tied greedy actions: negotiate's uniform draw, from the state's list
+            a = draw_tied(t.T[c, r], rng, TIE_UNIFORM)
         if n == 1:
             return a
         best = field[a]
