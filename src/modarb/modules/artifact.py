@@ -38,6 +38,7 @@ import numpy as np
 from modarb._atomic import atomic_write
 from modarb._version import __version__
 from modarb.domain.config import MAX_SIZE
+from modarb.domain.rng import greedy_sets
 from modarb.domain.rules import N_ACTIONS
 from modarb.modules.classes import ModuleClass
 from modarb.modules.config import TrainConfig
@@ -91,11 +92,11 @@ def q_weights(q: np.ndarray) -> np.ndarray:
 def unique_greedy(q: np.ndarray) -> np.ndarray:
     """Per-state greedy action when it is unique, else -1 (ties are drawn at decision time).
 
-    Equals :func:`~modarb.domain.rng.argmax_random_tie` wherever that makes no draw.
+    Equals :func:`~modarb.domain.rng.argmax_random_tie` wherever that makes no draw; read
+    from :func:`~modarb.domain.rng.greedy_sets`, the states' greedy actions.
     """
-    best = q.max(axis=1, keepdims=True)
-    ties = (q == best).sum(axis=1)
-    return np.ascontiguousarray(np.where(ties == 1, q.argmax(axis=1), -1).astype(np.int64))
+    sets = greedy_sets(q)
+    return np.ascontiguousarray(np.where(sets[:, 0] == 1, sets[:, 1], -1))
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:
