@@ -266,15 +266,19 @@ class LocalBackend:
         # Interrupted or failed: drop queued chunks and stop running ones now, rather
         # than wait for them (their results would be thrown away).
         procs = list((getattr(pool, "_processes", None) or {}).values())
+        # shutdown(wait=False) forgets the pool's management thread, so hold it here.
+        manager = getattr(pool, "_executor_manager_thread", None)
         pool.shutdown(wait=False, cancel_futures=True)
         for p in procs:
             if p.is_alive():
                 p.terminate()
         for p in procs:
             p.join(timeout=5)
-        # Let the pool's management thread see the stopped workers and finish now; left
-        # running, it races the interpreter's exit hook over the pool's wake-up pipe.
-        pool.shutdown(wait=True)
+        # Let the management thread see the stopped workers and finish now; left running,
+        # it races the interpreter's exit hook over the pool's wake-up pipe (an "Exception
+        # ignored ... Bad file descriptor" traceback at exit).
+        if manager is not None:
+            manager.join(timeout=10)
 
     def run(self, tasks: Iterable[ChunkTask]) -> Iterator[ChunkResult]:
         if self._pool is None:
