@@ -1,0 +1,171 @@
+"""Episodes rebuilt from their seed and actions by the rules core, and files checked that way.
+
+:func:`replay_actions` plays a list of actions from an episode's start (its seed's map and
+predator draws, or its layout) through :func:`modarb.domain.rules.step`, the one copy of the
+rules, and returns the :class:`~modarb.demos.format.DemoEpisode` they make: every recorder
+that knows only the actions (the compiled engine) writes what this returns, and
+:func:`verify` replays every episode of a file and compares it row by row.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from modarb.demos.format import DemoEpisode, Demos, DemosError, EpisodeSettings
+from modarb.domain.layout import parse_layout
+from modarb.domain.rng import STREAM_WORLD, new_rng
+from modarb.domain.rules import (
+    AC,
+    AR,
+    F_CAPTURED,
+    F_DONE,
+    F_SUCCESS,
+    F_TRUNCATED,
+    N_STATE,
+    PC,
+    PR,
+    Params,
+    random_map,
+    step,
+)
+
+
+@njit(cache=True)
+def _play(state, prize, obstacle, actions, params: Params, rng, pos, masks, reward, flags) -> int:
+    """Play ``actions`` from ``(state, prize, obstacle)`` in place: ``pos[t]`` receives the
+    (agent row, agent col, predator row, predator col) before step ``t`` (``pos[T]`` after the
+    last step played), ``masks[t]`` the prize mask before it (flattened), ``reward[t]`` and
+    ``flags[t]`` the step's reward and outcome flags. Returns the steps played: ``len(actions)``,
+    or fewer when the episode ends before the actions run out."""
+    m = prize.shape[0]
+    components = np.zeros(3)
+    scratch = np.zeros(4)
+    n = len(actions)
+    for t in range(n):
+        pos[t, 0] = state[AR]
+        pos[t, 1] = state[AC]
+        pos[t, 2] = state[PR]
+        pos[t, 3] = state[PC]
+        for r in range(m):
+            for c in range(m):
+                masks[t, r * m + c] = prize[r, c]
+        f = step(state, prize, obstacle, actions[t], params, rng, components, scratch)
+        reward[t] = components[0] + components[1] + components[2]
+        flags[t] = f
+        if f & F_DONE:
+            pos[t + 1, 0] = state[AR]
+            pos[t + 1, 1] = state[AC]
+            pos[t + 1, 2] = state[PR]
+            pos[t + 1, 3] = state[PC]
+            return t + 1
+    pos[n, 0] = state[AR]
+    pos[n, 1] = state[AC]
+    pos[n, 2] = state[PR]
+    pos[n, 3] = state[PC]
+    return n
+
+
+def start_arrays(settings: EpisodeSettings) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The episode's start ``(state, prize, obstacle)`` and its world generator, exactly as
+    ``env.reset(seed=settings.seed, options=...)`` makes them."""
+    w = settings.world
+    rng = new_rng(settings.seed, STREAM_WORLD)
+    if settings.layout is not None:
+        state, prize, obstacle = parse_layout(settings.layout, size=w.size).arrays()
+        return state, prize, obstacle, rng
+    m = w.size
+    state = np.zeros(N_STATE, dtype=np.int64)
+    prize = np.zeros((m, m), dtype=np.uint8)
+    obstacle = np.zeros((m, m), dtype=np.uint8)
+    if not random_map(m, w.p_prize, w.p_obstacle, w.rules.map_code, rng, state, prize, obstacle):
+        raise ValueError(f"no map could be drawn for seed {settings.seed}")
+    return state, prize, obstacle, rng
+
+
+def replay_actions(
+    settings: EpisodeSettings,
+    actions,
+    actor: tuple[str, ...] = (),
+    advice_shown=None,
+    partial: bool = False,
+) -> DemoEpisode:
+    """The episode that ``actions`` play from ``settings``' start, under its world's rules.
+
+    ``ValueError`` if the episode ends before the last action (or, unless ``partial``, has
+    not ended after it)."""
+    acts = np.asarray(actions, dtype=np.int64)
+    if acts.ndim != 1 or len(acts) == 0:
+        raise ValueError("actions must be a non-empty list of integers 0..3")
+    if acts.min() < 0 or acts.max() > 3:
+        raise ValueError("actions must be integers 0..3 (Up, Down, Left, Right)")
+    state, prize, obstacle, rng = start_arrays(settings)
+    n = len(acts)
+    m = settings.world.size
+    pos = np.zeros((n + 1, 4), dtype=np.int64)
+    masks = np.zeros((n, m * m), dtype=np.uint8)
+    reward = np.zeros(n)
+    flags = np.zeros(n, dtype=np.int64)
+    played = _play(state, prize, obstacle, acts, settings.world.params(), rng, pos, masks, reward, flags)
+    if played < n:
+        raise ValueError(
+            f"the episode ends after step {played} of {n}: actions after its end cannot be played"
+        )
+    if not partial and not flags[-1] & F_DONE:
+        raise ValueError(f"the episode has not ended after its {n} actions")
+    rows, cells = np.nonzero(masks)
+    return DemoEpisode(
+        settings=settings,
+        agent=pos[:n, 0:2].astype(np.int16),
+        predator=pos[:n, 2:4].astype(np.int16),
+        prize_counts=np.bincount(rows, minlength=n).astype(np.int64),
+        prize_cells=cells.astype(np.int16),
+        obstacle_cells=np.flatnonzero(obstacle.ravel()).astype(np.int16),
+        action=acts.astype(np.int8),
+        reward=reward,
+        terminated=(flags & (F_CAPTURED | F_SUCCESS)) != 0,
+        truncated=(flags & F_TRUNCATED) != 0,
+        captured=(flags & F_CAPTURED) != 0,
+        success=(flags & F_SUCCESS) != 0,
+        actor=actor,
+        advice_shown=np.zeros(n, dtype=bool) if advice_shown is None else np.asarray(advice_shown),
+    )
+
+
+_COMPARED = ("agent", "predator", "prize_counts", "prize_cells", "obstacle_cells", "reward",
+             "terminated", "captured", "success")  # fmt: skip
+
+
+def verify(demos: Demos) -> int:
+    """Replay every episode of ``demos`` from its seed and actions and compare it with the
+    recorded rows; returns the decisions checked, or raises :class:`DemosError` at the first
+    difference (naming the episode, the step and the column).
+
+    ``truncated`` may differ on an episode's last row only where the recorder's own time
+    limit (Gymnasium's ``TimeLimit``) ended it before the world's step limit."""
+    where = demos.path or "demonstrations"
+    for e in range(demos.n_episodes):
+        rec = demos.episode(e)
+        try:
+            again = replay_actions(rec.settings, rec.action, partial=True)
+        except ValueError as exc:
+            raise DemosError(f"{where}: episode {e} does not replay: {exc}") from None
+        for name in _COMPARED:
+            a, b = getattr(rec, name), getattr(again, name)
+            if a.shape != b.shape or not np.array_equal(a, b):
+                raise DemosError(f"{where}: episode {e} differs from its replay in {name}"
+                                 f"{_first_difference(rec, again, name)}")
+        t_rec, t_again = rec.truncated, again.truncated
+        if not np.array_equal(t_rec[:-1], t_again[:-1]) or (t_again[-1] and not t_rec[-1]):
+            raise DemosError(f"{where}: episode {e} differs from its replay in truncated")
+        if not (t_rec[-1] or again.terminated[-1]):
+            raise DemosError(f"{where}: episode {e} has not ended where its replay ends")
+    return len(demos)
+
+
+def _first_difference(rec: DemoEpisode, again: DemoEpisode, name: str) -> str:
+    a, b = getattr(rec, name), getattr(again, name)
+    if name in ("prize_cells", "obstacle_cells") or a.shape != b.shape:
+        return ""
+    bad = np.flatnonzero((a != b).reshape(len(a), -1).any(axis=1))
+    return f" at step {int(bad[0])}" if len(bad) else ""
