@@ -15,8 +15,10 @@ registered arbitrator by name, built-ins first.
 
 from __future__ import annotations
 
+import hashlib
 import importlib
 import importlib.util
+import marshal
 import re
 import sys
 from collections.abc import Callable, Iterable
@@ -77,6 +79,14 @@ class Arbitrator:
     """Whether one instance takes control at every decision and ``choose`` marks it alone in
     its trace, as in Module Selection (it is
     :attr:`~modarb.arbitration.agent.Explanation.decider`)."""
+    source: tuple[str, ...] = ()
+    """A user arbitrator's source files: the module that registered it and, if elsewhere,
+    the file of its decision (empty for the built-ins, and for code with no file)."""
+    source_sha256: str | None = None
+    """SHA-256 of those files' bytes as they were when it was registered (of the decision's
+    compiled code when it has no file); part of a sweep's identity, so that a run never mixes
+    two versions of a plugin. ``None`` for the built-ins (modarb's own code is covered by
+    its version and code fingerprint)."""
 
     @classmethod
     def from_file(cls, m: ArbitratorFile) -> Arbitrator:
@@ -215,6 +225,31 @@ def _origin(fn: object) -> tuple[str, int] | None:
     return None if code is None else (code.co_filename, code.co_firstlineno)
 
 
+def _source_digest(module: str, decide: object) -> tuple[tuple[str, ...], str]:
+    """``(files, sha256)`` of a user arbitrator's code: the file of ``module`` and the file
+    of ``decide`` (if another), hashed in that order, each file's bytes after their length;
+    the decision's marshalled code object when neither has a readable file."""
+    from pathlib import Path
+
+    files: list[str] = []
+    mod_file = getattr(sys.modules.get(module), "__file__", None)
+    origin = _origin(decide)
+    for f in (mod_file, origin[0] if origin else None):
+        if f and Path(f).is_file() and str(Path(f).resolve()) not in files:
+            files.append(str(Path(f).resolve()))
+    h = hashlib.sha256()
+    try:
+        for f in files:
+            data = Path(f).read_bytes()
+            h.update(len(data).to_bytes(8, "little") + data)
+    except OSError:
+        files = []
+    if not files:
+        code = getattr(getattr(decide, "py_func", decide), "__code__", None)
+        h = hashlib.sha256(marshal.dumps(code) if code is not None else repr(decide).encode())
+    return tuple(files), h.hexdigest()
+
+
 def register(
     name: str,
     decide: Decision,
@@ -244,6 +279,9 @@ def register(
     its name and colour in figures. ``single_decider``: one instance decides alone and
     ``decide`` marks it in ``scores`` (see :attr:`Arbitrator.single_decider`). ``module`` is
     the module that registers it, imported by worker processes (default: the caller's).
+
+    The arbitrator records its source files and their digest as read now
+    (:attr:`Arbitrator.source_sha256`), which sweeps make part of a run's identity.
 
     Registering a name again from the same module, or with a decision from the same source
     line (one file imported under two names), replaces the entry; the built-ins' and other
@@ -277,6 +315,7 @@ def register(
     if colour is not None and (not isinstance(colour, str) or not _COLOUR.fullmatch(colour)):
         raise ValueError(f"colour must be None or '#rrggbb', got {colour!r}")
     summary = summary.strip()
+    files, digest = _source_digest(module, decide)
     arb = Arbitrator(
         name=name,
         summary=summary,
@@ -291,6 +330,8 @@ def register(
         label=label,
         colour=colour,
         single_decider=bool(single_decider),
+        source=files,
+        source_sha256=digest,
     )
     ARBITRATORS[name] = arb
     return arb

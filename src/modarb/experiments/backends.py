@@ -56,6 +56,10 @@ class ChunkTask:
     """``float64[n]`` obstacle probability of each trial."""
     p_chase: np.ndarray
     """``float64[n]`` chase probability of each trial."""
+    source_sha256: str | None = None
+    """A user arbitrator's code digest in the driver
+    (:attr:`~modarb.arbitration.Arbitrator.source_sha256`): a worker whose plugin reads
+    otherwise refuses the chunk, so a run never mixes two versions of a plugin."""
 
 
 @dataclass(frozen=True)
@@ -103,9 +107,21 @@ def modules_from_payload(payload: dict[str, Any]) -> ModuleSet:
 
 
 def execute_chunk(modules: ModuleSet, world: WorldConfig, task: ChunkTask) -> ChunkResult:
-    """Run one chunk with the engine (the only place a backend touches it)."""
+    """Run one chunk with the engine (the only place a backend touches it); ``ValueError``
+    if the arbitrator's code here is not the driver's (:attr:`ChunkTask.source_sha256`)."""
+    from modarb.arbitration import get_arbitrator
     from modarb.engine import run_trials
 
+    arb = get_arbitrator(task.arbitrator)
+    if arb.source_sha256 != task.source_sha256:
+        files = ", ".join(arb.source) or "its plugin"
+        raise ValueError(
+            f"worker on {socket.gethostname()}: the code of arbitrator {task.arbitrator!r} "
+            f"({files}) is not the code the sweep started with (sha256 "
+            f"{str(arb.source_sha256)[:12]}, the driver's {str(task.source_sha256)[:12]}): "
+            f"the plugin changed during the run; nothing of this chunk is stored. Restore "
+            f"it, or run the changed plugin into a new folder"
+        )
     t0 = time.perf_counter()
     res = run_trials(
         modules,

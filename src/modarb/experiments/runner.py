@@ -137,8 +137,17 @@ def _chunk_keys(config: SweepConfig, spec: ChunkSpec, seeds: np.ndarray) -> dict
 
 
 def _task(config: SweepConfig, spec: ChunkSpec, seeds: np.ndarray) -> ChunkTask:
+    from modarb.arbitration import get_arbitrator
+
     keys = _chunk_keys(config, spec, seeds)
-    return ChunkTask(spec.name, spec.arbitrator, keys["seed"], keys["p_obstacle"], keys["p_chase"])
+    return ChunkTask(
+        spec.name,
+        spec.arbitrator,
+        keys["seed"],
+        keys["p_obstacle"],
+        keys["p_chase"],
+        get_arbitrator(spec.arbitrator).source_sha256,
+    )
 
 
 def _now() -> str:
@@ -162,13 +171,30 @@ def _versions(backend: str) -> dict[str, str]:
     return v
 
 
+def plugin_sources(config: SweepConfig) -> dict[str, dict[str, Any]]:
+    """Each user arbitrator of ``config`` (in its order): its source files and their digest
+    as registered (:attr:`~modarb.arbitration.Arbitrator.source_sha256`)."""
+    from modarb.arbitration import get_arbitrator
+
+    out = {}
+    for name in config.arbitrators:
+        arb = get_arbitrator(name)
+        if not arb.builtin:
+            out[name] = {"files": list(arb.source), "sha256": arb.source_sha256}
+    return out
+
+
 def _identity(config: SweepConfig, modules: ModuleSet) -> dict[str, Any]:
-    return {
+    ident: dict[str, Any] = {
         "config": config.identity(),
         "modules_checksum": modules.checksum,
         "modarb_version": __version__,
         "code_sha256": code_fingerprint(),
     }
+    plugins = plugin_sources(config)
+    if plugins:  # a sweep of built-ins only keeps the identity it always had
+        ident["plugin_sha256"] = {n: p["sha256"] for n, p in plugins.items()}
+    return ident
 
 
 def _identity_hash(identity: dict[str, Any]) -> str:
@@ -191,6 +217,14 @@ def _differences(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
             f"modules checksum (run: {str(old.get('modules_checksum'))[:12]}, now: "
             f"{new['modules_checksum'][:12]})"
         )
+    old_p, new_p = old.get("plugin_sha256") or {}, new.get("plugin_sha256") or {}
+    for name in dict.fromkeys((*new_p, *old_p)):
+        if old_p.get(name) != new_p.get(name):
+            out.append(
+                f"code of arbitrator {name!r}{_files_of(name)} (run: "
+                f"{str(old_p.get(name))[:12]}, now: {str(new_p.get(name))[:12]}): its plugin "
+                f"changed since the run was made"
+            )
     if old.get("modarb_version") != new["modarb_version"]:
         out.append(
             f"modarb version (run: {old.get('modarb_version')}, now: {new['modarb_version']})"
@@ -201,6 +235,14 @@ def _differences(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
             f"{str(old.get('code_sha256'))[:12]}, now: {new['code_sha256'][:12]})"
         )
     return out
+
+
+def _files_of(name: str) -> str:
+    """`` in FILE`` for a registered user arbitrator's source files, else nothing."""
+    from modarb.arbitration import ARBITRATORS
+
+    arb = ARBITRATORS.get(name)
+    return f" in {', '.join(arb.source)}" if arb is not None and arb.source else ""
 
 
 def _rule_tau(arbitrator: str, rules: str) -> float:
@@ -602,6 +644,7 @@ def _new_manifest(
 ) -> dict[str, Any]:
     from modarb.arbitration.rules import AGENT_RULES
 
+    plugins = plugin_sources(config)
     attempts = list(previous.get("attempts", [])) if previous else []
     for a in attempts:
         if a.get("status") == "running":  # its process was killed
@@ -621,7 +664,10 @@ def _new_manifest(
             "size": modules.size,
             "classes": list(modules.names),
         },
-        "arbitrators": {a: {"tau": _rule_tau(a, config.rule_set)} for a in config.arbitrators},
+        "arbitrators": {
+            a: {"tau": _rule_tau(a, config.rule_set), **_plugin_entry(a, plugins)}
+            for a in config.arbitrators
+        },
         "world": {
             "rules": config.rule_set,
             "world_rules": config.world.rules.to_dict(),
@@ -651,6 +697,12 @@ def _new_manifest(
         "chunks": [],
         "timings": {},
     }
+
+
+def _plugin_entry(name: str, plugins: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    """A user arbitrator's manifest entry beyond its tau: its plugin files and digest."""
+    p = plugins.get(name)
+    return {} if p is None else {"plugin_files": p["files"], "plugin_sha256": p["sha256"]}
 
 
 def _timings(manifest: dict[str, Any]) -> dict[str, Any]:
