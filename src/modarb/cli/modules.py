@@ -48,7 +48,9 @@ def train(
         int | None,
         typer.Option("--size", help="Side m of the training world (default 9; original: 10)."),
     ] = None,
-    seed: Annotated[int, typer.Option("--seed", help="Root seed of training.")] = 0,
+    seed: Annotated[
+        int | None, typer.Option("--seed", help="Root seed of training (default 0).")
+    ] = None,
     episodes: Annotated[
         int | None,
         typer.Option(
@@ -71,58 +73,78 @@ def train(
         ),
     ] = None,
     rules: Annotated[
-        str,
+        str | None,
         typer.Option(
             "--rules",
-            help="'standard': modarb's trainer with the options above; 'original': the "
-            "thesis experiment's own training procedure and module classes (vision 9 / 9 / 3, "
-            "gamma 0.7 / 0 / 0), which fix lambda, the step cap and the schedule.",
+            help="'standard' (default): modarb's trainer with the options above; 'original': "
+            "the thesis experiment's own training procedure and module classes (vision 9 / 9 / "
+            "3, gamma 0.7 / 0 / 0), which fix lambda, the step cap and the schedule.",
         ),
-    ] = "standard",
+    ] = None,
+    classes_file: Annotated[
+        str | None,
+        typer.Option(
+            "--classes",
+            help="Spec file (TOML) of the module classes to train and a [train] table "
+            "(docs/modules.md), or a shipped one: 'thesis' or 'original'. The options "
+            "above, when given, override its [train] table.",
+        ),
+    ] = None,
 ) -> None:
-    """Train the prize, obstacle and predator module classes with SARSA(lambda).
+    """Train module classes with SARSA(lambda): the thesis's prize, obstacle and predator,
+    or the classes of a spec file.
 
     **Examples**
 
     * `modarb train --out modules.npz`: the three classes, seed 0
     * `modarb train --rules original --out orig.npz`: the original experiment's training
+    * `modarb train --classes classes.toml --out mine.npz`: your own classes
     """
+    import dataclasses
+
     from modarb.analysis.curves import training_curves
     from modarb.modules import THESIS_CLASSES, TrainConfig, train_modules_curves
     from modarb.modules.classes import ORIGINAL_CLASSES
     from modarb.modules.config import PROCEDURES
+    from modarb.modules.spec import read_spec
     from modarb.modules.training import check_class
 
-    if rules not in PROCEDURES:
+    if rules is not None and rules not in PROCEDURES:
         fail(f"--rules must be one of {', '.join(PROCEDURES)}, got {rules!r}")
-    classes = THESIS_CLASSES
+    if rules is not None and classes_file is not None:
+        fail("--rules does not apply with --classes, whose [train] table names the procedure")
     try:
-        if rules == "original":
-            for flag, value in (
-                ("--lambda", lam),
-                ("--max-episode-steps", max_episode_steps),
-                ("--schedule", schedule),
-            ):
-                if value is not None:
-                    fail(f"{flag} does not apply to --rules original, which fixes it per class")
-            classes = ORIGINAL_CLASSES
-            extra: dict[str, Any] = {} if size is None else {"size": size}
-            if episodes is not None:
-                if episodes < 1:
-                    fail(f"--episodes must be an integer >= 1, got {episodes}")
-                extra["original_episodes"] = (episodes,) * 3
-            config = TrainConfig.original(seed=seed, **extra)
+        if classes_file is not None:
+            spec = read_spec(classes_file)
+            classes, base = spec.classes, spec.config
+        elif rules == "original":
+            classes, base = ORIGINAL_CLASSES, TrainConfig.original()
+        else:
+            classes, base = THESIS_CLASSES, TrainConfig()
+        fields: dict[str, Any] = dataclasses.asdict(base)
+        original = base.procedure == "original"
+        given = {"lam": lam, "max_episode_steps": max_episode_steps, "schedule": schedule}
+        flags = {"lam": "--lambda", "max_episode_steps": "--max-episode-steps"}
+        for field, value in given.items():
+            if value is not None and original:
+                procedure = "--rules original" if classes_file is None else "procedure 'original'"
+                fail(
+                    f"{flags.get(field, '--schedule')} does not apply to {procedure}, "
+                    "which fixes it per class"
+                )
+        fields.update({k: v for k, v in given.items() if v is not None})
+        fields.update({k: v for k, v in (("size", size), ("seed", seed)) if v is not None})
+        if episodes is not None:
+            if original and episodes < 1:
+                fail(f"--episodes must be an integer >= 1, got {episodes}")
+            fields["original_episodes" if original else "episodes"] = (
+                (episodes,) * 3 if original else episodes
+            )
+        config = TrainConfig(**fields)
+        if original:
             budget = "/".join(str(n) for n in config.original_episodes)
             what = f"by the original procedure, {budget} episodes per placement"
         else:
-            config = TrainConfig(
-                size=9 if size is None else size,
-                episodes=10 if episodes is None else episodes,
-                lam=0.8 if lam is None else lam,
-                max_episode_steps=40 if max_episode_steps is None else max_episode_steps,
-                schedule="global" if schedule is None else schedule,
-                seed=seed,
-            )
             what = (
                 f"on a {config.size} x {config.size} world, {config.episodes} episodes per "
                 f"placement ({config.size**4} placements), lambda {config.lam:g}"
@@ -134,10 +156,12 @@ def train(
             with_flag(str(exc), TrainConfig, {"original_episodes": "--episodes", "lam": "--lambda"})
         )
     check_writable(out)
-    typer.echo(f"training 3 module classes {what}", err=True)
+    names = ", ".join(c.name for c in classes)
+    typer.echo(f"training {len(classes)} module classes ({names}) {what}", err=True)
+    width = max(9, *(len(c.name) for c in classes))
 
     def report(name: str, seconds: float) -> None:
-        typer.echo(f"  {name:<9} trained in {seconds:6.2f} s", err=True)
+        typer.echo(f"  {name:<{width}} trained in {seconds:6.2f} s", err=True)
 
     modules, curves = train_modules_curves(classes, config=config, on_class=report)
     path = modules.save(out)

@@ -124,6 +124,14 @@ class ModuleSet:
         names = [c.name for c in self.classes]
         if len(set(names)) != len(names):
             raise ValueError(f"module class names must be unique, got {names}")
+        for name, secs in self.train_seconds.items():
+            # What a modules file may hold (load_modules checks the same), so that a set
+            # that saves also loads.
+            if name not in names or not _finite_number(secs) or secs < 0:
+                raise ValueError(
+                    f"train_seconds must be seconds >= 0 per module class of the set {names}, "
+                    f"got {name!r}: {secs!r}"
+                )
         expected = (n_states(self.config.size), N_ACTIONS)
         tables = {}
         for c in self.classes:
@@ -185,14 +193,24 @@ class ModuleSet:
             raise ValueError(f"cannot combine modules trained at size {other.size} and {self.size}")
         new = other.by_name(name)
         classes = tuple(new if c.name == replaces else c for c in self.classes)
-        tables = {
-            c.name: (other.tables[name] if c.name == name else self.tables[c.name]) for c in classes
+        if new.name != replaces and new.name in self.names:
+            raise ValueError(f"module class {new.name!r} is already in the set")
+        if replaces not in self.names:
+            raise KeyError(f"no module class {replaces!r}; have {list(self.names)}")
+
+        def source(c: ModuleClass) -> ModuleSet:
+            return other if c.name == name else self
+
+        seconds = {
+            c.name: source(c).train_seconds[c.name]
+            for c in classes
+            if c.name in source(c).train_seconds
         }
         return ModuleSet(
             classes=classes,
-            tables=tables,
+            tables={c.name: source(c).tables[c.name] for c in classes},
             config=self.config,
-            train_seconds=dict(self.train_seconds),
+            train_seconds=seconds,
         )
 
     def evolve(
