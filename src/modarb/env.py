@@ -41,6 +41,13 @@ from modarb.domain.rules import (
 
 PLANE_AGENT, PLANE_PREDATOR, PLANE_PRIZE, PLANE_OBSTACLE = 0, 1, 2, 3
 N_PLANES = 4
+_SDL_ARROWS = (0x40000052, 0x40000051, 0x40000050, 0x4000004F)
+"""SDL 2's key codes of the arrow keys Up, Down, Left, Right (pygame's ``K_UP`` ...)."""
+KEYS_TO_ACTION: tuple[tuple[int, ...], ...] = tuple(
+    (arrow, ord(letter)) for arrow, letter in zip(_SDL_ARROWS, "wsad", strict=True)
+)
+"""Per action (0 Up, 1 Down, 2 Left, 3 Right) the pygame key codes that press it: its arrow
+key and one of W S A D (:meth:`PredatorPrizeEnv.get_keys_to_action`)."""
 
 
 class PredatorPrizeEnv(gym.Env[np.ndarray, np.int64]):
@@ -279,6 +286,24 @@ class PredatorPrizeEnv(gym.Env[np.ndarray, np.int64]):
         image.set_data(frame)
         fig.canvas.draw_idle()
         plt.pause(1.0 / self.metadata["render_fps"])
+
+    def get_keys_to_action(self) -> dict[tuple[int, ...], int]:
+        """Keys for :func:`gymnasium.utils.play.play`: the arrow keys and W A S D.
+
+        Keys are pygame's (SDL 2) key codes, so that no pygame is needed to build the map:
+        ``ord("w")`` and the arrow's code move Up (action 0), ``s`` and Down 1, ``a`` and
+        Left 2, ``d`` and Right 3, as :data:`ACTION_NAMES` names them. ``play`` steps
+        ``noop`` on frames with no key pressed; pass ``wait_on_player=True`` so that the
+        agent moves only when a key is pressed (``noop=0`` would move it Up)::
+
+            play(gym.make("modarb/PredatorPrize-v0", render_mode="rgb_array"),
+                 wait_on_player=True, zoom=4)
+        """
+        return {
+            (key,): action
+            for action, keys in enumerate(KEYS_TO_ACTION)
+            for key in keys
+        }
 
     # -- views -----------------------------------------------------------------------------
     @property
