@@ -8,6 +8,11 @@ them): ``#step`` the slider, ``#play`` the button, ``#counter`` "step t / n", ``
 the arbitrator's sentence, ``#instances`` the table (the decider's row has class
 ``decider``), ``#overlay`` the SVG over the map (the decider's outline is
 ``rect.decider`` with ``data-row``/``data-col``).
+
+The board, the advice table and the script that draws one decision on them
+(:data:`BOARD_HTML`, :data:`ADVICE_HTML`, :data:`DRAW_SCRIPT`, :func:`explanation_data`,
+:func:`frame_uri`) are shared with the page ``modarb play --human`` serves, so that a
+person playing sees the map and the advice drawn exactly as a replay draws them.
 """
 
 from __future__ import annotations
@@ -24,6 +29,7 @@ import numpy as np
 
 from modarb._atomic import atomic_write
 from modarb.domain.rules import ACTION_NAMES
+from modarb.arbitration.agent import Explanation
 from modarb.replay.record import Episode
 from modarb.replay.video import DECIDER_RGB, FPS
 
@@ -32,7 +38,8 @@ DIGITS = 6
 :meth:`~modarb.arbitration.agent.Explanation.format` does)."""
 
 
-def _png(frame: np.ndarray) -> str:
+def frame_uri(frame: np.ndarray) -> str:
+    """An ``rgb_array`` render as a PNG data URI (the page's ``<img>`` source)."""
     from PIL import Image
 
     buf = io.BytesIO()
@@ -47,15 +54,44 @@ def _num(v: float) -> float:
     return round(float(v), DIGITS) + 0.0  # + 0.0: no '-0.0' in the data
 
 
+def explanation_data(exp: Explanation, classes: list[str]) -> dict[str, Any]:
+    """One decision's :class:`~modarb.arbitration.agent.Explanation` as the page's JSON:
+    ``a`` the action, ``agent``, ``label``, ``totals``, ``reason``, ``d`` (``decider``) and
+    ``inst``, one row per instance ``[class index, row, col, dr, dc, [Q Up, Down, Left,
+    Right], weight, vote (-1: none), greedy actions as a bit mask]``; a class not yet in
+    ``classes`` is appended to it."""
+    rows = []
+    for inst in exp.instances:
+        if inst.cls not in classes:
+            classes.append(inst.cls)
+        rows.append(
+            [
+                classes.index(inst.cls),
+                *inst.position,
+                *inst.offset,
+                [_num(v) for v in inst.q],
+                _num(inst.weight),
+                -1 if inst.vote is None else inst.vote,
+                sum(1 << a for a in inst.greedy),
+            ]
+        )
+    return {
+        "a": exp.action,
+        "agent": list(exp.agent),
+        "label": exp.totals_label,
+        "totals": [_num(v) for v in exp.totals],
+        "reason": exp.reason,
+        "d": exp.decider,
+        "inst": rows,
+    }
+
+
 def page_data(ep: Episode) -> dict[str, Any]:
     """The JSON the page embeds: settings, the distinct frames and one record per step.
 
     Per step: ``f`` frame index, ``t`` step, ``r`` reward so far, ``c`` prizes collected,
-    ``a`` action taken (``None`` at the last frame), and from the step's
-    :class:`~modarb.arbitration.agent.Explanation`: ``agent``, ``label``, ``totals``,
-    ``reason``, ``d`` (``decider``) and ``inst``, one row per instance
-    ``[class index, row, col, dr, dc, [Q Up, Down, Left, Right], weight, vote (-1: none),
-    greedy actions as a bit mask]``.
+    ``a`` action taken (``None`` at the last frame), and the fields of
+    :func:`explanation_data` from the step's explanation.
     """
     frames: list[str] = []
     index: dict[bytes, int] = {}
@@ -65,35 +101,13 @@ def page_data(ep: Episode) -> dict[str, Any]:
         key = st.frame.tobytes()
         if key not in index:
             index[key] = len(frames)
-            frames.append(_png(st.frame))
+            frames.append(frame_uri(st.frame))
         rec: dict[str, Any] = {"f": index[key], "t": st.step, "r": _num(st.reward)}
         rec["c"] = st.collected
         exp = st.explanation
         rec["a"] = None if exp is None else exp.action
         if exp is not None:
-            rows = []
-            for inst in exp.instances:
-                if inst.cls not in classes:
-                    classes.append(inst.cls)
-                rows.append(
-                    [
-                        classes.index(inst.cls),
-                        *inst.position,
-                        *inst.offset,
-                        [_num(v) for v in inst.q],
-                        _num(inst.weight),
-                        -1 if inst.vote is None else inst.vote,
-                        sum(1 << a for a in inst.greedy),
-                    ]
-                )
-            rec.update(
-                agent=list(exp.agent),
-                label=exp.totals_label,
-                totals=[_num(v) for v in exp.totals],
-                reason=exp.reason,
-                d=exp.decider,
-                inst=rows,
-            )
+            rec.update(explanation_data(exp, classes))
         steps.append(rec)
     meta = {
         "title": ep.title(),
@@ -114,15 +128,8 @@ def render_html(ep: Episode) -> str:
     """The page's text (see the module docstring)."""
     data = json.dumps(page_data(ep), separators=(",", ":"), allow_nan=False)
     data = data.replace("</", "<\\/")  # the JSON cannot end its <script> element
-    green = "#{:02x}{:02x}{:02x}".format(*DECIDER_RGB)
-    side = int(ep.steps[0].frame.shape[0])
-    scale = max(1, min(3, 480 // side))
-    return (
-        _TEMPLATE.replace("%TITLE%", html.escape(ep.title()))
-        .replace("%GREEN%", green)
-        .replace("%BOARD%", str(side * scale))
-        .replace("%DATA%", data)
-    )
+    page = fill_board(_TEMPLATE, int(ep.steps[0].frame.shape[0]))
+    return page.replace("%TITLE%", html.escape(ep.title())).replace("%DATA%", data)
 
 
 def write_html(ep: Episode, path: str | os.PathLike[str]) -> Path:
@@ -131,22 +138,7 @@ def write_html(ep: Episode, path: str | os.PathLike[str]) -> Path:
     return atomic_write(path, lambda fh: fh.write(text))
 
 
-_TEMPLATE = """<!DOCTYPE html>
-<html lang="en">
-<head>
-<meta charset="utf-8">
-<meta name="viewport" content="width=device-width, initial-scale=1">
-<title>modarb replay: %TITLE%</title>
-<style>
-  body { font: 14px/1.4 system-ui, sans-serif; margin: 16px; color: #222; }
-  h1 { font-size: 18px; margin: 0 0 2px; }
-  #title { margin: 0 0 10px; color: #555; }
-  .controls { display: flex; align-items: center; gap: 10px; margin-bottom: 12px; }
-  #step { flex: 0 1 480px; }
-  #counter { font-variant-numeric: tabular-nums; min-width: 9em; font-weight: 600; }
-  button { font: inherit; padding: 3px 12px; min-width: 6em; }
-  main { display: flex; gap: 24px; align-items: flex-start; flex-wrap: wrap; }
-  #board { position: relative; width: %BOARD%px; height: %BOARD%px; }
+BOARD_STYLE = """  #board { position: relative; width: %BOARD%px; height: %BOARD%px; }
   #board img, #board svg { position: absolute; left: 0; top: 0; width: 100%; height: 100%; }
   #board img { image-rendering: pixelated; }
   #status { margin: 8px 0 4px; font-variant-numeric: tabular-nums; }
@@ -166,30 +158,18 @@ _TEMPLATE = """<!DOCTYPE html>
   tfoot td { font-weight: 700; border-top: 2px solid #999; }
   .scroll { max-height: 560px; overflow-y: auto; }
   .note { color: #666; font-size: 12px; margin: 6px 0 0; }
-</style>
-</head>
-<body>
-<h1>modarb replay</h1>
-<p id="title">%TITLE%</p>
-<div class="controls">
-  <button id="play" type="button" aria-label="play or pause">Play</button>
-  <input id="step" type="range" min="0" max="0" value="0" aria-label="step">
-  <span id="counter">step 0</span>
-</div>
-<main>
-  <section>
-    <div id="board">
+"""
+"""The CSS of the board and the advice table (``%GREEN%``: the decider's colour, ``%BOARD%``:
+the board's side in pixels), shared by this page and ``modarb play --human``'s."""
+
+BOARD_HTML = """    <div id="board">
       <img id="frame" alt="the grid world at this step">
       <svg id="overlay" xmlns="http://www.w3.org/2000/svg"></svg>
     </div>
-    <p id="status"></p>
-    <p class="legend">Red dot: the agent (the arrow: its action); black: the predator;
-      yellow: prizes; blue: obstacles. <b>Green outline</b>: the instance that decided;
-      thin green: instances that voted for the action; blue: the row under the pointer.
-      Keys: left/right arrows step, space plays.</p>
-  </section>
-  <section>
-    <p id="reason"></p>
+"""
+"""The board: the frame (``#frame``) under the SVG overlay (``#overlay``)."""
+
+ADVICE_HTML = """    <p id="reason"></p>
     <div class="scroll">
     <table id="instances">
       <thead><tr><th class="l">class</th><th class="l">cell</th>
@@ -201,22 +181,15 @@ _TEMPLATE = """<!DOCTYPE html>
     </div>
     <label class="note" id="flatnote"><input id="showall" type="checkbox"> also show the
       <span id="nflat">0</span> instances without a preference (all four Q equal)</label>
-  </section>
-</main>
-<script type="application/json" id="replay-data">%DATA%</script>
-<script>
-"use strict";
-const D = JSON.parse(document.getElementById("replay-data").textContent);
-const M = D.meta, S = D.steps, A = M.actions, CELL = M.cell;
-const $ = (id) => document.getElementById(id);
-const slider = $("step"), counter = $("counter"), overlay = $("overlay");
-const NS = "http://www.w3.org/2000/svg";
+"""
+"""The advice panel: the arbitrator's sentence (``#reason``) and the instances' table."""
+
+DRAW_SCRIPT = """const NS = "http://www.w3.org/2000/svg";
 overlay.setAttribute("viewBox", `0 0 ${M.side} ${M.side}`);
-slider.max = S.length - 1;
 const fmt = (v) => v.toFixed(2);
 const signed = (v) => (v >= 0 ? "+" : "") + String(v);  // as Python's :+g
 const pair = (a, b) => `(${a}, ${b})`;
-let current = 0, hover = -1, timer = null;
+let hover = -1;
 
 function svg(tag, attrs) {
   const e = document.createElementNS(NS, tag);
@@ -273,8 +246,7 @@ function drawTable(s) {
   $("instances").hidden = over;
   $("flatnote").hidden = over;
   if (over) {
-    $("reason").textContent = `The episode has ended: ${M.outcome} after ${s.t} steps, reward `
-      + `${signed(s.r)}, prizes ${s.c}/${M.n_prizes}.`;
+    $("reason").textContent = endedText(s);
     return;
   }
   $("reason").textContent = `${A[s.a]}: ${s.reason}`;
@@ -307,6 +279,80 @@ function drawTable(s) {
   foot.append(label);
   s.totals.forEach((v, a) => foot.append(td(fmt(v), a === s.a ? "chosen" : "")));
   foot.append(td(""), td(A[s.a], "l"));
+}
+"""
+"""The script that draws one decision's :func:`explanation_data` on the board's overlay
+(``drawOverlay``) and in the advice table (``drawTable``). The page defines before it
+``$`` (``document.getElementById``), ``M`` (``size``, ``side``, ``cell``, ``classes``),
+``A`` (the action names), ``CELL`` and ``overlay`` (the SVG element), and after it
+``endedText(s)`` (the sentence where a record has no decision); it declares ``hover`` (the
+table row under the pointer, -1: none)."""
+
+
+def fill_board(text: str, side: int) -> str:
+    """``text`` with the shared pieces and their colour and size placeholders filled in
+    (``side``: the frame's side in pixels; the board shows it 1 to 3 times larger)."""
+    green = "#{:02x}{:02x}{:02x}".format(*DECIDER_RGB)
+    scale = max(1, min(3, 480 // side))
+    return (
+        text.replace("%BOARD_STYLE%", BOARD_STYLE)
+        .replace("%BOARD_HTML%", BOARD_HTML)
+        .replace("%ADVICE_HTML%", ADVICE_HTML)
+        .replace("%DRAW_SCRIPT%", DRAW_SCRIPT)
+        .replace("%GREEN%", green)
+        .replace("%BOARD%", str(side * scale))
+    )
+
+
+_TEMPLATE = """<!DOCTYPE html>
+<html lang="en">
+<head>
+<meta charset="utf-8">
+<meta name="viewport" content="width=device-width, initial-scale=1">
+<title>modarb replay: %TITLE%</title>
+<style>
+  body { font: 14px/1.4 system-ui, sans-serif; margin: 16px; color: #222; }
+  h1 { font-size: 18px; margin: 0 0 2px; }
+  #title { margin: 0 0 10px; color: #555; }
+  .controls { display: flex; align-items: center; gap: 10px; margin-bottom: 12px; }
+  #step { flex: 0 1 480px; }
+  #counter { font-variant-numeric: tabular-nums; min-width: 9em; font-weight: 600; }
+  button { font: inherit; padding: 3px 12px; min-width: 6em; }
+  main { display: flex; gap: 24px; align-items: flex-start; flex-wrap: wrap; }
+%BOARD_STYLE%</style>
+</head>
+<body>
+<h1>modarb replay</h1>
+<p id="title">%TITLE%</p>
+<div class="controls">
+  <button id="play" type="button" aria-label="play or pause">Play</button>
+  <input id="step" type="range" min="0" max="0" value="0" aria-label="step">
+  <span id="counter">step 0</span>
+</div>
+<main>
+  <section>
+%BOARD_HTML%    <p id="status"></p>
+    <p class="legend">Red dot: the agent (the arrow: its action); black: the predator;
+      yellow: prizes; blue: obstacles. <b>Green outline</b>: the instance that decided;
+      thin green: instances that voted for the action; blue: the row under the pointer.
+      Keys: left/right arrows step, space plays.</p>
+  </section>
+  <section>
+%ADVICE_HTML%  </section>
+</main>
+<script type="application/json" id="replay-data">%DATA%</script>
+<script>
+"use strict";
+const D = JSON.parse(document.getElementById("replay-data").textContent);
+const M = D.meta, S = D.steps, A = M.actions, CELL = M.cell;
+const $ = (id) => document.getElementById(id);
+const slider = $("step"), counter = $("counter"), overlay = $("overlay");
+%DRAW_SCRIPT%
+slider.max = S.length - 1;
+let current = 0, timer = null;
+function endedText(s) {
+  return `The episode has ended: ${M.outcome} after ${s.t} steps, reward `
+    + `${signed(s.r)}, prizes ${s.c}/${M.n_prizes}.`;
 }
 function show(t) {
   current = Math.max(0, Math.min(S.length - 1, t));
