@@ -215,3 +215,64 @@ def test_sweep_runs_a_plugin_arbitrator_into_the_report(
     np.testing.assert_array_equal(again.cum_reward, mine["cum_reward"].to_numpy())
     text = write_report(out).read_text()
     assert "Least Worst" in text and "Module Voting" in text
+
+
+MARKER_PLUGIN = """
+from pathlib import Path
+
+Path(__file__).with_suffix(".ran").write_text("imported")
+"""
+
+
+@pytest.fixture
+def marker_plugin(tmp_path):
+    """A plugin file that leaves ``<stem>.ran`` beside itself when it is imported."""
+    import sys
+
+    path = tmp_path / f"marker_{tmp_path.name}.py"
+    path.write_text(MARKER_PLUGIN)
+    yield path
+    sys.modules.pop(path.stem, None)
+
+
+def test_a_config_naming_a_plugin_imports_nothing_without_the_users_word(
+    modules_file, tmp_path, marker_plugin
+):
+    conf = tmp_path / "config.toml"
+    conf.write_text(f'arbitrators = ["voting"]\nplugins = ["{marker_plugin}"]\n')
+    ran = marker_plugin.with_suffix(".ran")
+    out = tmp_path / "run"
+    args = ["--modules", modules_file, "--config", conf, *TINY]
+    refused = sweep(*args, "--out", out)
+    assert refused.exit_code == 2
+    assert not ran.exists() and not out.exists()
+    line = refused.stderr.strip()
+    assert line.startswith(f"error: config file {str(conf)!r}: plugins lists '{marker_plugin}'")
+    assert f"--plugin {marker_plugin}" in line and "--import-config-plugins" in line
+    # Named by the user, on the command line or with the flag: imported, and said so first.
+    flagged = sweep(*args, "--out", out, "--import-config-plugins")
+    assert flagged.exit_code == 0, flagged.output
+    assert ran.exists()
+    assert f"plugins: importing {str(marker_plugin.resolve())!r} (its code runs)" in flagged.stderr
+
+
+def test_a_plugin_named_with_plugin_is_imported_and_named(modules_file, tmp_path, marker_plugin):
+    conf = tmp_path / "config.toml"
+    conf.write_text(f'arbitrators = ["voting"]\nplugins = ["{marker_plugin}"]\n')
+    args = ["--modules", modules_file, "--config", conf, "--plugin", marker_plugin, *TINY]
+    result = sweep(*args, "--out", tmp_path / "run")
+    assert result.exit_code == 0, result.output
+    assert marker_plugin.with_suffix(".ran").exists()
+    assert "plugins: importing" in result.stderr
+
+
+def test_reading_a_config_file_in_python_imports_no_plugin(tmp_path, marker_plugin):
+    conf = tmp_path / "config.toml"
+    conf.write_text(f'arbitrators = ["voting"]\nplugins = ["{marker_plugin}"]\n')
+    with pytest.raises(ValueError, match="code that reading a config does not import"):
+        SweepConfig.from_toml(conf)
+    assert not marker_plugin.with_suffix(".ran").exists()
+    lines = []
+    cfg = SweepConfig.from_toml(conf, import_plugins=True, log=lines.append)
+    assert cfg.plugins == (str(marker_plugin),) and len(lines) == 1
+    assert marker_plugin.with_suffix(".ran").exists()

@@ -349,27 +349,56 @@ _PLUGIN_FILES: dict[str, str] = {}
 """Module name -> absolute path of each plugin loaded from a ``.py`` file."""
 
 
-def load_plugin(spec: str) -> None:
-    """Import one plugin: a module name (``"mypkg.arbs"``, importable from ``sys.path``) or
-    the path of a ``.py`` file (imported as a module named after the file). Importing it
-    runs its :func:`register` calls. ``ValueError`` if it cannot be imported."""
+def _check_spec(spec: object) -> str:
     if not isinstance(spec, str) or not spec.strip():
         raise ValueError(f"plugin must be a module name ('mypkg.arbs') or a .py file, got {spec!r}")
-    spec = spec.strip()
+    return spec.strip()
+
+
+def plugin_loaded(spec: str) -> bool:
+    """Whether the plugin ``spec`` (as :func:`load_plugin` takes it) is imported already;
+    imports nothing."""
+    from pathlib import Path
+
+    spec = _check_spec(spec)
     if not spec.endswith(".py"):
+        return spec in sys.modules
+    path = Path(spec).resolve()
+    for m in list(sys.modules.values()):
+        f = getattr(m, "__file__", None)
+        if f and Path(f).resolve() == path:
+            return True
+    return False
+
+
+def load_plugin(spec: str, log: Callable[[str], None] | None = None) -> None:
+    """Import one plugin: a module name (``"mypkg.arbs"``, importable from ``sys.path``) or
+    the path of a ``.py`` file (imported as a module named after the file). Importing it
+    runs its :func:`register` calls. ``ValueError`` if it cannot be imported. ``log``
+    receives a line naming what is about to be imported (nothing for a plugin imported
+    already)."""
+    from pathlib import Path
+
+    spec = _check_spec(spec)
+    if plugin_loaded(spec):
+        return  # imported already (under this or another name)
+    if not spec.endswith(".py"):
+        try:  # found first, so that the line names its file (a dotted name's parents load)
+            found = importlib.util.find_spec(spec)
+        except (ImportError, ValueError) as exc:
+            raise ValueError(f"plugin: cannot import {spec!r} ({exc})") from None
+        if found is None:
+            raise ValueError(f"plugin: cannot import {spec!r} (no module named {spec!r})")
+        if log is not None:
+            where = f" from {found.origin!r}" if found.origin else ""
+            log(f"plugins: importing module {spec!r}{where} (its code runs)")
         try:
             importlib.import_module(spec)
         except ImportError as exc:
             raise ValueError(f"plugin: cannot import {spec!r} ({exc})") from None
         return
-    from pathlib import Path
-
     path = Path(spec).resolve()
     name = path.stem
-    for m in list(sys.modules.values()):
-        f = getattr(m, "__file__", None)
-        if f and Path(f).resolve() == path:
-            return  # imported already (under this or another name)
     if not path.is_file():
         raise ValueError(f"plugin: no file {spec!r}")
     if name in sys.modules:
@@ -378,6 +407,8 @@ def load_plugin(spec: str) -> None:
     if loader is None or loader.loader is None:
         raise ValueError(f"plugin: cannot import {spec!r}")
     module = importlib.util.module_from_spec(loader)
+    if log is not None:
+        log(f"plugins: importing {str(path)!r} (its code runs)")
     sys.modules[name] = module
     _PLUGIN_FILES[name] = str(path)
     try:
@@ -387,12 +418,12 @@ def load_plugin(spec: str) -> None:
         raise
 
 
-def load_plugins(specs: Iterable[str]) -> list[str]:
-    """:func:`load_plugin` each of ``specs``; returns the names of the arbitrators they
-    registered."""
+def load_plugins(specs: Iterable[str], log: Callable[[str], None] | None = None) -> list[str]:
+    """:func:`load_plugin` each of ``specs`` (``log`` as there); returns the names of the
+    arbitrators they registered."""
     before = set(ARBITRATORS)
     for spec in specs:
-        load_plugin(spec)
+        load_plugin(spec, log)
     return [n for n in ARBITRATORS if n not in before]
 
 
@@ -456,6 +487,7 @@ __all__ = [
     "get_arbitrator",
     "load_plugin",
     "load_plugins",
+    "plugin_loaded",
     "plugin_modules",
     "register",
     "unregister",

@@ -16,7 +16,7 @@ from modarb.cli._common import (
     rules_name,
 )
 from modarb.domain.config import ORIGINAL_P_CHASE, WorldConfig
-from modarb.experiments.config import SweepConfig, grid_text
+from modarb.experiments.config import SweepConfig, grid_text, load_sweep_plugins
 
 PANEL = "Experiments"
 
@@ -126,6 +126,15 @@ def sweep(
         ),
     ] = None,
     plugin: Annotated[str | None, config_option(SweepConfig, "plugins", "--plugin")] = None,
+    import_config_plugins: Annotated[
+        bool,
+        typer.Option(
+            "--import-config-plugins",
+            help="Import the plugins the --config file lists: their code runs, each file "
+            "named first. Without it a config's plugins are imported only when named with "
+            "--plugin; a config file is data, and may come from someone else.",
+        ),
+    ] = False,
     maps: Annotated[int | None, config_option(SweepConfig, "maps", show_default=True)] = None,
     p_obstacle: Annotated[
         str | None, config_option(SweepConfig, "p_obstacle", show_default=True)
@@ -166,7 +175,9 @@ def sweep(
     * `modarb sweep --modules modules.npz --out runs/thesis`: the thesis's sweep (108,900 trials)
     * `modarb sweep --modules modules.npz --out runs/mine --p-obstacle 0:0.5:0.1 --maps 100`
     * `modarb sweep --modules original.npz --rules original --out runs/original`
-    * `modarb sweep --config runs/thesis/config.toml --modules modules.npz --out runs/again`
+    * `modarb sweep --config runs/thesis/config.toml --modules modules.npz --out runs/again`:
+      the same settings into a new folder (a config's plugins are imported only when named
+      with --plugin, or with --import-config-plugins)
     * `modarb sweep --modules modules.npz --out runs/p --plugin mine.py --arbitrators mine`
     """
     import os
@@ -174,8 +185,19 @@ def sweep(
     from modarb.experiments import parse_grid, run_sweep
     from modarb.modules import load_modules
 
+    def say(line: str) -> None:
+        typer.echo(line, err=True)
+
     try:
-        base = SweepConfig.from_toml(config) if config is not None else SweepConfig()
+        if import_config_plugins and config is None:
+            raise ValueError("--import-config-plugins imports the plugins of --config; give one")
+        if plugin is not None:
+            load_sweep_plugins(plugin, say)  # named by the user: imported, each file named
+        base = (
+            SweepConfig.from_toml(config, import_config_plugins, say)
+            if config is not None
+            else SweepConfig()
+        )
         given: dict[str, Any] = {
             "plugins": plugin,
             "arbitrators": arbitrators,
@@ -209,7 +231,7 @@ def sweep(
             out,
             modules_path=modules,
             progress=display,
-            log=lambda line: typer.echo(line, err=True),
+            log=say,
         )
     except ValueError as exc:
         display.close()

@@ -17,14 +17,14 @@ from __future__ import annotations
 import itertools
 import math
 import tomllib
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from functools import cache
 from pathlib import Path
 from typing import Any
 
 from modarb._fielddocs import field_docs as _field_docs
-from modarb.arbitration import THESIS_ARBITRATORS, get_arbitrator, load_plugins
+from modarb.arbitration import THESIS_ARBITRATORS, get_arbitrator, load_plugins, plugin_loaded
 from modarb.domain.config import THESIS_P_CHASE, THESIS_P_OBSTACLE, WorldConfig, check_int
 from modarb.domain.rng import MAX_SEED
 from modarb.domain.rules import RULE_SETS
@@ -181,7 +181,7 @@ def _grid_field(value: Any, field: str) -> tuple[float, ...]:
     return _check_values(out, field, repr(value))
 
 
-def _plugins_field(value: Any) -> tuple[str, ...]:
+def _plugin_specs(value: Any) -> tuple[str, ...]:
     if isinstance(value, str):
         value = [s.strip() for s in value.split(",") if s.strip()]
     try:
@@ -191,11 +191,44 @@ def _plugins_field(value: Any) -> tuple[str, ...]:
             f"plugins must be a comma list or a sequence of module names or .py files, "
             f"got {value!r}"
         ) from None
+    return specs
+
+
+def load_sweep_plugins(value: Any, log: Callable[[str], None] | None = None) -> tuple[str, ...]:
+    """Import the plugins ``value`` names (a comma list or a sequence, as
+    :attr:`SweepConfig.plugins`), ``log`` receiving a line naming each first; returns them
+    as a tuple, or ``ValueError`` starting ``plugins:``."""
+    specs = _plugin_specs(value)
     try:
-        load_plugins(specs)
+        load_plugins(specs, log)
     except ValueError as exc:
         raise ValueError(f"plugins: {str(exc).removeprefix('plugin: ')}") from None
     return specs
+
+
+def _file_plugins(
+    data: Mapping[str, Any], import_plugins: bool, log: Callable[[str], None] | None
+) -> None:
+    """A config file's ``plugins``: imported (each named to ``log`` first) only when
+    ``import_plugins``; otherwise any not imported already is a ``ValueError`` saying how
+    to run it. A config file is data: one edited by someone else must not run their code."""
+    if "plugins" not in data:
+        return
+    specs = _plugin_specs(data["plugins"])
+    if import_plugins:
+        load_sweep_plugins(specs, log)
+        return
+    try:
+        pending = [s for s in specs if not plugin_loaded(s)]
+    except ValueError as exc:
+        raise ValueError(f"plugins: {str(exc).removeprefix('plugin: ')}") from None
+    if pending:
+        listed = ",".join(pending)
+        raise ValueError(
+            f"plugins lists {listed!r}, code that reading a config does not import; to run "
+            f"it, name it yourself with --plugin {listed} (or pass --import-config-plugins; "
+            f"in Python, import_plugins=True)"
+        )
 
 
 def _arbitrators_field(value: Any) -> tuple[str, ...]:
@@ -315,11 +348,12 @@ class SweepConfig:
     (default 3300 = 11 settings x 300 maps, 33 chunks for the thesis sweep)."""
     plugins: tuple[str, ...] = ()
     """Plugins imported before the arbitrators are checked, comma-separated: module names
-    ('mypkg.arbs') or .py files that register arbitrators (docs/arbitrators.md)."""
+    ('mypkg.arbs') or .py files that register arbitrators (docs/arbitrators.md). Those a
+    config file lists are imported only on request: named again here, or import_plugins."""
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
-        set_(self, "plugins", _plugins_field(self.plugins))
+        set_(self, "plugins", load_sweep_plugins(self.plugins))
         set_(self, "arbitrators", _arbitrators_field(self.arbitrators))
         set_(self, "maps", check_int(self.maps, "maps", 1, MAX_TRIALS))
         set_(self, "p_obstacle", _grid_field(self.p_obstacle, "p_obstacle"))
@@ -423,23 +457,40 @@ class SweepConfig:
         return cls(**others, world=world)
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any], where: str = "config") -> SweepConfig:
+    def from_dict(
+        cls,
+        data: Mapping[str, Any],
+        where: str = "config",
+        import_plugins: bool = False,
+        log: Callable[[str], None] | None = None,
+    ) -> SweepConfig:
         """A config from a mapping of field names, the world's in a ``world`` table or (the
-        earlier, flat form) at the top level; unknown names are an error naming them."""
+        earlier, flat form) at the top level; unknown names are an error naming them.
+
+        Its ``plugins`` are imported only with ``import_plugins`` (``log`` receives a line
+        naming each before it is imported); otherwise one not imported already is a
+        ``ValueError``: reading a config never runs code."""
         if not isinstance(data, Mapping):
             raise ValueError(f"{where}: expected a table of sweep fields")
         try:
+            _file_plugins(data, import_plugins, log)
             return cls._build(data)
         except ValueError as exc:
             text = str(exc)
             raise ValueError(text if text.startswith(f"{where}:") else f"{where}: {text}") from None
 
     @classmethod
-    def from_toml(cls, path: str | Path) -> SweepConfig:
+    def from_toml(
+        cls,
+        path: str | Path,
+        import_plugins: bool = False,
+        log: Callable[[str], None] | None = None,
+    ) -> SweepConfig:
         """Read a TOML file whose top-level keys are field names (missing ones default), the
         world's in a ``[world]`` table or, as earlier files wrote them, at the top level.
 
-        Grids may be text (``p_obstacle = "0:0.5:0.05"``) or arrays of numbers.
+        Grids may be text (``p_obstacle = "0:0.5:0.05"``) or arrays of numbers. The file's
+        ``plugins`` are imported only with ``import_plugins`` (:meth:`from_dict`).
         """
         p = Path(path)
         where = f"config file {str(p)!r}"
@@ -449,7 +500,7 @@ class SweepConfig:
             raise ValueError(f"{where}: cannot read it ({exc.strerror})") from None
         except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
             raise ValueError(f"{where}: not valid TOML ({exc})") from None
-        return cls.from_dict(data, where)
+        return cls.from_dict(data, where, import_plugins, log)
 
 
 def _toml_value(v: Any) -> str:
