@@ -19,10 +19,13 @@ import, lazy ones included)::
     modules | exact | env
                    module classes, relative states, Q-table files, trainers | the exact model
                    and solver of small worlds | the Gymnasium adapter over domain
-    domain         the grid world: config, layouts, rules of one step, generator, rendering
+    domain | schema
+                   the grid world: config, layouts, rules of one step, generator, rendering |
+                   the columns of a run's tables and every derived column
     _atomic, _named, _fielddocs, _jitcache, _version, reference   helpers and shipped data
 
-Layers of one rank (modules, exact, env; engine, replay) do not import each other.
+Layers of one rank (domain, schema; modules, exact, env; engine, replay) do not import each
+other.
 """
 
 from modarb import _jitcache

@@ -180,9 +180,7 @@ class PredatorPrizeEnv(gym.Env[np.ndarray, np.int64]):
             )
         p_obstacle = self.config.p_obstacle
         if "p_obstacle" in options:
-            p_obstacle = check_probability(options["p_obstacle"], "p_obstacle")
-            if self.config.exclusive and self.config.p_prize + p_obstacle > 1.0 + 1e-12:
-                raise ValueError("p_prize + p_obstacle must be at most 1")
+            p_obstacle = self.config.check_p_obstacle(options["p_obstacle"])
         p_chase = self.config.p_chase
         if "p_chase" in options:
             p_chase = check_probability(options["p_chase"], "p_chase")

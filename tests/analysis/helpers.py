@@ -17,12 +17,20 @@ import pyarrow.parquet as pq
 
 from modarb.analysis.metrics import TRIAL_COLUMNS
 from modarb.domain import draw_map
+from modarb.experiments.storage import R_PREDATOR
+from modarb.schema import published_reward
 
 MAX_STEPS = 1000
 
 
 def table(rows: dict[str, list]) -> pa.Table:
-    """A trials table from column lists, cast to the trials.parquet types."""
+    """A trials table from column lists, cast to the trials.parquet types; an empty
+    ``cum_reward_published`` is derived at the thesis's r_predator, as a sweep stores it."""
+    rows = dict(rows)
+    if not rows.get("cum_reward_published"):
+        rows["cum_reward_published"] = published_reward(
+            rows["cum_reward"], rows["captured"], R_PREDATOR
+        ).tolist()
     return pa.table({k: pa.array(rows[k], type=t) for k, t in TRIAL_COLUMNS.items()})
 
 
@@ -46,7 +54,7 @@ def hand_rows(
         rows["steps"].append(steps)
         rows["cum_reward"].append(reward)
         rows["collected"].append(round(perc * 4 / 100))
-        rows["perc_collected"].append(perc)
+        rows["collected_fraction"].append(perc / 100.0)
         rows["obstacle_hits"].append(0)
     return rows
 
@@ -113,7 +121,7 @@ def synthetic_trials(
                     rows["steps"].append(steps)
                     rows["cum_reward"].append(10.0 * collected - 10.0 * hits - 100.0 * captured)
                     rows["collected"].append(collected)
-                    rows["perc_collected"].append(100.0 * collected / n)
+                    rows["collected_fraction"].append(collected / n)
                     rows["obstacle_hits"].append(hits)
     return table(rows)
 
@@ -123,10 +131,6 @@ def write_run(folder: Path, trials: pa.Table, **manifest) -> Path:
     from modarb.experiments import storage
 
     folder.mkdir(parents=True, exist_ok=True)
-    if "cum_reward_published" not in trials.column_names:
-        cum = trials.column("cum_reward").to_numpy(zero_copy_only=False)
-        cap = trials.column("captured").to_numpy(zero_copy_only=False).astype(float)
-        trials = trials.append_column("cum_reward_published", pa.array(cum + 200.0 * cap))
     pq.write_table(trials, folder / storage.TRIALS)
     po = sorted(set(trials.column("p_obstacle").to_pylist()))
     pc = sorted(set(trials.column("p_chase").to_pylist()))

@@ -24,7 +24,7 @@ from modarb.analysis.published import (
 from modarb.analysis.report import write_report
 from modarb.analysis.summary import summarize, summarize_by_difficulty
 
-from .helpers import png_size, synthetic_trials, write_run
+from .helpers import png_size, synthetic_trials, table, write_run
 
 
 def row(table: pa.Table, p_obstacle: float, p_chase: float) -> dict:
@@ -196,9 +196,9 @@ def trials_with_counts(arbitrator, counts, maps, steps=None, collected=None):
             cols["steps"].append(int(st + (10 if j % 2 else -10)) if s else 50)
             cols["cum_reward"].append(100.0 if s else -50.0)
             cols["collected"].append(10 if s else 5)
-            cols["perc_collected"].append(100.0 if s else co + (5.0 if j % 2 else -5.0))
+            cols["collected_fraction"].append(1.0 if s else (co + (5.0 if j % 2 else -5.0)) / 100)
             cols["obstacle_hits"].append(0)
-    return pa.table({k: pa.array(v, type=TRIAL_COLUMNS[k]) for k, v in cols.items()})
+    return table(cols)
 
 
 def _published_counts(arbitrator, maps):
@@ -278,15 +278,12 @@ def test_cum_reward_as_published_is_read_from_the_summary():
     comp = compare_published(summary, "combination")
     r = comp.table.to_pylist()[0]
     # ours: 150 x 100 + 50 x (-50) over 200 = 62.5; 50 captures add 200 each: +50
-    assert not comp.reward_derived
     assert r["cum_reward_published_mean"] == pytest.approx(112.5)
     assert r["cum_reward_published_lo"] < 112.5 < r["cum_reward_published_hi"]
-    # A summary without the column (written before it existed) derives it, without interval.
+    # A summary without the column is refused: analysis never derives it again.
     names = [n for n in summary.column_names if not n.startswith("cum_reward_published")]
-    comp = compare_published(summary.select(names), "combination")
-    r = comp.table.to_pylist()[0]
-    assert comp.reward_derived and r["cum_reward_published_mean"] == pytest.approx(112.5)
-    assert math.isnan(r["cum_reward_published_lo"])
+    with pytest.raises(ValueError, match="cum_reward_published_mean"):
+        compare_published(summary.select(names), "combination")
 
 
 # --- figures and the report -------------------------------------------------------------------

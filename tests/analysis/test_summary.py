@@ -103,8 +103,8 @@ def test_headline_pools_every_setting():
 
 
 def test_missing_column_is_named():
-    with pytest.raises(ValueError, match="perc_collected"):
-        summarize(hand_table().drop_columns(["perc_collected"]))
+    with pytest.raises(ValueError, match="collected_fraction"):
+        summarize(hand_table().drop_columns(["collected_fraction"]))
     with pytest.raises(ValueError, match="'steps' must be int"):
         summarize(hand_table().set_column(10, "steps", pa.array(["x"] * 8)))
 
@@ -144,8 +144,8 @@ def test_write_summary_needs_a_finished_run(tmp_path):
 
 
 def test_every_rate_of_the_summary_is_a_fraction(small_trials):
-    """One unit: success and prizes collected in failures are both fractions (trials.parquet's
-    perc_collected, in percent, divided by 100), and so are the paired differences."""
+    """One unit: success and prizes collected in failures are both fractions, as
+    trials.parquet's collected_fraction is, and so are the paired differences."""
 
     from modarb.analysis.compare import paired_samples
     from modarb.analysis.metrics import PERC_COLLECTED_FAILED
@@ -160,7 +160,7 @@ def test_every_rate_of_the_summary_is_a_fraction(small_trials):
     failed = ~trials.column("success").to_numpy(zero_copy_only=False)
     sel = (arb == "voting") & failed & (trials.column("p_obstacle").to_numpy() == 0.5)
     sel &= trials.column("p_chase").to_numpy() == 1.0
-    want = trials.column("perc_collected").to_numpy()[sel].mean() / 100.0
+    want = trials.column("collected_fraction").to_numpy()[sel].mean()
     row = rows_by_key(t)[("voting", 0.5, 1.0)]
     assert row["collected_failed_mean"] == pytest.approx(want)
     pairs = paired_samples(trials, PERC_COLLECTED_FAILED, "combination", "voting")

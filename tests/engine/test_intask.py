@@ -89,3 +89,15 @@ def _world5():
     from modarb.domain.config import WorldConfig
 
     return WorldConfig(size=5)
+
+
+def test_obstacle_probabilities_are_checked_against_the_worlds_own_map_draw(modules5):
+    """One check (WorldConfig.check_p_obstacle): the exclusive draw refuses p_prize +
+    p_obstacle > 1, the original rules' draw, which draws prizes and obstacles apart, takes it."""
+    from modarb.domain import WorldConfig
+
+    config = InTaskConfig(episodes=3, max_steps=10, seed=0, p_obstacle=(0.0, 0.9))
+    with pytest.raises(ValueError, match=r"p_prize \+ p_obstacle must be at most 1"):
+        learn_w(modules5, config, world=WorldConfig(size=5))
+    learned = learn_w(modules5, config, world=WorldConfig(size=5, rules="original"))
+    assert learned.env_steps > 0

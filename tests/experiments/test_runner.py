@@ -20,6 +20,7 @@ from modarb.experiments import (
 )
 from modarb.experiments.backends import numba_threads_per_worker
 from modarb.modules import train_modules
+from modarb.schema import collected_fraction
 
 COLUMNS = [
     "arbitrator",
@@ -35,7 +36,7 @@ COLUMNS = [
     "steps",
     "cum_reward",
     "collected",
-    "perc_collected",
+    "collected_fraction",
     "obstacle_hits",
     "cum_reward_published",
 ]
@@ -105,10 +106,11 @@ def test_every_row_is_the_engine_trial_of_its_seed_and_setting(run, modules9, ti
             p_chase=np.array([d["p_chase"][i] for i in idx]),
             world=world,
         )
+        stored = {n: np.array([d[n][i] for i in idx]) for n in d}
         for name, col in res.columns().items():
-            np.testing.assert_array_equal(
-                np.array([d[name][i] for i in idx]), col, err_msg=f"{a} {name}"
-            )
+            if name == "perc_collected":  # the engine's percent, stored as a fraction
+                name, col = "collected_fraction", collected_fraction(res.collected, res.n_prizes)
+            np.testing.assert_array_equal(stored[name], col, err_msg=f"{a} {name}")
 
 
 def test_manifest_records_config_modules_versions_seeds_and_timings(run, modules9, tiny):
@@ -403,19 +405,54 @@ def test_chunks_of_another_sweep_without_a_manifest_are_refused_and_kept(run, mo
     assert sorted(p.name for p in (out / "chunks").iterdir()) == stored
 
 
-def test_a_run_written_before_cum_reward_published_loads_with_it_derived(run):
+def _as_earlier_file(out, t):
+    """Rewrite a run's trials as files were before rates were fractions and before
+    cum_reward_published was stored: perc_collected in percent in its place."""
+    import pyarrow as pa
     import pyarrow.parquet as pq
 
-    out, t = run
-    legacy = t.drop_columns(["cum_reward_published"])
+    i = t.column_names.index("collected_fraction")
+    perc = pa.array(100.0 * t.column("collected_fraction").to_numpy())
+    legacy = t.set_column(i, "perc_collected", perc).drop_columns(["cum_reward_published"])
     pq.write_table(legacy, out / "trials.parquet")
     manifest = json.loads((out / "manifest.json").read_text())
     manifest.pop("trials_sha256", None)  # older runs have no table checksum
     (out / "manifest.json").write_text(json.dumps(manifest))
+
+
+def test_a_run_written_in_the_earlier_units_loads_as_a_new_one(run):
+    out, t = run
+    _as_earlier_file(out, t)
     again = load_trials(out)
+    assert again.schema.remove_metadata() == TRIAL_SCHEMA
+    assert again.equals(t.replace_schema_metadata(None))
+    fraction = again.column("collected_fraction").to_numpy()
+    assert 0.0 < fraction.max() <= 1.0
+
+
+def test_cum_reward_published_counts_the_runs_own_r_predator(tiny, modules9, tmp_path):
+    """r_predator = -50: the stored published count adds 100 per capture (not 200), the
+    summary reads it as stored, and an earlier file derives it from the recorded -50."""
+    from modarb.analysis import load_run
+    from modarb.analysis.summary import summarize
+
+    config = tiny.updated(r_predator=-50.0, p_chase="1.0")
+    out = run_sweep(config, modules9, tmp_path / "run")
+    t = load_trials(out)
+    cum = t.column("cum_reward").to_numpy()
+    captured = t.column("captured").to_numpy(zero_copy_only=False)
+    assert captured.any()  # a capture tells -50 from -100
+    published = t.column("cum_reward_published").to_numpy()
+    np.testing.assert_array_equal(published, cum + 100.0 * captured)
+    s = summarize(load_run(out).trials).to_pylist()
+    arb = np.asarray(t.column("arbitrator").to_pylist())
+    po = t.column("p_obstacle").to_numpy()
+    for row in s:
+        sel = (arb == row["arbitrator"]) & (po == row["p_obstacle"])
+        assert row["cum_reward_published_mean"] == pytest.approx(published[sel].mean())
+    _as_earlier_file(out, t)
     np.testing.assert_array_equal(
-        again.column("cum_reward_published").to_numpy(),
-        t.column("cum_reward_published").to_numpy(),
+        load_trials(out).column("cum_reward_published").to_numpy(), published
     )
 
 

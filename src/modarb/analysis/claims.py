@@ -60,9 +60,9 @@ from modarb.analysis.metrics import (
     Metric,
     arbitrator_codes,
     arbitrator_order,
-    task_difficulty,
 )
 from modarb.analysis.stats import PairedTest, binomial_two_sided
+from modarb.schema import task_difficulty
 
 AGREE, DIFFER, INCONCLUSIVE = "agree", "differ", "inconclusive"
 LOW_P_OBSTACLE = 0.05

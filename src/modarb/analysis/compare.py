@@ -22,8 +22,9 @@ import pyarrow as pa
 import pyarrow.compute as pac
 
 from modarb.analysis._memo import derived
-from modarb.analysis.metrics import Metric, check_trials, task_difficulty
+from modarb.analysis.metrics import Metric, check_trials
 from modarb.analysis.stats import PAIRED_TESTS, PairedTest, sign_test
+from modarb.schema import task_difficulty
 
 ALPHA = 0.05
 """Significance level of every test in the report (two-sided)."""
@@ -121,8 +122,6 @@ def paired_samples(trials: pa.Table, metric: Metric, a: str, b: str) -> Pairs:
     dtype = bool if metric.kind == "binary" else np.float64
     po = trials.column("p_obstacle").to_numpy(zero_copy_only=False)
     pc = trials.column("p_chase").to_numpy(zero_copy_only=False)
-    if metric.kind != "binary":  # in the summary's unit (rates as fractions)
-        col = col.astype(np.float64) * metric.trial_scale
     return Pairs(
         col[ra].astype(dtype),
         col[rb].astype(dtype),

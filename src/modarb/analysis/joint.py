@@ -23,10 +23,16 @@ import pyarrow as pa
 
 from modarb.analysis.run import Run
 from modarb.baselines.deep import BaselineRun, load_baseline
+from modarb.domain.config import WorldConfig
+from modarb.experiments.config import REWARD_FIELDS, world_table
 
 KEYS = ("p_obstacle", "p_chase", "map_index", "seed")
 """Columns that identify a trial of a sweep (for one arbitrator)."""
 WORLD_KEYS = ("size", "p_prize", "max_steps")
+THESIS_WORLD = world_table(WorldConfig(), ("rules", *REWARD_FIELDS))
+"""The rule set and rewards a baseline's evaluation and the sweep must share, with the values
+a record that lacks them had (the thesis's: evaluations made before they were recorded
+played the standard rules and rewards)."""
 
 
 @dataclass(frozen=True)
@@ -75,6 +81,14 @@ def join_baselines(run: Run, paths: Sequence[str | os.PathLike[str]]) -> Joint:
             ours = run.setting(k)
             if ours is not None and spec.get(k) is not None and float(spec[k]) != float(ours):
                 raise ValueError(f"{where} was evaluated with {k} {spec[k]}, the sweep has {ours}")
+        for k, earlier in THESIS_WORLD.items():
+            # an evaluation recorded before its rules and rewards were had the thesis's
+            theirs, ours = spec.get(k, earlier), run.setting(k, earlier)
+            if theirs != ours:
+                raise ValueError(
+                    f"{where} was evaluated with {k} {theirs!r}, the sweep has {ours!r}; "
+                    f"evaluate it again with: modarb baseline --out {p} --like {run.path}"
+                )
         got = _keys(b.trials)
         if not all(np.array_equal(got[k], want[k]) for k in KEYS):
             raise ValueError(

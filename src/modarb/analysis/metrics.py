@@ -16,37 +16,16 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pac
 
+from modarb import schema
 from modarb.analysis._memo import derived
-from modarb.experiments.storage import R_PREDATOR
 
-TRIAL_COLUMNS: dict[str, pa.DataType] = {
-    "arbitrator": pa.string(),
-    "p_obstacle": pa.float64(),
-    "p_chase": pa.float64(),
-    "map_index": pa.int64(),
-    "seed": pa.int64(),
-    "n_prizes": pa.int64(),
-    "n_obstacles": pa.int64(),
-    "success": pa.bool_(),
-    "captured": pa.bool_(),
-    "truncated": pa.bool_(),
-    "steps": pa.int64(),
-    "cum_reward": pa.float64(),
-    "collected": pa.int64(),
-    "perc_collected": pa.float64(),
-    "obstacle_hits": pa.int64(),
-}
-"""Columns of ``trials.parquet`` and their types; ``perc_collected`` is in percent (0..100),
-as the engine records it. Every table derived from it (summaries, comparisons, aggregates)
-holds rates as fractions in [0, 1] (:attr:`Metric.trial_scale`)."""
+TRIAL_COLUMNS: dict[str, pa.DataType] = schema.TRIAL_COLUMNS
+"""Columns of ``trials.parquet`` and their types (:data:`modarb.schema.TRIAL_COLUMNS`): every
+rate and share a fraction in [0, 1], as in every table derived from it (summaries,
+comparisons, aggregates)."""
 
 SETTING = ("p_obstacle", "p_chase")
 """The two swept parameters that make a setting (thesis Chapter 3, 3)."""
-
-DIFFICULTY_DECIMALS = 9
-"""``task_difficulty = p_obstacle + p_chase`` is rounded to this many decimals, so that
-0.05 + 0.9 and 0.1 + 0.85 fall on the same difficulty."""
-
 
 @dataclass(frozen=True)
 class Metric:
@@ -72,11 +51,8 @@ class Metric:
     noun: str
     """The criterion in a sentence, without unit."""
     scale: float = 1.0
-    """Factor from the summary's unit to the label's (100 turns a rate into percent)."""
-    trial_scale: float = 1.0
-    """Factor from the trials column's unit to the summary's: every rate of the summary and
-    of the paired tests is a fraction, while ``perc_collected`` of ``trials.parquet`` (the
-    engine's record, unchanged) is in percent, so its metric has 0.01."""
+    """Factor from the trials' and the summary's unit to the label's (100 turns a rate into
+    percent)."""
     bounds: tuple[float, float] = (-math.inf, math.inf)
     """Possible range in the label's unit; figures clip interval bands to it (a t interval of
     two step counts can reach below 0). Steps are also capped by the run's max_steps."""
@@ -115,17 +91,9 @@ CUM_REWARD_PUBLISHED = Metric(
     short="cum_reward (published)",
     noun="cumulative reward as the original tables count it",
 )
-"""cum_reward as the original experiment's result tables count it: its code added
-``-R_PREDATOR`` (+100) on capture where the reward is -100 (main.py, ``cumReward -=
-R_PREDATOR``), so it is ``cum_reward + 200`` per capture. Derived from ``cum_reward`` and
-``captured`` (:func:`published_reward`)."""
-
-
-def published_reward(cum_reward: np.ndarray, captured: np.ndarray) -> np.ndarray:
-    """``cum_reward`` as the original tables count it: ``- 2 * R_PREDATOR`` added per capture."""
-    return np.asarray(cum_reward, dtype=np.float64) - 2.0 * R_PREDATOR * np.asarray(
-        captured, dtype=np.float64
-    )
+"""cum_reward as the original experiment's result tables count it (a capture counted
+``-r_predator`` instead of ``r_predator``): the run's stored column, derived once with the
+run's own ``r_predator`` (:func:`modarb.schema.published_reward`)."""
 
 
 SUCCESS = Metric(
@@ -159,7 +127,7 @@ STEPS_SUCCESS = Metric(
 )
 PERC_COLLECTED_FAILED = Metric(
     "perc_collected_failed",
-    "perc_collected",
+    "collected_fraction",
     "failed",
     "continuous",
     True,
@@ -171,10 +139,10 @@ PERC_COLLECTED_FAILED = Metric(
     noun="share of prizes collected in failed trials",
     scale=100.0,
     bounds=(0.0, 100.0),
-    trial_scale=0.01,
 )
-"""The summary's ``collected_failed_*`` are fractions of the map's prizes (before they were
-fractions, summaries named them ``perc_collected_failed_*`` and held percent)."""
+"""The mean ``collected_fraction`` of failed trials; the summary's ``collected_failed_*`` are
+fractions of the map's prizes (summaries written before they were fractions named them
+``perc_collected_failed_*`` and held percent). The name stays the figures' file name."""
 
 METRICS: dict[str, Metric] = {
     m.name: m for m in (CUM_REWARD, SUCCESS, STEPS_SUCCESS, PERC_COLLECTED_FAILED)
@@ -220,14 +188,6 @@ def check_trials(trials: pa.Table) -> pa.Table:
             if trials.column(name).null_count:
                 raise ValueError(f"trials column {name!r} has missing values")
     return trials
-
-
-def task_difficulty(p_obstacle, p_chase) -> np.ndarray:
-    """``p_obstacle + p_chase`` (thesis Chapter 4, 5), rounded to :data:`DIFFICULTY_DECIMALS`."""
-    return np.round(
-        np.asarray(p_obstacle, dtype=np.float64) + np.asarray(p_chase, dtype=np.float64),
-        DIFFICULTY_DECIMALS,
-    )
 
 
 def arbitrator_order(names) -> list[str]:

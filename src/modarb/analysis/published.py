@@ -57,7 +57,7 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 
-from modarb.analysis.metrics import CUM_REWARD, PERC_COLLECTED_FAILED, STEPS_SUCCESS, SUCCESS
+from modarb.analysis.metrics import PERC_COLLECTED_FAILED, STEPS_SUCCESS, SUCCESS
 from modarb.reference import ORIGINAL_COMMIT, ORIGINAL_REPOSITORY, read_original
 
 ALPHA = 0.05
@@ -68,9 +68,6 @@ NO_SUCCESS_STEPS = 1000.0
 """Sentinel of ``steps_to_succeed``: the setting had no successful trial."""
 NO_FAILURE_COLLECTED = 1.0
 """Sentinel of ``collected_in_failures``: the setting had no failed trial."""
-CAPTURE_SLIP = 200.0
-"""Published cum_reward minus the env's, per captured trial: the original code counted a
-capture +100 where the env's reward is -100."""
 PUBLISHED_AXIS_LABEL = "p_chase (thesis axis; chase probability = p_chase - 0.5)"
 """Axis label of the thesis's p_chase, with the chase probability it stands for."""
 _DECIMALS = 6
@@ -341,17 +338,13 @@ _NEEDED = (
     PERC_COLLECTED_FAILED.mean_col,
     PERC_COLLECTED_FAILED.lo_col,
     PERC_COLLECTED_FAILED.hi_col,
-    CUM_REWARD.mean_col,
-    "captured_rate",
-)
-PUBLISHED_REWARD_COLS = (
     "cum_reward_published_mean",
     "cum_reward_published_lo",
     "cum_reward_published_hi",
 )
-"""Summary columns of our cum_reward counted as published (capture +100), when the run has
-them; else the mean is derived as ``cum_reward_mean + 200 * captured_rate`` without an
-interval."""
+PUBLISHED_REWARD_COLS = _NEEDED[-3:]
+"""Summary columns of our cum_reward counted as published: the summary of the run's stored
+``cum_reward_published`` (:mod:`modarb.schema`), never derived here."""
 
 
 @dataclass(frozen=True)
@@ -377,9 +370,6 @@ class PublishedComparison:
     """Settings in the published table."""
     missing: tuple[tuple[float, float], ...]
     """Published settings ``(p_obstacle, p_chase)`` that our summary lacks."""
-    reward_derived: bool
-    """True when our cum_reward as published was derived from cum_reward and captured_rate
-    (the summary had no ``cum_reward_published_*`` columns): its interval is then NaN."""
 
     def _count(self, name: str) -> int:
         return int(np.asarray(self.table.column(name).to_pylist(), dtype=bool).sum())
@@ -453,7 +443,6 @@ def compare_published(
         raise ValueError(
             f"summary has no rows of arbitrator {arbitrator!r}; it has {sorted(set(arb.tolist()))}"
         )
-    have_reward = all(c in ours.column_names for c in PUBLISHED_REWARD_COLS)
     at = {
         _key(po, pc): r
         for r, (po, pc) in enumerate(
@@ -512,14 +501,7 @@ def compare_published(
                 PERC_COLLECTED_FAILED.hi_col,
             )
         ]
-        if have_reward:
-            reward = [val(r, c) for c in PUBLISHED_REWARD_COLS]
-        else:
-            reward = [
-                val(r, CUM_REWARD.mean_col) + CAPTURE_SLIP * val(r, "captured_rate"),
-                math.nan,
-                math.nan,
-            ]
+        reward = [val(r, c) for c in PUBLISHED_REWARD_COLS]
         for prefix, values in (
             ("steps", steps),
             ("collected", coll),
@@ -552,7 +534,6 @@ def compare_published(
         alpha=float(alpha),
         n_published=pub.num_rows,
         missing=missing,
-        reward_derived=not have_reward,
     )
 
 
@@ -835,11 +816,8 @@ def _ours_pooled(by_difficulty: pa.Table, arbitrator: str, shown: _Shown):
         y, lo, hi = (_col(t, c) * metric.scale for c in cols)
         low, high = metric.bounds
         return x, y, np.clip(lo, low, high), np.clip(hi, low, high)
-    if all(c in t.column_names for c in PUBLISHED_REWARD_COLS):
-        y, lo, hi = (_col(t, c) for c in PUBLISHED_REWARD_COLS)
-        return x, y, lo, hi
-    y = _col(t, CUM_REWARD.mean_col) + CAPTURE_SLIP * _col(t, "captured_rate")
-    return x, y, np.full_like(y, np.nan), np.full_like(y, np.nan)
+    y, lo, hi = (_col(t, c) for c in PUBLISHED_REWARD_COLS)
+    return x, y, lo, hi
 
 
 def figure_metric_published(
@@ -1132,12 +1110,6 @@ def published_section(
             doc.Heading(level + 1, f"{display_name(c.arbitrator)}, setting by setting"),
             doc.Table(header, rows),
         ]
-    reward_note = (
-        " Our cum_reward as published is derived from the summary as cum_reward + 200 x "
-        "captured rate (the run has no cum_reward_published column), without an interval."
-        if any(c.reward_derived for c in comparisons)
-        else ""
-    )
     blocks.append(doc.Heading(level + 1, "Figures beside the published values"))
     captions = [
         "Figure 5 beside the published table: Module Combination's success rate, steps to "
@@ -1145,7 +1117,7 @@ def published_section(
     ] * (len(paths) - 5) + [
         f"{s.thesis} beside the published tables: {s.label}; (a) ours and published per "
         "arbitrator, (b) against task difficulty on the thesis's axis, ours with 95% bands, "
-        "published dashed." + (reward_note if s.name == "cum_reward" else "")
+        "published dashed."
         for s in _SHOWN.values()
     ]
     for path, caption in zip(paths[1:], captions, strict=True):
@@ -1168,7 +1140,6 @@ def published_markdown(
 
 __all__ = [
     "ALPHA",
-    "CAPTURE_SLIP",
     "NO_FAILURE_COLLECTED",
     "NO_SUCCESS_STEPS",
     "PUBLISHED",

@@ -41,7 +41,6 @@ from modarb.analysis.metrics import (
     STEPS_SUCCESS,
     SUCCESS,
     Metric,
-    published_reward,
 )
 from modarb.analysis.run import Run, load_run, on_thesis_axis, rules_of
 from modarb.analysis.summary import headline, summarize
@@ -320,14 +319,13 @@ def _published(run: Run, summary: pa.Table, out_dir: Path | None, draw: bool = T
 
 
 def with_published_reward(trials: pa.Table) -> pa.Table:
-    """``trials`` with ``cum_reward`` replaced by the published count (a capture +100); the
-    same table for the same ``trials`` (so that claims tested on it are tested once)."""
+    """``trials`` with ``cum_reward`` replaced by the run's stored ``cum_reward_published``
+    (the published count, a capture ``-r_predator``); the same table for the same ``trials``
+    (so that claims tested on it are tested once)."""
 
     def replace() -> pa.Table:
-        cum = trials.column("cum_reward").to_numpy(zero_copy_only=False)
-        cap = trials.column("captured").to_numpy(zero_copy_only=False)
         i = trials.column_names.index("cum_reward")
-        return trials.set_column(i, "cum_reward", pa.array(published_reward(cum, cap)))
+        return trials.set_column(i, "cum_reward", trials.column("cum_reward_published"))
 
     return derived(trials, "published reward", replace)
 

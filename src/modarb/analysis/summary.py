@@ -6,7 +6,8 @@ task difficulty (the (b) panels) and :func:`headline` pools every setting of a r
 every setting of a sweep holds the same number of maps, a pooled mean is also the mean of the
 setting means.
 
-Columns (every rate and share is a fraction in [0, 1]; steps in agent steps):
+Columns (:data:`modarb.schema.SUMMARY_COLUMNS`; every rate and share is a fraction in [0, 1],
+as in the trials; steps in agent steps):
 
 =============================== ==============================================================
 ``n``                           trials in the group
@@ -15,7 +16,8 @@ Columns (every rate and share is a fraction in [0, 1]; steps in agent steps):
 ``cum_reward_mean``, ``_lo/_hi`` mean cumulative reward, 95 % t interval
 ``steps_success_mean``, ...     mean steps of successful trials (nan if none)
 ``collected_failed_mean``       mean fraction of the map's prizes collected in failed trials
-                                (nan if none; ``trials.parquet``'s ``perc_collected`` / 100)
+                                (nan if none; ``trials.parquet``'s ``collected_fraction``)
+``cum_reward_published_mean``   mean of the run's stored ``cum_reward_published``, t interval
 ``captured_rate``               fraction of trials ended by a capture
 ``truncated_rate``              fraction of trials ended by the step limit
 ``obstacle_hits_mean``          mean obstacle hits per trial
@@ -45,18 +47,11 @@ from modarb.analysis.metrics import (
     arbitrator_codes,
     arbitrator_order,
     check_trials,
-    published_reward,
-    task_difficulty,
 )
 from modarb.analysis.stats import mean_interval, wilson_interval
+from modarb.schema import SUMMARY_COLUMNS, task_difficulty
 
 _ORDER = (SUCCESS, CUM_REWARD, STEPS_SUCCESS, PERC_COLLECTED_FAILED, CUM_REWARD_PUBLISHED)
-_KEY_TYPES = {
-    "arbitrator": pa.string(),
-    "p_obstacle": pa.float64(),
-    "p_chase": pa.float64(),
-    "task_difficulty": pa.float64(),
-}
 
 
 def _columns(trials: pa.Table) -> dict[str, np.ndarray]:
@@ -70,8 +65,9 @@ def _columns(trials: pa.Table) -> dict[str, np.ndarray]:
         "truncated",
         "steps",
         "cum_reward",
-        "perc_collected",
+        "collected_fraction",
         "obstacle_hits",
+        "cum_reward_published",
     ):
         col = trials.column(name)
         if name in ("success", "captured", "truncated"):
@@ -79,7 +75,6 @@ def _columns(trials: pa.Table) -> dict[str, np.ndarray]:
         else:
             out[name] = col.to_numpy(zero_copy_only=False).astype(np.float64)
     out["task_difficulty"] = task_difficulty(out["p_obstacle"], out["p_chase"])
-    out["cum_reward_published"] = published_reward(out["cum_reward"], out["captured"])
     return out
 
 
@@ -128,22 +123,21 @@ def _aggregate(trials: pa.Table, keys: tuple[str, ...]) -> pa.Table:
                 put(m.mean_col, k_s / n)
             else:
                 sel = idx[m.applies(success)]
-                mean, lo, hi = mean_interval(cols[m.column][sel] * m.trial_scale)
+                mean, lo, hi = mean_interval(cols[m.column][sel])
                 put(m.mean_col, mean)
             put(m.lo_col, lo)
             put(m.hi_col, hi)
         put("captured_rate", float(cols["captured"][idx].mean()))
         put("truncated_rate", float(cols["truncated"][idx].mean()))
         put("obstacle_hits_mean", float(cols["obstacle_hits"][idx].mean()))
-    arrays = {k: pa.array(v, type=_KEY_TYPES[k]) for k, v in rows.items()}
+    arrays = {k: pa.array(v, type=SUMMARY_COLUMNS[k]) for k, v in rows.items()}
     if not stats:  # an empty trials table: keep the schema
         names = ["n", "n_success", "n_failed"]
         for m in _ORDER:
             names += [m.mean_col, m.lo_col, m.hi_col]
         stats = {n: [] for n in [*names, "captured_rate", "truncated_rate", "obstacle_hits_mean"]}
     for name, values in stats.items():
-        typ = pa.int64() if name in ("n", "n_success", "n_failed") else pa.float64()
-        arrays[name] = pa.array(values, type=typ)
+        arrays[name] = pa.array(values, type=SUMMARY_COLUMNS[name])
     return pa.table(arrays)
 
 

@@ -49,10 +49,10 @@ from modarb.baselines.encoding import egocentric, make_env
 from modarb.baselines.trust import check_trusted, write_sidecar
 from modarb.domain.config import THESIS_P_CHASE, THESIS_P_OBSTACLE, WorldConfig, check_int
 from modarb.domain.rng import MAX_SEED
-from modarb.engine.rollout import perc_collected
 from modarb.experiments.config import SweepConfig, parse_grid, split_world, world_table
 from modarb.experiments.seeds import trial_seeds
-from modarb.experiments.storage import TRIAL_SCHEMA, read_manifest
+from modarb.experiments.storage import read_manifest
+from modarb.schema import trials_table, upgrade_trials
 
 ALGOS = ("ppo", "dqn")
 EVAL_POLICIES = ("greedy", "sample")
@@ -560,14 +560,14 @@ def train_baseline(
 
 
 def sweep_spec(config: SweepConfig) -> dict[str, Any]:
-    """The fields of a sweep that fix its maps and seeds (what an evaluation must share)."""
+    """The fields of a sweep that fix its maps, seeds and world (what an evaluation must
+    share): its grids, map count and seed, and the world's fields (size, p_prize, max_steps,
+    the rule set by name and the rewards, :data:`~modarb.experiments.config.WORLD_FIELDS`)."""
     return {
         "maps": config.maps,
         "p_obstacle": list(config.p_obstacle),
         "p_chase": list(config.p_chase),
-        "p_prize": config.world.p_prize,
-        "max_steps": config.world.max_steps,
-        "size": config.world.size,
+        **world_table(config.world),
         "seed": config.seed,
     }
 
@@ -643,8 +643,10 @@ def play_trials(
     options={p_obstacle, p_chase})``, the map and predator of the sweep's trial of that seed.
 
     ``act(obs, rngs)`` maps ``uint8[k, D]`` egocentric observations to ``k`` actions; ``rngs``
-    holds each trial's own generator (seeded from its trial seed). Returns the metric
-    columns of :data:`~modarb.experiments.storage.TRIAL_SCHEMA`.
+    holds each trial's own generator (seeded from its trial seed). The envs play ``world``
+    whole: its size, p_prize, step limit, rewards and rule set. Returns the recorded metric
+    columns of :data:`~modarb.schema.TRIAL_SCHEMA` (the derived ones are
+    :func:`~modarb.schema.trial_columns`'s).
     """
     from modarb.env import PredatorPrizeEnv
 
@@ -658,6 +660,10 @@ def play_trials(
             p_prize=world.p_prize,
             p_obstacle=float(np.max(p_obstacle)) if n else 0.0,
             max_steps=world.max_steps,
+            r_prize=world.r_prize,
+            r_obstacle=world.r_obstacle,
+            r_predator=world.r_predator,
+            rules=world.rules,
         )
         for _ in range(width)
     ]
@@ -711,7 +717,6 @@ def play_trials(
                     progress(done_count, n)
             else:
                 obs[s] = egocentric(o)
-    c["perc_collected"] = perc_collected(c["collected"], c["n_prizes"])
     return c
 
 
@@ -724,7 +729,8 @@ def evaluate_model(
     progress: Callable[[int, int], None] | None = None,
 ) -> pa.Table:
     """The trials of ``model`` on every map of ``config``'s sweep, as a table in
-    :data:`~modarb.experiments.storage.TRIAL_SCHEMA` with ``name`` in the arbitrator column.
+    :data:`~modarb.schema.TRIAL_SCHEMA` with ``name`` in the arbitrator column, played in
+    the sweep's world (rules and rewards included).
 
     ``policy`` 'greedy' takes the network's best action (DQN: largest Q; PPO: most probable);
     'sample' draws from PPO's action distribution with each trial's own seeded generator.
@@ -746,10 +752,7 @@ def evaluate_model(
     data: dict[str, Any] = {"arbitrator": pa.array([name] * n, type=pa.string())}
     data.update(keys)
     data.update(cols)
-    cum = np.asarray(data["cum_reward"], dtype=np.float64)
-    captured = np.asarray(data["captured"], dtype=np.float64)
-    data["cum_reward_published"] = cum - 2.0 * config.world.r_predator * captured
-    return pa.table({f.name: data[f.name] for f in TRIAL_SCHEMA}, schema=TRIAL_SCHEMA)
+    return trials_table(data, config.world.r_predator)
 
 
 def evaluate_baseline(
@@ -822,9 +825,12 @@ def load_baseline(out_dir: str | os.PathLike[str]) -> BaselineRun:
             f"baseline run {str(out)!r} has not been evaluated; run 'modarb baseline --out "
             f"{out}' with the sweep's options to evaluate it"
         )
-    table = pq.read_table(out / TRIALS)
-    if table.schema.remove_metadata() != TRIAL_SCHEMA:
-        raise ValueError(f"{str(out / TRIALS)!r} does not have the trial columns")
+    spec = manifest.get("eval", {}).get("sweep", {})
+    r_predator = spec.get("r_predator", WorldConfig().r_predator)
+    try:  # an evaluation written before collected_fraction was stored reads as it is now
+        table = upgrade_trials(pq.read_table(out / TRIALS), float(r_predator))
+    except (KeyError, TypeError, ValueError, pa.ArrowException):
+        raise ValueError(f"{str(out / TRIALS)!r} does not have the trial columns") from None
     return BaselineRun(out, manifest, table)
 
 

@@ -21,16 +21,15 @@ PANEL = "Baselines"
 def _eval_sweep(like: Path | None, maps, p_obstacle, p_chase, seed, max_steps):
     """The sweep whose maps a baseline plays: a run folder's (--like), else the options'."""
     from modarb.experiments import SweepConfig, load_manifest, parse_grid
-    from modarb.experiments.config import split_world
+    from modarb.experiments.config import WORLD_FIELDS, split_world
 
     base = SweepConfig()
-    if like is not None:
+    if like is not None:  # the run's maps and seeds, in its whole world (rules and rewards)
         cfg, world = split_world(load_manifest(like).get("config", {}))
         keep = ("maps", "p_obstacle", "p_chase", "seed")
-        keep_world = ("p_prize", "max_steps", "size")
         base = SweepConfig(
             **{k: cfg[k] for k in keep if k in cfg},
-            world={k: world[k] for k in keep_world if k in world},
+            world={k: world[k] for k in WORLD_FIELDS if k in world},
         )
     given: dict[str, Any] = {"maps": maps, "seed": seed, "max_steps": max_steps}
     given = {k: v for k, v in given.items() if v is not None}

@@ -105,10 +105,7 @@ class WorldConfig:
         for name in ("p_prize", "p_obstacle", "p_chase"):
             object.__setattr__(self, name, check_probability(getattr(self, name), name))
         object.__setattr__(self, "rules", world_rules(self.rules))
-        if self.exclusive and self.p_prize + self.p_obstacle > 1.0 + 1e-12:
-            raise ValueError(
-                f"p_prize + p_obstacle must be at most 1, got {self.p_prize} + {self.p_obstacle}"
-            )
+        self.check_p_obstacle(self.p_obstacle)
         object.__setattr__(self, "max_steps", check_int(self.max_steps, "max_steps", 1, MAX_STEPS))
         for name in ("r_prize", "r_obstacle", "r_predator"):
             object.__setattr__(self, name, check_finite(getattr(self, name), name))
@@ -118,6 +115,19 @@ class WorldConfig:
         """Whether a cell's prize and obstacle share one draw (the standard map draw), so
         that ``p_prize + p_obstacle`` must be at most 1."""
         return self.rules.map_draw == "exclusive"
+
+    def check_p_obstacle(self, value: object, field: str = "p_obstacle") -> float:
+        """``value`` as an obstacle probability this world's map draw can take: a number in
+        [0, 1] and, under the exclusive draw (a cell's prize and obstacle share one draw),
+        at most ``1 - p_prize``; else a ``ValueError`` naming ``field``. The one check of
+        obstacle probabilities (config, env, engine and in-task learners call it)."""
+        v = check_probability(value, field)
+        if self.exclusive and self.p_prize + v > 1.0 + 1e-12:
+            raise ValueError(
+                f"p_prize + {field} must be at most 1 under the exclusive map draw, got "
+                f"{self.p_prize} + {v}"
+            )
+        return v
 
     @property
     def rewards(self) -> np.ndarray:

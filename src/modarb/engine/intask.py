@@ -384,8 +384,8 @@ def _run(
     _check_builtin(arb)
     t = arb.tau(tau)
     names = thesis_classes(modules)
-    if world.p_prize + max(config.p_obstacle) > 1.0 + 1e-12:
-        raise ValueError("p_prize + p_obstacle must be at most 1 for every p_obstacle value")
+    for value in config.p_obstacle:
+        world.check_p_obstacle(value)
     world.require_random_maps()
     lut = index_lut(world.size, modules.size, "clip")
     rows = modules.tables[names[0]].shape[0]

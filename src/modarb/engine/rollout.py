@@ -73,6 +73,7 @@ from modarb.domain.rules import (
 )
 from modarb.modules.artifact import ModuleSet
 from modarb.modules.relstate import index_lut, offset_row
+from modarb.schema import published_reward
 
 # Integer columns of the raw output.
 (
@@ -556,7 +557,8 @@ def _run_many(kernel, bounds: list[int], m: int, *args) -> None:
 
 def perc_collected(collected: np.ndarray, n_prizes: np.ndarray) -> np.ndarray:
     """``float64``: percent of each trial's prizes collected; 100 for a map without prizes
-    (nothing was left to collect). The one definition, for the engine and the baselines."""
+    (nothing was left to collect). The engine's record only: stored trials hold the fraction
+    (:func:`modarb.schema.collected_fraction`, every rate of a run is a fraction)."""
     c = np.asarray(collected, dtype=np.float64)
     n = np.asarray(n_prizes)
     return np.where(n > 0, 100.0 * c / np.maximum(n, 1), 100.0)
@@ -577,12 +579,13 @@ class TrialResults:
     steps: np.ndarray  # int64
     cum_reward: np.ndarray  # float64
     collected: np.ndarray  # int64
-    perc_collected: np.ndarray  # float64, percent of the map's prizes
+    perc_collected: np.ndarray
+    """float64: percent of the map's prizes, the engine's own record (the golden digests pin
+    it); a stored trial holds the fraction, :func:`modarb.schema.collected_fraction`."""
     obstacle_hits: np.ndarray  # int64
     cum_reward_published: np.ndarray
-    """float64: cum_reward as the original experiment's tables count it, a capture +R_predator
-    instead of -R_predator's penalty (its ``cumReward -= R_PREDATOR``): cum_reward + 200 per
-    capture at the thesis's rewards."""
+    """float64: cum_reward as the original experiment's tables count it
+    (:func:`modarb.schema.published_reward` with the world's r_predator)."""
     prize_steps: np.ndarray  # int64: sum over steps of the prizes seen before the step
 
     def __len__(self) -> int:
@@ -770,8 +773,8 @@ def _settings(seeds, p_obstacle, p_chase, world: WorldConfig):
 
     p_obstacle = column(p_obstacle, "p_obstacle", world.p_obstacle)
     p_chase = column(p_chase, "p_chase", world.p_chase)
-    if n and world.exclusive and (world.p_prize + p_obstacle.max() > 1.0 + 1e-12):
-        raise ValueError("p_prize + p_obstacle must be at most 1")
+    if n:
+        world.check_p_obstacle(float(p_obstacle.max()))
     return seeds, p_obstacle, p_chase
 
 
@@ -872,7 +875,7 @@ def execute(
         collected=out_i[:, I_COLLECTED].copy(),
         perc_collected=perc_collected(out_i[:, I_COLLECTED], out_i[:, I_N_PRIZES]),
         obstacle_hits=out_i[:, I_HITS].copy(),
-        cum_reward_published=cum - 2.0 * p.world.r_predator * captured,
+        cum_reward_published=published_reward(cum, captured, p.world.r_predator),
         prize_steps=out_i[:, I_PRIZE_STEPS].copy(),
     )
 

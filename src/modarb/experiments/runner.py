@@ -628,7 +628,8 @@ def _store_chunk(
         "finished": _now(),
     }
     storage.write_table_atomic(
-        out / storage.CHUNKS / f"{spec.name}.parquet", storage.chunk_table(columns, meta)
+        out / storage.CHUNKS / f"{spec.name}.parquet",
+        storage.chunk_table(columns, meta, config.world.r_predator),
     )
     return meta
 

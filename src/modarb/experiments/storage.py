@@ -7,7 +7,8 @@
                         chunk list with timings, attempts, status complete/incomplete
       config.toml       the resolved config, readable by ``modarb sweep --config``
       chunks/<arbitrator>-<k>.parquet   one arbitrator on block k of the settings
-      trials.parquet    every trial, one row each (written once all chunks exist)
+      trials.parquet    every trial, one row each (written once all chunks exist), in
+                        :data:`modarb.schema.TRIAL_SCHEMA`
 
 Every file is written to a temporary name in the same folder, flushed to disk and renamed
 (``os.replace``), so a file either exists whole or not at all, whatever interrupts the
@@ -31,6 +32,7 @@ import pyarrow.parquet as pq
 
 from modarb._atomic import atomic_write
 from modarb.domain.config import WorldConfig
+from modarb.schema import TRIAL_SCHEMA, trials_table, upgrade_trials
 
 MANIFEST = "manifest.json"
 CONFIG_TOML = "config.toml"
@@ -41,34 +43,19 @@ FORMAT = "modarb-sweep"
 FORMAT_VERSION = 1
 CHUNK_META_KEY = b"modarb.chunk"
 
-TRIAL_SCHEMA = pa.schema(
-    [
-        ("arbitrator", pa.string()),
-        ("p_obstacle", pa.float64()),
-        ("p_chase", pa.float64()),
-        ("map_index", pa.int64()),
-        ("seed", pa.int64()),
-        ("n_prizes", pa.int64()),
-        ("n_obstacles", pa.int64()),
-        ("success", pa.bool_()),
-        ("captured", pa.bool_()),
-        ("truncated", pa.bool_()),
-        ("steps", pa.int64()),
-        ("cum_reward", pa.float64()),
-        ("collected", pa.int64()),
-        ("perc_collected", pa.float64()),
-        ("obstacle_hits", pa.int64()),
-        ("cum_reward_published", pa.float64()),
-    ]
-)
-"""Columns of ``trials.parquet`` and of every chunk: the setting and map of a trial, its
-seed, and the engine's metrics (thesis Chapter 3 section 1; steps in agent moves,
-perc_collected in percent of the map's prizes)."""
-_LEGACY_SCHEMA = pa.schema([f for f in TRIAL_SCHEMA if f.name != "cum_reward_published"])
-"""The columns of runs written before ``cum_reward_published`` was stored."""
 R_PREDATOR = WorldConfig().r_predator
-"""The capture reward of every sweep (sweeps keep the thesis's rewards), so that
-``cum_reward_published = cum_reward - 2 R_PREDATOR`` per capture."""
+"""The capture reward of a run whose manifest records none (runs made before rewards could
+be set played the thesis's)."""
+
+
+def recorded_r_predator(manifest: dict[str, Any]) -> float:
+    """The capture reward a run's manifest records (its config's world, or the earlier flat
+    form), or :data:`R_PREDATOR` when it records none."""
+    config = manifest.get("config")
+    for sub in (config.get("world") if isinstance(config, dict) else None, config):
+        if isinstance(sub, dict) and isinstance(sub.get("r_predator"), int | float):
+            return float(sub["r_predator"])
+    return R_PREDATOR
 
 
 def write_atomic(path: Path, data: bytes) -> None:
@@ -103,10 +90,11 @@ def content_digest(table: pa.Table) -> str:
     return h.hexdigest()
 
 
-def chunk_table(columns: dict[str, Any], meta: dict[str, Any]) -> pa.Table:
-    """A chunk's rows in :data:`TRIAL_SCHEMA`, with ``meta`` (JSON) in the schema metadata;
-    ``meta["content_sha256"]`` is set to the rows' :func:`content_digest`."""
-    table = pa.table({f.name: columns[f.name] for f in TRIAL_SCHEMA}, schema=TRIAL_SCHEMA)
+def chunk_table(columns: dict[str, Any], meta: dict[str, Any], r_predator: float) -> pa.Table:
+    """A chunk's rows in :data:`TRIAL_SCHEMA` (the derived columns computed with the run's
+    ``r_predator``, :func:`modarb.schema.trial_columns`), with ``meta`` (JSON) in the schema
+    metadata; ``meta["content_sha256"]`` is set to the rows' :func:`content_digest`."""
+    table = trials_table(columns, r_predator)
     meta["content_sha256"] = content_digest(table)
     return table.replace_schema_metadata({CHUNK_META_KEY: json.dumps(meta).encode()})
 
@@ -210,13 +198,8 @@ def load_trials(run_dir: str | os.PathLike[str]) -> pa.Table:
         table = pq.read_table(path)
     except (OSError, pa.ArrowException):
         raise ValueError(damaged) from None
-    if table.schema.remove_metadata() == _LEGACY_SCHEMA:
-        # Written before cum_reward_published was stored: derive it from its counts.
-        cum = table.column("cum_reward").to_numpy(zero_copy_only=False)
-        cap = table.column("captured").to_numpy(zero_copy_only=False).astype(np.float64)
-        table = table.append_column(
-            "cum_reward_published", pa.array(cum - 2.0 * R_PREDATOR * cap, type=pa.float64())
-        )
-    if table.schema.remove_metadata() != TRIAL_SCHEMA:
-        raise ValueError(f"{str(path)!r} does not have the trial columns")
-    return table
+    try:
+        # Files written before collected_fraction and cum_reward_published were stored
+        return upgrade_trials(table, recorded_r_predator(manifest))
+    except (KeyError, ValueError, pa.ArrowException):
+        raise ValueError(f"{str(path)!r} does not have the trial columns") from None
