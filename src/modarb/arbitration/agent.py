@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -11,7 +12,7 @@ from modarb.arbitration.explain import marked
 from modarb.arbitration.rules import VISION_PLANES, AgentRules, agent_rules
 from modarb.domain.rng import MAX_SEED, STREAM_AGENT, new_rng
 from modarb.domain.rules import ACTION_NAMES
-from modarb.modules.artifact import ModuleSet
+from modarb.modules.artifact import ModuleSet, check_class_weights
 from modarb.modules.relstate import index_lut, offset_row
 
 PLANE_INDEX = {"prize": 2, "obstacle": 3, "predator": 1}
@@ -91,6 +92,12 @@ class ModularAgent:
     ``STREAM_AGENT`` of ``seed``: with ``env.reset(seed=s)`` and ``ModularAgent(..., seed=s)``
     the episode is exactly the rollout engine's trial ``s``.
 
+    ``class_weights`` (``{"prize": 1, "obstacle": 2, "predator": 0.5}``) multiplies each
+    class's Q values before the arbitrator reads them (:meth:`ModuleSet.weighted`): Module
+    Combination then draws from ``softmax(sum_i w_class(i) * Q_class(i)(s_i, a) / tau)``, the
+    modular model whose weights ``modarb irl`` fits. The explanation's Q rows are the
+    weighted ones.
+
     Example
         >>> import gymnasium as gym, modarb
         >>> modules = modarb.train_modules(size=5, episodes=2)
@@ -109,12 +116,16 @@ class ModularAgent:
         tau: float | None = None,
         size_policy: str = "clip",
         rules: object = "standard",
+        class_weights: Mapping[str, float] | None = None,
     ) -> None:
         if not isinstance(modules, ModuleSet):
             raise ValueError(
                 f"modules must be a ModuleSet (from train_modules or load_modules), "
                 f"got {type(modules).__name__}"
             )
+        self.class_weights = check_class_weights(class_weights, modules.names)
+        """Each class's weight on its Q values (:meth:`ModuleSet.weighted`; empty: all 1)."""
+        modules = modules.weighted(self.class_weights)
         self.modules = modules
         self.arbitrator = get_arbitrator(arbitrator)
         self.rules: AgentRules = agent_rules(rules, "rules")

@@ -802,6 +802,31 @@ def evaluate_baseline(
     return path
 
 
+def baseline_policy(
+    out_dir: str | os.PathLike[str], policy: str = "greedy", trust: bool = False
+) -> tuple[str, Callable[[np.ndarray, Any], int]]:
+    """The name and the one-observation policy ``act(obs, rng) -> action`` of baseline run
+    ``out_dir``'s trained model, for recording demonstrations: ``obs`` is the env's
+    observation, ``rng`` a ``numpy.random.Generator`` ('sample' draws from it)."""
+    if policy not in EVAL_POLICIES:
+        raise ValueError(f"policy must be one of {', '.join(EVAL_POLICIES)}, got {policy!r}")
+    out = Path(out_dir)
+    manifest = load_baseline_manifest(out)
+    if manifest.get("status") not in ("trained", "complete"):
+        raise ValueError(f"baseline run {str(out)!r} has no finished training")
+    algo = manifest["config"]["algo"]
+    if algo == "dqn" and policy == "sample":
+        raise ValueError("policy 'sample' needs a stochastic policy (ppo); use 'greedy' for dqn")
+    require_sb3()
+    model = load_model(out / MODEL, algo=algo, trust=trust)
+    batch = _policy_fn(model, algo, policy)
+
+    def act(obs: np.ndarray, rng: Any) -> int:
+        return int(batch(egocentric(obs)[None, :], [rng])[0])
+
+    return str(manifest["config"].get("name") or algo), act
+
+
 @dataclass(frozen=True)
 class BaselineRun:
     """A finished baseline run folder: its path, manifest and evaluation trials."""
@@ -841,6 +866,7 @@ __all__ = [
     "BaselineRun",
     "BaselinesUnavailable",
     "TrainProgress",
+    "baseline_policy",
     "evaluate_baseline",
     "evaluate_model",
     "load_baseline",

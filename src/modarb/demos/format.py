@@ -287,38 +287,101 @@ class DemoEpisode:
     def table(self, index: int) -> pa.Table:
         """The episode's rows as a table of :data:`SCHEMA`, numbered ``index``."""
         n = self.n_steps
-        offsets = np.zeros(n + 1, dtype=np.int32)
+        offsets = np.zeros(n + 1, dtype=np.int64)
         np.cumsum(self.prize_counts, out=offsets[1:])
         k = len(self.obstacle_cells)
-        obs_offsets = np.arange(n + 1, dtype=np.int32) * k
-        prizes = pa.ListArray.from_arrays(
-            pa.array(offsets), pa.array(np.asarray(self.prize_cells, dtype=np.int16))
+        return decisions_table(
+            lengths=np.array([n]),
+            first_episode=index,
+            agent=self.agent,
+            predator=self.predator,
+            prize_offsets=offsets,
+            prize_cells=self.prize_cells,
+            obstacle_offsets=np.arange(n + 1, dtype=np.int64) * k,
+            obstacle_cells=np.tile(np.asarray(self.obstacle_cells, dtype=np.int16), n),
+            action=self.action,
+            reward=self.reward,
+            terminated=self.terminated,
+            truncated=self.truncated,
+            captured=self.captured,
+            success=self.success,
+            actor=pa.array(list(self.actor), pa.string()),
+            advice_shown=self.advice_shown,
+            settings={k_: [v] for k_, v in self.settings.row().items()},
         )
-        obstacles = pa.ListArray.from_arrays(
-            pa.array(obs_offsets),
-            pa.array(np.tile(np.asarray(self.obstacle_cells, dtype=np.int16), n)),
+
+
+def _per_episode(values: Sequence[Any], kind: pa.DataType, lengths, owner) -> pa.Array:
+    """One column of per-episode values repeated over each episode's decisions."""
+    if isinstance(values, np.ndarray):
+        return pa.array(np.repeat(values, lengths), kind)
+    first = values[0]
+    if all(v == first for v in values) and (first is None) == all(v is None for v in values):
+        n = int(np.sum(lengths))
+        return pa.nulls(n, kind) if first is None else pa.repeat(pa.scalar(first, kind), n)
+    return pa.array(values, kind).take(pa.array(owner))
+
+
+def decisions_table(
+    lengths: np.ndarray,
+    first_episode: int,
+    agent: np.ndarray,
+    predator: np.ndarray,
+    prize_offsets: np.ndarray,
+    prize_cells: np.ndarray,
+    obstacle_offsets: np.ndarray,
+    obstacle_cells: np.ndarray,
+    action: np.ndarray,
+    reward: np.ndarray,
+    terminated: np.ndarray,
+    truncated: np.ndarray,
+    captured: np.ndarray,
+    success: np.ndarray,
+    actor: pa.Array,
+    advice_shown: np.ndarray,
+    settings: Mapping[str, Sequence[Any]],
+) -> pa.Table:
+    """The table of :data:`SCHEMA` for ``E = len(lengths)`` episodes of ``lengths[e]``
+    decisions, numbered from ``first_episode``: per-decision columns flat (``n = sum(lengths)``
+    rows; list columns as offsets ``int[n + 1]`` and values), ``settings`` one value per
+    episode for each of :data:`SETTING_COLUMNS` (see :meth:`EpisodeSettings.row`). The one
+    place that lays out a demonstrations table."""
+    lengths = np.asarray(lengths, dtype=np.int64)
+    n = int(lengths.sum())
+    e = len(lengths)
+    start = np.repeat(np.cumsum(lengths) - lengths, lengths)
+    owner = np.repeat(np.arange(e), lengths)
+
+    def listed(offsets: np.ndarray, values: np.ndarray) -> pa.Array:
+        return pa.ListArray.from_arrays(
+            pa.array(np.asarray(offsets, dtype=np.int32)),
+            pa.array(np.asarray(values, dtype=np.int16)),
         )
-        cols: dict[str, Any] = {
-            "episode": np.full(n, index, dtype=np.int64),
-            "step": np.arange(n, dtype=np.int32),
-            "agent_row": self.agent[:, 0].astype(np.int16),
-            "agent_col": self.agent[:, 1].astype(np.int16),
-            "predator_row": self.predator[:, 0].astype(np.int16),
-            "predator_col": self.predator[:, 1].astype(np.int16),
-            "prizes": prizes,
-            "obstacles": obstacles,
-            "action": self.action.astype(np.int8),
-            "reward": self.reward.astype(np.float64),
-            "terminated": self.terminated.astype(bool),
-            "truncated": self.truncated.astype(bool),
-            "captured": self.captured.astype(bool),
-            "success": self.success.astype(bool),
-            "actor": pa.array(list(self.actor), pa.string()),
-            "advice_shown": self.advice_shown.astype(bool),
-        }
-        for name, value in self.settings.row().items():
-            cols[name] = pa.array([value] * n, SETTING_COLUMNS[name])
-        return pa.table({n_: cols[n_] for n_ in SCHEMA.names}, schema=SCHEMA)
+
+    cols: dict[str, Any] = {
+        "episode": (owner + first_episode).astype(np.int64),
+        "step": (np.arange(n) - start).astype(np.int32),
+        "agent_row": np.asarray(agent[:, 0], dtype=np.int16),
+        "agent_col": np.asarray(agent[:, 1], dtype=np.int16),
+        "predator_row": np.asarray(predator[:, 0], dtype=np.int16),
+        "predator_col": np.asarray(predator[:, 1], dtype=np.int16),
+        "prizes": listed(prize_offsets, prize_cells),
+        "obstacles": listed(obstacle_offsets, obstacle_cells),
+        "action": np.asarray(action, dtype=np.int8),
+        "reward": np.asarray(reward, dtype=np.float64),
+        "terminated": np.asarray(terminated, dtype=bool),
+        "truncated": np.asarray(truncated, dtype=bool),
+        "captured": np.asarray(captured, dtype=bool),
+        "success": np.asarray(success, dtype=bool),
+        "actor": actor,
+        "advice_shown": np.asarray(advice_shown, dtype=bool),
+    }
+    for name, kind in SETTING_COLUMNS.items():
+        values = settings[name]
+        if len(values) != e:
+            raise ValueError(f"settings {name} has {len(values)} values for {e} episodes")
+        cols[name] = _per_episode(values, kind, lengths, owner)
+    return pa.table({k: cols[k] for k in SCHEMA.names}, schema=SCHEMA)
 
 
 def _concat(tables: Sequence[pa.Table]) -> pa.Table:
@@ -499,6 +562,13 @@ def _list(table: pa.Table, name: str) -> tuple[np.ndarray, np.ndarray]:
     return offsets - offsets[0], values[offsets[0] : offsets[-1]]
 
 
+def _ranges(starts: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """The indices ``starts[k] .. starts[k] + counts[k] - 1`` for every ``k``, concatenated."""
+    total = int(counts.sum())
+    base = np.repeat(np.cumsum(counts) - counts, counts)
+    return np.repeat(starts, counts) + (np.arange(total) - base)
+
+
 def from_table(table: pa.Table, where: object = "demonstrations") -> Demos:
     """Check ``table`` (of :data:`SCHEMA`) and read it into :class:`Demos`; every problem is a
     :class:`DemosError` naming ``where``."""
@@ -586,28 +656,35 @@ def _from_table(table: pa.Table, where: object) -> Demos:
                     f"episode {int(episode[i])} step {int(step[i])}: {name} cells must be "
                     "ascending and distinct"
                 )
-    # Prizes and obstacles never share a cell; obstacles never change in an episode.
-    owner_p = np.repeat(np.arange(n), np.diff(po))
-    owner_o = np.repeat(np.arange(n), np.diff(oo))
-    key_p = owner_p * 1_000_000 + pcells
-    key_o = owner_o * 1_000_000 + ocells
-    both = np.intersect1d(key_p, key_o)
-    if len(both):
-        i = int(both[0] // 1_000_000)
+    # Obstacles never change in an episode, and never share a cell with a prize.
+    counts_o = np.diff(oo)
+    counts_p = np.diff(po)
+    first_o = oo[starts[:-1]]
+    e_of = np.repeat(np.arange(len(settings)), np.diff(starts))
+    same_count = counts_o == counts_o[starts[:-1]][e_of]
+    if not same_count.all():
+        raise ValueError(f"episode {int(e_of[~same_count][0])}: the obstacles change within the episode")
+    reference = ocells[_ranges(first_o[e_of], counts_o)]
+    if not np.array_equal(ocells, reference):
+        i = int(np.repeat(np.arange(n), counts_o)[np.flatnonzero(ocells != reference)[0]])
+        raise ValueError(f"episode {int(episode[i])}: the obstacles change within the episode")
+    width = int(sizes.max()) ** 2
+    grid = np.zeros((len(settings), width), dtype=bool)
+    c0 = counts_o[starts[:-1]]
+    grid[np.repeat(np.arange(len(settings)), c0), ocells[_ranges(first_o, c0)]] = True
+    owner_p = np.repeat(np.arange(n), counts_p)
+    clash = grid[e_of[owner_p], pcells]
+    if clash.any():
+        i = int(owner_p[np.flatnonzero(clash)[0]])
         raise ValueError(
             f"episode {int(episode[i])} step {int(step[i])}: a cell holds a prize and an "
             "obstacle (a state that cannot occur)"
         )
-    counts_o = np.diff(oo)
-    for e in range(len(settings)):
-        lo, hi = int(starts[e]), int(starts[e + 1])
-        if np.any(counts_o[lo:hi] != counts_o[lo]) or not np.array_equal(
-            ocells[oo[lo] : oo[hi]], np.tile(ocells[oo[lo] : oo[lo + 1]], hi - lo)
-        ):
-            raise ValueError(f"episode {e}: the obstacles change within the episode")
-        counts_p = np.diff(po[lo : hi + 1])
-        if np.any(np.diff(counts_p) > 0):
-            raise ValueError(f"episode {e}: a prize reappears (prizes never come back)")
+    rises = (np.diff(counts_p) > 0) & (e_of[1:] == e_of[:-1])
+    if rises.any():
+        raise ValueError(
+            f"episode {int(e_of[1:][rises][0])}: a prize reappears (prizes never come back)"
+        )
     terminated = _np(table, "terminated").astype(bool)
     truncated = _np(table, "truncated").astype(bool)
     captured = _np(table, "captured").astype(bool)
@@ -720,6 +797,23 @@ class DemoWriter:
         index = self.n_episodes
         self._tables.append(episode.table(index))
         self.n_episodes += 1
+        if time.monotonic() - self._last >= self.flush_seconds:
+            self.flush()
+        return index
+
+    def add_table(self, table: pa.Table) -> int:
+        """Append finished episodes as a table of :data:`SCHEMA` numbered from 0 (as
+        :func:`decisions_table` makes them); returns the index of the first."""
+        if self._closed:
+            raise ValueError(f"{self.path}: the writer is closed")
+        if table.num_rows == 0:
+            return self.n_episodes
+        episode = table.column("episode").to_numpy()
+        count = int(episode[-1]) + 1
+        index = self.n_episodes
+        renumbered = pa.array(episode + index, pa.int64())
+        self._tables.append(table.set_column(0, SCHEMA.field("episode"), renumbered))
+        self.n_episodes += count
         if time.monotonic() - self._last >= self.flush_seconds:
             self.flush()
         return index

@@ -12,9 +12,17 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from modarb.demos.format import DemoEpisode, Demos, DemosError, EpisodeSettings
+import pyarrow as pa
+
+from modarb.demos.format import (
+    DemoEpisode,
+    Demos,
+    DemosError,
+    EpisodeSettings,
+    decisions_table,
+)
 from modarb.domain.layout import parse_layout
-from modarb.domain.rng import STREAM_WORLD, new_rng
+from modarb.domain.rng import STREAM_WORLD, new_rng, stream_state
 from modarb.domain.rules import (
     AC,
     AR,
@@ -24,10 +32,12 @@ from modarb.domain.rules import (
     F_TRUNCATED,
     N_STATE,
     PC,
+    PRIZES_LEFT,
     PR,
     Params,
     random_map,
     step,
+    trial_params,
 )
 
 
@@ -64,6 +74,148 @@ def _play(state, prize, obstacle, actions, params: Params, rng, pos, masks, rewa
     pos[n, 2] = state[PR]
     pos[n, 3] = state[PC]
     return n
+
+
+@njit(cache=True)
+def _play_many(
+    seeds, p_obstacle, p_chase, base: Params, p_prize, draw, fixed, fix_state, fix_prize,
+    fix_obstacle, actions, starts, pos, reward, flags, counts, fill, p_at, p_cells, o_at,
+    o_cells,
+) -> int:  # fmt: skip
+    """:func:`_play` for many episodes: episode ``i`` plays ``actions[starts[i]:starts[i+1]]``
+    from seed ``seeds[i]``'s map (or the fixed map) and predator, writing ``pos``, ``reward``,
+    ``flags`` and ``counts[t] = (prizes, obstacles)`` before each decision ``t`` (flat over all
+    decisions). With ``fill``, the cells are written too, from ``p_at[t]`` in ``p_cells`` and
+    ``o_at[t]`` in ``o_cells`` (offsets from a first pass's counts). Returns -1, or the first
+    episode that ends before its actions do."""
+    m = fix_prize.shape[0]
+    state = np.zeros(N_STATE, dtype=np.int64)
+    prize = np.zeros((m, m), dtype=np.uint8)
+    obstacle = np.zeros((m, m), dtype=np.uint8)
+    rng = np.zeros(1, dtype=np.uint64)
+    components = np.zeros(3)
+    scratch = np.zeros(4)
+    for i in range(len(seeds)):
+        rng[0] = stream_state(seeds[i], STREAM_WORLD)
+        if fixed:
+            state[:] = fix_state
+            prize[:, :] = fix_prize
+            obstacle[:, :] = fix_obstacle
+        else:
+            random_map(m, p_prize, p_obstacle[i], draw, rng, state, prize, obstacle)
+        n_obs = 0
+        for r in range(m):
+            for c in range(m):
+                n_obs += obstacle[r, c]
+        params = trial_params(base, p_chase[i])
+        last = starts[i + 1] - 1
+        for t in range(starts[i], starts[i + 1]):
+            pos[t, 0] = state[AR]
+            pos[t, 1] = state[AC]
+            pos[t, 2] = state[PR]
+            pos[t, 3] = state[PC]
+            counts[t, 0] = state[PRIZES_LEFT]
+            counts[t, 1] = n_obs
+            if fill:
+                k = p_at[t]
+                j = o_at[t]
+                for r in range(m):
+                    for c in range(m):
+                        if prize[r, c]:
+                            p_cells[k] = r * m + c
+                            k += 1
+                        if obstacle[r, c]:
+                            o_cells[j] = r * m + c
+                            j += 1
+            f = step(state, prize, obstacle, actions[t], params, rng, components, scratch)
+            reward[t] = components[0] + components[1] + components[2]
+            flags[t] = f
+            if f & F_DONE and t < last:
+                return i
+    return -1
+
+
+def replay_many(
+    template: EpisodeSettings,
+    seeds: np.ndarray,
+    p_obstacle: np.ndarray,
+    p_chase: np.ndarray,
+    actions: np.ndarray,
+    lengths: np.ndarray,
+    agent_seeds: np.ndarray | None = None,
+) -> pa.Table:
+    """The demonstrations table of many finished episodes that share ``template``'s settings
+    but for their seed, ``p_obstacle`` and ``p_chase`` (checked by the caller): episode ``i``
+    plays the next ``lengths[i]`` of ``actions`` from seed ``seeds[i]``, through the rules
+    core in one compiled loop. ``ValueError`` if an episode ends before its actions do or has
+    not ended after them."""
+    w = template.world
+    m = w.size
+    seeds = np.ascontiguousarray(seeds, dtype=np.int64)
+    lengths = np.asarray(lengths, dtype=np.int64)
+    starts = np.zeros(len(lengths) + 1, dtype=np.int64)
+    np.cumsum(lengths, out=starts[1:])
+    n = int(starts[-1])
+    acts = np.ascontiguousarray(actions, dtype=np.int64)
+    if len(acts) != n or (n and (acts.min() < 0 or acts.max() > 3)) or np.any(lengths < 1):
+        raise ValueError("actions must be integers 0..3, lengths[i] >= 1 of them per episode")
+    if template.layout is not None:
+        fix = parse_layout(template.layout, size=m).arrays()
+    else:
+        w.require_random_maps()
+        fix = (np.zeros(N_STATE, dtype=np.int64), np.zeros((m, m), np.uint8),
+               np.zeros((m, m), np.uint8))  # fmt: skip
+    pos = np.zeros((n, 4), dtype=np.int64)
+    reward = np.zeros(n)
+    flags = np.zeros(n, dtype=np.int64)
+    counts = np.zeros((n, 2), dtype=np.int64)
+    po = np.ascontiguousarray(p_obstacle, dtype=np.float64)
+    pc = np.ascontiguousarray(p_chase, dtype=np.float64)
+    head = (seeds, po, pc, w.params(), w.p_prize, w.rules.map_code, template.layout is not None,
+            *fix, acts, starts, pos, reward, flags, counts)  # fmt: skip
+    none = np.zeros(1, dtype=np.int64)
+    bad = _play_many(*head, False, none, np.zeros(1, np.int16), none, np.zeros(1, np.int16))
+    if bad >= 0:
+        raise ValueError(f"episode {bad} (seed {int(seeds[bad])}) ends before its last action")
+    ends = starts[1:] - 1
+    if np.any((flags[ends] & F_DONE) == 0):
+        bad = int(np.flatnonzero((flags[ends] & F_DONE) == 0)[0])
+        raise ValueError(f"episode {bad} (seed {int(seeds[bad])}) has not ended")
+    prize_offsets = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(counts[:, 0], out=prize_offsets[1:])
+    obstacle_offsets = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(counts[:, 1], out=obstacle_offsets[1:])
+    cells = np.zeros(int(prize_offsets[-1]), dtype=np.int16)
+    obstacle_cells = np.zeros(int(obstacle_offsets[-1]), dtype=np.int16)
+    _play_many(*head, True, prize_offsets, cells, obstacle_offsets, obstacle_cells)
+    row = template.row()
+    e = len(seeds)
+    settings = {k: [v] * e for k, v in row.items()}
+    settings["seed"] = seeds
+    settings["p_obstacle"] = np.asarray(p_obstacle, dtype=np.float64)
+    settings["p_chase"] = np.asarray(p_chase, dtype=np.float64)
+    if agent_seeds is not None:
+        settings["agent_seed"] = np.asarray(agent_seeds, dtype=np.int64)
+    terminal = (flags & (F_CAPTURED | F_SUCCESS)) != 0
+    return decisions_table(
+        lengths=lengths,
+        first_episode=0,
+        agent=pos[:, 0:2],
+        predator=pos[:, 2:4],
+        prize_offsets=prize_offsets,
+        prize_cells=cells,
+        obstacle_offsets=obstacle_offsets,
+        obstacle_cells=obstacle_cells,
+        action=acts,
+        reward=reward,
+        terminated=terminal,
+        truncated=(flags & F_TRUNCATED) != 0,
+        captured=(flags & F_CAPTURED) != 0,
+        success=(flags & F_SUCCESS) != 0,
+        actor=pa.repeat(pa.scalar(template.policy, pa.string()), n),
+        advice_shown=np.zeros(n, dtype=bool),
+        settings=settings,
+    )
 
 
 def start_arrays(settings: EpisodeSettings) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

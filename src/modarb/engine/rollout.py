@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, fields, replace
+from collections.abc import Iterator, Mapping
 from typing import NamedTuple
 
 import numba
@@ -693,6 +694,7 @@ def plan(
     size_policy: str = "clip",
     rules: object = None,
     agent_rules: object = None,
+    class_weights: Mapping[str, float] | None = None,
 ) -> EnginePlan:
     """Check the arbitrator, the modules, the world and the rules, and gather the engine's
     arrays (see :func:`run_trials` for the arguments).
@@ -704,6 +706,7 @@ def plan(
         raise ValueError(f"modules must be a ModuleSet, got {type(modules).__name__}")
     arb = get_arbitrator(arbitrator)
     check_decision(arb)
+    modules = modules.weighted(class_weights)
     world, agent = resolve_rules(world, rules, agent_rules)
     if tau is None:
         tau = agent.default_tau(arb.name)
@@ -790,6 +793,7 @@ def run_trials(
     layout: Map | None = None,
     rules: object = None,
     agent_rules: object = None,
+    class_weights: Mapping[str, float] | None = None,
 ) -> TrialResults:
     """Run one trial per seed under ``arbitrator``; returns the per-trial metrics.
 
@@ -804,8 +808,11 @@ def run_trials(
     plays that map, its predator and arbitrator drawing from the seed's streams: trial
     ``s`` is the episode of ``env.reset(seed=s, options={"layout": ...})``. ``p_obstacle``
     must then be left out; its column holds NaN.
+
+    ``class_weights`` multiplies each class's Q values (:meth:`ModuleSet.weighted`), as
+    :class:`~modarb.arbitration.agent.ModularAgent` does with the same option.
     """
-    p = plan(modules, arbitrator, world, tau, size_policy, rules, agent_rules)
+    p = plan(modules, arbitrator, world, tau, size_policy, rules, agent_rules, class_weights)
     if layout is not None and p_obstacle is not None:
         raise ValueError("p_obstacle must be left out when a layout is given (the map is fixed)")
     seeds, p_obstacle, p_chase = _settings(seeds, p_obstacle, p_chase, p.world)
@@ -892,22 +899,38 @@ def record_trial(
     layout: Map | None = None,
     rules: object = None,
     agent_rules: object = None,
+    class_weights: Mapping[str, float] | None = None,
 ) -> np.ndarray:
     """The trajectory of one engine trial: ``int64[steps, 5]`` rows of
     (action, agent row, agent col, predator row, predator col) after each step.
     Arguments as in :func:`run_trials`."""
-    p = plan(modules, arbitrator, world, tau, size_policy, rules, agent_rules)
+    p = plan(modules, arbitrator, world, tau, size_policy, rules, agent_rules, class_weights)
     check_seed(seed)
     if layout is not None and p_obstacle is not None:
         raise ValueError("p_obstacle must be left out when a layout is given (the map is fixed)")
     seeds, po, pc = _settings([seed], p_obstacle, p_chase, p.world)
+    return next(trajectories(p, seeds, po, pc, layout)).copy()
+
+
+def trajectories(
+    p: EnginePlan,
+    seeds: np.ndarray,
+    p_obstacle: np.ndarray,
+    p_chase: np.ndarray,
+    layout: Map | None = None,
+) -> Iterator[np.ndarray]:
+    """Each checked trial's trajectory under plan ``p``, one after another (as
+    :func:`record_trial`'s): the engine plays trial ``i`` alone with its recorder on. The
+    arrays yielded are reused: copy what you keep."""
     fixed = _map_arrays(layout, p.world)
     rec = np.zeros((p.world.params().limit, 5), dtype=np.int64)
-    out_i = np.zeros((1, N_INT), dtype=np.int64)
-    out_f = np.zeros((1, N_FLOAT))
-    kernel, args = _kernel_args(p, seeds, po, pc, out_i, out_f, rec, True, *fixed)
-    _play_range(kernel, 0, 1, args, [work_arrays(p.world.size)], p.world.size)
-    return rec[: out_i[0, I_STEPS]].copy()
+    out_i = np.zeros((len(seeds), N_INT), dtype=np.int64)
+    out_f = np.zeros((len(seeds), N_FLOAT))
+    work = [work_arrays(p.world.size)]
+    kernel, args = _kernel_args(p, seeds, p_obstacle, p_chase, out_i, out_f, rec, True, *fixed)
+    for i in range(len(seeds)):
+        _play_range(kernel, i, i + 1, args, work, p.world.size)
+        yield rec[: out_i[i, I_STEPS]]
 
 
 def _leaf_signatures() -> list[tuple[object, tuple]]:

@@ -31,6 +31,7 @@ import zipfile
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
+from collections.abc import Mapping
 from typing import Any, BinaryIO
 
 import numpy as np
@@ -97,6 +98,31 @@ def unique_greedy(q: np.ndarray) -> np.ndarray:
     """
     sets = greedy_sets(q)
     return np.ascontiguousarray(np.where(sets[:, 0] == 1, sets[:, 1], -1))
+
+
+def check_class_weights(
+    class_weights: Mapping[str, float] | None, names: tuple[str, ...]
+) -> dict[str, float]:
+    """``class_weights`` checked against the classes ``names``: a mapping of class name to a
+    finite number >= 0; ``ValueError`` naming the class otherwise."""
+    if class_weights is None:
+        return {}
+    if not isinstance(class_weights, Mapping):
+        raise ValueError(f"class_weights must map class names to numbers, got {class_weights!r}")
+    out = {}
+    for name, value in class_weights.items():
+        if name not in names:
+            raise ValueError(
+                f"class_weights names {name!r}, which is not a module class; have "
+                f"{', '.join(names)}"
+            )
+        if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+            raise ValueError(f"class_weights[{name}] must be a number >= 0, got {value!r}")
+        v = float(value)
+        if not math.isfinite(v) or v < 0:
+            raise ValueError(f"class_weights[{name}] must be a finite number >= 0, got {v!r}")
+        out[name] = v
+    return out
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:
@@ -231,6 +257,21 @@ class ModuleSet:
             learned_w=dict(self.learned_w if learned_w is None else learned_w),
             history=self.history + ((record,) if record is not None else ()),
         )
+
+    def weighted(self, class_weights: Mapping[str, float] | None) -> ModuleSet:
+        """A copy whose classes' Q tables (and learned W) are multiplied by their weights.
+
+        Module Combination over the copy is the weighted sum ``sum_i w_class(i) *
+        Q_class(i)(s_i, a)`` of Rothkopf & Ballard's modular model (softmax with the
+        arbitrator's temperature): the generative model that ``modarb irl`` inverts. Classes
+        left out keep weight 1; ``None`` or an empty mapping returns ``self``. A weight is a
+        finite number >= 0 (0 silences a class)."""
+        cw = check_class_weights(class_weights, self.names)
+        if not cw or all(v == 1.0 for v in cw.values()):
+            return self
+        tables = {n: self.tables[n] * cw.get(n, 1.0) for n in self.names}
+        learned = {n: w * cw.get(n, 1.0) for n, w in self.learned_w.items()}
+        return self.evolve(tables=tables, learned_w=learned, record={"class_weights": cw})
 
     def metadata(self) -> dict[str, Any]:
         meta: dict[str, Any] = {
