@@ -1,4 +1,9 @@
-"""Shared fixtures: trained module sets, trained once per test session."""
+"""Shared fixtures: trained module sets, trained once per test session, and a headless
+Chromium for the pages' browser tests."""
+
+import os
+import shutil
+from pathlib import Path
 
 import pytest
 
@@ -23,3 +28,49 @@ def modules9_w(modules9):
     from modarb.engine.intask import InTaskConfig, learn_w
 
     return learn_w(modules9, InTaskConfig(episodes=300, seed=0)).modules
+
+
+CHROMIUM_FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+
+
+def _chromium() -> str:
+    """The Chromium to drive, or a skip (a failure under MODARB_REQUIRE_BROWSER=1)."""
+    missing = None
+    try:
+        import playwright.sync_api  # noqa: F401
+    except ImportError:
+        missing = "the playwright package is not installed (pip install playwright)"
+    found = os.environ.get("MODARB_CHROMIUM") or next(
+        (p for p in (shutil.which("chromium"), shutil.which("chromium-browser")) if p is not None),
+        None,
+    )
+    if found is None and Path("/usr/bin/chromium").exists():
+        found = "/usr/bin/chromium"
+    if missing is None and found is None:
+        missing = "no chromium binary (apt-get install chromium, or set MODARB_CHROMIUM)"
+    if missing is not None:
+        if os.environ.get("MODARB_REQUIRE_BROWSER") == "1":
+            pytest.fail(f"MODARB_REQUIRE_BROWSER=1 but {missing}")
+        pytest.skip(missing)
+    return found
+
+
+@pytest.fixture(scope="session")
+def chromium_browser():
+    """A headless Chromium (Debian's, driven by Playwright), shared by the browser tests."""
+    exe = _chromium()
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=exe, args=CHROMIUM_FLAGS)
+        yield browser
+        browser.close()

@@ -15,7 +15,7 @@ RANK = {
     "env": 2, "exact": 2, "modules": 2,
     "arbitration": 3, "demos": 3,
     "engine": 4, "replay": 4,
-    "experiments": 5,
+    "experiments": 5, "play": 5,
     "baselines": 6,
     "analysis": 7,
     "studies": 8,

@@ -1,14 +1,12 @@
 """The replay page in a real headless Chromium: slider, play/pause, highlight, screenshot.
 
-Needs the ``playwright`` package and a Chromium binary (Debian's ``chromium``; Playwright's
-own browser download is not used). Without them the test skips with the reason, unless
-``MODARB_REQUIRE_BROWSER=1`` (set by CI), where it fails.
+Needs the ``playwright`` package and a Chromium binary (the ``chromium_browser`` fixture of
+tests/conftest.py: Debian's ``chromium``; Playwright's own browser download is not used).
+Without them the test skips with the reason, unless ``MODARB_REQUIRE_BROWSER=1`` (set by
+CI), where it fails.
 """
 
 import io
-import os
-import shutil
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,56 +16,18 @@ from modarb.domain.rules import ACTION_NAMES
 from modarb.replay import write_html
 from modarb.replay.video import DECIDER_RGB
 
-FLAGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
-
-
-def _chromium() -> str:
-    """The Chromium to drive, or a skip (a failure under MODARB_REQUIRE_BROWSER=1)."""
-    missing = None
-    try:
-        import playwright.sync_api  # noqa: F401
-    except ImportError:
-        missing = "the playwright package is not installed (pip install playwright)"
-    found = os.environ.get("MODARB_CHROMIUM") or next(
-        (p for p in (shutil.which("chromium"), shutil.which("chromium-browser")) if p is not None),
-        None,
-    )
-    if found is None and Path("/usr/bin/chromium").exists():
-        found = "/usr/bin/chromium"
-    if missing is None and found is None:
-        missing = "no chromium binary (apt-get install chromium, or set MODARB_CHROMIUM)"
-    if missing is not None:
-        if os.environ.get("MODARB_REQUIRE_BROWSER") == "1":
-            pytest.fail(f"MODARB_REQUIRE_BROWSER=1 but {missing}")
-        pytest.skip(missing)
-    return found
-
 
 @pytest.fixture(scope="module")
-def page(episode, tmp_path_factory):
-    from playwright.sync_api import sync_playwright
-
-    exe = _chromium()
+def page(episode, tmp_path_factory, chromium_browser):
     path = write_html(episode, tmp_path_factory.mktemp("page") / "replay.html")
-    with sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=exe, args=FLAGS)
-        pg = browser.new_page(viewport={"width": 1300, "height": 900})
-        errors: list[str] = []
-        pg.on("pageerror", lambda e: errors.append(str(e)))
-        pg.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
-        pg.goto(path.as_uri())
-        pg.errors = errors
-        yield pg
-        browser.close()
+    pg = chromium_browser.new_page(viewport={"width": 1300, "height": 900})
+    errors: list[str] = []
+    pg.on("pageerror", lambda e: errors.append(str(e)))
+    pg.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+    pg.goto(path.as_uri())
+    pg.errors = errors
+    yield pg
+    pg.close()
 
 
 def _decider_cell(pg) -> tuple[int, int]:

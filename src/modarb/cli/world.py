@@ -17,9 +17,13 @@ from modarb.cli._common import (
     SeedOpt,
     SizeOpt,
     app,
+    check_writable,
     fail,
+    load_modules_or_fail,
     make_env,
+    plain_table,
     read_layout,
+    with_flag,
 )
 
 PANEL = "World"
@@ -76,17 +80,67 @@ def play(
         bool, typer.Option("--explain", help="Print what each module instance argued.")
     ] = False,
     rules: RulesOpt = "standard",
+    human: Annotated[
+        bool,
+        typer.Option(
+            "--human",
+            help="You play: serve a page on this machine where the arrow keys (or W A S D) "
+            "move the agent, with advice on demand and a scoreboard (docs/play.md).",
+        ),
+    ] = False,
+    episodes: Annotated[
+        int,
+        typer.Option(
+            "--episodes", help="With --human: maps to play, map k from seed --seed + k."
+        ),
+    ] = 1,
+    record: Annotated[
+        Path | None,
+        typer.Option(
+            "--record",
+            help="With --human: record every finished episode to this demonstrations file "
+            "(.parquet; an existing one is appended to).",
+        ),
+    ] = None,
+    port: Annotated[
+        int, typer.Option("--port", help="With --human: port on 127.0.0.1 (0: any free port).")
+    ] = 0,
+    browser: Annotated[
+        bool,
+        typer.Option("--browser/--no-browser", help="With --human: open the page in a browser."),
+    ] = True,
+    plugin: Annotated[
+        str | None,
+        typer.Option(
+            "--plugin",
+            help="With --human: comma list of modules or .py files registering arbitrators "
+            "of your own, shown in the advice and the scoreboard.",
+        ),
+    ] = None,
 ) -> None:
-    """Play one episode and print its frames and summary.
+    """Play one episode and print its frames and summary, or (--human) play it yourself in
+    a browser.
 
     **Examples**
 
     * `modarb play --seed 1`: one episode with freshly trained modules
     * `modarb play --modules modules.npz --arbitrator voting --explain`: why each step
+    * `modarb play --human --episodes 3 --record me.parquet`: you play three maps, recorded
     """
     import numpy as np
 
     text = read_layout(layout)
+    if human:
+        _play_human(
+            seed, size, p_obstacle, p_chase, text, max_steps, modules, arbitrator, rules,
+            episodes, record, port, browser, plugin,
+        )  # fmt: skip
+        return
+    given = [f for f, v in (("--episodes", episodes != 1), ("--record", record is not None),
+                            ("--port", port != 0), ("--no-browser", not browser),
+                            ("--plugin", plugin is not None)) if v]  # fmt: skip
+    if given:
+        fail(f"{', '.join(given)}: only with --human (you play in a browser)")
     try:
         env = make_env(size, p_obstacle, p_chase, max_steps, text, rules)
         obs, info = env.reset(seed=seed, options={"layout": text} if text else None)
@@ -123,6 +177,63 @@ def play(
         f"{outcome} after {info['steps']} steps: cum_reward {total:+g}, collected "
         f"{info['collected']}/{info['n_prizes']}, obstacle hits {info['obstacle_hits']}"
     )
+
+
+def _play_human(
+    seed, size, p_obstacle, p_chase, layout, max_steps, modules, arbitrator, rules, episodes,
+    record, port, browser, plugin,
+) -> None:  # fmt: skip
+    """``modarb play --human``: check everything, then serve until Ctrl-C."""
+    from modarb.demos import DemosError
+    from modarb.play import PlayServer, PlaySession, PlaySettings, serve
+
+    try:
+        if plugin is not None:
+            from modarb.arbitration import load_plugins
+
+            try:
+                load_plugins([p for p in plugin.split(",") if p.strip()])
+            except ValueError as exc:
+                raise ValueError(f"--{exc}") from None
+        settings = PlaySettings(
+            episodes=episodes, seed=seed, size=size, p_obstacle=p_obstacle, p_chase=p_chase,
+            max_steps=max_steps, rules=rules, layout=layout, arbitrator=arbitrator,
+        )  # fmt: skip
+        if not 0 <= port <= 65535:
+            raise ValueError(f"--port must be from 0 (any free port) to 65535, got {port}")
+        if record is not None and record.suffix.lower() != ".parquet":
+            raise ValueError(f"--record: {record} must end in .parquet (a demonstrations file)")
+    except ValueError as exc:
+        fail(with_flag(str(exc), PlaySettings))
+    if record is not None:
+        check_writable(record)
+    if modules is not None:
+        ms = load_modules_or_fail(modules)
+    else:
+        from modarb.modules import train_modules
+
+        typer.echo("training modules with the defaults (for the advice and the scoreboard)", err=True)
+        ms = train_modules()
+    try:
+        session = PlaySession(settings, ms, record=record)
+    except (DemosError, ValueError) as exc:
+        fail(str(exc))
+    try:
+        server = PlayServer(session, port=port)
+    except (OSError, ValueError) as exc:
+        session.close()
+        fail(f"--port: cannot listen on 127.0.0.1:{port}: {getattr(exc, 'strerror', None) or exc}")
+    note = serve(server, open_browser=browser, echo=typer.echo)
+    typer.echo("stopped")
+    if note is not None:
+        typer.echo(note)
+    rows = session.scoreboard()
+    if rows:
+        typer.echo(plain_table(["seed", "player", "outcome", "steps", "reward", "prizes"], rows))
+    if session.recorder is not None:
+        n = len(session.recorder.recorded)
+        typer.echo(f"{n} episode{'s' if n != 1 else ''} recorded in {record} "
+                   f"({session.recorder.writer.n_episodes} in the file)")  # fmt: skip
 
 
 @app.command(rich_help_panel=PANEL)

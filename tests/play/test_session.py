@@ -1,0 +1,157 @@
+"""A play session without a browser: the env stepped by the rules core, the recording,
+the advice (explain's numbers), the handed steps and the scoreboard."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from modarb.arbitration.agent import ModularAgent
+from modarb.demos import DemosError, load_demos, verify
+from modarb.env import ENV_ID
+from modarb.play import PlaySession, PlaySettings, arbitrator_result
+from modarb.replay.page import explanation_data, frame_uri
+
+SETTINGS = PlaySettings(episodes=2, seed=4, size=5, max_steps=30)
+
+
+def env_of(settings, seed):
+    env = gym.make(ENV_ID, size=settings.size, max_steps=settings.max_steps,
+                   render_mode="rgb_array").unwrapped  # fmt: skip
+    obs, info = env.reset(seed=seed)
+    return env, obs
+
+
+def play_out(session, actions):
+    """Press ``actions`` until the episode ends; returns the actions taken."""
+    taken = []
+    for a in actions:
+        if session.done:
+            break
+        session.move(a)
+        taken.append(a)
+    return taken
+
+
+def test_moves_step_the_env_as_gymnasium_does(modules5, tmp_path):
+    session = PlaySession(SETTINGS, modules5)
+    env, obs = env_of(SETTINGS, 4)
+    total = 0.0
+    for a in [3, 3, 1, 2, 0, 1, 1, 3]:
+        if session.done:
+            break
+        s = session.move(a)
+        obs, r, term, trunc, info = env.step(a)
+        total += r
+        assert np.array_equal(session.obs, obs)
+        assert (s["step"], s["reward"], s["collected"], s["done"]) == (
+            info["steps"], total, info["collected"], term or trunc)
+        assert s["prizes_left"] == info["n_prizes"] - info["collected"]
+        assert s["frame"] == frame_uri(env.render())
+    session.close()
+
+
+def test_recorded_episodes_replay_exactly_with_who_chose_and_what_was_shown(modules5, tmp_path):
+    path = tmp_path / "me.parquet"
+    session = PlaySession(SETTINGS, modules5, record=path)
+    session.show_advice(True)
+    session.move(3)
+    session.hand("voting")
+    session.show_advice(False)
+    first = [3, "voting", *play_out(session, [1, 2, 0] * 20)]
+    assert session.done
+    session.next_episode()
+    session.move(2)  # left unfinished
+    note = session.close()
+    assert note is not None and "episode 2 of 2 (seed 5)" in note and "not recorded" in note
+    demos = load_demos(path)
+    assert demos.n_episodes == 1 and verify(demos) == len(demos)
+    ep = demos.episode(0)
+    assert ep.settings.source == "person" and ep.settings.seed == 4
+    assert ep.settings.modules == modules5.checksum and ep.settings.agent_seed == 4
+    assert ep.actor == ("person", "voting", *["person"] * (len(first) - 2))
+    assert list(ep.advice_shown) == [True, True, *[False] * (len(first) - 2)]
+    assert [int(a) for a in ep.action[:1]] == [3] and list(ep.action[2:]) == first[2:]
+    # The handed step is the voting agent's own choice from that state.
+    env, obs = env_of(SETTINGS, 4)
+    obs, *_ = env.step(3)
+    assert ep.action[1] == ModularAgent(modules5, arbitrator="voting", seed=4).act(obs)
+
+
+def test_advice_is_each_arbitrators_explain_now(modules5):
+    session = PlaySession(SETTINGS, modules5)
+    assert "advice" not in session.state()
+    session.move(1)
+    s = session.show_advice(True)
+    env, obs = env_of(SETTINGS, 4)
+    obs, *_ = env.step(1)
+    assert [r["name"] for r in s["advice"]] == list(session.arbitrators)
+    assert "w-learning" not in session.arbitrators  # these modules have no learned W
+    for rec in s["advice"]:
+        exp = ModularAgent(modules5, arbitrator=rec["name"], seed=4).explain(obs)
+        want = explanation_data(exp, list(modules5.names))
+        assert {k: v for k, v in rec.items() if k != "name"} == want
+    session.close()
+
+
+def test_the_scoreboard_pairs_each_arbitrator_on_the_same_map(modules5):
+    session = PlaySession(SETTINGS, modules5)
+    play_out(session, [0, 2] * 20)
+    s = session.state()
+    [row] = s["results"]
+    assert row["seed"] == 4 and row["person"]["steps"] == s["step"]
+    for name in session.arbitrators:
+        env, obs = env_of(SETTINGS, 4)
+        agent = ModularAgent(modules5, arbitrator=name, seed=4)
+        total, done = 0.0, False
+        while not done:
+            obs, r, term, trunc, info = env.step(agent.act(obs))
+            total += r
+            done = term or trunc
+        assert row["arbitrators"][name]["steps"] == info["steps"]
+        assert row["arbitrators"][name]["reward"] == total
+        assert arbitrator_result(SETTINGS, modules5, name, 4).reward == total
+    session.close()
+
+
+def test_requests_out_of_turn_and_bad_values_are_refused(modules5, tmp_path):
+    session = PlaySession(SETTINGS, modules5, record=tmp_path / "a.parquet")
+    for call, arg, match in [
+        (session.move, 4, "action must be an integer 0..3"),
+        (session.move, True, "action must be"),
+        (session.move, "up", "action must be"),
+        (session.hand, "nobody", "arbitrator must be one of"),
+        (session.show_advice, "yes", "show must be true or false"),
+    ]:
+        with pytest.raises(ValueError, match=match):
+            call(arg)
+    with pytest.raises(ValueError, match="still being played"):
+        session.next_episode()
+    play_out(session, [0] * 40)
+    with pytest.raises(ValueError, match="has ended"):
+        session.move(0)
+    with pytest.raises(DemosError, match="another recording session"):
+        PlaySession(SETTINGS, modules5, record=tmp_path / "a.parquet")
+    session.close()
+    with pytest.raises(ValueError, match="session has ended"):
+        session.move(0)
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"episodes": 0}, "episodes must be an integer from 1"),
+        ({"seed": -1}, "seed"),
+        ({"size": 2}, "size"),
+        ({"rules": "odd"}, "rules must be one of"),
+        ({"arbitrator": "nope"}, "arbitrator must be one of"),
+        ({"p_chase": 2.0}, "p_chase"),
+    ],
+)
+def test_bad_settings_name_the_field(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        PlaySettings(**kwargs)
+
+
+def test_w_learning_advises_only_with_learned_w(modules5):
+    with pytest.raises(ValueError, match="learned W"):
+        PlaySession(PlaySettings(size=5, arbitrator="w-learning"), modules5)
