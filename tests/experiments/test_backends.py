@@ -60,3 +60,34 @@ def test_one_ahead_keeps_order_and_computes_the_next_item_while_the_caller_works
         out.append(r)
     assert out == [0, 10, 20, 30] and started == [0, 1, 2, 3]
     assert list(_one_ahead(fn, [])) == []
+
+
+def test_an_interrupted_pool_with_half_a_result_in_its_pipe_lets_its_manager_thread_end(
+    modules5,
+):
+    """A worker terminated while it sends a result leaves half a message in the result
+    pipe; the pool's management thread, blocked reading the rest, must still end when the
+    backend is left on an interruption (else the interpreter's exit hook waits for ever)."""
+    import os
+    import struct
+
+    from modarb.domain import WorldConfig
+    from modarb.experiments.backends import LocalBackend
+
+    backend = LocalBackend(modules5, WorldConfig(size=5), workers=2)
+    manager = writer = None
+    try:
+        with pytest.raises(KeyboardInterrupt), backend:
+            pool = backend._pool
+            assert pool.submit(os.getpid).result(timeout=120) > 0  # workers and manager up
+            manager = pool._executor_manager_thread
+            writer = pool._result_queue._writer
+            # A header announcing 1 MiB, then 100 bytes of it: the manager wakes, reads the
+            # header and waits for bytes no live process will write.
+            os.write(writer.fileno(), struct.pack("!i", 1 << 20) + b"x" * 100)
+            raise KeyboardInterrupt
+        manager.join(timeout=30)
+        assert not manager.is_alive()
+    finally:
+        if manager is not None and manager.is_alive():
+            writer.close()  # free the thread, so that this test process can exit
