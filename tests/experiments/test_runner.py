@@ -258,6 +258,27 @@ def test_worker_processes_give_the_same_table(run, modules9, tiny, tmp_path):
     assert len(hosts) >= 2  # really ran in other processes
 
 
+def test_workers_are_capped_at_the_cores_and_the_chunks_and_the_sweep_says_so(
+    run, modules9, tiny, tmp_path
+):
+    from modarb.experiments.backends import LocalBackend, usable_cores
+
+    _, ref = run
+    assert LocalBackend(modules9, tiny.world, workers=1_000_000).workers == usable_cores()
+    lines: list[str] = []
+    cfg = dataclasses.replace(tiny, workers=1_000_000)
+    out = run_sweep(cfg, modules9, tmp_path / "many", log=lines.append)
+    used = min(usable_cores(), len(plan_chunks(tiny)))
+    said = [line for line in lines if line.startswith("workers: ")]
+    assert said == [
+        f"workers: {used} of the 1,000,000 asked for ({usable_cores()} usable cores, 9 chunks "
+        f"to run; more processes would only share the cores)"
+    ]
+    attempt = load_manifest(out)["attempts"][-1]
+    assert (attempt["workers"], attempt["workers_used"]) == (1_000_000, used)
+    assert load_trials(out).equals(ref)
+
+
 def test_numba_threads_are_shared_between_workers():
     import numba
 
@@ -297,7 +318,7 @@ def test_a_backend_that_cannot_start_leaves_no_folder(tiny, modules9, tmp_path, 
         def __exit__(self, *exc):
             return None
 
-    monkeypatch.setattr(runner, "_open_backend", lambda config, modules: Broken())
+    monkeypatch.setattr(runner, "_open_backend", lambda config, modules, chunks, log: Broken())
     with pytest.raises(ValueError, match="cannot start or reach Ray"):
         run_sweep(tiny, modules9, tmp_path / "run")
     assert not (tmp_path / "run").exists()

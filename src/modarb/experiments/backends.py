@@ -144,6 +144,21 @@ def _max_numba_threads() -> int:
     return int(config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
 
 
+def usable_cores() -> int:
+    """Cores this process may run on (its CPU affinity where the platform has one)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def local_workers(requested: int, chunks: int) -> int:
+    """Worker processes a local sweep starts for ``requested`` and ``chunks`` to run: at
+    most one a usable core (:func:`usable_cores`; more only share the cores and multiply
+    the memory) and one a chunk, and at least one."""
+    return max(1, min(requested, usable_cores(), chunks))
+
+
 def numba_threads_per_worker(workers: int) -> int:
     """Compiled-engine threads for each of ``workers`` processes sharing this machine."""
     return max(1, _max_numba_threads() // workers)
@@ -239,8 +254,9 @@ def _one_ahead(fn, items: Iterable[Any]) -> Iterator[Any]:
 
 class LocalBackend:
     """Chunks on this machine: in this process (``workers=1``) or in ``workers`` spawned
-    processes, each with ``NUMBA_NUM_THREADS // workers`` engine threads, which first load
-    ``plugins`` (the modules or ``.py`` files that register user arbitrators)."""
+    processes (at most one a usable core, :func:`usable_cores`), each with
+    ``NUMBA_NUM_THREADS // workers`` engine threads, which first load ``plugins`` (the
+    modules or ``.py`` files that register user arbitrators)."""
 
     def __init__(
         self,
@@ -251,7 +267,7 @@ class LocalBackend:
     ) -> None:
         self.modules = modules
         self.world = world
-        self.workers = workers
+        self.workers = max(1, min(int(workers), usable_cores()))
         self.plugins = tuple(plugins)
         self._pool: ProcessPoolExecutor | None = None
 

@@ -337,7 +337,8 @@ class SweepConfig:
     """Root seed in [0, 2**63); the trial seed of a (setting, map) derives from it."""
     workers: int | None = None
     """Local backend: worker processes (default 1, in this process; the engine already uses
-    every core). Ray backend: most chunks in flight at once (default: all)."""
+    every core), at most one a usable core and one a chunk to run (the sweep says when it
+    starts fewer). Ray backend: most chunks in flight at once (default: all)."""
     backend: str = "local"
     """Where chunks run: 'local' (this machine) or 'ray' (a Ray cluster)."""
     address: str | None = None

@@ -36,7 +36,14 @@ import pyarrow as pa
 from modarb._jitcache import COMPILED_PACKAGES, code_fingerprint
 from modarb._version import __version__
 from modarb.experiments import storage
-from modarb.experiments.backends import ChunkResult, ChunkTask, LocalBackend, RayBackend
+from modarb.experiments.backends import (
+    ChunkResult,
+    ChunkTask,
+    LocalBackend,
+    RayBackend,
+    local_workers,
+    usable_cores,
+)
 from modarb.experiments.config import SweepConfig, to_toml
 from modarb.experiments.seeds import SEED_RULE, trial_seeds
 from modarb.modules.artifact import ModuleSet
@@ -397,11 +404,19 @@ def worker_plugins(config: SweepConfig) -> tuple[str, ...]:
     return tuple(dict.fromkeys((*config.plugins, *found)))
 
 
-def _open_backend(config: SweepConfig, modules: ModuleSet):
+def _open_backend(
+    config: SweepConfig, modules: ModuleSet, chunks: int, log: Callable[[str], None] | None
+):
     if config.backend == "ray":
         plugins = worker_plugins(config)
         return RayBackend(modules, config.world, config.address, config.workers, plugins)
-    workers = config.workers or 1
+    requested = config.workers or 1
+    workers = local_workers(requested, chunks)
+    if workers < requested and log is not None:
+        log(
+            f"workers: {workers} of the {requested:,} asked for ({usable_cores()} usable "
+            f"cores, {chunks} chunks to run; more processes would only share the cores)"
+        )
     plugins = worker_plugins(config) if workers > 1 else ()
     return LocalBackend(modules, config.world, workers, plugins)
 
@@ -530,7 +545,11 @@ def run_sweep(
             if log is not None:
                 log(f"engine: ready in {seconds:.1f} s")
         try:
-            backend = stack.enter_context(_open_backend(config, modules)) if missing else None
+            backend = (
+                stack.enter_context(_open_backend(config, modules, len(missing), log))
+                if missing
+                else None
+            )
         except BaseException:
             if created:
                 lock.close()
@@ -547,6 +566,7 @@ def run_sweep(
             "seconds": None,
             "backend": config.backend,
             "workers": config.workers,
+            "workers_used": getattr(backend, "workers", None),
             "address": config.address,
             "chunks_found": len(stored),
             "chunks_run": 0,
