@@ -50,6 +50,7 @@ nav:
   - Reproducing the thesis: reproduce.md
   - Aggregate statistics: statistics.md
   - Watching an episode: replay.md
+  - Playing the task yourself: play.md
   - Measurements:
       - On-policy refinement: refinement.md
       - The optimality gap: optimal.md

@@ -65,6 +65,8 @@ _TEMPLATE = """<!DOCTYPE html>
   .controls { display: flex; align-items: center; gap: 10px; margin: 0 0 10px; flex-wrap: wrap; }
   button, select { font: inherit; padding: 3px 10px; }
   main { display: flex; gap: 24px; align-items: flex-start; flex-wrap: wrap; }
+  main > section:first-child { max-width: %BOARD%px; }
+  #scoreboard td { white-space: nowrap; }
   #status { font-weight: 600; }
   #message { min-height: 1.4em; color: #92400e; }
   #verdicts tr { cursor: pointer; }
@@ -195,7 +197,7 @@ function drawScores(s) {
   const who = ["you", ...M.arbitrators];
   head.replaceChildren();
   const hr = document.createElement("tr");
-  hr.append(td("map seed", "l"));
+  hr.append(td("map seed (outcome · steps · reward)", "l"));
   who.forEach((w) => { const th = document.createElement("th"); th.textContent = w; hr.append(th); });
   head.append(hr);
   body.replaceChildren();

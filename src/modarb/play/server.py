@@ -46,6 +46,17 @@ PAGE_CSP = (
 )
 
 
+ROUTES: dict[tuple[str, str], tuple[str, str | None]] = {
+    ("GET", "state"): ("state", None),
+    ("POST", "move"): ("move", "action"),
+    ("POST", "agent"): ("hand", "arbitrator"),
+    ("POST", "advice"): ("show_advice", "show"),
+    ("POST", "next"): ("next_episode", None),
+}
+"""``(method, /api/ROUTE)``: the :class:`PlaySession` method it calls and the body's field
+passed to it (the table of the module docstring)."""
+
+
 class Refused(Exception):
     """A request answered with ``status`` and ``message`` (and a line in the log)."""
 
@@ -84,20 +95,14 @@ class PlayServer(ThreadingHTTPServer):
         return f"http://{HOST}:{self.port}/?token={self.token}"
 
     def api(self, method: str, route: str, body: dict[str, Any]) -> dict[str, Any]:
-        s = self.session
-        calls: dict[tuple[str, str], Callable[[], dict[str, Any]]] = {
-            ("GET", "state"): s.state,
-            ("POST", "move"): lambda: s.move(_field(body, "action")),
-            ("POST", "agent"): lambda: s.hand(_field(body, "arbitrator")),
-            ("POST", "advice"): lambda: s.show_advice(_field(body, "show")),
-            ("POST", "next"): s.next_episode,
-        }
-        if (method, route) not in calls:
-            if any(r == route for _, r in calls):
+        if (method, route) not in ROUTES:
+            if any(r == route for _, r in ROUTES):
                 raise Refused(405, f"{method} is not allowed on /api/{route}")
             raise Refused(404, f"no such API call: /api/{route}")
+        call, field = ROUTES[(method, route)]
+        args = () if field is None else (_field(body, field),)
         try:
-            state = calls[(method, route)]()
+            state = getattr(self.session, call)(*args)
         except ValueError as exc:
             raise Refused(409 if "ended" in str(exc) or "still" in str(exc) else 400, str(exc)) from None
         self._report()
