@@ -51,6 +51,7 @@ nav:
   - Aggregate statistics: statistics.md
   - Watching an episode: replay.md
   - Playing the task yourself: play.md
+  - Demonstrations: demos.md
   - Measurements:
       - On-policy refinement: refinement.md
       - The optimality gap: optimal.md

@@ -122,3 +122,24 @@ def test_cli_records_a_python_plugin_through_the_env(modules9, tmp_path):
         assert np.array_equal(demos.episode(2).action, agent_actions(modules9, "python-vote", 2))
     finally:
         least_worst.forget()
+
+
+def test_replay_shows_a_recorded_episode_checked_against_its_replay(modules9, tmp_path):
+    mods = str(modules9.save(tmp_path / "m.npz"))
+    out = tmp_path / "d.parquet"
+    assert runner.invoke(app, ["demos", "--modules", mods, "--out", str(out), "--episodes", "3",
+                               "--class-weights", "obstacle=2"]).exit_code == 0  # fmt: skip
+    from modarb.replay import episode_from_demos
+
+    recorded = load_demos(out).episode(1)
+    episode = episode_from_demos(recorded, modules9)
+    assert episode.n_steps == recorded.n_steps and episode.outcome == recorded.outcome
+    # The recorded arbitrator's own advice, with the recording's class weights, is its action.
+    assert [s.explanation.action for s in episode.steps[:-1]] == list(recorded.action)
+    assert all(s.explanation.reason.startswith("recorded") for s in episode.steps[:-1])
+    res = runner.invoke(app, ["replay", "--demos", str(out), "--episode", "1", "--modules", mods,
+                              "--out", str(tmp_path / "r.html")])  # fmt: skip
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "r.html").stat().st_size > 1000
+    res = runner.invoke(app, ["replay", "--demos", str(out), "--episode", "9"])
+    assert res.exit_code == 2 and "--episode must be in 0..2" in res.output

@@ -278,10 +278,30 @@ def replay(
             "(modarb.arbitration.register), loaded before --arbitrator is looked up.",
         ),
     ] = None,
+    demos: Annotated[
+        Path | None,
+        typer.Option(
+            "--demos",
+            help="Show a recorded episode of this demonstrations file instead of playing one "
+            "(its own world and seed; the grid options are not used).",
+        ),
+    ] = None,
+    episode_index: Annotated[
+        int, typer.Option("--episode", help="With --demos: which recorded episode (0 = first).")
+    ] = 0,
+    advice: Annotated[
+        str | None,
+        typer.Option(
+            "--advice",
+            help="With --demos and --modules: the arbitrator whose advice each frame shows "
+            "(default: the recorded one, else combination).",
+        ),
+    ] = None,
 ) -> None:
     """Play one episode and write it as a GIF, an MP4 and one self-contained HTML page
     with a step slider showing what every module instance argued (open it in any browser,
-    offline).
+    offline). With --demos, a recorded episode instead, replayed from its seed and checked
+    step by step against the recording.
 
     **Examples**
 
@@ -289,7 +309,11 @@ def replay(
     * `modarb replay --modules modules.npz --formats gif,mp4,html --out runs/replay`
     * `modarb replay --seed 3 --out episode.html`: one file, named by its suffix
     * `modarb replay --plugin mine.py --arbitrator mine`: an arbitrator of your own
+    * `modarb replay --demos me.parquet --episode 2 --modules modules.npz`: a recorded episode
     """
+    if demos is not None:
+        _replay_demos(demos, episode_index, modules, advice, out, formats, plugin)
+        return
     from modarb.replay import (
         MissingExtraError,
         check_settings,
@@ -337,3 +361,40 @@ def replay(
     for path in write_replay(episode, plan):
         typer.echo(f"wrote {path}")
     typer.echo(episode.title())
+
+
+def _replay_demos(demos, index, modules, advice, out, formats, plugin) -> None:
+    from modarb.demos import load_demos
+    from modarb.replay import MissingExtraError, episode_from_demos, plan_outputs, write_replay
+
+    try:
+        if plugin is not None:
+            from modarb.arbitration import load_plugins
+
+            load_plugins([p for p in plugin.split(",") if p.strip()])
+        recorded = load_demos(demos)
+        if not 0 <= index < recorded.n_episodes:
+            raise ValueError(
+                f"--episode must be in 0..{recorded.n_episodes - 1} ({demos} holds "
+                f"{recorded.n_episodes} episodes), got {index}"
+            )
+        if advice is not None:
+            from modarb.arbitration import get_arbitrator
+
+            get_arbitrator(advice)
+        ep = recorded.episode(index)
+        names = None if formats is None else [f.strip() for f in formats.split(",")]
+        stem = f"demos-{ep.settings.policy}-episode{index}"
+        plan = plan_outputs(out or [Path("runs/replay")], names, stem)
+        ms = None
+        if modules is not None:
+            from modarb.modules import load_modules
+
+            ms = load_modules(modules)
+        episode = episode_from_demos(ep, ms, advice)
+    except (ValueError, MissingExtraError) as exc:
+        message = str(exc)
+        fail(f"--{message}" if message.startswith(("out ", "formats ")) else message)
+    for path in write_replay(episode, plan):
+        typer.echo(f"wrote {path}")
+    typer.echo(f"episode {index} of {demos}: {episode.title()}")

@@ -79,15 +79,14 @@ def _play(state, prize, obstacle, actions, params: Params, rng, pos, masks, rewa
 @njit(cache=True)
 def _play_many(
     seeds, p_obstacle, p_chase, base: Params, p_prize, draw, fixed, fix_state, fix_prize,
-    fix_obstacle, actions, starts, pos, reward, flags, counts, fill, p_at, p_cells, o_at,
-    o_cells,
+    fix_obstacle, actions, starts, pos, reward, flags, p_at, p_cells, o_at, o_cells,
 ) -> int:  # fmt: skip
     """:func:`_play` for many episodes: episode ``i`` plays ``actions[starts[i]:starts[i+1]]``
-    from seed ``seeds[i]``'s map (or the fixed map) and predator, writing ``pos``, ``reward``,
-    ``flags`` and ``counts[t] = (prizes, obstacles)`` before each decision ``t`` (flat over all
-    decisions). With ``fill``, the cells are written too, from ``p_at[t]`` in ``p_cells`` and
-    ``o_at[t]`` in ``o_cells`` (offsets from a first pass's counts). Returns -1, or the first
-    episode that ends before its actions do."""
+    from seed ``seeds[i]``'s map (or the fixed map) and predator, writing ``pos``, ``reward``
+    and ``flags`` per decision (flat over all decisions) and the cells of the prizes left and
+    of the obstacles before each decision ``t`` into ``p_cells[p_at[t]:p_at[t + 1]]`` and
+    ``o_cells[o_at[t]:o_at[t + 1]]``. Returns -1; or ``i >= 0``, the first episode that ends
+    before its actions do; or ``-2 - i`` when the cell arrays are full at episode ``i``."""
     m = fix_prize.shape[0]
     state = np.zeros(N_STATE, dtype=np.int64)
     prize = np.zeros((m, m), dtype=np.uint8)
@@ -95,6 +94,10 @@ def _play_many(
     rng = np.zeros(1, dtype=np.uint64)
     components = np.zeros(3)
     scratch = np.zeros(4)
+    k = 0
+    j = 0
+    p_at[0] = 0
+    o_at[0] = 0
     for i in range(len(seeds)):
         rng[0] = stream_state(seeds[i], STREAM_WORLD)
         if fixed:
@@ -110,23 +113,22 @@ def _play_many(
         params = trial_params(base, p_chase[i])
         last = starts[i + 1] - 1
         for t in range(starts[i], starts[i + 1]):
+            if k + state[PRIZES_LEFT] > len(p_cells) or j + n_obs > len(o_cells):
+                return -2 - i
             pos[t, 0] = state[AR]
             pos[t, 1] = state[AC]
             pos[t, 2] = state[PR]
             pos[t, 3] = state[PC]
-            counts[t, 0] = state[PRIZES_LEFT]
-            counts[t, 1] = n_obs
-            if fill:
-                k = p_at[t]
-                j = o_at[t]
-                for r in range(m):
-                    for c in range(m):
-                        if prize[r, c]:
-                            p_cells[k] = r * m + c
-                            k += 1
-                        if obstacle[r, c]:
-                            o_cells[j] = r * m + c
-                            j += 1
+            for r in range(m):
+                for c in range(m):
+                    if prize[r, c]:
+                        p_cells[k] = r * m + c
+                        k += 1
+                    if obstacle[r, c]:
+                        o_cells[j] = r * m + c
+                        j += 1
+            p_at[t + 1] = k
+            o_at[t + 1] = j
             f = step(state, prize, obstacle, actions[t], params, rng, components, scratch)
             reward[t] = components[0] + components[1] + components[2]
             flags[t] = f
@@ -168,26 +170,32 @@ def replay_many(
     pos = np.zeros((n, 4), dtype=np.int64)
     reward = np.zeros(n)
     flags = np.zeros(n, dtype=np.int64)
-    counts = np.zeros((n, 2), dtype=np.int64)
     po = np.ascontiguousarray(p_obstacle, dtype=np.float64)
     pc = np.ascontiguousarray(p_chase, dtype=np.float64)
-    head = (seeds, po, pc, w.params(), w.p_prize, w.rules.map_code, template.layout is not None,
-            *fix, acts, starts, pos, reward, flags, counts)  # fmt: skip
-    none = np.zeros(1, dtype=np.int64)
-    bad = _play_many(*head, False, none, np.zeros(1, np.int16), none, np.zeros(1, np.int16))
+    prize_offsets = np.zeros(n + 1, dtype=np.int64)
+    obstacle_offsets = np.zeros(n + 1, dtype=np.int64)
+    # Room for the cells: a guess from the probabilities, doubled until it holds them all.
+    per_row = [w.p_prize, float(po.max()) if len(po) else 0.0]
+    room = [int(n * (1.5 * p * m * m + 8)) for p in per_row]
+    while True:
+        cells = np.zeros(room[0], dtype=np.int16)
+        obstacle_cells = np.zeros(room[1], dtype=np.int16)
+        bad = _play_many(
+            seeds, po, pc, w.params(), w.p_prize, w.rules.map_code,
+            template.layout is not None, *fix, acts, starts, pos, reward, flags, prize_offsets,
+            cells, obstacle_offsets, obstacle_cells,
+        )  # fmt: skip
+        if bad > -2:
+            break
+        room = [2 * r + n for r in room]
     if bad >= 0:
         raise ValueError(f"episode {bad} (seed {int(seeds[bad])}) ends before its last action")
     ends = starts[1:] - 1
     if np.any((flags[ends] & F_DONE) == 0):
         bad = int(np.flatnonzero((flags[ends] & F_DONE) == 0)[0])
         raise ValueError(f"episode {bad} (seed {int(seeds[bad])}) has not ended")
-    prize_offsets = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(counts[:, 0], out=prize_offsets[1:])
-    obstacle_offsets = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(counts[:, 1], out=obstacle_offsets[1:])
-    cells = np.zeros(int(prize_offsets[-1]), dtype=np.int16)
-    obstacle_cells = np.zeros(int(obstacle_offsets[-1]), dtype=np.int16)
-    _play_many(*head, True, prize_offsets, cells, obstacle_offsets, obstacle_cells)
+    cells = cells[: prize_offsets[-1]]
+    obstacle_cells = obstacle_cells[: obstacle_offsets[-1]]
     row = template.row()
     e = len(seeds)
     settings = {k: [v] * e for k, v in row.items()}

@@ -18,7 +18,13 @@ below this package imports it; ``cli.py`` calls it.
 
 from modarb.replay.files import file_stem, plan_outputs, write_replay
 from modarb.replay.page import write_html
-from modarb.replay.record import Episode, ReplayStep, check_settings, record_episode
+from modarb.replay.record import (
+    Episode,
+    ReplayStep,
+    check_settings,
+    episode_from_demos,
+    record_episode,
+)
 from modarb.replay.video import MissingExtraError, check_formats, write_gif, write_mp4
 
 __all__ = [
@@ -29,6 +35,7 @@ __all__ = [
     "check_settings",
     "file_stem",
     "plan_outputs",
+    "episode_from_demos",
     "record_episode",
     "write_gif",
     "write_html",

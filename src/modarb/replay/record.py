@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from modarb.arbitration.agent import Explanation, ModularAgent
+from modarb.demos.format import DemoEpisode
 from modarb.domain.render import CELL
 from modarb.domain.rules import ACTION_NAMES, RULE_SETS
 from modarb.env import PredatorPrizeEnv
@@ -194,4 +195,87 @@ def record_episode(
         outcome=outcome,
         obstacle_hits=info["obstacle_hits"],
         classes=tuple(modules.names),
+    )
+
+
+def episode_from_demos(
+    episode: DemoEpisode,
+    modules: ModuleSet | None = None,
+    advice: str | None = None,
+) -> Episode:
+    """A recorded episode (:class:`~modarb.demos.format.DemoEpisode`) as a replay: its
+    actions are played again in the env from its seed (and layout), and every step is
+    checked against the recording (``DemosError`` at the first difference). With
+    ``modules``, each frame also shows what arbitrator ``advice`` (default: the recorded
+    arbitrator if it is one, else combination; with the episode's class weights) argues in
+    that state; the action shown is always the recorded one."""
+    from dataclasses import replace
+
+    from modarb.arbitration import ARBITRATORS
+    from modarb.demos.format import DemosError
+
+    s = episode.settings
+    w = s.world
+    rules = w.rules.name if w.rules.name in RULE_SETS else "standard"
+    env = PredatorPrizeEnv.for_layout(
+        s.layout, size=w.size, p_prize=w.p_prize, p_obstacle=w.p_obstacle, p_chase=w.p_chase,
+        max_steps=w.max_steps, r_prize=w.r_prize, r_obstacle=w.r_obstacle,
+        r_predator=w.r_predator, render_mode="rgb_array", rules=w.rules,
+    )  # fmt: skip
+    agent = None
+    if modules is not None:
+        name = advice or (s.policy if s.policy in ARBITRATORS else "combination")
+        cw = s.class_weights if name == s.policy else None
+        agent = ModularAgent(modules, arbitrator=name, seed=s.agent_seed or s.seed,
+                             tau=s.tau if name == s.policy else None, rules=rules,
+                             class_weights=cw)  # fmt: skip
+    obs, info = env.reset(seed=s.seed, options={"layout": s.layout} if s.layout else None)
+    steps: list[ReplayStep] = []
+    total = 0.0
+    for t in range(episode.n_steps):
+        state = env.trial_arrays[0]
+        if (int(state[0]), int(state[1]), int(state[2]), int(state[3])) != (
+            *map(int, episode.agent[t]), *map(int, episode.predator[t])
+        ):
+            raise DemosError(f"recorded episode differs from its replay at step {t}")
+        action = int(episode.action[t])
+        who = episode.actor[t]
+        if agent is not None:
+            e = agent.explain(obs)
+            agent.act(obs)
+            said = ACTION_NAMES[e.action]
+            if who == e.arbitrator:
+                reason = f"recorded {ACTION_NAMES[action]}; {e.reason}"
+            else:
+                reason = f"{who} chose {ACTION_NAMES[action]}; {e.arbitrator} would choose {said}: {e.reason}"
+            e = replace(e, action=action, reason=reason)
+        else:
+            e = Explanation(who, float(s.tau or 0.0), (int(state[0]), int(state[1])), (),
+                            np.zeros(4), "", action, f"{who} chose {ACTION_NAMES[action]}")  # fmt: skip
+        steps.append(ReplayStep(t, env.render(), total, info["collected"], e))
+        obs, reward, terminated, truncated, info = env.step(action)
+        if reward != episode.reward[t]:
+            raise DemosError(f"recorded episode differs from its replay in reward at step {t}")
+        total += reward
+        if (terminated or truncated) and t < episode.n_steps - 1:
+            raise DemosError(f"recorded episode ends at step {t + 1} in its replay")
+    steps.append(ReplayStep(len(steps), env.render(), total, info["collected"], None))
+    outcome = "success" if info["success"] else ("captured" if info["captured"] else "truncated")
+    if outcome != episode.outcome:
+        raise DemosError(f"recorded episode ends {episode.outcome}, its replay {outcome}")
+    return Episode(
+        steps=tuple(steps),
+        arbitrator=s.policy,
+        tau=float(s.tau or 0.0),
+        seed=s.seed,
+        rules=rules if w.rules.name in RULE_SETS else "custom",
+        size=w.size,
+        p_obstacle=w.p_obstacle,
+        p_chase=w.p_chase,
+        max_steps=w.max_steps,
+        layout=s.layout,
+        n_prizes=info["n_prizes"],
+        outcome=outcome,
+        obstacle_hits=info["obstacle_hits"],
+        classes=tuple(modules.names) if modules is not None else (),
     )
