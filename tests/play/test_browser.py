@@ -173,3 +173,46 @@ def test_a_finished_episode_is_scored_recorded_and_survives_a_page_closed_mid_ep
     demos = load_demos(path)
     assert demos.n_episodes == 1 and verify(demos) == len(demos)
     assert list(demos.episode(0).action) == actions
+
+
+@pytest.mark.slow
+def test_the_command_serves_three_maps_played_with_the_arrow_keys_and_the_file_verifies(
+    modules9, tmp_path, chromium_browser
+):
+    """``modarb play --human --episodes 3 --record me.parquet``, as a person runs it: the
+    page played with the arrow keys to the end of every map, then Ctrl-C."""
+    import signal
+
+    from .test_server import _address, _cli
+
+    mods = modules9.save(tmp_path / "m.npz")
+    out = tmp_path / "me.parquet"
+    proc = _cli("--modules", mods, "--episodes", "3", "--record", out)
+    try:
+        url = _address(proc)
+        pg = chromium_browser.new_page()
+        pg.goto(url)
+        settle(pg)
+        played = []
+        for episode in range(3):
+            played.append(press(pg, ["ArrowUp", "ArrowLeft", "ArrowDown", "ArrowRight"] * 40))
+            state = pg.evaluate("window.playState")
+            assert state["done"] and state["recorded"] == episode + 1
+            if episode < 2:
+                pg.keyboard.press("Enter")
+                settle(pg)
+        assert state["over"] and "the session is over" in pg.inner_text("#message")
+        assert pg.locator("#scoreboard tbody tr").count() == 3
+        pg.close()
+        proc.send_signal(signal.SIGINT)
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0 and "Traceback" not in stderr
+    assert "3 episodes recorded in" in stdout and "not recorded" not in stdout
+    demos = load_demos(out)
+    assert demos.n_episodes == 3 and verify(demos) == len(demos) == sum(map(len, played))
+    for e, actions in enumerate(played):
+        ep = demos.episode(e)
+        assert ep.settings.seed == e and list(ep.action) == actions
