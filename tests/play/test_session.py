@@ -155,3 +155,50 @@ def test_bad_settings_name_the_field(kwargs, match):
 def test_w_learning_advises_only_with_learned_w(modules5):
     with pytest.raises(ValueError, match="learned W"):
         PlaySession(PlaySettings(size=5, arbitrator="w-learning"), modules5)
+
+
+def test_class_weights_weigh_the_advice_and_the_scoreboard_and_are_recorded(modules5, tmp_path):
+    weights = {"obstacle": 2.0, "predator": 0.5}
+    session = PlaySession(SETTINGS, modules5, record=tmp_path / "w.parquet", class_weights=weights)
+    s = session.show_advice(True)
+    env, obs = env_of(SETTINGS, 4)
+    for rec in s["advice"]:
+        agent = ModularAgent(modules5, arbitrator=rec["name"], seed=4, class_weights=weights)
+        assert rec["inst"] == explanation_data(agent.explain(obs), list(modules5.names))["inst"]
+    play_out(session, [0, 2] * 20)
+    row = session.state()["results"][0]
+    for name in session.arbitrators:
+        r = arbitrator_result(SETTINGS, modules5, name, 4, weights)
+        assert row["arbitrators"][name] == r.row()
+    session.close()
+    ep = load_demos(tmp_path / "w.parquet").episode(0)
+    assert ep.settings.class_weights == weights
+    with pytest.raises(ValueError, match="not a module class"):
+        PlaySession(SETTINGS, modules5, class_weights={"food": 1.0})
+
+
+def test_a_plugin_arbitrator_advises_takes_handed_steps_and_is_scored(modules5, tmp_path):
+    from modarb.arbitration import register, unregister
+
+    def rightmost(q, w, n, tau, rng, scores):
+        """Always Right (a plain-Python decision)."""
+        for a in range(4):
+            scores[a] = 1.0 if a == 3 else 0.0
+        return 3
+
+    register("always-right", rightmost, summary="always moves right")
+    try:
+        session = PlaySession(SETTINGS, modules5, record=tmp_path / "p.parquet")
+        assert session.arbitrators[-1] == "always-right"
+        s = session.show_advice(True)
+        assert [r["a"] for r in s["advice"] if r["name"] == "always-right"] == [3]
+        session.hand("always-right")
+        play_out(session, [0, 2] * 20)
+        row = session.state()["results"][0]
+        assert row["arbitrators"]["always-right"] == arbitrator_result(
+            SETTINGS, modules5, "always-right", 4).row()  # fmt: skip
+        session.close()
+        ep = load_demos(tmp_path / "p.parquet").episode(0)
+        assert ep.actor[0] == "always-right" and ep.action[0] == 3
+    finally:
+        unregister("always-right")

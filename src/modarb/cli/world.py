@@ -117,6 +117,14 @@ def play(
             "of your own, shown in the advice and the scoreboard.",
         ),
     ] = None,
+    class_weights: Annotated[
+        str | None,
+        typer.Option(
+            "--class-weights",
+            help="With --human: per-class weights on the advisers' Q values, e.g. "
+            "prize=1,obstacle=2,predator=0.5 (classes left out keep 1); recorded.",
+        ),
+    ] = None,
 ) -> None:
     """Play one episode and print its frames and summary, or (--human) play it yourself in
     a browser.
@@ -133,12 +141,13 @@ def play(
     if human:
         _play_human(
             seed, size, p_obstacle, p_chase, text, max_steps, modules, arbitrator, rules,
-            episodes, record, port, browser, plugin,
+            episodes, record, port, browser, plugin, class_weights,
         )  # fmt: skip
         return
     given = [f for f, v in (("--episodes", episodes != 1), ("--record", record is not None),
                             ("--port", port != 0), ("--no-browser", not browser),
-                            ("--plugin", plugin is not None)) if v]  # fmt: skip
+                            ("--plugin", plugin is not None),
+                            ("--class-weights", class_weights is not None)) if v]  # fmt: skip
     if given:
         fail(f"{', '.join(given)}: only with --human (you play in a browser)")
     try:
@@ -181,13 +190,18 @@ def play(
 
 def _play_human(
     seed, size, p_obstacle, p_chase, layout, max_steps, modules, arbitrator, rules, episodes,
-    record, port, browser, plugin,
+    record, port, browser, plugin, class_weights,
 ) -> None:  # fmt: skip
     """``modarb play --human``: check everything, then serve until Ctrl-C."""
+    from modarb.cli.demos import parse_class_weights
     from modarb.demos import DemosError
     from modarb.play import PlayServer, PlaySession, PlaySettings, serve
 
     try:
+        try:
+            weights = parse_class_weights(class_weights)
+        except ValueError as exc:
+            raise ValueError(f"--{exc}") from None
         if plugin is not None:
             from modarb.arbitration import load_plugins
 
@@ -215,9 +229,10 @@ def _play_human(
         typer.echo("training modules with the defaults (for the advice and the scoreboard)", err=True)
         ms = train_modules()
     try:
-        session = PlaySession(settings, ms, record=record)
+        session = PlaySession(settings, ms, record=record, class_weights=weights)
     except (DemosError, ValueError) as exc:
-        fail(str(exc))
+        message = str(exc)
+        fail(f"--class-weights: {message}" if message.startswith("class_weights") else message)
     try:
         server = PlayServer(session, port=port)
     except (OSError, ValueError) as exc:

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import json
 import threading
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -25,7 +25,7 @@ from modarb.demos import DemoWriter, RecordDemos
 from modarb.domain.rng import MAX_SEED, check_seed
 from modarb.domain.rules import ACTION_NAMES, RULE_SETS
 from modarb.env import PredatorPrizeEnv
-from modarb.modules.artifact import ModuleSet
+from modarb.modules.artifact import ModuleSet, check_class_weights
 from modarb.replay.page import explanation_data, frame_uri
 
 PERSON = "person"
@@ -113,11 +113,20 @@ def _outcome(info: dict[str, Any]) -> str:
     return "success" if info["success"] else ("captured" if info["captured"] else "truncated")
 
 
-def arbitrator_result(settings: PlaySettings, modules: ModuleSet, name: str, seed: int) -> Result:
+def arbitrator_result(
+    settings: PlaySettings,
+    modules: ModuleSet,
+    name: str,
+    seed: int,
+    class_weights: Mapping[str, float] | None = None,
+) -> Result:
     """Episode ``seed`` of ``settings`` played by a :class:`ModularAgent` with arbitrator
-    ``name`` seeded with ``seed`` (the rollout engine's trial ``seed``)."""
+    ``name`` (and ``class_weights``) seeded with ``seed`` (the rollout engine's trial
+    ``seed``)."""
     env = settings.make_env()
-    agent = ModularAgent(modules, arbitrator=name, seed=seed, rules=settings.rules)
+    agent = ModularAgent(
+        modules, arbitrator=name, seed=seed, rules=settings.rules, class_weights=class_weights
+    )
     obs, info = env.reset(seed=seed, options=settings.options)
     total = 0.0
     while True:
@@ -137,6 +146,9 @@ class PlaySession:
     (:class:`~modarb.demos.DemosError`) before anything is served. ``arbitrators`` are the
     advisers and the scoreboard's opponents (default: every registered one, plugins
     included, that ``modules`` can drive: w-learning only with learned W values).
+    ``class_weights`` (``{"prize": 1, "obstacle": 2}``) weigh the advisers' Q values
+    (:meth:`~modarb.modules.artifact.ModuleSet.weighted`); they are recorded with each
+    episode.
     """
 
     def __init__(
@@ -145,9 +157,11 @@ class PlaySession:
         modules: ModuleSet,
         record: str | Path | DemoWriter | None = None,
         arbitrators: Sequence[str] | None = None,
+        class_weights: Mapping[str, float] | None = None,
     ) -> None:
         if not isinstance(modules, ModuleSet):
             raise ValueError(f"modules must be a ModuleSet, got {type(modules).__name__}")
+        self.class_weights = check_class_weights(class_weights, modules.names) or None
         self.settings = settings
         self.modules = modules
         if arbitrators is None:
@@ -173,12 +187,18 @@ class PlaySession:
                 source="person",
                 policy=PERSON,
                 agent_seed=lambda seed: seed,
+                class_weights=self.class_weights,
                 modules=modules.checksum,
-                session=json.dumps(asdict(settings), sort_keys=True),
+                session=json.dumps(
+                    {**asdict(settings), "class_weights": self.class_weights}, sort_keys=True
+                ),
             )
         self.env = self.recorder if self.recorder is not None else self.base
         self.agents = {
-            n: ModularAgent(modules, arbitrator=n, seed=settings.seed, rules=settings.rules)
+            n: ModularAgent(
+                modules, arbitrator=n, seed=settings.seed, rules=settings.rules,
+                class_weights=self.class_weights,
+            )  # fmt: skip
             for n in names
         }
         self.lock = threading.Lock()
@@ -230,7 +250,7 @@ class PlaySession:
     def _score(self) -> None:
         me = Result(self.outcome or "", self.step, self.reward, self.info["collected"])
         others = {
-            n: arbitrator_result(self.settings, self.modules, n, self.seed).row()
+            n: arbitrator_result(self.settings, self.modules, n, self.seed, self.class_weights).row()
             for n in self.arbitrators
         }
         self.results.append(
