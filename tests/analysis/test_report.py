@@ -6,7 +6,7 @@ from html.parser import HTMLParser
 
 import pytest
 
-from modarb.analysis.report import format_headline, write_report
+from modarb.analysis.report import TITLE, format_headline, write_report
 from modarb.analysis.summary import headline
 
 from .helpers import synthetic_trials, write_run
@@ -89,12 +89,27 @@ def test_html_has_the_text_and_inline_figures(report):
     assert "<table>" in page and "figures/" not in page  # self-contained
 
 
-def test_a_grid_without_the_quoted_settings_says_so(tmp_path):
+def test_a_grid_without_some_quoted_settings_says_so(tmp_path):
+    trials = synthetic_trials(
+        arbitrators=("combination", "selection", "voting"), p_obstacle=(0.0, 0.1),
+        p_chase=(0.5, 0.6), maps=4,
+    )  # fmt: skip
+    md = write_report(write_run(tmp_path / "run", trials)).read_text()
+    assert md.startswith(f"# {TITLE}\n")
+    assert md.count("not in grid") == 3
+    assert "setting (p_obstacle 0, p_chase 1) of combination is not in this run" in md
+    assert "(c) selection is the worst overall" in md
+
+
+def test_a_run_that_is_not_the_thesis_s_makes_no_thesis_claim(tmp_path):
+    """Two arbitrators on a grid the thesis quotes nothing at: a comparison, titled by the
+    run, with paired differences against the reference and no thesis number or claim."""
     trials = synthetic_trials(p_obstacle=(0.1, 0.2), p_chase=(0.6, 0.7), maps=4)
     md = write_report(write_run(tmp_path / "run", trials)).read_text()
-    assert md.count("not in grid") == 4
-    assert "setting (p_obstacle 0, p_chase 0.5) of combination is not in this run" in md
-    assert "(c) selection is the worst overall" in md and "no trials of selection" in md
+    assert md.startswith("# Arbitrators compared: run\n") and TITLE not in md
+    assert "thesis's claims" not in md and "The thesis's numbers" not in md
+    assert "## Paired differences against Module Combination" in md
+    assert re.search(r"^\| Module Voting \| success \(%\) \| [+-]\d+\.\d+ pts \[", md, re.M)
 
 
 def test_format_headline_is_aligned_text():

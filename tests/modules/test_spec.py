@@ -184,10 +184,13 @@ def test_the_docs_spec_file_trains_sweeps_replays_and_reports(tmp_path, forget_p
     res = runner.invoke(app, ["replay", "--modules", str(mods), "--size", "5", "--out", str(out)])
     assert res.exit_code == 0, res.output
     assert "bold-prize" in out.read_text()
-    res = runner.invoke(app, ["report", str(run)])
+    res = runner.invoke(app, ["report", str(run), "--reference", "voting"])
     assert res.exit_code == 0, res.output
     text = (run / "report.md").read_text()
-    assert "Least Worst" in text and "Module Voting" in text and "bold-prize" in text
+    assert text.startswith("# Arbitrators compared: run\n")  # other classes: no thesis claim
+    assert "## Paired differences against Module Voting" in text
+    assert "| Least Worst | success (%) |" in text and "| Module Combination | steps |" in text
+    assert "bold-prize" in text
 
 
 @pytest.mark.slow

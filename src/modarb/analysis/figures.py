@@ -14,9 +14,10 @@ fig7 .. 10   every arbitrator: cumulative reward, success rate, steps to succeed
 **Styles.** ``style="heatmap"`` (the default) draws each grid panel as a heatmap over
 p_obstacle (rows) x p_chase (columns) with the value printed in every cell: in Figures 7-10
 one heatmap per arbitrator, all on one colour scale, and below them one heatmap per
-arbitrator of its paired difference from Module Combination (:func:`difference_grid`: the
-mean over the maps both played of ``arbitrator - combination``), on a diverging scale centred
-at 0 and oriented so that blue is better than Module Combination; a dot marks a setting whose
+arbitrator of its paired difference from the reference arbitrator, Module Combination
+unless another is chosen (:func:`difference_grid`: the mean over the maps both played of
+``arbitrator - reference``), on a diverging scale centred at 0 and oriented so that blue is
+better than the reference; a dot marks a setting whose
 paired test (McNemar's exact test for success, Wilcoxon's signed-rank test otherwise;
 :mod:`modarb.analysis.compare`) is significant at :data:`~modarb.analysis.compare.ALPHA`
 uncorrected, a black frame one that stays significant after Holm's correction over the
@@ -36,8 +37,11 @@ touches pyplot's global state or needs a display.
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import os
 import threading
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -120,16 +124,23 @@ class FigureSpec:
     heatmap_caption: str | None = None
     """Caption of the ``heatmap`` style; None: as :attr:`caption`."""
 
-    def caption_for(self, style: str) -> str:
-        """The caption of the figure as drawn in ``style``."""
+    def caption_for(self, style: str, reference: str = REFERENCE) -> str:
+        """The caption of the figure as drawn in ``style``, its differences against
+        ``reference``."""
         check_style(style)
         if style == "heatmap" and self.heatmap_caption is not None:
+            if self.metric is not None:  # Figures 7-10: differences from the reference
+                return self.heatmap_caption.replace(_REF_NAME, display_name(reference))
             return self.heatmap_caption
         return self.caption
 
 
 def _test_name(metric: Metric) -> str:
     return "McNemar's exact test" if metric.kind == "binary" else "Wilcoxon's signed-rank test"
+
+
+_REF_NAME = "Module Combination"
+"""How the captions of Figures 7-10 name the reference (:meth:`FigureSpec.caption_for`)."""
 
 
 def _metric_spec(stem: str, thesis: str, noun: str, interval: str, metric: Metric) -> FigureSpec:
@@ -141,8 +152,8 @@ def _metric_spec(stem: str, thesis: str, noun: str, interval: str, metric: Metri
         metric,
         f"{noun} of every arbitrator: (a) one heatmap per arbitrator over p_obstacle x "
         "p_chase on one colour scale, values in the cells; below, each arbitrator minus "
-        f"Module Combination, paired map by map ({_test_name(metric)}; blue: better than "
-        f"Module Combination; {_MARKS}); (b) against task difficulty with 95 % {interval} "
+        f"{_REF_NAME}, paired map by map ({_test_name(metric)}; blue: better than "
+        f"{_REF_NAME}; {_MARKS}); (b) against task difficulty with 95 % {interval} "
         "intervals.",
     )
 
@@ -185,10 +196,33 @@ FIGURES = (FIG4, FIG5, *METRIC_FIGURES)
 """Every figure :func:`draw_all` can write, in thesis order."""
 
 
+_RECORDED: contextvars.ContextVar[dict[str, tuple[str | None, str | None]]] = (
+    contextvars.ContextVar("recorded_labels", default={})
+)
+"""Labels and colours a run recorded for user arbitrators that this process has not
+registered (:func:`shown_as`)."""
+
+
+@contextlib.contextmanager
+def shown_as(run: Run) -> Iterator[None]:
+    """Within the block, user arbitrators that are not registered here are named and
+    coloured as ``run`` recorded them (:meth:`~modarb.analysis.run.Run.recorded_labels`):
+    a report shows a plugin's label and colour without importing the plugin. A registered
+    arbitrator (``--plugin``) keeps its own."""
+    token = _RECORDED.set({**_RECORDED.get(), **run.recorded_labels()})
+    try:
+        yield
+    finally:
+        _RECORDED.reset(token)
+
+
 def _own_colour(arbitrator: str) -> str | None:
-    """The thesis's colour of one of its three, or a registered user arbitrator's."""
+    """The thesis's colour of one of its three, a registered user arbitrator's, or the one
+    the run being drawn recorded for it."""
     arb = ARBITRATORS.get(arbitrator)
-    return COLOURS.get(arbitrator) or (arb.colour if arb is not None else None)
+    if arb is not None:
+        return COLOURS.get(arbitrator) or arb.colour
+    return _RECORDED.get().get(arbitrator, (None, None))[1]
 
 
 def colour(arbitrator: str, order: list[str]) -> str:
@@ -203,8 +237,33 @@ def colour(arbitrator: str, order: list[str]) -> str:
 
 
 def display_name(arbitrator: str) -> str:
-    """The name figures and reports show (a user arbitrator's registered label)."""
+    """The name figures and reports show (a user arbitrator's registered label, or the one
+    the run being drawn recorded, :func:`shown_as`)."""
+    if arbitrator not in ARBITRATORS and arbitrator not in NAMES:
+        recorded = _RECORDED.get().get(arbitrator, (None, None))[0]
+        if recorded is not None:
+            return recorded
     return NAMES.get(arbitrator) or arbitrator_display_name(arbitrator)
+
+
+def default_reference(arbitrators: list[str]) -> str:
+    """The arbitrator the others are compared with when none is chosen: Module Combination
+    when the run has it (the thesis's reference), else the run's first arbitrator."""
+    return REFERENCE if REFERENCE in arbitrators or not arbitrators else arbitrators[0]
+
+
+def check_reference(run: Run, reference: str | None) -> str:
+    """``reference`` if it is one of ``run``'s arbitrators (None: :func:`default_reference`),
+    else ``ValueError`` naming the run's arbitrators."""
+    order = run.arbitrators
+    if reference is None:
+        return default_reference(order)
+    if reference not in order:
+        raise ValueError(
+            f"reference must be one of this run's arbitrators ({', '.join(order)}), "
+            f"got {reference!r}"
+        )
+    return reference
 
 
 PNG_COMPRESS_LEVEL = 3
@@ -738,13 +797,19 @@ def _combination_heatmaps(run: Run, summary: pa.Table, path: Path, arbitrator: s
 
 
 def _metric_heatmaps(
-    run: Run, summary: pa.Table, by_difficulty: pa.Table, spec: FigureSpec, path: Path
+    run: Run,
+    summary: pa.Table,
+    by_difficulty: pa.Table,
+    spec: FigureSpec,
+    path: Path,
+    reference: str = REFERENCE,
 ) -> Path:
     metric = spec.metric
     assert metric is not None
     po, pc = run.grid()
     order = run.arbitrators
-    others = [a for a in order if a != REFERENCE] if REFERENCE in order else []
+    others = [a for a in order if a != reference] if reference in order else []
+    ref_name = display_name(reference)
     ncols = max(2, min(len(order), 3))
     rows_a = -(-len(order) // ncols)
     rows_b = -(-(len(others) + 1) // ncols)
@@ -773,8 +838,8 @@ def _metric_heatmaps(
     grids: dict[str, DifferenceGrid | None] = {}
     for arb in others:
         try:
-            grids[arb] = difference_grid(run.trials, metric, arb, po, pc)
-        except ValueError:  # not paired with Module Combination (other maps): no test
+            grids[arb] = difference_grid(run.trials, metric, arb, po, pc, reference)
+        except ValueError:  # not paired with the reference (other maps): no test
             grids[arb] = None
     diffs = [g.diff * metric.scale for g in grids.values() if g is not None]
     span, top = _span(diffs)
@@ -786,14 +851,14 @@ def _metric_heatmaps(
         ax = _axes(fig, gs[rows_a + k // ncols, k % ncols])
         g = grids[arb]
         if g is None:
-            ax.text(0.5, 0.5, "not paired with Module Combination:\nno difference drawn",
+            ax.text(0.5, 0.5, f"not paired with {ref_name}:\nno difference drawn",
                     ha="center", va="center", transform=ax.transAxes, fontsize=9)  # fmt: skip
             ax.set_axis_off()
             continue
         dmesh = _heatmap(ax, po, pc, g.diff * metric.scale, dnorm, dcmap, ddec, signed=True)
         mark_significant(ax, g)
         ax.set_title(
-            f"{display_name(arb)} - Module Combination: {int(g.significant.sum())} of "
+            f"{display_name(arb)} - {ref_name}: {int(g.significant.sum())} of "
             f"{int(np.isfinite(g.p_value).sum())} at 5%, {int(g.significant_holm.sum())} "
             "after Holm",
             fontsize=9,
@@ -807,7 +872,7 @@ def _metric_heatmaps(
         cb.ax.tick_params(labelsize=8)
         unit = " (points)" if metric.scale == 100.0 else ""
         cb.set_label(
-            f"arbitrator - Module Combination{unit}; blue: better than Module Combination",
+            f"arbitrator - {ref_name}{unit}; blue: better than {ref_name}",
             fontsize=9,
         )
     slot = len(others)
@@ -910,16 +975,17 @@ def figure_metric(
     spec: FigureSpec,
     path: Path,
     style: str = "heatmap",
+    reference: str = REFERENCE,
 ) -> Path:
     """Figures 7-10 for ``spec.metric``: (a) every arbitrator over the grid (heatmaps with the
-    paired differences from Module Combination, or stacked 3-D surfaces: ``style``), (b)
+    paired differences from ``reference``, or stacked 3-D surfaces: ``style``), (b)
     against task difficulty with 95 % interval bands."""
     check_style(style)
     metric = spec.metric
     assert metric is not None
     po, pc = run.grid()
     if style == "heatmap" and _has_surface(po, pc):
-        return _metric_heatmaps(run, summary, by_difficulty, spec, path)
+        return _metric_heatmaps(run, summary, by_difficulty, spec, path, reference)
     order = run.arbitrators
     max_steps = _max_steps(run)
     fig = Figure(figsize=(13.0, 5.6))
@@ -957,38 +1023,50 @@ def figure_metric(
     return _save(fig, path)
 
 
-def draw_all(run_dir: str | os.PathLike[str], style: str = "heatmap") -> list[Path]:
+def draw_all(
+    run_dir: str | os.PathLike[str], style: str = "heatmap", reference: str | None = None
+) -> list[Path]:
     """Draw every figure of :data:`FIGURES` from the stored run into ``run_dir/figures/``,
-    the grid panels in ``style`` (one of :data:`STYLES`).
+    the grid panels in ``style`` (one of :data:`STYLES`), the paired differences against
+    ``reference`` (default: :func:`default_reference`).
 
     Figure 5 is skipped when the run has no ``combination`` trials. Returns the PNG paths,
     in thesis order. Raises ``ValueError`` for a missing or malformed run (see
-    :func:`~modarb.analysis.run.load_run`) or an unknown style.
+    :func:`~modarb.analysis.run.load_run`), an unknown style or reference.
     """
     check_style(style)
-    return draw_run(load_run(run_dir), style=style)
+    return draw_run(load_run(run_dir), style=style, reference=reference)
 
 
 def draw_run(
-    run: Run, out_dir: str | os.PathLike[str] | None = None, style: str = "heatmap"
+    run: Run,
+    out_dir: str | os.PathLike[str] | None = None,
+    style: str = "heatmap",
+    reference: str | None = None,
 ) -> list[Path]:
     """Draw every figure of :data:`FIGURES` from ``run``'s trials into ``out_dir/figures/``
     (default: the run folder's), as :func:`draw_all` does; ``run`` may hold more rows than
     its folder's trials (e.g. deep baselines beside the arbitrators,
     :func:`modarb.analysis.joint.join_baselines`). A run under the original rules is drawn
-    on the thesis's p_chase axis (its chase probability + 0.5), as the thesis's figures are."""
+    on the thesis's p_chase axis (its chase probability + 0.5), as the thesis's figures are.
+    User arbitrators that are not registered here are named and coloured as the run
+    recorded them (:func:`shown_as`)."""
     check_style(style)
+    ref = check_reference(run, reference)
     out = (run.path if out_dir is None else Path(out_dir)) / "figures"
     run = on_thesis_axis(run)
     summary = summarize(run.trials)
     by_difficulty = summarize_by_difficulty(run.trials)
-    paths = [figure_tasks(run, out / f"{FIG4.stem}.png")]
-    if "combination" in run.arbitrators:
-        paths.append(figure_combination(run, summary, out / f"{FIG5.stem}.png", style=style))
-    for spec in METRIC_FIGURES:
-        paths.append(
-            figure_metric(run, summary, by_difficulty, spec, out / f"{spec.stem}.png", style)
-        )
+    with shown_as(run):
+        paths = [figure_tasks(run, out / f"{FIG4.stem}.png")]
+        if "combination" in run.arbitrators:
+            paths.append(figure_combination(run, summary, out / f"{FIG5.stem}.png", style=style))
+        for spec in METRIC_FIGURES:
+            paths.append(
+                figure_metric(
+                    run, summary, by_difficulty, spec, out / f"{spec.stem}.png", style, ref
+                )
+            )
     return paths
 
 
@@ -1001,8 +1079,10 @@ __all__ = [
     "DifferenceGrid",
     "FigureSpec",
     "cell_edges",
+    "check_reference",
     "check_style",
     "colour",
+    "default_reference",
     "difference_grid",
     "draw_all",
     "draw_run",
@@ -1010,4 +1090,5 @@ __all__ = [
     "figure_metric",
     "figure_tasks",
     "mark_significant",
+    "shown_as",
 ]

@@ -33,8 +33,16 @@ from modarb.analysis.claims import (
     corner_region,
     settings_of,
 )
-from modarb.analysis.compare import ALPHA
-from modarb.analysis.figures import FIG5, FIGURES, display_name, draw_run
+from modarb.analysis.compare import ALPHA, pooled_test
+from modarb.analysis.figures import (
+    FIG5,
+    FIGURES,
+    check_reference,
+    difference_grid,
+    display_name,
+    draw_run,
+    shown_as,
+)
 from modarb.analysis.metrics import (
     CUM_REWARD,
     PERC_COLLECTED_FAILED,
@@ -44,11 +52,33 @@ from modarb.analysis.metrics import (
 )
 from modarb.analysis.run import Run, load_run, on_thesis_axis, rules_of
 from modarb.analysis.summary import headline, summarize
+from modarb.arbitration import THESIS_ARBITRATORS
 
 if TYPE_CHECKING:
     from modarb.analysis.joint import Joint
 
 TITLE = "Reproduction of 'Action Selection in Modular Reinforcement Learning'"
+"""The title of a thesis run's report (:func:`is_thesis_run`)."""
+COMPARISON_TITLE = "Arbitrators compared"
+"""The title of any other run's report (followed by the run folder's name)."""
+THESIS_CLASS_NAMES = ("prize", "obstacle", "predator")
+
+
+def is_thesis_run(run: Run) -> bool:
+    """Whether ``run`` is one the thesis's numbers and claims speak of: it plays the thesis's
+    three arbitrators (combination, selection, voting), at least one setting the thesis
+    quotes a number at (on the thesis's p_chase axis), and, where the manifest names them,
+    modules of the thesis's three classes (prize, obstacle, predator). Its report is
+    titled as the reproduction and tests the claims; any other run's report compares its
+    arbitrators with a reference and makes no claim of the thesis's."""
+    if not all(a in run.arbitrators for a in THESIS_ARBITRATORS):
+        return False
+    mods = run.manifest.get("modules")
+    classes = mods.get("classes") if isinstance(mods, dict) else None
+    if isinstance(classes, list) and sorted(map(str, classes)) != sorted(THESIS_CLASS_NAMES):
+        return False
+    quoted = {(v.p_obstacle, v.p_chase) for v in THESIS_VALUES}
+    return bool(quoted & set(settings_of(on_thesis_axis(run).trials)))
 
 
 # --- numbers as text --------------------------------------------------------------------------
@@ -85,8 +115,11 @@ def _value(table: pa.Table, row: int, col: str) -> float:
     return math.nan if v is None else float(v)
 
 
-def headline_rows(table: pa.Table) -> tuple[list[str], list[list[str]]]:
-    """Header and rows of the headline table (from :func:`~modarb.analysis.summary.headline`)."""
+def headline_rows(
+    table: pa.Table, order: Sequence[str] | None = None
+) -> tuple[list[str], list[list[str]]]:
+    """Header and rows of the headline table (from :func:`~modarb.analysis.summary.headline`),
+    the arbitrators in ``order`` (default: the table's)."""
     header = [
         "arbitrator",
         "trials",
@@ -97,10 +130,12 @@ def headline_rows(table: pa.Table) -> tuple[list[str], list[list[str]]]:
         "captured",
         "truncated",
     ]
+    names = table.column("arbitrator").to_pylist()
+    rank = {a: i for i, a in enumerate(order or ())}
     rows = []
-    for r in range(table.num_rows):
+    for r in sorted(range(table.num_rows), key=lambda r: rank.get(names[r], len(rank) + r)):
         cells = [
-            display_name(table.column("arbitrator")[r].as_py()),
+            display_name(names[r]),
             str(table.column("n")[r].as_py()),
         ]
         for m in (SUCCESS, CUM_REWARD, STEPS_SUCCESS, PERC_COLLECTED_FAILED):
@@ -437,18 +472,26 @@ def _figures(
     redraw: bool = False,
     style: str = "heatmap",
     draw: bool = True,
+    reference: str | None = None,
 ) -> list:
     base = run.path if out_dir is None else out_dir
     out = base / "figures"
+    ref = check_reference(run, reference)
     expected = [s for s in FIGURES if s is not FIG5 or "combination" in run.arbitrators]
     missing = not all((out / f"{s.stem}.png").is_file() for s in expected)
     if draw and (redraw or missing):
-        draw_run(run, base, style=style)
+        draw_run(run, base, style=style, reference=ref)
     blocks: list = [doc.Heading(2, "Figures")]
     for s in expected:
-        caption = f"{s.thesis} (ours): {s.caption_for(style)}"
+        caption = f"{s.thesis} (ours): {s.caption_for(style, ref)}"
         blocks.append(doc.Image(out / f"{s.stem}.png", caption))
     return blocks
+
+
+def _rank(order: Sequence[str]):
+    """A sort key that puts names in ``order`` (others after, in their own order)."""
+    index = {a: i for i, a in enumerate(order)}
+    return lambda a: index.get(a, len(index))
 
 
 def _estimate_cells(e, inner) -> list[str]:
@@ -534,7 +577,7 @@ def aggregate_section(
     if several:
         header.append(f"{level} CI over training seeds")
     rows = []
-    for a in agg.arbitrators:
+    for a in sorted(agg.arbitrators, key=_rank(run.arbitrators)):
         for name, d, i in (
             ("mean", agg.mean, inner.mean if inner else None),
             ("median", agg.median, inner.median if inner else None),
@@ -587,6 +630,75 @@ def aggregate_section(
             "Aggregate success: median and IQM with their intervals (left), performance "
             "profiles with pointwise bands (middle), probability of improvement of each pair "
             "(right)" + ("; thin bars: over training seeds only." if several else "."),
+        ),
+    ]
+
+
+def differences_section(run: Run, reference: str) -> list:
+    """Every other arbitrator against ``reference``, metric by metric, paired map by map:
+    the pooled difference over every setting with its paired test, and how many settings
+    favour each side significantly at :data:`~modarb.analysis.compare.ALPHA`, uncorrected
+    and after Holm's correction over the settings (the marks of Figures 7-10)."""
+    po, pc = run.grid()
+    ref_name = display_name(reference)
+    rows = []
+    for arb in (a for a in run.arbitrators if a != reference):
+        for metric in (SUCCESS, CUM_REWARD, STEPS_SUCCESS, PERC_COLLECTED_FAILED):
+            try:
+                pooled = pooled_test(run.trials, metric, arb, reference)
+                grid = difference_grid(run.trials, metric, arb, po, pc, reference)
+            except ValueError as exc:  # not paired (other maps): no test
+                rows.append([display_name(arb), metric.short, "n/a", "", "", str(exc), ""])
+                continue
+            sign = 1.0 if metric.higher_is_better else -1.0
+            better = np.nan_to_num(grid.diff * sign, nan=0.0) > 0
+            worse = np.nan_to_num(grid.diff * sign, nan=0.0) < 0
+            unit = "" if not _is_percent(metric) else " pts"
+            diff = (
+                f"{pooled.diff * metric.scale:+.2f}{unit} "
+                f"[{pooled.diff_lo * metric.scale:+.2f}, {pooled.diff_hi * metric.scale:+.2f}]"
+                if pooled.n and math.isfinite(pooled.diff)
+                else "n/a"
+            )
+            rows.append(
+                [
+                    display_name(arb),
+                    metric.short,
+                    diff,
+                    str(pooled.n),
+                    f"{pooled.p_value:.3g}" if math.isfinite(pooled.p_value) else "n/a",
+                    f"{int((grid.significant & better).sum())} / "
+                    f"{int((grid.significant & worse).sum())} of "
+                    f"{int(np.isfinite(grid.p_value).sum())}",
+                    f"{int((grid.significant_holm & better).sum())} / "
+                    f"{int((grid.significant_holm & worse).sum())}",
+                ]
+            )
+    if not rows:
+        return []
+    return [
+        doc.Heading(2, f"Paired differences against {ref_name}"),
+        doc.Para(
+            f"Each arbitrator minus {ref_name} on the maps both played (same seeds): the "
+            "difference pooled over every setting with its 95% interval and paired test "
+            "(McNemar's exact test for success, Wilcoxon's signed-rank test otherwise; steps "
+            "on the maps both solved, prizes collected on the maps both failed), then the "
+            f"settings where the per-setting test is significant at {ALPHA:g} in favour of the "
+            f"arbitrator / of {ref_name}, uncorrected and after Holm's correction over the "
+            "settings. Rates in percentage points (pts). Figures 7-10 map the same "
+            "differences setting by setting."
+        ),
+        doc.Table(
+            [
+                "arbitrator",
+                "metric",
+                f"difference from {ref_name} [95% CI]",
+                "pairs",
+                "p (pooled)",
+                "settings better / worse at 5%",
+                "after Holm",
+            ],
+            rows,
         ),
     ]
 
@@ -728,8 +840,13 @@ def build_report(
     style: str = "heatmap",
     seed_runs: Sequence[Run] = (),
     draw: bool = True,
+    reference: str | None = None,
 ) -> list:
-    """The report's blocks (headings, paragraphs, tables, images) for ``run``; with
+    """The report's blocks (headings, paragraphs, tables, images) for ``run``, in its
+    arbitrators' order, each compared with ``reference`` (default: Module Combination, else
+    the run's first arbitrator); the thesis's numbers and claims only for a thesis run
+    (:func:`is_thesis_run`). User arbitrators that are not registered here are named as the
+    run recorded them. With
     ``joint`` (the run and baselines evaluated on its maps) the baselines join the headline
     and the figures, and a cost table (``cost``: :func:`~modarb.analysis.joint.module_cost`)
     is added. Figures go to ``out_dir/figures`` (default: the run folder's), drawn in
@@ -737,39 +854,81 @@ def build_report(
     unless ``redraw`` is False (the caller just drew them). ``seed_runs`` (the same sweep
     with modules of other training seeds) join the aggregate statistics. With ``draw``
     False no figure is drawn: the blocks link the files already in ``figures/``."""
+    with shown_as(run):
+        return _blocks(run, extra, joint, cost, out_dir, redraw, style, seed_runs, draw, reference)
+
+
+def report_title(run: Run) -> str:
+    """The report's title: :data:`TITLE` for a thesis run, else the comparison's."""
+    return TITLE if is_thesis_run(run) else f"{COMPARISON_TITLE}: {run.path.name}"
+
+
+def _blocks(
+    run: Run,
+    extra: dict[str, Any] | None,
+    joint: Joint | None,
+    cost: dict[str, Any] | None,
+    out_dir: Path | None,
+    redraw: bool,
+    style: str,
+    seed_runs: Sequence[Run],
+    draw: bool,
+    reference: str | None,
+) -> list:
     shown = run if joint is None else joint.combined
+    ref = check_reference(run, reference)
     summary = summarize(run.trials)
-    thesis_run = on_thesis_axis(run)
-    thesis_summary = summary if thesis_run is run else summarize(thesis_run.trials)
-    header, rows = headline_rows(headline(shown.trials))
-    thesis_settings = ", ".join(
-        sorted({f"({v.p_obstacle:g}, {v.p_chase:g})" for v in THESIS_VALUES})
-    )
-    blocks: list = [
-        doc.Heading(1, TITLE),
-        doc.Para(
-            f"Run folder `{run.path.name}`: {shown.trials.num_rows} trials of "
-            f"{', '.join(display_name(a) for a in shown.arbitrators)}. The thesis's stated "
-            f"numbers are at (p_obstacle, p_chase) = {thesis_settings}."
-        ),
+    thesis = is_thesis_run(run)
+    header, rows = headline_rows(headline(shown.trials), shown.arbitrators)
+    names = ", ".join(display_name(a) for a in shown.arbitrators)
+    intro = f"Run folder {run.path.name}: {shown.trials.num_rows} trials of {names}. "
+    if thesis:
+        thesis_settings = ", ".join(
+            sorted({f"({v.p_obstacle:g}, {v.p_chase:g})" for v in THESIS_VALUES})
+        )
+        intro += f"The thesis's stated numbers are at (p_obstacle, p_chase) = {thesis_settings}."
+    else:
+        intro += (
+            f"Each arbitrator is compared with {display_name(ref)}. Not a run of the thesis's "
+            "experiment (its three arbitrators at a setting it quotes, with modules of its "
+            "three classes), so no number or claim of the thesis is tested here."
+        )
+    thesis_blocks: list = []
+    if thesis:
+        thesis_run = on_thesis_axis(run)
+        thesis_summary = summary if thesis_run is run else summarize(thesis_run.trials)
+        thesis_blocks = [
+            *_axis_note(run),
+            *_values(thesis_run, thesis_summary),
+            *_published(run, summary, out_dir, draw),
+            *_claims(thesis_run),
+            *_published_reward_claim(thesis_run),
+        ]
+    return [
+        doc.Heading(1, report_title(run)),
+        doc.Para(intro),
         *_setup(run, extra),
         doc.Heading(2, "Headline"),
         doc.Para(
-            "Every setting of the run pooled, per arbitrator; 95% intervals in brackets. "
-            "Steps count successful trials only, prizes collected failed trials only."
+            "Every setting of the run pooled, per arbitrator, in the sweep's order; 95% "
+            "intervals in brackets. Steps count successful trials only, prizes collected "
+            "failed trials only."
         ),
         doc.Table(header, rows),
-        *_axis_note(run),
-        *_values(thesis_run, thesis_summary),
-        *_published(run, summary, out_dir, draw),
-        *_claims(thesis_run),
-        *_published_reward_claim(thesis_run),
+        *differences_section(run, ref),
+        *thesis_blocks,
         *(_baselines_section(joint, cost) if joint is not None else []),
         *aggregate_section(run, seed_runs, out_dir, draw=draw),
-        *_figures(shown, out_dir, redraw=joint is not None and redraw, style=style, draw=draw),
+        *_figures(
+            shown,
+            out_dir,
+            redraw=joint is not None and redraw,
+            style=style,
+            draw=draw,
+            reference=ref,
+        ),
         *_method(),
     ]
-    return blocks
 
 
 def write_report(
@@ -781,9 +940,13 @@ def write_report(
     style: str = "heatmap",
     seed_runs: Sequence[str | os.PathLike[str]] = (),
     draw: bool = True,
+    reference: str | None = None,
 ) -> Path:
     """Write ``report.md`` and ``report.html`` into ``out_dir`` (default ``run_dir``);
-    returns the Markdown path.
+    returns the Markdown path. Every arbitrator is compared with ``reference`` (one of the
+    run's; default Module Combination, else the run's first), in the headline's order of
+    the sweep's arbitrators; a thesis run (:func:`is_thesis_run`) also gets the thesis's
+    numbers and claims.
 
     Figures are drawn in ``style`` ('heatmap' or '3d'). ``seed_runs`` are run folders of
     the same sweep played with modules of other training seeds: their success rates join
@@ -806,6 +969,7 @@ def write_report(
 
     check_style(style)
     run = load_run(run_dir)
+    check_reference(run, reference)
     others = check_seed_runs(run, seed_runs)
     out = run.path if out_dir is None else Path(out_dir)
     joint = cost = None
@@ -816,5 +980,5 @@ def write_report(
         cost = module_cost(run)
         text = json.dumps(cost, indent=2) + "\n"
         atomic_write(out / "cost.json", lambda fh: fh.write(text.encode()))
-    blocks = build_report(run, extra, joint, cost, out, redraw, style, others, draw)
-    return doc.write(out, blocks, TITLE)[0]
+    blocks = build_report(run, extra, joint, cost, out, redraw, style, others, draw, reference)
+    return doc.write(out, blocks, report_title(run))[0]

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import copy
 import os
+import re
 from collections import OrderedDict
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,6 +21,8 @@ from modarb.analysis._memo import derived
 from modarb.analysis.metrics import SETTING, arbitrator_codes, arbitrator_order, check_trials
 from modarb.domain.config import THESIS_AXIS_OFFSET
 
+_COLOUR = re.compile(r"#[0-9a-fA-F]{6}")
+
 
 @dataclass(frozen=True)
 class Run:
@@ -31,8 +34,34 @@ class Run:
 
     @property
     def arbitrators(self) -> list[str]:
-        """Arbitrators present in the trials, thesis's three first."""
-        return arbitrator_order(arbitrator_codes(self.trials)[0])
+        """Arbitrators present in the trials, in the order the sweep was given them (its
+        config's ``arbitrators``, ``--arbitrators``), then any others (e.g. baselines joined)
+        in order of appearance; the thesis's three first for a run that records no order."""
+        present = arbitrator_codes(self.trials)[0]
+        config = self.manifest.get("config")
+        given = config.get("arbitrators") if isinstance(config, dict) else None
+        if not isinstance(given, list) or not all(isinstance(a, str) for a in given):
+            return arbitrator_order(present)
+        first = [a for a in dict.fromkeys(given) if a in present]
+        return first + [a for a in present if a not in first]
+
+    def recorded_labels(self) -> dict[str, tuple[str | None, str | None]]:
+        """``{arbitrator: (label, colour)}`` that the sweep recorded for its user
+        arbitrators (their registered label and ``#rrggbb`` colour), so that a report shows
+        them without importing their plugin; ``{}`` for a run that recorded none."""
+        entries = self.manifest.get("arbitrators")
+        out: dict[str, tuple[str | None, str | None]] = {}
+        if not isinstance(entries, dict):
+            return out
+        for name, entry in entries.items():
+            if not isinstance(entry, dict):
+                continue
+            label, colour = entry.get("label"), entry.get("colour")
+            label = label if isinstance(label, str) and label.strip() else None
+            colour = colour if isinstance(colour, str) and _COLOUR.fullmatch(colour) else None
+            if label is not None or colour is not None:
+                out[str(name)] = (label, colour)
+        return out
 
     def grid(self) -> tuple[np.ndarray, np.ndarray]:
         """Sorted distinct ``p_obstacle`` and ``p_chase`` values present in the trials."""

@@ -721,9 +721,16 @@ def _new_manifest(
 
 
 def _plugin_entry(name: str, plugins: dict[str, dict[str, Any]]) -> dict[str, Any]:
-    """A user arbitrator's manifest entry beyond its tau: its plugin files and digest."""
+    """A user arbitrator's manifest entry beyond its tau: its plugin files and digest, and
+    the label and colour it was registered with (which reports show without importing it)."""
+    from modarb.arbitration import ARBITRATORS
+
+    arb = ARBITRATORS.get(name)
+    shown = {} if arb is None or arb.builtin else {"label": arb.label, "colour": arb.colour}
+    shown = {k: v for k, v in shown.items() if v is not None}
     p = plugins.get(name)
-    return {} if p is None else {"plugin_files": p["files"], "plugin_sha256": p["sha256"]}
+    files = {} if p is None else {"plugin_files": p["files"], "plugin_sha256": p["sha256"]}
+    return {**files, **shown}
 
 
 def _timings(manifest: dict[str, Any]) -> dict[str, Any]:
