@@ -160,3 +160,27 @@ def test_reproduce_with_baseline(tiny_baseline, tmp_path):
     assert "PPO (deep RL baseline)" in result.stdout  # the headline printed
     md = (run / "report.md").read_text()
     assert "## Deep RL baselines and what each agent costs" in md
+
+
+def test_demos_record_a_baseline_and_replay_exactly(tiny_baseline, tmp_path):
+    from modarb.baselines.deep import baseline_policy
+    from modarb.demos import load_demos, verify
+    from modarb.env import PredatorPrizeEnv
+
+    out, _ = tiny_baseline
+    path = tmp_path / "ppo.parquet"
+    res = invoke("demos", "--baseline", out, "--episodes", 3, "--max-steps", 60, "--out", path)
+    assert res.exit_code == 0, res.output
+    demos = load_demos(path)
+    assert demos.n_episodes == 3 and verify(demos) == len(demos)
+    assert {(s.source, s.policy) for s in demos.settings} == {("baseline", "ppo")}
+    # The recorded actions are the model's greedy actions in the same env.
+    _, act = baseline_policy(out)
+    env = PredatorPrizeEnv(p_obstacle=0.2, p_chase=0.5, max_steps=60)
+    ep = demos.episode(1)
+    obs, _ = env.reset(seed=1)
+    for a in ep.action:
+        assert act(obs, None) == a
+        obs, *_ = env.step(int(a))
+    res = invoke("demos", "--baseline", out, "--size", 7, "--out", tmp_path / "x.parquet")
+    assert res.exit_code == 2 and "training size 9" in res.output

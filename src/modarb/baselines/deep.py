@@ -803,18 +803,28 @@ def evaluate_baseline(
 
 
 def baseline_policy(
-    out_dir: str | os.PathLike[str], policy: str = "greedy", trust: bool = False
+    out_dir: str | os.PathLike[str],
+    policy: str = "greedy",
+    trust: bool = False,
+    size: int | None = None,
 ) -> tuple[str, Callable[[np.ndarray, Any], int]]:
     """The name and the one-observation policy ``act(obs, rng) -> action`` of baseline run
     ``out_dir``'s trained model, for recording demonstrations: ``obs`` is the env's
-    observation, ``rng`` a ``numpy.random.Generator`` ('sample' draws from it)."""
+    observation, ``rng`` a ``numpy.random.Generator`` ('sample' draws from it). With
+    ``size``, a model trained for another world size is refused."""
     if policy not in EVAL_POLICIES:
         raise ValueError(f"policy must be one of {', '.join(EVAL_POLICIES)}, got {policy!r}")
     out = Path(out_dir)
     manifest = load_baseline_manifest(out)
     if manifest.get("status") not in ("trained", "complete"):
         raise ValueError(f"baseline run {str(out)!r} has no finished training")
-    algo = manifest["config"]["algo"]
+    config = BaselineConfig.from_dict(manifest["config"])
+    if size is not None and config.world.size != size:
+        raise ValueError(
+            f"size must be the baseline's training size {config.world.size} (its network "
+            f"sees {config.world.size} x {config.world.size} worlds), got {size}"
+        )
+    algo = config.algo
     if algo == "dqn" and policy == "sample":
         raise ValueError("policy 'sample' needs a stochastic policy (ppo); use 'greedy' for dqn")
     require_sb3()
@@ -824,7 +834,7 @@ def baseline_policy(
     def act(obs: np.ndarray, rng: Any) -> int:
         return int(batch(egocentric(obs)[None, :], [rng])[0])
 
-    return str(manifest["config"].get("name") or algo), act
+    return str(config.name or algo), act
 
 
 @dataclass(frozen=True)

@@ -145,6 +145,11 @@ def demos(
             raise ValueError(f"seed + episodes - 1 must be at most 2**63 - 1, got seed {seed}")
         arb = None if baseline is not None else get_arbitrator(arbitrator)
         ms = None
+        act = None
+        if baseline is not None:
+            from modarb.baselines.deep import baseline_policy as load_policy
+
+            act = load_policy(baseline, baseline_policy, size=world.size)
         if baseline is None:
             if modules is not None:
                 from modarb.modules import load_modules
@@ -161,7 +166,7 @@ def demos(
             if arb is not None:
                 arb.tau(tau)
         writer = DemoWriter(out, flush_seconds=0.0, overwrite=overwrite)
-    except (ValueError, DemosError) as exc:
+    except (ValueError, DemosError, ImportError) as exc:
         message = str(exc)
         if not message.startswith(str(out)):
             head, _, rest = message.partition(" ")
@@ -171,7 +176,7 @@ def demos(
     try:
         with writer:
             if baseline is not None:
-                _record_baseline(writer, baseline, baseline_policy, world, text, seed, episodes)
+                _record_baseline(writer, act, world, text, seed, episodes)
             elif _engine_can_play(arb, ms):
                 _record_engine(writer, ms, arb.name, world, fixed, seed, episodes, tau, weights)
             else:
@@ -261,14 +266,13 @@ def _record_agent(writer, ms, arb, world, text, seed, episodes, tau, weights) ->
             _progress(k + 1, episodes, t0)
 
 
-def _record_baseline(writer, run, policy, world, text, seed, episodes) -> None:
+def _record_baseline(writer, policy, world, text, seed, episodes) -> None:
     import numpy as np
 
-    from modarb.baselines.deep import baseline_policy
     from modarb.demos.wrapper import RecordDemos
     from modarb.env import PredatorPrizeEnv
 
-    name, act = baseline_policy(run, policy)
+    name, act = policy
     env = PredatorPrizeEnv(
         size=world.size, p_obstacle=world.p_obstacle, p_chase=world.p_chase,
         max_steps=world.max_steps, rules=world.rules,
