@@ -202,3 +202,35 @@ def test_a_plugin_arbitrator_advises_takes_handed_steps_and_is_scored(modules5, 
         assert ep.actor[0] == "always-right" and ep.action[0] == 3
     finally:
         unregister("always-right")
+
+
+def test_a_failed_write_keeps_the_episode_says_so_and_the_next_write_has_it(
+    modules5, tmp_path, monkeypatch
+):
+    import errno
+
+    import modarb.demos.format as fmt
+
+    real = fmt.write_table
+    calls = {"n": 0}
+
+    def full_once(path, table):
+        calls["n"] += 1
+        if calls["n"] == 1:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        real(path, table)
+
+    monkeypatch.setattr(fmt, "write_table", full_once)
+    path = tmp_path / "full.parquet"
+    session = PlaySession(SETTINGS, modules5, record=path)
+    first = play_out(session, [0, 2] * 20)
+    s = session.state()
+    assert s["done"] and s["recorded"] == 0 and not path.exists()
+    assert "No space left on device" in s["write_error"] and "kept" in s["write_error"]
+    session.next_episode()
+    second = play_out(session, [1, 3] * 20)
+    s = session.state()
+    assert s["write_error"] is None and s["recorded"] == 2
+    session.close()
+    demos = load_demos(path)
+    assert demos.n_episodes == 2 and verify(demos) == len(first) + len(second)

@@ -160,6 +160,7 @@ function draw(s) {
   let msg = "";
   if (s.over) msg = `Episode over: ${outcomeText(s)}. That was the last map: the session is over.`;
   else if (s.done) msg = `Episode over: ${outcomeText(s)}. Press N or Enter for the next map.`;
+  if (s.write_error) msg = `${msg} Warning: ${s.write_error}.`;
   $("message").textContent = msg;
   $("next").disabled = !s.done || s.over;
   $("hand").disabled = s.done;

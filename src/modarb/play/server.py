@@ -103,6 +103,8 @@ class PlayServer(ThreadingHTTPServer):
         args = () if field is None else (_field(body, field),)
         try:
             state = getattr(self.session, call)(*args)
+        except OSError as exc:  # not the connection's: the session's own file system
+            raise Refused(500, f"cannot write the recording: {exc.strerror or exc}") from None
         except ValueError as exc:
             raise Refused(409 if "ended" in str(exc) or "still" in str(exc) else 400, str(exc)) from None
         self._report()
@@ -114,9 +116,13 @@ class PlayServer(ThreadingHTTPServer):
         with s.lock:
             new = s.results[self._finished :]
             self._finished = len(s.results)
+        if s.write_error is not None and new:
+            self.log(f"error: {s.write_error}")
         for r in new:
             me = r["person"]
-            where = "" if s.recorder is None else f"; recorded in {s.recorder.writer.path}"
+            where = ""
+            if s.recorder is not None and s.write_error is None:
+                where = f"; recorded in {s.recorder.writer.path}"
             self.log(
                 f"episode {r['episode'] + 1}/{s.settings.episodes} (seed {r['seed']}): "
                 f"{me['outcome']} after {me['steps']} steps, reward {me['reward']:+g}, prizes "

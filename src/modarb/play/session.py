@@ -32,6 +32,9 @@ PERSON = "person"
 """The actor of a decision a person took (an arbitrator's name when the person handed the
 step to it), as the demonstrations layout records it."""
 MAX_EPISODES = 10_000
+HOLD_SECONDS = 1e9
+"""The writer's own flush interval: never, in practice; the session flushes after each
+episode and handles a failed write itself."""
 
 
 @dataclass(frozen=True)
@@ -139,11 +142,13 @@ def arbitrator_result(
 class PlaySession:
     """A person's session over :class:`PlaySettings`, advised by ``modules``.
 
-    ``record`` (a path or a :class:`~modarb.demos.DemoWriter`) records every finished
-    episode in the demonstrations layout, source ``"person"``: who chose each action (the
-    person, or the arbitrator a step was handed to) and whether advice was on screen. The
-    writer is opened here, so a second session on the same file is refused
-    (:class:`~modarb.demos.DemosError`) before anything is served. ``arbitrators`` are the
+    ``record`` (a path) records every finished episode in the demonstrations layout,
+    source ``"person"``: who chose each action (the person, or the arbitrator a step was
+    handed to) and whether advice was on screen. The writer is opened here, so a second
+    session on the same file is refused (:class:`~modarb.demos.DemosError`) before anything
+    is served. The file is rewritten (atomically) when each episode ends; if that write
+    fails (a full disk), the episode is kept, :attr:`write_error` says so, and the next
+    episode's end or :meth:`close` writes it again. ``arbitrators`` are the
     advisers and the scoreboard's opponents (default: every registered one, plugins
     included, that ``modules`` can drive: w-learning only with learned W values).
     ``class_weights`` (``{"prize": 1, "obstacle": 2}``) weigh the advisers' Q values
@@ -155,7 +160,7 @@ class PlaySession:
         self,
         settings: PlaySettings,
         modules: ModuleSet,
-        record: str | Path | DemoWriter | None = None,
+        record: str | Path | None = None,
         arbitrators: Sequence[str] | None = None,
         class_weights: Mapping[str, float] | None = None,
     ) -> None:
@@ -181,9 +186,11 @@ class PlaySession:
         self.base = settings.make_env()
         self.recorder: RecordDemos | None = None
         if record is not None:
+            # The session flushes the file itself, after each episode (see _flush).
+            writer = DemoWriter(record, flush_seconds=HOLD_SECONDS)
             self.recorder = RecordDemos(
                 self.base,
-                record,
+                writer,
                 source="person",
                 policy=PERSON,
                 agent_seed=lambda seed: seed,
@@ -206,6 +213,7 @@ class PlaySession:
         self.episode = -1
         self.results: list[dict[str, Any]] = []
         self.closed = False
+        self.write_error: str | None = None
         self._start(0)
 
     # -- the episode ---------------------------------------------------------------------
@@ -245,7 +253,23 @@ class PlaySession:
         if terminated or truncated:
             self.done = True
             self.outcome = _outcome(self.info)
+            self._flush()
             self._score()
+
+    def _flush(self) -> None:
+        if self.recorder is None:
+            return
+        try:
+            self.recorder.writer.flush()
+        except OSError as exc:
+            self.write_error = (
+                f"the recording could not be written ({exc.strerror or exc}): its "
+                f"{self.recorder.writer.n_episodes - self.recorder.writer.written} finished "
+                "episode(s) are kept and written again when the next episode ends or the "
+                "server stops"
+            )
+        else:
+            self.write_error = None
 
     def _score(self) -> None:
         me = Result(self.outcome or "", self.step, self.reward, self.info["collected"])
@@ -312,6 +336,7 @@ class PlaySession:
 
     def _state(self) -> dict[str, Any]:
         info = self.info
+        w = None if self.recorder is None else self.recorder.writer
         s: dict[str, Any] = {
             "episode": self.episode,
             "episodes": self.settings.episodes,
@@ -327,7 +352,8 @@ class PlaySession:
             "outcome": self.outcome,
             "frame": frame_uri(self.base.render()),
             "advice_on": self.advice,
-            "recorded": None if self.recorder is None else len(self.recorder.recorded),
+            "recorded": None if w is None else w.written - w.existing,
+            "write_error": self.write_error,
             "results": self.results,
         }
         if self.advice and not self.done:
