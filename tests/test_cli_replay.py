@@ -39,6 +39,7 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(modules5, tmp_path, mon
         (["--arbitrator", "dictator"], "arbitrator must be one of"),
         (["--p-chase", "1.5"], "p_chase"),
         (["--out", str(tmp_path / "x.gif")], "must all be files ending in"),
+        (["--size", "100"], "max_steps: a 100 x 100 replay's frames have 5,764,801 pixels"),
     ]
     for extra, message in cases:
         res = runner.invoke(app, [*base, *extra])

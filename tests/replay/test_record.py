@@ -93,3 +93,31 @@ def test_doctest():
 
     result = doctest.testmod(modarb.replay.record)
     assert result.attempted > 0 and result.failed == 0
+
+
+def test_a_replay_holds_no_frames_only_the_world_each_is_drawn_from(episode):
+    for st in episode.steps:
+        held = [v for v in vars(st).values() if isinstance(v, np.ndarray)]
+        held += [a for a in st.world]
+        assert all(a.ndim <= 2 and a.nbytes <= 1000 for a in held)
+    # Each frame is drawn afresh from its step's world, equal every time.
+    np.testing.assert_array_equal(episode.steps[7].frame, episode.steps[7].frame)
+
+
+def test_a_replay_larger_than_its_bounds_is_refused_before_the_first_step(
+    modules5, monkeypatch
+):
+    import modarb.replay.record as record
+
+    with pytest.raises(ValueError) as big:
+        check_settings(size=100)  # 1000 steps of 5,764,801 pixels
+    assert str(big.value) == (
+        "max_steps: a 100 x 100 replay's frames have 5,764,801 pixels each, so at most 33 "
+        "steps fit in 200,000,000 pixels (got 1,000); choose a smaller size or max_steps"
+    )
+    monkeypatch.setattr(record, "MAX_RECORDS", 100)
+    played = []
+    monkeypatch.setattr(record.PredatorPrizeEnv, "step", lambda *a: played.append(a))
+    with pytest.raises(ValueError, match=r"^max_steps: a replay records every module instance"):
+        record_episode(modules5, size=5, max_steps=50)
+    assert played == []

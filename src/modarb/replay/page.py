@@ -18,6 +18,7 @@ person playing sees the map and the advice drawn exactly as a replay draws them.
 from __future__ import annotations
 
 import base64
+import hashlib
 import html
 import io
 import json
@@ -98,10 +99,11 @@ def page_data(ep: Episode) -> dict[str, Any]:
     classes = list(ep.classes)
     steps = []
     for st in ep.steps:
-        key = st.frame.tobytes()
+        frame = st.frame  # drawn once here; only its digest is kept to find repeats
+        key = hashlib.sha256(frame.tobytes()).digest()
         if key not in index:
             index[key] = len(frames)
-            frames.append(frame_uri(st.frame))
+            frames.append(frame_uri(frame))
         rec: dict[str, Any] = {"f": index[key], "t": st.step, "r": _num(st.reward)}
         rec["c"] = st.collected
         exp = st.explanation

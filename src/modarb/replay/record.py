@@ -8,12 +8,24 @@ import numpy as np
 
 from modarb.arbitration.agent import Explanation, ModularAgent
 from modarb.demos.format import DemoEpisode
-from modarb.domain.render import CELL
+from modarb.domain.render import CELL, render_rgb
 from modarb.domain.rules import ACTION_NAMES, RULE_SETS
 from modarb.env import PredatorPrizeEnv
 from modarb.modules.artifact import ModuleSet
 
 OUTCOMES = ("success", "captured", "truncated")
+
+
+MAX_RECORDS = 250_000
+"""Most module-instance records of one replay: instances on the map at the start times
+``max_steps + 1`` steps. Every step holds each instance's advice (about 3 KB, and the HTML
+page about 90 bytes of it), so a larger replay is refused before its first step; the thesis's
+9 x 9 world has about 30 instances, 30,030 records in 1000 steps."""
+MAX_FRAME_PIXELS = 200_000_000
+"""Most map pixels of one replay's frames, ``(size * cell + 1)**2 * (max_steps + 1)``
+(a 9 x 9 world: 47,089 a frame, so 4,246 steps; 100 x 100: 5,764,801, so 33 steps). Frames
+are drawn when a file is written, never held, but a GIF's encoder holds every frame of it,
+so a larger replay is refused before its first step."""
 
 
 @dataclass(frozen=True)
@@ -22,8 +34,10 @@ class ReplayStep:
 
     step: int
     """Steps taken before this frame (0: the start)."""
-    frame: np.ndarray
-    """``uint8 (m*cell + 1, m*cell + 1, 3)``: the env's ``rgb_array`` render at this step."""
+    world: tuple[np.ndarray, np.ndarray, np.ndarray]
+    """Copies of the env's ``(state, prize, obstacle)`` arrays at this step
+    (:attr:`~modarb.env.PredatorPrizeEnv.trial_arrays`): what :attr:`frame` is drawn from,
+    a few hundred bytes where a frame takes three a pixel."""
     reward: float
     """Reward summed over steps ``1 .. step`` (0 at the start)."""
     collected: int
@@ -31,6 +45,12 @@ class ReplayStep:
     explanation: Explanation | None
     """:meth:`ModularAgent.explain` of the decision taken from this frame (its ``action`` is
     the action taken); ``None`` at the last frame, where the episode has ended."""
+
+    @property
+    def frame(self) -> np.ndarray:
+        """``uint8 (m*cell + 1, m*cell + 1, 3)``: the env's ``rgb_array`` render at this step,
+        drawn when asked (a replay holds no frames)."""
+        return render_rgb(*self.world)
 
     @property
     def action(self) -> int | None:
@@ -104,7 +124,8 @@ def check_settings(
     layout: str | None = None,
 ) -> PredatorPrizeEnv:
     """Check :func:`record_episode`'s settings without modules (``ValueError`` naming the
-    field) and return the env it plays in (its ``rgb_array`` render on)."""
+    field; a replay's frames within :data:`MAX_FRAME_PIXELS`) and return the env it plays
+    in (its ``rgb_array`` render on)."""
     from modarb.arbitration import get_arbitrator
     from modarb.domain.rng import check_seed
 
@@ -112,7 +133,7 @@ def check_settings(
         raise ValueError(f"rules must be one of {', '.join(RULE_SETS)}; got {rules!r}")
     get_arbitrator(arbitrator).tau(tau)
     check_seed(seed)
-    return PredatorPrizeEnv.for_layout(
+    env = PredatorPrizeEnv.for_layout(
         layout,
         size=size,
         p_obstacle=p_obstacle,
@@ -121,6 +142,37 @@ def check_settings(
         render_mode="rgb_array",
         rules=rules,
     )
+    _check_pixels(env.size, max_steps)
+    return env
+
+
+def _world(env: PredatorPrizeEnv) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Copies of the env's ``(state, prize, obstacle)``: what a step's frame is drawn from."""
+    state, prize, obstacle = env.trial_arrays
+    return state.copy(), prize.copy(), obstacle.copy()
+
+
+def _check_records(size: int, instances: int, max_steps: int) -> None:
+    """``ValueError`` naming max_steps when a replay would exceed :data:`MAX_RECORDS`."""
+    frames = max_steps + 1
+    if instances * frames > MAX_RECORDS:
+        raise ValueError(
+            f"max_steps: a replay records every module instance at every step; this {size} x "
+            f"{size} map has {instances:,} instances, so at most "
+            f"{max(0, MAX_RECORDS // instances - 1):,} steps fit in {MAX_RECORDS:,} records "
+            f"(got {max_steps:,}); choose a smaller size, p_obstacle or max_steps"
+        )
+
+
+def _check_pixels(size: int, max_steps: int) -> None:
+    """``ValueError`` naming max_steps when a replay would exceed :data:`MAX_FRAME_PIXELS`."""
+    pixels = (size * CELL + 1) ** 2
+    if pixels * (max_steps + 1) > MAX_FRAME_PIXELS:
+        raise ValueError(
+            f"max_steps: a {size} x {size} replay's frames have {pixels:,} pixels each, so at "
+            f"most {max(0, MAX_FRAME_PIXELS // pixels - 1):,} steps fit in "
+            f"{MAX_FRAME_PIXELS:,} pixels (got {max_steps:,}); choose a smaller size or max_steps"
+        )
 
 
 def record_episode(
@@ -142,7 +194,8 @@ def record_episode(
     replaces ``size``) and the agent is seeded with ``seed`` too, so the episode is the one
     ``modarb play --seed`` shows and the rollout engine's trial ``seed``. ``rules`` names a
     rule set (``"standard"`` or ``"original"``) for both the world and the agent. Bad
-    settings raise ``ValueError`` before anything is played.
+    settings raise ``ValueError`` before anything is played, as does a replay larger than
+    :data:`MAX_RECORDS` or :data:`MAX_FRAME_PIXELS` allow.
 
     Example
         >>> import modarb
@@ -164,21 +217,24 @@ def record_episode(
     )
     agent = ModularAgent(modules, arbitrator=arbitrator, seed=seed, tau=tau, rules=rules)
     obs, info = env.reset(seed=seed, options={"layout": layout} if layout is not None else None)
+
     steps: list[ReplayStep] = []
     total = 0.0
     while True:
         explanation = agent.explain(obs)
+        if not steps:
+            _check_records(env.size, len(explanation.instances), max_steps)
         action = agent.act(obs)
         if action != explanation.action:  # explain's contract: it predicts the next act
             raise RuntimeError(
                 f"agent chose {action} where its explanation said {explanation.action}"
             )
-        steps.append(ReplayStep(len(steps), env.render(), total, info["collected"], explanation))
+        steps.append(ReplayStep(len(steps), _world(env), total, info["collected"], explanation))
         obs, reward, terminated, truncated, info = env.step(action)
         total += reward
         if terminated or truncated:
             break
-    steps.append(ReplayStep(len(steps), env.render(), total, info["collected"], None))
+    steps.append(ReplayStep(len(steps), _world(env), total, info["collected"], None))
     outcome = "success" if info["success"] else ("captured" if info["captured"] else "truncated")
     return Episode(
         steps=tuple(steps),
@@ -222,6 +278,7 @@ def episode_from_demos(
         max_steps=w.max_steps, r_prize=w.r_prize, r_obstacle=w.r_obstacle,
         r_predator=w.r_predator, render_mode="rgb_array", rules=w.rules,
     )  # fmt: skip
+    _check_pixels(env.size, episode.n_steps)
     agent = None
     if modules is not None:
         name = advice or (s.policy if s.policy in ARBITRATORS else "combination")
@@ -242,6 +299,8 @@ def episode_from_demos(
         who = episode.actor[t]
         if agent is not None:
             e = agent.explain(obs)
+            if t == 0:
+                _check_records(env.size, len(e.instances), episode.n_steps)
             agent.act(obs)
             said = ACTION_NAMES[e.action]
             if who == e.arbitrator:
@@ -252,14 +311,14 @@ def episode_from_demos(
         else:
             e = Explanation(who, float(s.tau or 0.0), (int(state[0]), int(state[1])), (),
                             np.zeros(4), "", action, f"{who} chose {ACTION_NAMES[action]}")  # fmt: skip
-        steps.append(ReplayStep(t, env.render(), total, info["collected"], e))
+        steps.append(ReplayStep(t, _world(env), total, info["collected"], e))
         obs, reward, terminated, truncated, info = env.step(action)
         if reward != episode.reward[t]:
             raise DemosError(f"recorded episode differs from its replay in reward at step {t}")
         total += reward
         if (terminated or truncated) and t < episode.n_steps - 1:
             raise DemosError(f"recorded episode ends at step {t + 1} in its replay")
-    steps.append(ReplayStep(len(steps), env.render(), total, info["collected"], None))
+    steps.append(ReplayStep(len(steps), _world(env), total, info["collected"], None))
     outcome = "success" if info["success"] else ("captured" if info["captured"] else "truncated")
     if outcome != episode.outcome:
         raise DemosError(f"recorded episode ends {episode.outcome}, its replay {outcome}")

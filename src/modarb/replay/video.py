@@ -9,9 +9,10 @@ outlined in green and an arrow from the agent shows the action, as on the HTML p
 
 from __future__ import annotations
 
+import itertools
 import os
 import tempfile
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 
 import numpy as np
@@ -153,26 +154,29 @@ def annotated_frame(ep: Episode, t: int) -> np.ndarray:
     return np.asarray(img)
 
 
-def _paletted(frames: list[np.ndarray]) -> list:
+def _paletted(frames: Callable[[], Iterable[np.ndarray]]) -> list:
     """The frames as palette images sharing one exact palette (they hold a dozen or two
     colours: the map's and the caption's grey levels); median-cut quantizing per frame if
-    there were more than 256."""
+    there were more than 256. ``frames()`` gives them afresh each time it is called: once to
+    collect the colours, once to convert, so that no RGB frame is held."""
     from PIL import Image
 
-    images = [Image.fromarray(f) for f in frames]
     colours: set[tuple[int, int, int]] = set()
-    for im in images:
-        found = im.getcolors(maxcolors=256)  # (count, (r, g, b)) pairs of an RGB image
+    for f in frames():
+        found = Image.fromarray(f).getcolors(maxcolors=256)  # (count, (r, g, b)) pairs
         colours.update((int(c[0]), int(c[1]), int(c[2])) for _, c in found or ())  # type: ignore[index]
         if found is None or len(colours) > 256:
-            return [im.convert("P", palette=Image.Palette.ADAPTIVE, colors=256) for im in images]
+            return [
+                Image.fromarray(f).convert("P", palette=Image.Palette.ADAPTIVE, colors=256)
+                for f in frames()
+            ]
     table = sorted(colours)
     lut = np.zeros(1 << 24, dtype=np.uint8)
     for k, (r, g, b) in enumerate(table):
         lut[(r << 16) | (g << 8) | b] = k
     palette = [v for rgb in table for v in rgb]
     out = []
-    for f in frames:
+    for f in frames():
         packed = (f[..., 0].astype(np.int32) << 16) | (f[..., 1].astype(np.int32) << 8) | f[..., 2]
         img = Image.fromarray(lut[packed], mode="P")
         img.putpalette(palette)
@@ -182,9 +186,10 @@ def _paletted(frames: list[np.ndarray]) -> list:
 
 def write_gif(ep: Episode, path: str | os.PathLike[str]) -> Path:
     """Write ``ep`` as an animated GIF at :data:`FPS` frames per second, looping, its last
-    frame held :data:`HOLD_LAST_S` seconds; one frame per step (``n_steps + 1``)."""
+    frame held :data:`HOLD_LAST_S` seconds; one frame per step (``n_steps + 1``), each drawn
+    when it is needed (the encoder holds them as palette images, a byte a pixel)."""
 
-    frames = _paletted([annotated_frame(ep, t) for t in range(len(ep.steps))])
+    frames = _paletted(lambda: (annotated_frame(ep, t) for t in range(len(ep.steps))))
     durations = [round(1000 / FPS)] * len(frames)
     durations[-1] = round(1000 * HOLD_LAST_S)
 
@@ -203,11 +208,13 @@ def write_gif(ep: Episode, path: str | os.PathLike[str]) -> Path:
 
 def write_mp4(ep: Episode, path: str | os.PathLike[str]) -> Path:
     """Write ``ep`` as an H.264 MP4 at :data:`FPS` frames per second, one frame per step
-    (``n_steps + 1``); frames are padded with white to a multiple of 16 pixels. Needs the
+    (``n_steps + 1``), each drawn and sent to the encoder in turn; frames are padded with white
+to a multiple of 16 pixels. Needs the
     ``video`` extra (:class:`MissingExtraError` otherwise)."""
     imageio = _ffmpeg()
-    frames = [annotated_frame(ep, t) for t in range(len(ep.steps))]
-    h, w = frames[0].shape[:2]
+    frames = (annotated_frame(ep, t) for t in range(len(ep.steps)))  # drawn one at a time
+    first = next(frames)
+    h, w = first.shape[:2]
     ph, pw = -(-h // 16) * 16, -(-w // 16) * 16
     path = Path(path)
     with tempfile.TemporaryDirectory(dir=path.parent if path.parent.exists() else None) as tmp:
@@ -223,7 +230,7 @@ def write_mp4(ep: Episode, path: str | os.PathLike[str]) -> Path:
             ffmpeg_log_level="error",
         )
         try:
-            for f in frames:
+            for f in itertools.chain([first], frames):
                 padded = np.full((ph, pw, 3), 255, dtype=np.uint8)
                 padded[:h, :w] = f
                 writer.append_data(padded)
