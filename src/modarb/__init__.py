@@ -56,6 +56,17 @@ from modarb.modules import (  # noqa: E402
 _jitcache.restore(_previous_cache)
 register_envs()
 
+
+def __getattr__(name: str):
+    # ``load_run`` loads the analysis layer (and pandas) on first use only.
+    if name == "load_run":
+        from modarb.analysis.frames import run_frames
+
+        globals()["load_run"] = run_frames
+        return run_frames
+    raise AttributeError(f"module 'modarb' has no attribute {name!r}")
+
+
 __all__ = [
     "ARBITRATORS",
     "Map",
@@ -70,6 +81,7 @@ __all__ = [
     "__version__",
     "draw_map",
     "load_modules",
+    "load_run",
     "parse_layout",
     "train_modules",
 ]
