@@ -122,7 +122,8 @@ def test_the_advice_shows_explains_numbers_and_g_hands_one_step(served):
     totals = pg.locator("#totals td").all_inner_texts()
     assert totals[1:5] == [f"{v:.2f}" for v in exp.totals]
     rect = pg.locator("#overlay rect.decider")
-    assert (int(rect.get_attribute("data-row")), int(rect.get_attribute("data-col"))) == named.position
+    cell = (int(rect.get_attribute("data-row")), int(rect.get_attribute("data-col")))
+    assert cell == named.position
     # "let the agent move": the step is selection's own choice, recorded as selection's.
     pg.keyboard.press("g")
     state = settle(pg)

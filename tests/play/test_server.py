@@ -62,7 +62,9 @@ def test_the_page_and_the_api_need_the_sessions_token(run):
         ("POST", "/api/move", b"x" * 5000, 413, "at most 4096"),
     ],
 )
-def test_unknown_and_malformed_requests_get_4xx_and_a_log_line(run, method, path, body, status, match):
+def test_unknown_and_malformed_requests_get_4xx_and_a_log_line(
+    run, method, path, body, status, match
+):
     got, answer = run.call(method, path, raw=body)
     assert got == status and re.search(match, answer["error"])
     assert any(f" {status} " in line and "refused" in line for line in run.logs)
@@ -105,8 +107,11 @@ def _post(url, route, body):
 
     port = int(re.search(r":(\d+)/", url).group(1))
     token = url.split("token=")[1]
-    req = urllib.request.Request(f"http://127.0.0.1:{port}/api/{route}", data=json.dumps(body).encode(),
-                                 headers={"X-Modarb-Token": token, "Content-Type": "application/json"})  # fmt: skip
+    req = urllib.request.Request(
+        f"http://127.0.0.1:{port}/api/{route}",
+        data=json.dumps(body).encode(),
+        headers={"X-Modarb-Token": token, "Content-Type": "application/json"},
+    )
     with urllib.request.urlopen(req, timeout=60) as r:
         return json.loads(r.read())
 

@@ -226,7 +226,9 @@ def _play_human(
     else:
         from modarb.modules import train_modules
 
-        typer.echo("training modules with the defaults (for the advice and the scoreboard)", err=True)
+        typer.echo(
+            "training modules with the defaults (for the advice and the scoreboard)", err=True
+        )
         ms = train_modules()
     try:
         session = PlaySession(settings, ms, record=record, class_weights=weights)

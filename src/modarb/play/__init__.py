@@ -15,6 +15,12 @@ command line imports it.
 """
 
 from modarb.play.server import PlayServer, serve
-from modarb.play.session import PERSON, PlaySession, PlaySettings, arbitrator_result
+from modarb.play.session import (
+    PERSON,
+    OutOfTurn,
+    PlaySession,
+    PlaySettings,
+    arbitrator_result,
+)
 
-__all__ = ["PERSON", "PlayServer", "PlaySession", "PlaySettings", "arbitrator_result", "serve"]
+__all__ = ["PERSON", "OutOfTurn", "PlayServer", "PlaySession", "PlaySettings", "arbitrator_result", "serve"]

@@ -199,7 +199,11 @@ function drawScores(s) {
   head.replaceChildren();
   const hr = document.createElement("tr");
   hr.append(td("map seed (outcome · steps · reward)", "l"));
-  who.forEach((w) => { const th = document.createElement("th"); th.textContent = w; hr.append(th); });
+  who.forEach((w) => {
+    const th = document.createElement("th");
+    th.textContent = w;
+    hr.append(th);
+  });
   head.append(hr);
   body.replaceChildren();
   foot.replaceChildren();
@@ -228,10 +232,15 @@ $("advice-toggle").addEventListener("click", (e) => {
   e.preventDefault();  // the server's answer sets the box
   send("/api/advice", {show: !last.advice_on});
 });
-$("arbitrator").addEventListener("change", () => { $("arbitrator").blur(); if (last) drawAdvice(last); });
+$("arbitrator").addEventListener("change", () => {
+  $("arbitrator").blur();
+  if (last) drawAdvice(last);
+});
 $("hand").addEventListener("click", hand);
 $("next").addEventListener("click", next);
-$("showall").addEventListener("change", () => { if (last && last.advice) drawTable(picked(last)); });
+$("showall").addEventListener("change", () => {
+  if (last && last.advice) drawTable(picked(last));
+});
 document.addEventListener("keydown", (e) => {
   if (e.ctrlKey || e.metaKey || e.altKey) return;
   if (e.key in KEYS) {

@@ -33,7 +33,7 @@ from typing import Any
 from urllib.parse import parse_qs, urlsplit
 
 from modarb.play.page import render_page
-from modarb.play.session import PlaySession
+from modarb.play.session import OutOfTurn, PlaySession
 
 HOST = "127.0.0.1"
 TOKEN_HEADER = "X-Modarb-Token"
@@ -79,7 +79,9 @@ class PlayServer(ThreadingHTTPServer):
         log: Callable[[str], None] | None = None,
     ) -> None:
         if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
-            raise ValueError(f"port must be an integer from 0 (any free port) to 65535, got {port!r}")
+            raise ValueError(
+                f"port must be an integer from 0 (any free port) to 65535, got {port!r}"
+            )
         self.session = session
         self.token = secrets.token_urlsafe(24)
         self.page = render_page(session.meta()).encode("utf-8")
@@ -105,8 +107,10 @@ class PlayServer(ThreadingHTTPServer):
             state = getattr(self.session, call)(*args)
         except OSError as exc:  # not the connection's: the session's own file system
             raise Refused(500, f"cannot write the recording: {exc.strerror or exc}") from None
+        except OutOfTurn as exc:
+            raise Refused(409, str(exc)) from None
         except ValueError as exc:
-            raise Refused(409 if "ended" in str(exc) or "still" in str(exc) else 400, str(exc)) from None
+            raise Refused(400, str(exc)) from None
         self._report()
         return state
 
@@ -145,7 +149,9 @@ class Handler(BaseHTTPRequestHandler):
     protocol_version = "HTTP/1.1"
 
     # -- answers ---------------------------------------------------------------------------
-    def _send(self, status: int, body: bytes, content_type: str, extra: dict[str, str] | None = None) -> None:
+    def _send(
+        self, status: int, body: bytes, content_type: str, extra: dict[str, str] | None = None
+    ) -> None:
         self.send_response(status)
         self.send_header("Content-Type", content_type)
         self.send_header("Content-Length", str(len(body)))
@@ -163,7 +169,8 @@ class Handler(BaseHTTPRequestHandler):
         self._send(status, body, "application/json")
 
     def _refuse(self, status: int, message: str) -> None:
-        what = f"{self.command} {urlsplit(self.path).path}" if getattr(self, "command", None) else "request"
+        command = getattr(self, "command", None)
+        what = f"{command} {urlsplit(self.path).path}" if command else "request"
         self.server.log(f"refused {what} from {self.client_address[0]}: {status} {message}")
         self._json(status, {"error": message})
 
@@ -213,14 +220,17 @@ class Handler(BaseHTTPRequestHandler):
         except OSError:
             raise  # the connection broke: the server's own handling closes it
         except Exception as exc:  # noqa: BLE001 (a bug must answer 500, not a traceback page)
-            self.server.log(f"error in {method} {urlsplit(self.path).path}: {type(exc).__name__}: {exc}")
+            where = urlsplit(self.path).path
+            self.server.log(f"error in {method} {where}: {type(exc).__name__}: {exc}")
             self.close_connection = True
             self._json(500, {"error": f"internal error: {type(exc).__name__}: {exc}"})
 
     def _route(self, method: str) -> None:
         srv = self.server
         if self.headers.get("Host", "") not in srv.hosts:
-            raise Refused(403, "the Host header must be this server's address (127.0.0.1 or localhost)")
+            raise Refused(
+                403, "the Host header must be this server's address (127.0.0.1 or localhost)"
+            )
         url = urlsplit(self.path)
         if url.path == "/":
             if method not in ("GET", "HEAD"):
@@ -228,7 +238,8 @@ class Handler(BaseHTTPRequestHandler):
             given = parse_qs(url.query).get("token", [""])[0]
             if not hmac.compare_digest(given.encode(), srv.token.encode()):
                 raise Refused(403, "the page's address needs this session's token (?token=...)")
-            self._send(200, srv.page, "text/html; charset=utf-8", {"Content-Security-Policy": PAGE_CSP})
+            csp = {"Content-Security-Policy": PAGE_CSP}
+            self._send(200, srv.page, "text/html; charset=utf-8", csp)
             return
         if not url.path.startswith("/api/"):
             raise Refused(404, "nothing here: this server serves only its page and /api/")

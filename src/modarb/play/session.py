@@ -37,6 +37,11 @@ HOLD_SECONDS = 1e9
 episode and handles a failed write itself."""
 
 
+class OutOfTurn(ValueError):
+    """A request the session cannot take now: a move after the episode's end, the next map
+    while one is being played, anything after the session has ended."""
+
+
 @dataclass(frozen=True)
 class PlaySettings:
     """What a session plays: ``episodes`` maps, episode ``k`` from seed ``seed + k``."""
@@ -68,10 +73,14 @@ class PlaySettings:
             or not isinstance(self.episodes, int | np.integer)
             or not 1 <= self.episodes <= MAX_EPISODES
         ):
-            raise ValueError(f"episodes must be an integer from 1 to {MAX_EPISODES}, got {self.episodes!r}")
+            raise ValueError(
+                f"episodes must be an integer from 1 to {MAX_EPISODES}, got {self.episodes!r}"
+            )
         check_seed(self.seed)
         if self.seed + self.episodes - 1 > MAX_SEED:
-            raise ValueError(f"seed must be at most {MAX_SEED - self.episodes + 1} for {self.episodes} episodes")
+            raise ValueError(
+                f"seed must be at most {MAX_SEED - self.episodes + 1} for {self.episodes} episodes"
+            )
         if not isinstance(self.rules, str) or self.rules not in RULE_SETS:
             raise ValueError(f"rules must be one of {', '.join(RULE_SETS)}; got {self.rules!r}")
         get_arbitrator(self.arbitrator)
@@ -240,9 +249,9 @@ class PlaySession:
 
     def _take(self, action: int, actor: str) -> None:
         if self.closed:
-            raise ValueError("the session has ended")
+            raise OutOfTurn("the session has ended")
         if self.done:
-            raise ValueError("the episode has ended: start the next one")
+            raise OutOfTurn("the episode has ended: start the next one")
         if self.recorder is not None:
             self.recorder.note(actor=actor, advice_shown=self.advice)
         self.obs, reward, terminated, truncated, self.info = self.env.step(action)
@@ -274,7 +283,9 @@ class PlaySession:
     def _score(self) -> None:
         me = Result(self.outcome or "", self.step, self.reward, self.info["collected"])
         others = {
-            n: arbitrator_result(self.settings, self.modules, n, self.seed, self.class_weights).row()
+            n: arbitrator_result(
+                self.settings, self.modules, n, self.seed, self.class_weights
+            ).row()
             for n in self.arbitrators
         }
         self.results.append(
@@ -285,7 +296,9 @@ class PlaySession:
     def move(self, action: object) -> dict[str, Any]:
         """The person presses ``action`` (0 Up, 1 Down, 2 Left, 3 Right)."""
         if isinstance(action, bool) or not isinstance(action, int) or not 0 <= action < 4:
-            raise ValueError(f"action must be an integer 0..3 (Up, Down, Left, Right), got {action!r}")
+            raise ValueError(
+                f"action must be an integer 0..3 (Up, Down, Left, Right), got {action!r}"
+            )
         with self.lock:
             self._take(action, PERSON)
             return self._state()
@@ -294,10 +307,12 @@ class PlaySession:
         """The person hands one step to ``arbitrator``: its agent acts (advancing its
         generator) and the decision is recorded as that arbitrator's."""
         if not isinstance(arbitrator, str) or arbitrator not in self.agents:
-            raise ValueError(f"arbitrator must be one of {', '.join(self.agents)}; got {arbitrator!r}")
+            raise ValueError(
+                f"arbitrator must be one of {', '.join(self.agents)}; got {arbitrator!r}"
+            )
         with self.lock:
             if self.done:
-                raise ValueError("the episode has ended: start the next one")
+                raise OutOfTurn("the episode has ended: start the next one")
             self._take(self.agents[arbitrator].act(self.obs), arbitrator)
             return self._state()
 
@@ -313,9 +328,9 @@ class PlaySession:
         """Start the next map once the current episode has ended."""
         with self.lock:
             if not self.done:
-                raise ValueError("the episode is still being played")
+                raise OutOfTurn("the episode is still being played")
             if self.over:
-                raise ValueError("every episode of the session has been played")
+                raise OutOfTurn("every episode of the session has been played")
             self._start(self.episode + 1)
             return self._state()
 
@@ -401,7 +416,10 @@ class PlaySession:
         rows = []
         for r in self.results:
             for who, res in [(PERSON, r["person"]), *r["arbitrators"].items()]:
-                rows.append([str(r["seed"]), who, res["outcome"], str(res["steps"]),
-                             f"{res['reward']:+g}", f"{res['collected']}/{r['n_prizes']}"])  # fmt: skip
+                prizes = f"{res['collected']}/{r['n_prizes']}"
+                rows.append(
+                    [str(r["seed"]), who, res["outcome"], str(res["steps"]),
+                     f"{res['reward']:+g}", prizes]
+                )  # fmt: skip
         return rows
 
