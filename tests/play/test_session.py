@@ -234,3 +234,21 @@ def test_a_failed_write_keeps_the_episode_says_so_and_the_next_write_has_it(
     session.close()
     demos = load_demos(path)
     assert demos.n_episodes == 2 and verify(demos) == len(first) + len(second)
+
+
+def test_a_recorded_session_is_shown_by_modarb_replay_demos(modules5, tmp_path):
+    from typer.testing import CliRunner
+
+    from modarb.cli import app
+
+    path = tmp_path / "me.parquet"
+    session = PlaySession(SETTINGS, modules5, record=path)
+    session.hand("selection")
+    play_out(session, [3, 1] * 20)
+    steps = session.step
+    session.close()
+    result = CliRunner().invoke(
+        app, ["replay", "--demos", str(path), "--out", str(tmp_path / "ep.html")]
+    )
+    assert result.exit_code == 0, result.output
+    assert f"after {steps} steps" in result.output and (tmp_path / "ep.html").exists()

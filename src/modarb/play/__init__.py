@@ -23,4 +23,12 @@ from modarb.play.session import (
     arbitrator_result,
 )
 
-__all__ = ["PERSON", "OutOfTurn", "PlayServer", "PlaySession", "PlaySettings", "arbitrator_result", "serve"]
+__all__ = [
+    "PERSON",
+    "OutOfTurn",
+    "PlayServer",
+    "PlaySession",
+    "PlaySettings",
+    "arbitrator_result",
+    "serve",
+]
