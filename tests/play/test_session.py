@@ -252,3 +252,14 @@ def test_a_recorded_session_is_shown_by_modarb_replay_demos(modules5, tmp_path):
     )
     assert result.exit_code == 0, result.output
     assert f"after {steps} steps" in result.output and (tmp_path / "ep.html").exists()
+
+
+def test_the_arbitrators_games_run_ahead_one_map_at_most_and_stop_with_the_session(modules5):
+    session = PlaySession(PlaySettings(episodes=4, seed=0, size=5, max_steps=30), modules5)
+    with session._ahead:
+        assert session._ahead.wait_for(lambda: 1 in session._scores, timeout=60)
+    session._scorer.join(0.5)
+    assert session._scorer.is_alive() and sorted(session._scores) == [0, 1]
+    session.close()
+    session._scorer.join(30)
+    assert not session._scorer.is_alive() and sorted(session._scores) == [0, 1]

@@ -138,6 +138,8 @@ def play(
     import numpy as np
 
     text = read_layout(layout)
+    if human and explain:
+        fail("--explain: not with --human (on the page, H shows every arbitrator's advice)")
     if human:
         _play_human(
             seed, size, p_obstacle, p_chase, text, max_steps, modules, arbitrator, rules,

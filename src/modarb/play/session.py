@@ -223,7 +223,39 @@ class PlaySession:
         self.results: list[dict[str, Any]] = []
         self.closed = False
         self.write_error: str | None = None
+        # The arbitrators' games of each map, played in a thread of their own (at most one
+        # map ahead of the person) so that the end of a map does not wait for them.
+        self._ahead = threading.Condition()
+        self._scores: dict[int, dict[str, dict[str, Any]]] = {}
+        self._score_error: BaseException | None = None
         self._start(0)
+        self._scorer = threading.Thread(
+            target=self._play_arbitrators, name="modarb-play-scoreboard", daemon=True
+        )
+        self._scorer.start()
+
+    def _play_arbitrators(self) -> None:
+        """Play every map with each arbitrator, a map at most ahead of the person's."""
+        try:
+            for k in range(self.settings.episodes):
+                with self._ahead:
+                    self._ahead.wait_for(lambda k=k: self.closed or k <= self.episode + 1)
+                    if self.closed:
+                        return
+                seed = self.settings.episode_seed(k)
+                row = {
+                    n: arbitrator_result(
+                        self.settings, self.modules, n, seed, self.class_weights
+                    ).row()
+                    for n in self.arbitrators
+                }
+                with self._ahead:
+                    self._scores[k] = row
+                    self._ahead.notify_all()
+        except Exception as exc:  # noqa: BLE001 (handed to the request waiting for the row)
+            with self._ahead:
+                self._score_error = exc
+                self._ahead.notify_all()
 
     # -- the episode ---------------------------------------------------------------------
     def _start(self, k: int) -> None:
@@ -237,6 +269,8 @@ class PlaySession:
         self.done = False
         self.outcome: str | None = None
         self.handed = 0
+        with self._ahead:
+            self._ahead.notify_all()
 
     @property
     def seed(self) -> int:
@@ -282,12 +316,15 @@ class PlaySession:
 
     def _score(self) -> None:
         me = Result(self.outcome or "", self.step, self.reward, self.info["collected"])
-        others = {
-            n: arbitrator_result(
-                self.settings, self.modules, n, self.seed, self.class_weights
-            ).row()
-            for n in self.arbitrators
-        }
+        k = self.episode
+        with self._ahead:
+            self._ahead.wait_for(lambda: k in self._scores or self._score_error is not None)
+            if k not in self._scores:
+                error = self._score_error
+                raise RuntimeError(
+                    f"the arbitrators' games of map {k + 1} failed: {type(error).__name__}: {error}"
+                )
+            others = self._scores[k]
         self.results.append(
             {"episode": self.episode, "seed": self.seed, "n_prizes": self.info["n_prizes"],
              "person": me.row(), "handed": self.handed, "arbitrators": others}
@@ -406,6 +443,8 @@ class PlaySession:
                 return None
             note = self.unfinished()
             self.closed = True
+            with self._ahead:
+                self._ahead.notify_all()
             if self.recorder is not None:
                 self.recorder.close()
             return note
