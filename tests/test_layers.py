@@ -17,7 +17,7 @@ RANK = {
     "engine": 4, "replay": 4,
     "experiments": 5, "play": 5,
     "baselines": 6,
-    "analysis": 7,
+    "analysis": 7, "irl": 7,
     "studies": 8,
     "cli": 9,
 }  # fmt: skip

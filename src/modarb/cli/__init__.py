@@ -14,7 +14,7 @@ from modarb.cli._common import EXIT_IO_ERROR, app
 
 # Each area registers its commands on import, in the order `modarb --help` lists them.
 # isort: off
-from modarb.cli import world, modules, experiments, studies, analysis, baselines, demos  # noqa: F401
+from modarb.cli import world, modules, experiments, studies, analysis, baselines, demos, irl  # noqa: F401
 # isort: on
 
 
