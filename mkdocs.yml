@@ -52,6 +52,7 @@ nav:
   - Watching an episode: replay.md
   - Playing the task yourself: play.md
   - Demonstrations: demos.md
+  - Modular inverse RL: irl.md
   - Measurements:
       - On-policy refinement: refinement.md
       - The optimality gap: optimal.md

@@ -6,7 +6,6 @@ import json
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
-import pytest
 from typer.testing import CliRunner
 
 from modarb.cli import app
@@ -17,10 +16,23 @@ from .conftest import PLANTED
 runner = CliRunner()
 
 
-def test_irl_recovers_planted_weights_within_their_intervals(planted_demos, modules5_file, tmp_path):
+def test_irl_recovers_planted_weights_within_their_intervals(
+    planted_demos, modules5_file, tmp_path
+):
     out = tmp_path / "r"
-    res = runner.invoke(app, ["irl", str(planted_demos), "--modules", str(modules5_file),
-                              "--out", str(out), "--bootstrap", "40"])
+    res = runner.invoke(
+        app,
+        [
+            "irl",
+            str(planted_demos),
+            "--modules",
+            str(modules5_file),
+            "--out",
+            str(out),
+            "--bootstrap",
+            "40",
+        ],
+    )
     assert res.exit_code == 0, res.output
     data = json.loads((out / "irl.json").read_text())
     assert data["converged"] and data["model"] == "q"
@@ -43,10 +55,19 @@ def test_irl_recovers_planted_weights_within_their_intervals(planted_demos, modu
 
 
 def test_irl_refuses_bad_options(planted_demos, modules5_file, tmp_path):
-    base = ["irl", str(planted_demos), "--modules", str(modules5_file), "--out", str(tmp_path / "r")]
-    for extra, message in ((["--model", "linear"], "--model must be one of q, distance"),
-                           (["--folds", "1"], "--folds: folds must be 0"),
-                           (["--starts", "0"], "--starts")):
+    base = [
+        "irl",
+        str(planted_demos),
+        "--modules",
+        str(modules5_file),
+        "--out",
+        str(tmp_path / "r"),
+    ]
+    for extra, message in (
+        (["--model", "linear"], "--model must be one of q, distance"),
+        (["--folds", "1"], "--folds: folds must be 0"),
+        (["--starts", "0"], "--starts"),
+    ):
         res = runner.invoke(app, [*base, *extra])
         assert res.exit_code == 2, res.output
         assert message in res.output
@@ -61,7 +82,9 @@ def _rewrite(src, dst, change):
 
 def _set(table, name, values):
     i = table.schema.get_field_index(name)
-    return table.set_column(i, table.schema.field(name), pa.array(values, table.schema.field(name).type))
+    return table.set_column(
+        i, table.schema.field(name), pa.array(values, table.schema.field(name).type)
+    )
 
 
 def _drop_column(src, dst):
@@ -70,8 +93,9 @@ def _drop_column(src, dst):
     return dst
 
 
-def test_every_bad_file_is_one_line_naming_it_and_exit_2(planted_demos, modules5, modules5_file,
-                                                        modules9, tmp_path):
+def test_every_bad_file_is_one_line_naming_it_and_exit_2(
+    planted_demos, modules5, modules5_file, modules9, tmp_path
+):
     n = pq.read_metadata(planted_demos).num_rows
     empty = tmp_path / "empty.parquet"
     empty.write_bytes(b"")
@@ -82,26 +106,48 @@ def test_every_bad_file_is_one_line_naming_it_and_exit_2(planted_demos, modules5
     rules = np.array(pr.column("rules").to_pylist(), dtype=object)
     rules[pr.column("episode").to_numpy() == 1] = "original"
     cases = {
-        "missing": (_drop_column(planted_demos, tmp_path / "missing.parquet"), "lacks the column(s) predator_row"),
+        "missing": (
+            _drop_column(planted_demos, tmp_path / "missing.parquet"),
+            "lacks the column(s) predator_row",
+        ),
         "empty": (empty, "is empty"),
-        "action": (_rewrite(planted_demos, tmp_path / "action.parquet", lambda t: _set(t, "action", action)),
-                   "action 9 is out of range"),
-        "on predator": (_rewrite(planted_demos, tmp_path / "caught.parquet", lambda t: _set(
-            _set(t, "predator_row", agent[:, 0]), "predator_col", agent[:, 1])),
-            "the agent is on the predator's cell (a state that cannot occur)"),
-        "rule sets": (_rewrite(planted_demos, tmp_path / "rules.parquet", lambda t: _set(t, "rules", rules.tolist())),
-                      "the episodes play 2 rule sets"),
+        "action": (
+            _rewrite(
+                planted_demos, tmp_path / "action.parquet", lambda t: _set(t, "action", action)
+            ),
+            "action 9 is out of range",
+        ),
+        "on predator": (
+            _rewrite(
+                planted_demos,
+                tmp_path / "caught.parquet",
+                lambda t: _set(_set(t, "predator_row", agent[:, 0]), "predator_col", agent[:, 1]),
+            ),
+            "the agent is on the predator's cell (a state that cannot occur)",
+        ),
+        "rule sets": (
+            _rewrite(
+                planted_demos,
+                tmp_path / "rules.parquet",
+                lambda t: _set(t, "rules", rules.tolist()),
+            ),
+            "the episodes play 2 rule sets",
+        ),
         "not parquet": (tmp_path / "text.parquet", "is not a Parquet file"),
     }
     (tmp_path / "text.parquet").write_text("episode,step\n0,0\n")
     big = modules9.save(tmp_path / "m9.npz")
     for name, (path, message) in cases.items():
-        res = runner.invoke(app, ["irl", str(path), "--modules", str(modules5_file), "--out", str(tmp_path / "r")])
+        res = runner.invoke(
+            app, ["irl", str(path), "--modules", str(modules5_file), "--out", str(tmp_path / "r")]
+        )
         assert res.exit_code == 2, (name, res.output)
         line = res.output.strip()
         assert "\n" not in line and line.startswith(f"error: {path}"), (name, line)
         assert message in line, (name, line)
-    res = runner.invoke(app, ["irl", str(planted_demos), "--modules", str(big), "--out", str(tmp_path / "r")])
+    res = runner.invoke(
+        app, ["irl", str(planted_demos), "--modules", str(big), "--out", str(tmp_path / "r")]
+    )
     assert res.exit_code == 2
     assert "world of size 5, and the modules were trained at size 9" in res.output
     assert n > 0 and not (tmp_path / "r").exists()

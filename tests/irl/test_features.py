@@ -56,7 +56,7 @@ def test_the_original_rules_see_the_predator_within_3_only(tmp_path, modules9):
 def test_the_module_mdp_at_gamma_0_pays_the_contact_reward(modules5):
     """At gamma 0 a static class's Q is its immediate reward: the move onto the object."""
     mdp = build_mdp(modules5, "prize")
-    q, dq = solve(mdp, 0.0)
+    q, _dq = solve(mdp, 0.0)
     from modarb.modules.relstate import state_index
 
     m = modules5.size
@@ -68,7 +68,7 @@ def test_the_module_mdp_at_gamma_0_pays_the_contact_reward(modules5):
 def test_the_discount_derivative_and_the_trained_tables(modules9):
     tables = GammaTables(modules9)
     for cls in modules9.classes:
-        q, dq = tables(cls.name, 0.5)
+        _q, dq = tables(cls.name, 0.5)
         qp, _ = tables(cls.name, 0.5 + 1e-6)
         qm, _ = tables(cls.name, 0.5 - 1e-6)
         assert np.allclose(dq, (qp - qm) / 2e-6, atol=1e-4)

@@ -17,8 +17,10 @@ def _fd_grad(model, theta, action, counts, h=1e-6):
         tp, tm = theta.copy(), theta.copy()
         tp[k] += h
         tm[k] -= h
-        g[k] = (evaluate(*model.logits(tp), action, counts).loglik
-                - evaluate(*model.logits(tm), action, counts).loglik) / (2 * h)
+        g[k] = (
+            evaluate(*model.logits(tp), action, counts).loglik
+            - evaluate(*model.logits(tm), action, counts).loglik
+        ) / (2 * h)
     return g
 
 
@@ -41,8 +43,13 @@ def test_gradient_and_information_match_finite_differences(seed):
         tp, tm = theta.copy(), theta.copy()
         tp[k] += 1e-6
         tm[k] -= 1e-6
-        H[:, k] = -(evaluate(*model.logits(tp), action, counts).grad
-                    - evaluate(*model.logits(tm), action, counts).grad) / 2e-6
+        H[:, k] = (
+            -(
+                evaluate(*model.logits(tp), action, counts).grad
+                - evaluate(*model.logits(tm), action, counts).grad
+            )
+            / 2e-6
+        )
     assert np.allclose(information(model.F, ev.p, counts), H, rtol=1e-4, atol=1e-4)
 
 
@@ -81,10 +88,14 @@ def test_known_optimum_of_hand_built_decisions():
     F = np.zeros((2, 4, n_even + n_odd))
     F[0, 0, :n_even] = 1.0
     F[1, 1, n_even:] = 2.0
-    action = np.concatenate([
-        np.zeros(k_even), np.array([1, 2, 3])[np.arange(n_even - k_even) % 3],
-        np.ones(k_odd), np.array([0, 2, 3])[np.arange(n_odd - k_odd) % 3],
-    ]).astype(np.int64)
+    action = np.concatenate(
+        [
+            np.zeros(k_even),
+            np.array([1, 2, 3])[np.arange(n_even - k_even) % 3],
+            np.ones(k_odd),
+            np.array([0, 2, 3])[np.arange(n_odd - k_odd) % 3],
+        ]
+    ).astype(np.int64)
     w0 = math.log(3 * k_even / (n_even - k_even))
     w1 = 0.5 * math.log(3 * k_odd / (n_odd - k_odd))
     model = LinearModel(F, ("w0", "w1"))

@@ -49,20 +49,36 @@ def irl(
     ],
     out: Annotated[
         Path,
-        typer.Option("--out", help="Folder for irl.json, irl.md and irl.png (compare.json and compare.md with --compare)."),
+        typer.Option(
+            "--out",
+            help="Folder for irl.json, irl.md and irl.png (compare.json and compare.md with "
+            "--compare).",
+        ),
     ] = Path("runs/irl"),
     fit_gamma: Annotated[
         bool,
-        typer.Option("--fit-gamma", help="Fit each class's discount too, its Q solved exactly on the class's own MDP per candidate discount."),
+        typer.Option(
+            "--fit-gamma",
+            help="Fit each class's discount too, its Q solved exactly on the class's own MDP "
+            "per candidate discount.",
+        ),
     ] = False,
     model: Annotated[
         str,
-        typer.Option("--model", help="q: the modules' Q values (or, with --fit-gamma, their MDPs' exact solutions); distance: the original driving code's w * r * gamma**d."),
+        typer.Option(
+            "--model",
+            help="q: the modules' Q values (or, with --fit-gamma, their MDPs' exact "
+            "solutions); distance: the original driving code's w * r * gamma**d.",
+        ),
     ] = "q",
     starts: Annotated[int, config_option(FitConfig, "starts")] = 4,
     bootstrap: Annotated[
         int | None,
-        typer.Option("--bootstrap", help="Bootstrap resamples of the episodes (0: none) [default: 100; 30 with --fit-gamma]."),
+        typer.Option(
+            "--bootstrap",
+            help="Bootstrap resamples of the episodes (0: none) [default: 100; 30 with "
+            "--fit-gamma].",
+        ),
     ] = None,
     folds: Annotated[int, config_option(FitConfig, "folds")] = 5,
     seed: Annotated[int, config_option(FitConfig, "seed")] = 0,
@@ -71,7 +87,12 @@ def irl(
     ] = True,
     compare: Annotated[
         bool,
-        typer.Option("--compare", help="Instead of one fit: rank the arbitrator families (combination, selection, voting) and the references (uniform, behavioural cloning) by held-out log-likelihood."),
+        typer.Option(
+            "--compare",
+            help="Instead of one fit: rank the arbitrator families (combination, selection, "
+            "voting) and the references (uniform, behavioural cloning) by held-out "
+            "log-likelihood.",
+        ),
     ] = False,
 ) -> None:
     """Fit the module weights (and discounts) that explain recorded behaviour.
@@ -95,7 +116,9 @@ def irl(
     if bootstrap is None:
         bootstrap = 30 if fit_gamma else 100
     try:
-        config = FitConfig(starts=starts, seed=seed, bootstrap=bootstrap, folds=folds, profile=profile)
+        config = FitConfig(
+            starts=starts, seed=seed, bootstrap=bootstrap, folds=folds, profile=profile
+        )
     except ValueError as exc:
         fail(with_flag(str(exc), FitConfig))
     s = load_setup(demos, modules)
@@ -123,8 +146,13 @@ def irl(
     data = result.to_dict()
     data.update(demos=str(demos), modules=str(modules), seconds=seconds)
     if surf:
-        data["surface"] = {"x": surf["x"], "y": surf["y"], "loglik": surf["loglik"],
-                           "x_name": result.names[surf["i"]], "y_name": result.names[surf["j"]]}  # fmt: skip
+        data["surface"] = {
+            "x": surf["x"],
+            "y": surf["y"],
+            "loglik": surf["loglik"],
+            "x_name": result.names[surf["i"]],
+            "y_name": result.names[surf["j"]],
+        }
     write_json(out / "irl.json", data)
     figure = plot(result, surf, out / "irl.png")
     write_text(out / "irl.md", markdown(result, f"`{demos.name}`", figure.name))
@@ -136,7 +164,9 @@ def irl(
     )
     if result.cv and result.cv.get("folds"):
         cv = result.cv
-        typer.echo(f"held out: {cv['loglik_per_decision']:.4f} per decision, accuracy {cv['accuracy']:.3f}")
+        typer.echo(
+            f"held out: {cv['loglik_per_decision']:.4f} per decision, accuracy {cv['accuracy']:.3f}"
+        )
     typer.echo(f"written: {out / 'irl.json'}, {out / 'irl.md'}, {figure} ({seconds:.1f} s)")
 
 

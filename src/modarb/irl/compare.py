@@ -4,17 +4,23 @@ held-out log-likelihood per decision (``modarb irl --compare``).
 The families, each a softmax over per-action scores of one decision's instances:
 
 - ``combination``: ``sum_c w_c F_c(a)`` (:mod:`modarb.irl.features`), the class weights fitted;
-- ``selection``: ``beta * S(a)``, ``S(a)`` the probability that Module Selection's greedy rule
-  takes ``a`` (the instance of highest weight -- ties by the rules' instance tie rule -- and
-  its greedy action, ties by the rules' tie rule); ``beta`` fitted (Module Selection at
-  temperature ``tau`` with score ``s`` is ``beta = s / tau``);
-- ``voting``: ``beta * V(a)``, ``V(a)`` the expected vote total of ``a`` (each instance of
-  non-zero weight votes its greedy action with its weight); ``beta`` fitted;
+- ``selection``: Module Selection exactly, its temperature fitted: the winner (the instance of
+  highest weight, ties by the rules' instance tie rule) takes its greedy action ``g`` (ties by
+  the rules' tie rule) with probability ``S(g)``, and the action is drawn from the softmax of
+  ``[beta on g, 0 elsewhere]``, so ``p(a) = (1 + S(a) (e^beta - 1)) / (e^beta + 3)``
+  (``beta = score / tau``; ``beta -> infinity`` is the greedy rule, ``p = S``);
+- ``voting``: Module Voting exactly, its temperature fitted: every instance of non-zero weight
+  votes one of its greedy actions (ties drawn by the rules' tie rule) with its weight, and the
+  action is drawn from the softmax of ``beta`` times the vote totals; ``p(a)`` is the
+  expectation over the instances' tie draws, enumerated (``beta -> infinity``: greedy on the
+  totals, tied totals split evenly);
 
 and two references on the same decisions: the uniform policy (``log 1/4`` per decision) and
 behavioural cloning, a multinomial logistic regression from the per-class features of all
 four actions (``4 C`` numbers and a constant) to the action, with a small ridge penalty.
 Every model is scored on the same folds of episodes (:func:`modarb.irl.fit.folds_of`).
+Selection's and voting's one parameter is fitted by a bounded scalar search over ``log beta``
+(``0.001 <= beta <= BETA_MAX``).
 The other registered arbitrators, plugins included, declare no free parameters in the
 plugin interface, so they are left out (docs/irl.md).
 """
@@ -30,13 +36,22 @@ from scipy import optimize
 
 from modarb.arbitration import get_arbitrator
 from modarb.irl.features import Instances
-from modarb.irl.fit import FitConfig, _episode_se, cross_validate, folds_of, held_out_scores, maximise
+from modarb.irl.fit import (
+    FitConfig,
+    _episode_se,
+    cross_validate,
+    folds_of,
+    held_out_scores,
+    maximise,
+)
 from modarb.irl.likelihood import LinearModel, softmax
 from modarb.irl.run import IrlSetup, weights_model
 from modarb.modules.artifact import ModuleSet
 
-BETA_MAX = 200.0
-"""Upper bound of a fitted inverse temperature."""
+BETA_MAX = 1e4
+"""Upper bound of a fitted inverse temperature (selection, voting)."""
+MAX_TIED_VOTERS = 8
+"""Most voters with tied greedy actions in one decision (their draws are enumerated)."""
 FAMILIES = ("combination", "selection", "voting")
 REFERENCES = ("behavioural cloning", "uniform")
 BC_RIDGE = 1e-4
@@ -103,14 +118,98 @@ def selection_scores(modules: ModuleSet, inst: Instances) -> np.ndarray:
     return S
 
 
-def voting_scores(modules: ModuleSet, inst: Instances) -> np.ndarray:
-    """``float64[4, n]``: ``V(a)``, each action's expected vote total."""
-    w = _weights(modules, inst, "voting")
-    g = _greedy(modules, inst) * (w > 0)[:, None] * w[:, None]
-    V = np.zeros((4, inst.n))
-    for a in range(4):
-        V[a] = np.bincount(inst.decision, weights=g[:, a], minlength=inst.n)
-    return V
+class SelectionModel:
+    """Module Selection at inverse temperature ``beta``: ``p(a) = (1 + S(a) (e^beta - 1)) /
+    (e^beta + 3)``, written with ``e^-beta`` (no overflow)."""
+
+    def __init__(self, S: np.ndarray) -> None:
+        self.S = S
+
+    def probs(self, beta: float) -> np.ndarray:
+        q = math.exp(-beta)
+        return (q + self.S * (1.0 - q)) / (1.0 + 3.0 * q)
+
+
+class VotingModel:
+    """Module Voting at inverse temperature ``beta``: the softmax of ``beta`` times the vote
+    totals, averaged over the instances' tie draws (enumerated: ``combos`` outcomes, each with
+    its probability and its totals)."""
+
+    def __init__(self, modules: ModuleSet, inst: Instances) -> None:
+        w = _weights(modules, inst, "voting")
+        g = _greedy(modules, inst)
+        voting = w > 0
+        tied = voting & ((g > 0).sum(axis=1) > 1)
+        n = inst.n
+        fixed = g * (voting & ~tied)[:, None] * w[:, None]
+        base = np.zeros((4, n))
+        for a in range(4):
+            base[a] = np.bincount(inst.decision, weights=fixed[:, a], minlength=n)
+        t = np.bincount(inst.decision[tied], minlength=n)
+        if t.max(initial=0) > MAX_TIED_VOTERS:
+            raise ValueError(
+                f"a decision has {int(t.max())} voters with tied greedy actions; at most "
+                f"{MAX_TIED_VOTERS} are enumerated"
+            )
+        # Groups of decisions with k tied voters: their outcomes, probabilities and totals.
+        self.groups = []
+        self.base = base
+        self.n = n
+        tied_idx = np.flatnonzero(tied)
+        for k in range(1, int(t.max(initial=0)) + 1):
+            decs = np.flatnonzero(t == k)
+            if not len(decs):
+                continue
+            rows = tied_idx[np.isin(inst.decision[tied_idx], decs)]
+            rows = rows.reshape(len(decs), k)  # instances are grouped by decision, in order
+            probs = np.ones((len(decs), 4**k))
+            totals = np.repeat(base[:, decs][:, :, None], 4**k, axis=2)
+            for combo in range(4**k):
+                for j in range(k):
+                    a = (combo // 4**j) % 4
+                    probs[:, combo] *= g[rows[:, j], a]
+                    totals[a, :, combo] += w[rows[:, j]] * (g[rows[:, j], a] > 0)
+            keep = probs.sum(axis=0) > 0
+            self.groups.append((decs, probs[:, keep], totals[:, :, keep]))
+
+    def probs(self, beta: float) -> np.ndarray:
+        p, _ = softmax(beta * self.base)
+        for decs, probs, totals in self.groups:
+            z = beta * totals
+            z = z - z.max(axis=0, keepdims=True)
+            e = np.exp(z)
+            p[:, decs] = (e / e.sum(axis=0, keepdims=True) * probs[None]).sum(axis=2)
+        return p
+
+
+def _fit_beta(model, action: np.ndarray, counts: np.ndarray) -> tuple[float, float]:
+    """``(beta, log-likelihood)`` maximising ``sum_i c_i log p(a_i)`` over ``log beta``."""
+    rows = np.arange(len(action))
+
+    def nll(log_beta):
+        p = model.probs(math.exp(log_beta))
+        return -float(counts @ np.log(np.maximum(p[action, rows], 1e-300)))
+
+    res = optimize.minimize_scalar(nll, bounds=(math.log(1e-3), math.log(BETA_MAX)),
+                                   method="bounded", options={"xatol": 1e-6})  # fmt: skip
+    return math.exp(res.x), -float(res.fun)
+
+
+def _tempered(name: str, model, s: IrlSetup, config: FitConfig) -> Candidate:
+    action, episode = s.inst.action, s.inst.episode
+    beta, loglik = _fit_beta(model, action, np.ones(len(action)))
+    n_ep = int(episode.max()) + 1
+    k = min(config.folds or 5, n_ep)
+    fold = folds_of(n_ep, k, config.seed)[episode]
+    logp = np.zeros(len(action))
+    acc = np.zeros(len(action))
+    for f_ in range(k):
+        b, _ = _fit_beta(model, action, (fold != f_).astype(float))
+        p = model.probs(b)
+        test = fold == f_
+        logp[test], acc[test] = held_out_scores(p[:, test], action[test])
+    return Candidate(name, False, {"beta": beta}, loglik, float(logp.mean()),
+                     _episode_se(logp, episode), float(acc.mean()), True)  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -181,7 +280,7 @@ def _bc(s: IrlSetup, F: np.ndarray, config: FitConfig) -> Candidate:
     X = _bc_design(F)
     action, episode = s.inst.action, s.inst.episode
     B = _bc_fit(X, action, np.ones(len(action)))
-    p, lp = softmax((X @ B.T).T)
+    _p, lp = softmax((X @ B.T).T)
     loglik = float(lp[action, np.arange(len(action))].sum())
     n_ep = int(episode.max()) + 1
     k = min(config.folds or 5, n_ep)
@@ -194,27 +293,31 @@ def _bc(s: IrlSetup, F: np.ndarray, config: FitConfig) -> Candidate:
         pf, _ = softmax((X @ Bf.T).T)
         test = fold == f_
         logp[test], acc[test] = held_out_scores(pf[:, test], action[test])
-    return Candidate("behavioural cloning", True, {"coefficients": float(B.size - 4)}, loglik,
-                     float(logp.mean()), _episode_se(logp, episode), float(acc.mean()), True)  # fmt: skip
+    se = _episode_se(logp, episode)
+    params = {"coefficients": float(B.size - 4)}
+    return Candidate("behavioural cloning", True, params, loglik, float(logp.mean()), se,
+                     float(acc.mean()), True)  # fmt: skip
 
 
-def compare(s: IrlSetup, config: FitConfig = FitConfig()) -> list[Candidate]:
+def compare(s: IrlSetup, config: FitConfig | None = None) -> list[Candidate]:
     """Every family and reference, ranked by held-out log-likelihood per decision (best
     first)."""
+    config = config or FitConfig()
     config = FitConfig(starts=1, seed=config.seed, bootstrap=0, folds=config.folds or 5,
                        profile=False, level=config.level)  # fmt: skip
     comb = weights_model(s)
     C = len(s.inst.classes)
     out = [_linear("combination", comb, np.ones(C), s, config)]
-    for name, scores in (("selection", selection_scores), ("voting", voting_scores)):
+    makers = (("selection", lambda: SelectionModel(selection_scores(s.modules, s.inst))),
+              ("voting", lambda: VotingModel(s.modules, s.inst)))  # fmt: skip
+    for name, make in makers:
         try:
-            S = scores(s.modules, s.inst)
-        except ValueError as exc:  # e.g. learned W missing for an arbitrator that needs it
+            model = make()
+        except ValueError as exc:  # too many tied voters to enumerate
             out.append(Candidate(name, False, {"error": str(exc)}, math.nan, -math.inf,
                                  math.nan, math.nan, False))  # fmt: skip
             continue
-        m = LinearModel(S[None], ("beta",), upper=BETA_MAX)
-        out.append(_linear(name, m, np.ones(1), s, config))
+        out.append(_tempered(name, model, s, config))
     out.append(_bc(s, comb.F, config))
     n = len(s.inst.action)
     lu = math.log(0.25)
@@ -225,7 +328,8 @@ def compare(s: IrlSetup, config: FitConfig = FitConfig()) -> list[Candidate]:
 def ranked_table(cands: list[Candidate]) -> list[str]:
     """Markdown rows of the ranking."""
     rows = [
-        "| rank | model | fitted parameters | held-out log-lik / decision | accuracy | in-sample log-lik |",
+        "| rank | model | fitted parameters | held-out log-lik / decision | accuracy "
+        "| in-sample log-lik |",
         "|---|---|---|---|---|---|",
     ]
     for r, c in enumerate(cands, 1):

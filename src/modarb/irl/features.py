@@ -118,8 +118,11 @@ def _impossible(demos: Demos, m: int, where: object) -> None:
     cell = demos.agent[:, 0] * m + demos.agent[:, 1]
     owner = np.repeat(np.arange(n), np.diff(demos.prize_offsets))
     on_prize = np.unique(owner[(demos.prize_cells == cell[owner]) & (step[owner] > 0)])
-    for bad, what in ((same, "the agent is on the predator's cell"),
-                      (on_prize, "the agent stands on a prize it would have collected")):  # fmt: skip
+    problems = (
+        (same, "the agent is on the predator's cell"),
+        (on_prize, "the agent stands on a prize it would have collected"),
+    )
+    for bad, what in problems:
         if len(bad):
             i = int(bad[0])
             e = int(np.searchsorted(demos.starts, i, side="right") - 1)
@@ -128,7 +131,9 @@ def _impossible(demos: Demos, m: int, where: object) -> None:
             )
 
 
-def build_instances(demos: Demos, modules: ModuleSet, where: object = "demonstrations") -> Instances:
+def build_instances(
+    demos: Demos, modules: ModuleSet, where: object = "demonstrations"
+) -> Instances:
     """The instances of every decision of ``demos`` (checked by :func:`check_against`)."""
     m, world_rules = check_against(demos, modules, where)
     _, agent = resolve_rules(demos.settings[0].world, None, None)
@@ -156,8 +161,10 @@ def build_instances(demos: Demos, modules: ModuleSet, where: object = "demonstra
         dr, dc = orow - ar[owner], ocol - ac[owner]
         for cls in modules.on_plane(plane):
             v = agent.vision[k] if agent.vision is not None else cls.vision
-            seen = np.ones(len(owner), dtype=bool) if v is None else (
-                (np.abs(dr) <= v) & (np.abs(dc) <= v)
+            seen = (
+                np.ones(len(owner), dtype=bool)
+                if v is None
+                else ((np.abs(dr) <= v) & (np.abs(dc) <= v))
             )
             o = owner[seen]
             parts["dec"].append(o)

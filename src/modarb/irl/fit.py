@@ -119,8 +119,12 @@ def default_starts(model: LogitModel, first: np.ndarray, n: int, seed: int) -> l
     out = [np.asarray(first, dtype=float)]
     for _ in range(n - 1):
         out.append(
-            np.array([rng.uniform(0.0, 0.9) if name.startswith("gamma") else rng.uniform(0.0, 5.0)
-                      for name in model.names])  # fmt: skip
+            np.array(
+                [
+                    rng.uniform(0.0, 0.9) if name.startswith("gamma") else rng.uniform(0.0, 5.0)
+                    for name in model.names
+                ]
+            )
         )
     return out
 
@@ -204,9 +208,12 @@ class FitResult:
             "message": self.optimum.message,
             "starts": list(self.optimum.starts),
             "parameters": [
-                {**asdict(p), "covered_wald": p.covered("wald"),
-                 "covered_profile": p.covered("profile"),
-                 "covered_bootstrap": p.covered("bootstrap")}  # fmt: skip
+                {
+                    **asdict(p),
+                    "covered_wald": p.covered("wald"),
+                    "covered_profile": p.covered("profile"),
+                    "covered_bootstrap": p.covered("bootstrap"),
+                }
                 for p in self.parameters
             ],
             "cross_validation": None
@@ -237,7 +244,9 @@ def profile_interval(
         inner = maximise(model, action, counts, [x0], bounds=b)
         return opt.loglik - inner.loglik - drop
 
-    step0 = se if se is not None and math.isfinite(se) and se > 0 else 0.1 * max(1.0, abs(theta0[k]))
+    step0 = (
+        se if se is not None and math.isfinite(se) and se > 0 else 0.1 * max(1.0, abs(theta0[k]))
+    )
     out = []
     for sign, bound in ((-1.0, lo_b), (1.0, hi_b)):
         if abs(theta0[k] - bound) < 1e-12:
@@ -257,7 +266,11 @@ def profile_interval(
         if found is None:
             out.append(bound)
             continue
-        out.append(optimize.brentq(deficit, min(inner_t, found), max(inner_t, found), xtol=1e-6 * max(1.0, abs(found))))
+        out.append(
+            optimize.brentq(
+                deficit, min(inner_t, found), max(inner_t, found), xtol=1e-6 * max(1.0, abs(found))
+            )
+        )
     return (float(out[0]), float(out[1]))
 
 
@@ -266,17 +279,18 @@ def fit_model(
     action: np.ndarray,
     episode: np.ndarray,
     first: np.ndarray,
-    config: FitConfig = FitConfig(),
+    config: FitConfig | None = None,
     label: str = "model",
     truth: dict[str, float] | None = None,
 ) -> FitResult:
     """Fit ``model`` to the actions (``episode[i]``: decision ``i``'s episode), with the
     intervals and cross-validation of ``config``."""
+    config = config or FitConfig()
     n_ep = int(episode.max()) + 1 if len(episode) else 0
     ones = np.ones(len(action))
     starts = default_starts(model, first, config.starts, config.seed)
     opt = maximise(model, action, ones, starts)
-    z, D = model.logits(opt.theta)
+    _z, D = model.logits(opt.theta)
     identified = varies(D)
     info = observed_information(model, opt.theta, action, ones)
     free = np.flatnonzero(identified)
@@ -295,8 +309,10 @@ def fit_model(
         est = float(opt.theta[k])
         if not identified[k]:
             params.append(Parameter(name, None, False))
-            notes.append(f"{name} is not identified: it changes no decision's probabilities "
-                         "(the class is never in sight, or its values never differ between actions)")  # fmt: skip
+            notes.append(
+                f"{name} is not identified: it changes no decision's probabilities (the "
+                "class is never in sight, or its values never differ between actions)"
+            )
             continue
         var = cov[k, k]
         se = float(math.sqrt(var)) if math.isfinite(var) and var > 0 else None

@@ -2,7 +2,8 @@
 
 A behaviour model gives, per decision ``i`` and action ``a``, a logit ``z(i, a; theta)`` and
 its derivatives ``D[k, a, i] = dz(i, a) / dtheta_k`` (parameter-major, then action-major:
-every action's values of a parameter are one contiguous vector over the decisions); the model's policy is
+every action's values of a parameter are one contiguous vector over the decisions); the
+model's policy is
 ``p(a | i) = exp z(i, a) / sum_b exp z(i, b)`` and the log-likelihood of the actions
 ``a_i`` with per-decision counts ``c_i`` (1 for a plain fit; resampled for a bootstrap;
 0 for held-out decisions) is ``sum_i c_i log p(a_i | i)``. Its gradient is

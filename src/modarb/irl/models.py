@@ -58,7 +58,9 @@ class GammaModel:
         self.names = weight_names(self.classes) + (
             () if fixed_gamma is not None else gamma_names(self.classes)
         )
-        self.bounds = ((0.0, W_MAX),) * C + (() if fixed_gamma is not None else ((0.0, GAMMA_MAX),) * C)
+        self.bounds = ((0.0, W_MAX),) * C + (
+            () if fixed_gamma is not None else ((0.0, GAMMA_MAX),) * C
+        )
         self.linear = fixed_gamma is not None
         self.reward = np.array([modules.by_name(c).reward for c in self.classes])
         if model == "q":

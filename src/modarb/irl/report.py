@@ -55,7 +55,8 @@ def recovery_table(result: FitResult) -> list[str]:
     """Markdown rows: per parameter its estimate, standard error, the three intervals, the
     recorded value and whether the profile interval holds it."""
     rows = [
-        "| parameter | recorded | estimate | s.e. | 95 % Wald | 95 % profile | 95 % bootstrap | covered |",
+        "| parameter | recorded | estimate | s.e. | 95 % Wald | 95 % profile | 95 % bootstrap "
+        "| covered |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for p in result.parameters:
@@ -78,7 +79,8 @@ def markdown(result: FitResult, source: str, figure: str | None) -> str:
         f"## Module weights that explain {source}",
         "",
         f"Model `{result.model}`: {result.n_decisions:,} decisions in {result.n_episodes:,} "
-        f"episodes. Maximised log-likelihood {o.loglik:.2f} ({o.loglik / max(result.n_decisions, 1):.4f} "
+        f"episodes. Maximised log-likelihood {o.loglik:.2f} "
+        f"({o.loglik / max(result.n_decisions, 1):.4f} "
         f"per decision); {'converged' if o.converged else 'NOT CONVERGED: ' + o.message} "
         f"(best of {len(o.starts)} starts).",
         "",
@@ -127,7 +129,7 @@ def plot(result: FitResult, surf: dict[str, Any] | None, out: str | os.PathLike[
             ax.plot(x, p.estimate, "ko", ms=5, label="estimate" if x == 0 else None)
             if p.truth is not None:
                 ax.plot(x, p.truth, "r_", ms=22, mew=2, label="recorded" if x == 0 else None)
-        ax.set_xticks(range(len(ps)), [p.name[len(prefix):-1] for p in ps])
+        ax.set_xticks(range(len(ps)), [p.name[len(prefix) : -1] for p in ps])
         ax.set_title(f"{title}: estimate and 95 % intervals")
         ax.grid(alpha=0.3, axis="y")
         ax.legend(fontsize=8)

@@ -76,7 +76,7 @@ def fit_demos(
     s: IrlSetup,
     model: str = "q",
     fit_gamma: bool = False,
-    config: FitConfig = FitConfig(),
+    config: FitConfig | None = None,
     tables: GammaTables | None = None,
 ) -> tuple[FitResult, Any]:
     """Fit the class weights (and, with ``fit_gamma``, each class's discount) of ``model``
@@ -85,6 +85,7 @@ def fit_demos(
     Returns the result and the fitted model object."""
     if model not in MODELS:
         raise ValueError(f"model must be one of {', '.join(MODELS)}; got {model!r}")
+    config = config or FitConfig()
     C = len(s.inst.classes)
     own = np.array([s.modules.by_name(c).gamma for c in s.inst.classes])
     if model == "q" and not fit_gamma:
