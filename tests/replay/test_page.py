@@ -78,3 +78,27 @@ def test_plan_outputs(tmp_path):
     assert not (tmp_path / "x.png").exists()  # refused before anything is made
     # A folder whose name merely has a dot in it is still a folder.
     assert plan_outputs([tmp_path / "runs.v2"], None, "s")["gif"] == tmp_path / "runs.v2/s.gif"
+
+
+def test_frame_uri_decodes_to_the_exact_frame():
+    import base64
+    import io
+
+    import numpy as np
+    from PIL import Image
+
+    from modarb.env import PredatorPrizeEnv
+    from modarb.replay.page import frame_uri
+
+    def decoded(uri):
+        assert uri.startswith("data:image/png;base64,")
+        png = base64.b64decode(uri.split(",", 1)[1])
+        return np.asarray(Image.open(io.BytesIO(png)).convert("RGB"))
+
+    for seed, size in [(0, 9), (1, 5), (2, 12)]:
+        env = PredatorPrizeEnv(size=size, render_mode="rgb_array")
+        env.reset(seed=seed)
+        frame = env.render()
+        assert np.array_equal(decoded(frame_uri(frame)), frame)
+    many = np.random.default_rng(0).integers(0, 256, (40, 40, 3), dtype=np.uint8)  # > 256 colours
+    assert np.array_equal(decoded(frame_uri(many)), many)

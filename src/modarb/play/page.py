@@ -225,12 +225,12 @@ function drawScores(s) {
     + `${(t.reward / s.results.length).toFixed(1)}`)));
   foot.append(fr);
 }
-function toggleAdvice() { send("/api/advice", {show: !$("advice-toggle").checked}); }
+function toggleAdvice() { if (last) send("/api/advice", {show: !last.advice_on}); }
 function hand() { if (last && !last.done) send("/api/agent", {arbitrator: $("arbitrator").value}); }
 function next() { if (last && last.done && !last.over) send("/api/next", {}); }
 $("advice-toggle").addEventListener("click", (e) => {
   e.preventDefault();  // the server's answer sets the box
-  send("/api/advice", {show: !last.advice_on});
+  if (last) send("/api/advice", {show: !last.advice_on});
 });
 $("arbitrator").addEventListener("change", () => {
   $("arbitrator").blur();
