@@ -1,5 +1,6 @@
 """The CLI's domain commands end to end: ``modarb show`` and ``modarb play``."""
 
+import os
 import re
 import subprocess
 import sys
@@ -150,3 +151,33 @@ def test_train_writes_learning_curves_beside_the_modules_file(tmp_path):
     last = {s: e for s, e in zip(series, curve.column("episodes").to_pylist(), strict=True)}
     assert last == {"prize": 480, "obstacle": 512, "predator": 480}
     assert (tmp_path / "m.curves.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize(
+    "make, message",
+    [
+        (lambda p: p.write_bytes(b"\x89PNG\r\n\x1a\n" + bytes(200)), "is not a text file (byte 0"),
+        (lambda p: p.write_text("." * 1_000_001), "is larger than 1,000,000 bytes (1,000,001)"),
+    ],
+    ids=["binary", "huge"],
+)
+def test_a_layout_file_that_is_no_layout_is_one_line_before_it_is_read_whole(
+    tmp_path, make, message
+):
+    path = tmp_path / "layout.txt"
+    make(path)
+    result = runner.invoke(app, ["show", "--layout", str(path)])
+    assert result.exit_code == 2
+    (line,) = result.stderr.splitlines()
+    assert line.startswith(f"error: --layout: {path}") and message in line
+
+
+@pytest.mark.skipif(not os.path.exists("/dev/zero"), reason="needs /dev/zero")
+def test_a_layout_read_from_a_device_stops_at_the_bound():
+    result = runner.invoke(app, ["show", "--layout", "/dev/zero"])
+    assert result.exit_code == 2
+    (line,) = result.stderr.splitlines()
+    assert line == (
+        "error: --layout: /dev/zero is larger than 1,000,000 bytes, more than any layout "
+        "(100 x 100 is about 10 KB)"
+    )

@@ -1,8 +1,10 @@
-"""Atomic file writes: a reader sees the old file or the whole new one, never half of it."""
+"""Atomic file writes: a reader sees the old file or the whole new one, never half of it.
+And bounded reads: a file is read only up to a size its reader expects."""
 
 from __future__ import annotations
 
 import os
+import stat
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
@@ -39,3 +41,18 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[BinaryIO], objec
             raise OSError(exc.errno, exc.strerror, str(path)) from exc
         raise
     return path
+
+
+def read_limited(path: str | os.PathLike[str], limit: int, what: str) -> bytes:
+    """The bytes of ``path``, or ``ValueError`` ``"<what> is larger than <limit> bytes"``
+    when it holds more than ``limit``: refused by its size before anything is read when it
+    is a regular file, else after reading ``limit + 1`` bytes (a device such as
+    ``/dev/zero`` or a pipe, whose size says nothing). ``OSError`` as ``open`` raises it."""
+    with open(path, "rb") as fh:
+        info = os.fstat(fh.fileno())
+        if stat.S_ISREG(info.st_mode) and info.st_size > limit:
+            raise ValueError(f"{what} is larger than {limit:,} bytes ({info.st_size:,})")
+        data = fh.read(limit + 1)
+    if len(data) > limit:
+        raise ValueError(f"{what} is larger than {limit:,} bytes")
+    return data

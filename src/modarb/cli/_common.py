@@ -77,12 +77,16 @@ def _root(
 
 
 def read_layout(path: Path | None) -> str | None:
+    """The text of a ``--layout`` file (bounded, :func:`~modarb.domain.layout.read_layout_file`),
+    or a one-line failure."""
+    from modarb.domain.layout import read_layout_file
+
     if path is None:
         return None
     try:
-        return path.read_text()
-    except OSError as exc:
-        fail(f"--layout: cannot read {path}: {exc.strerror}")
+        return read_layout_file(path)
+    except ValueError as exc:
+        fail(f"--{exc}")
     return None
 
 

@@ -2,16 +2,41 @@
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import numpy as np
 
+from modarb._atomic import read_limited
 from modarb.domain.config import WorldConfig
 from modarb.domain.rng import STREAM_WORLD, new_rng
 from modarb.domain.rules import AC, AR, MAX_REDRAWS, N_STATE, PC, PR, PRIZES_LEFT, STEPS, random_map
 
 EMPTY, AGENT, PREDATOR, PRIZE, OBSTACLE = ".", "A", "X", "*", "#"
 LAYOUT_CHARS = (EMPTY, AGENT, PREDATOR, PRIZE, OBSTACLE)
+MAX_LAYOUT_BYTES = 1_000_000
+"""Most bytes of a layout file: a 100 x 100 layout takes about 10,100, so this leaves room
+for spaces and blank lines and refuses a file that is no layout before it is read whole."""
+
+
+def read_layout_file(path: str | os.PathLike[str]) -> str:
+    """The text of a layout file, or ``ValueError`` (field ``layout``, naming the file) for
+    one larger than :data:`MAX_LAYOUT_BYTES`, one that is not UTF-8 text, or one that cannot
+    be read."""
+    where = f"layout: {os.fspath(path)!s}"
+    try:
+        data = read_limited(path, MAX_LAYOUT_BYTES, where)
+    except OSError as exc:
+        raise ValueError(f"layout: cannot read {os.fspath(path)!s}: {exc.strerror or exc}") from None
+    except ValueError as exc:
+        raise ValueError(f"{exc}, more than any layout (100 x 100 is about 10 KB)") from None
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ValueError(
+            f"{where} is not a text file (byte {exc.start} is not UTF-8); a layout is rows of "
+            f"the characters . A X * #"
+        ) from None
 
 
 @dataclass(frozen=True)
