@@ -1,9 +1,11 @@
 """SARSA(lambda) training: trained modules behave as their MDPs say."""
 
 import os
+import signal
 import subprocess
 import sys
 import textwrap
+import time
 
 import numpy as np
 import pytest
@@ -127,6 +129,16 @@ def test_schedules_and_options_change_training():
         (dict(schedule="sometimes"), "schedule"),
         (dict(max_episode_steps=0), "max_episode_steps"),
         (dict(seed=-1), "seed"),
+        (dict(size=101), "size must be an integer >= 2 and <= 100, got 101"),
+        (dict(size=10**12), "size must be an integer >= 2 and <= 100"),
+        (dict(size=57), "size must be at most 56 to train: a 57 x 57 world has 10,556,001"),
+        (dict(episodes=10**12), "episodes must be an integer >= 1 and <= 10,000,000,000"),
+        (dict(episodes=10**7), "episodes must be at most 1,524,157 at size 9: 10,000,000 per"),
+        (dict(max_episode_steps=10**7), "max_episode_steps must be an integer >= 1 and <= 1,0"),
+        (
+            dict(procedure="original", original_episodes=(10**6, 1, 1)),
+            "original_episodes must be at most 250,000 each",
+        ),
     ],
 )
 def test_bad_training_options_name_the_field(kwargs, field):
@@ -215,3 +227,54 @@ def test_moves_used_by_trainer_are_the_domain_moves():
     # agrees with them: moving Right from (0, 0) changes the offset of an object at (0, 2).
     nr, nc = move(0, 0, 3, 5)
     assert (0 - nr, 2 - nc) == (0, 1)
+
+
+def test_training_in_chunks_gives_the_tables_and_curves_of_one_pass(monkeypatch):
+    """Training returns to Python between chunks of episodes (so that Ctrl-C reaches it);
+    a chunk of 3 episodes gives what one pass over all of them gives."""
+    import modarb.modules.training as training
+
+    config = TrainConfig(size=4, episodes=3, max_episode_steps=10, seed=2)
+    calls = []
+    real = training.train_table
+
+    def counted(*args):
+        calls.append(args[-2:])
+        return real(*args)
+
+    whole, whole_curve = training.train_class_curve(PRIZE, config)
+    monkeypatch.setattr(training, "TRAIN_CHUNK_STEPS", 30)
+    monkeypatch.setattr(training, "train_table", counted)
+    chunked, chunked_curve = training.train_class_curve(PRIZE, config)
+    total = 3 * 4**4 - 3 * 16  # placements with agent and prize on one cell are left out
+    assert calls[0] == (0, 3) and calls[-1][1] == total and len(calls) == -(-total // 3)
+    np.testing.assert_array_equal(chunked, whole)
+    np.testing.assert_array_equal(chunked_curve.cum_reward, whole_curve.cum_reward)
+
+
+@pytest.mark.skipif(not hasattr(signal, "SIGINT"), reason="needs SIGINT")
+def test_ctrl_c_reaches_a_long_training_and_nothing_is_written(tmp_path):
+    """``modarb train`` with weeks of episodes, interrupted inside its compiled loop: it
+    stops with exit code 130 and one line, and writes no modules file."""
+    out = tmp_path / "m.npz"
+    child = (
+        "import signal, sys\n"
+        "signal.signal(signal.SIGINT, signal.default_int_handler)\n"
+        "from modarb.cli import main\n"
+        "sys.argv = ['modarb', 'train', '--episodes', '1000000', '--out', sys.argv[1]]\n"
+        "main()\n"
+    )
+    proc = subprocess.Popen(
+        [sys.executable, "-c", child, str(out)], stderr=subprocess.PIPE, text=True
+    )
+    first = proc.stderr.readline()
+    assert first.startswith("training 3 module classes"), first
+    time.sleep(3.0)  # well inside the prize class's compiled training (hours of it)
+    proc.send_signal(signal.SIGINT)
+    try:
+        _, rest = proc.communicate(timeout=120)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130, rest
+    assert rest.strip().splitlines() == [f"interrupted: training stopped, nothing written to {out}"]
+    assert not out.exists()

@@ -163,7 +163,11 @@ def train(
     def report(name: str, seconds: float) -> None:
         typer.echo(f"  {name:<{width}} trained in {seconds:6.2f} s", err=True)
 
-    modules, curves = train_modules_curves(classes, config=config, on_class=report)
+    try:
+        modules, curves = train_modules_curves(classes, config=config, on_class=report)
+    except KeyboardInterrupt:
+        typer.echo(f"interrupted: training stopped, nothing written to {out}", err=True)
+        raise typer.Exit(code=130) from None
     path = modules.save(out)
     typer.echo(f"wrote {path} (checksum {modules.checksum[:12]})")
     _write_curves(training_curves(curves), out, f"Module training ({config.procedure} procedure)")

@@ -10,10 +10,19 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 from typing import Any
 
-from modarb.domain.config import check_int
+from modarb.domain.config import MAX_SIZE, check_int
 from modarb.domain.rng import check_seed
 from modarb.modules.classes import PLANES
 
+MAX_TRAIN_PLACEMENTS = 10_000_000
+"""Most (agent cell, object cell) placements of one class's training: ``size**4`` in the
+standard procedure, so ``size`` is at most 56 there. Each placement takes 40 bytes of work
+arrays (400 MB at the limit), so a larger training is refused before anything is allocated."""
+MAX_TRAIN_EPISODES = 10_000_000_000
+"""Most episodes of one class's training (episodes per placement times placements; the
+thesis's 9 x 9 default is 65,610): a larger budget, weeks of work, is refused at once."""
+MAX_EPISODE_STEPS = 1_000_000
+"""Most steps of one training episode (the world's own step limit)."""
 SCHEDULES = ("global", "per-placement")
 PROCEDURES = ("standard", "original")
 
@@ -81,9 +90,9 @@ class TrainConfig:
     planes' classes (the original's 100 / 10 / 20; smaller for a quick run)."""
 
     def __post_init__(self) -> None:
-        check_int(self.size, "size", 2)
-        check_int(self.episodes, "episodes", 1)
-        check_int(self.max_episode_steps, "max_episode_steps", 1)
+        check_int(self.size, "size", 2, MAX_SIZE)
+        check_int(self.episodes, "episodes", 1, MAX_TRAIN_EPISODES)
+        check_int(self.max_episode_steps, "max_episode_steps", 1, MAX_EPISODE_STEPS)
         if not isinstance(self.lam, int | float) or not 0.0 <= float(self.lam) <= 1.0:
             raise ValueError(f"lam (lambda) must be a number in [0, 1], got {self.lam!r}")
         object.__setattr__(self, "lam", float(self.lam))
@@ -103,6 +112,28 @@ class TrainConfig:
                 f"got {eps!r}"
             )
         object.__setattr__(self, "original_episodes", tuple(int(n) for n in eps))
+        if self.procedure == "standard":
+            places = self.size**4
+            if places > MAX_TRAIN_PLACEMENTS:
+                raise ValueError(
+                    f"size must be at most 56 to train: a {self.size} x {self.size} world has "
+                    f"{places:,} placements, more than {MAX_TRAIN_PLACEMENTS:,} (their work "
+                    f"arrays would take {places * 40 / 1e9:.1f} GB), got {self.size}"
+                )
+            if self.episodes * places > MAX_TRAIN_EPISODES:
+                raise ValueError(
+                    f"episodes must be at most {MAX_TRAIN_EPISODES // places:,} at size "
+                    f"{self.size}: {self.episodes:,} per placement x {places:,} placements = "
+                    f"{self.episodes * places:,} episodes a class, more than "
+                    f"{MAX_TRAIN_EPISODES:,}"
+                )
+        elif max(eps) > MAX_TRAIN_EPISODES // (4 * MAX_SIZE**2):
+            # A class trains on at most 4 x 100**2 placements (corners x object cells).
+            raise ValueError(
+                f"original_episodes must be at most {MAX_TRAIN_EPISODES // (4 * MAX_SIZE**2):,} "
+                f"each (x up to {4 * MAX_SIZE**2:,} placements, at most "
+                f"{MAX_TRAIN_EPISODES:,} episodes a class), got {eps!r}"
+            )
         if self.procedure == "original":
             for field, fixed in (
                 ("episodes", "per class by original_episodes"),
@@ -139,6 +170,9 @@ _STANDARD = TrainConfig()
 
 
 __all__ = [
+    "MAX_EPISODE_STEPS",
+    "MAX_TRAIN_EPISODES",
+    "MAX_TRAIN_PLACEMENTS",
     "ORIGINAL_EPISODES",
     "ORIGINAL_MAX_STEPS",
     "ORIGINAL_SCHEDULES",

@@ -232,8 +232,14 @@ def train_table(
     n_list: np.ndarray,
     scratch: np.ndarray,
     order: np.ndarray,
+    first: int,
+    stop: int,
 ) -> None:
-    """Train one module class into ``q`` (``float64[(2m-1)**2, 4]``, zeros).
+    """Train one module class into ``q`` (``float64[(2m-1)**2, 4]``, zeros): episodes
+    ``first .. stop - 1`` of the ``episodes * len(placements)`` of the whole training.
+    Every state the training carries from one episode to the next is in the arrays, so
+    calls over consecutive ranges train exactly as one call over all (:func:`train_class_curve`
+    makes them in chunks of about :data:`TRAIN_CHUNK_STEPS` steps, so Ctrl-C reaches it).
 
     ``placements`` (``int64[n, 4]``) are :func:`training_placements`' (those where contact
     on the start cell would end the episode are left out: such a start has no decision to
@@ -256,7 +262,7 @@ def train_table(
     n_place = placements.shape[0]
     total = episodes * n_place
     blocks = curve.shape[0]
-    for k in range(total):
+    for k in range(first, stop):
         eps = alpha = 0.0
         if original:
             p = k // episodes
@@ -329,6 +335,10 @@ def _train_work(m: int, n_place: int) -> tuple[np.ndarray, ...]:
     )
 
 
+TRAIN_CHUNK_STEPS = 2_000_000
+"""Most env steps of one call into the compiled trainer (at most a few tenths of a second):
+training runs in chunks of ``TRAIN_CHUNK_STEPS // max_episode_steps`` episodes (at least
+one), and between chunks Python sees Ctrl-C. The tables do not depend on it."""
 CURVE_POINTS = 200
 """Points of a learning curve: of a class's training (:class:`TrainingCurve`) and of the
 curves drawn from per-episode statistics (:mod:`modarb.analysis.curves`); fewer when there
@@ -384,29 +394,34 @@ def train_class_curve(
         else np.zeros((0, 2))
     )
     placements = training_placements(m, cls.terminal, original)
-    curve = np.zeros((max(1, min(CURVE_POINTS, episodes * len(placements))), 4))
+    total = episodes * len(placements)
+    curve = np.zeros((max(1, min(CURVE_POINTS, total)), 4))
     work = _train_work(m, len(placements))
     q = work[0]
-    train_table(
-        m,
-        cls.reward,
-        cls.gamma,
-        lam,
-        cls.contact == "capture",
-        cls.terminal,
-        cls.motion == "chase",
-        cls.p_chase,
-        episodes,
-        max_steps,
-        config.schedule == "global",
-        original,
-        placements,
-        rates,
-        rng,
-        progress,
-        curve,
-        *work,
-    )
+    per = max(1, TRAIN_CHUNK_STEPS // max_steps)
+    for first in range(0, total, per):  # back in Python between chunks: Ctrl-C gets here
+        train_table(
+            m,
+            cls.reward,
+            cls.gamma,
+            lam,
+            cls.contact == "capture",
+            cls.terminal,
+            cls.motion == "chase",
+            cls.p_chase,
+            episodes,
+            max_steps,
+            config.schedule == "global",
+            original,
+            placements,
+            rates,
+            rng,
+            progress,
+            curve,
+            *work,
+            first,
+            min(total, first + per),
+        )
     if original:
         assert cls.vision is not None
         q = embed_table(q, cls.vision, config.size)
