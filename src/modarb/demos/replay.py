@@ -9,6 +9,8 @@ that knows only the actions (the compiled engine) writes what this returns, and
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
 
@@ -21,8 +23,9 @@ from modarb.demos.format import (
     EpisodeSettings,
     decisions_table,
 )
+from modarb.domain.config import WorldConfig
 from modarb.domain.layout import parse_layout
-from modarb.domain.rng import STREAM_WORLD, new_rng, stream_state
+from modarb.domain.rng import STREAM_WORLD, stream_state
 from modarb.domain.rules import (
     AC,
     AR,
@@ -39,41 +42,6 @@ from modarb.domain.rules import (
     step,
     trial_params,
 )
-
-
-@njit(cache=True)
-def _play(state, prize, obstacle, actions, params: Params, rng, pos, masks, reward, flags) -> int:
-    """Play ``actions`` from ``(state, prize, obstacle)`` in place: ``pos[t]`` receives the
-    (agent row, agent col, predator row, predator col) before step ``t`` (``pos[T]`` after the
-    last step played), ``masks[t]`` the prize mask before it (flattened), ``reward[t]`` and
-    ``flags[t]`` the step's reward and outcome flags. Returns the steps played: ``len(actions)``,
-    or fewer when the episode ends before the actions run out."""
-    m = prize.shape[0]
-    components = np.zeros(3)
-    scratch = np.zeros(4)
-    n = len(actions)
-    for t in range(n):
-        pos[t, 0] = state[AR]
-        pos[t, 1] = state[AC]
-        pos[t, 2] = state[PR]
-        pos[t, 3] = state[PC]
-        for r in range(m):
-            for c in range(m):
-                masks[t, r * m + c] = prize[r, c]
-        f = step(state, prize, obstacle, actions[t], params, rng, components, scratch)
-        reward[t] = components[0] + components[1] + components[2]
-        flags[t] = f
-        if f & F_DONE:
-            pos[t + 1, 0] = state[AR]
-            pos[t + 1, 1] = state[AC]
-            pos[t + 1, 2] = state[PR]
-            pos[t + 1, 3] = state[PC]
-            return t + 1
-    pos[n, 0] = state[AR]
-    pos[n, 1] = state[AC]
-    pos[n, 2] = state[PR]
-    pos[n, 3] = state[PC]
-    return n
 
 
 @njit(cache=True)
@@ -137,6 +105,83 @@ def _play_many(
     return -1
 
 
+class _Played(NamedTuple):
+    """Raw outputs of :func:`_play_many` over ``n`` decisions (see there)."""
+
+    pos: np.ndarray
+    reward: np.ndarray
+    flags: np.ndarray
+    prize_offsets: np.ndarray
+    prize_cells: np.ndarray
+    obstacle_offsets: np.ndarray
+    obstacle_cells: np.ndarray
+
+
+def _run(
+    world: WorldConfig,
+    layout: str | None,
+    seeds: np.ndarray,
+    p_obstacle: np.ndarray,
+    p_chase: np.ndarray,
+    actions,
+    lengths: np.ndarray,
+    partial: bool = False,
+) -> _Played:
+    """Play episode ``i``'s ``lengths[i]`` actions from seed ``seeds[i]`` (one compiled loop
+    for all); ``ValueError`` if one ends before its actions do or, unless ``partial``, has
+    not ended after them."""
+    m = world.size
+    seeds = np.ascontiguousarray(seeds, dtype=np.int64)
+    lengths = np.asarray(lengths, dtype=np.int64)
+    starts = np.zeros(len(lengths) + 1, dtype=np.int64)
+    np.cumsum(lengths, out=starts[1:])
+    n = int(starts[-1])
+    acts = np.ascontiguousarray(actions, dtype=np.int64)
+    if acts.ndim != 1 or len(acts) != n or np.any(lengths < 1):
+        raise ValueError("actions must be a non-empty list of integers 0..3 per episode")
+    if acts.min() < 0 or acts.max() > 3:
+        raise ValueError("actions must be integers 0..3 (Up, Down, Left, Right)")
+    if layout is not None:
+        fix = parse_layout(layout, size=m).arrays()
+    else:
+        world.require_random_maps()
+        fix = (np.zeros(N_STATE, dtype=np.int64), np.zeros((m, m), np.uint8),
+               np.zeros((m, m), np.uint8))  # fmt: skip
+    pos = np.zeros((n, 4), dtype=np.int64)
+    reward = np.zeros(n)
+    flags = np.zeros(n, dtype=np.int64)
+    po = np.ascontiguousarray(p_obstacle, dtype=np.float64)
+    pc = np.ascontiguousarray(p_chase, dtype=np.float64)
+    prize_offsets = np.zeros(n + 1, dtype=np.int64)
+    obstacle_offsets = np.zeros(n + 1, dtype=np.int64)
+    # Room for the cells: a guess from the probabilities, doubled until it holds them all.
+    room = [int(n * (1.5 * p * m * m + 8)) for p in (world.p_prize, float(po.max()))]
+    while True:
+        cells = np.zeros(room[0], dtype=np.int16)
+        obstacle_cells = np.zeros(room[1], dtype=np.int16)
+        bad = _play_many(
+            seeds, po, pc, world.params(), world.p_prize, world.rules.map_code,
+            layout is not None, *fix, acts, starts, pos, reward, flags, prize_offsets, cells,
+            obstacle_offsets, obstacle_cells,
+        )  # fmt: skip
+        if bad > -2:
+            break
+        room = [2 * r + n for r in room]
+    if bad >= 0:
+        raise ValueError(
+            f"episode {bad} (seed {int(seeds[bad])}) ends before its last action: actions "
+            "after its end cannot be played"
+        )
+    ends = starts[1:] - 1
+    if not partial and np.any((flags[ends] & F_DONE) == 0):
+        bad = int(np.flatnonzero((flags[ends] & F_DONE) == 0)[0])
+        raise ValueError(f"episode {bad} (seed {int(seeds[bad])}) has not ended after its actions")
+    return _Played(
+        pos, reward, flags, prize_offsets, cells[: prize_offsets[-1]], obstacle_offsets,
+        obstacle_cells[: obstacle_offsets[-1]],
+    )  # fmt: skip
+
+
 def replay_many(
     template: EpisodeSettings,
     seeds: np.ndarray,
@@ -151,96 +196,36 @@ def replay_many(
     plays the next ``lengths[i]`` of ``actions`` from seed ``seeds[i]``, through the rules
     core in one compiled loop. ``ValueError`` if an episode ends before its actions do or has
     not ended after them."""
-    w = template.world
-    m = w.size
-    seeds = np.ascontiguousarray(seeds, dtype=np.int64)
     lengths = np.asarray(lengths, dtype=np.int64)
-    starts = np.zeros(len(lengths) + 1, dtype=np.int64)
-    np.cumsum(lengths, out=starts[1:])
-    n = int(starts[-1])
-    acts = np.ascontiguousarray(actions, dtype=np.int64)
-    if len(acts) != n or (n and (acts.min() < 0 or acts.max() > 3)) or np.any(lengths < 1):
-        raise ValueError("actions must be integers 0..3, lengths[i] >= 1 of them per episode")
-    if template.layout is not None:
-        fix = parse_layout(template.layout, size=m).arrays()
-    else:
-        w.require_random_maps()
-        fix = (np.zeros(N_STATE, dtype=np.int64), np.zeros((m, m), np.uint8),
-               np.zeros((m, m), np.uint8))  # fmt: skip
-    pos = np.zeros((n, 4), dtype=np.int64)
-    reward = np.zeros(n)
-    flags = np.zeros(n, dtype=np.int64)
-    po = np.ascontiguousarray(p_obstacle, dtype=np.float64)
-    pc = np.ascontiguousarray(p_chase, dtype=np.float64)
-    prize_offsets = np.zeros(n + 1, dtype=np.int64)
-    obstacle_offsets = np.zeros(n + 1, dtype=np.int64)
-    # Room for the cells: a guess from the probabilities, doubled until it holds them all.
-    per_row = [w.p_prize, float(po.max()) if len(po) else 0.0]
-    room = [int(n * (1.5 * p * m * m + 8)) for p in per_row]
-    while True:
-        cells = np.zeros(room[0], dtype=np.int16)
-        obstacle_cells = np.zeros(room[1], dtype=np.int16)
-        bad = _play_many(
-            seeds, po, pc, w.params(), w.p_prize, w.rules.map_code,
-            template.layout is not None, *fix, acts, starts, pos, reward, flags, prize_offsets,
-            cells, obstacle_offsets, obstacle_cells,
-        )  # fmt: skip
-        if bad > -2:
-            break
-        room = [2 * r + n for r in room]
-    if bad >= 0:
-        raise ValueError(f"episode {bad} (seed {int(seeds[bad])}) ends before its last action")
-    ends = starts[1:] - 1
-    if np.any((flags[ends] & F_DONE) == 0):
-        bad = int(np.flatnonzero((flags[ends] & F_DONE) == 0)[0])
-        raise ValueError(f"episode {bad} (seed {int(seeds[bad])}) has not ended")
-    cells = cells[: prize_offsets[-1]]
-    obstacle_cells = obstacle_cells[: obstacle_offsets[-1]]
-    row = template.row()
-    e = len(seeds)
-    settings = {k: [v] * e for k, v in row.items()}
-    settings["seed"] = seeds
+    run = _run(template.world, template.layout, seeds, p_obstacle, p_chase, actions, lengths)
+    n = len(run.reward)
+    e = len(lengths)
+    settings: dict[str, object] = {k: [v] * e for k, v in template.row().items()}
+    settings["seed"] = np.asarray(seeds, dtype=np.int64)
     settings["p_obstacle"] = np.asarray(p_obstacle, dtype=np.float64)
     settings["p_chase"] = np.asarray(p_chase, dtype=np.float64)
     if agent_seeds is not None:
         settings["agent_seed"] = np.asarray(agent_seeds, dtype=np.int64)
-    terminal = (flags & (F_CAPTURED | F_SUCCESS)) != 0
+    f = run.flags
     return decisions_table(
         lengths=lengths,
         first_episode=0,
-        agent=pos[:, 0:2],
-        predator=pos[:, 2:4],
-        prize_offsets=prize_offsets,
-        prize_cells=cells,
-        obstacle_offsets=obstacle_offsets,
-        obstacle_cells=obstacle_cells,
-        action=acts,
-        reward=reward,
-        terminated=terminal,
-        truncated=(flags & F_TRUNCATED) != 0,
-        captured=(flags & F_CAPTURED) != 0,
-        success=(flags & F_SUCCESS) != 0,
+        agent=run.pos[:, 0:2],
+        predator=run.pos[:, 2:4],
+        prize_offsets=run.prize_offsets,
+        prize_cells=run.prize_cells,
+        obstacle_offsets=run.obstacle_offsets,
+        obstacle_cells=run.obstacle_cells,
+        action=actions,
+        reward=run.reward,
+        terminated=(f & (F_CAPTURED | F_SUCCESS)) != 0,
+        truncated=(f & F_TRUNCATED) != 0,
+        captured=(f & F_CAPTURED) != 0,
+        success=(f & F_SUCCESS) != 0,
         actor=pa.repeat(pa.scalar(template.policy, pa.string()), n),
         advice_shown=np.zeros(n, dtype=bool),
         settings=settings,
     )
-
-
-def start_arrays(settings: EpisodeSettings) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The episode's start ``(state, prize, obstacle)`` and its world generator, exactly as
-    ``env.reset(seed=settings.seed, options=...)`` makes them."""
-    w = settings.world
-    rng = new_rng(settings.seed, STREAM_WORLD)
-    if settings.layout is not None:
-        state, prize, obstacle = parse_layout(settings.layout, size=w.size).arrays()
-        return state, prize, obstacle, rng
-    m = w.size
-    state = np.zeros(N_STATE, dtype=np.int64)
-    prize = np.zeros((m, m), dtype=np.uint8)
-    obstacle = np.zeros((m, m), dtype=np.uint8)
-    if not random_map(m, w.p_prize, w.p_obstacle, w.rules.map_code, rng, state, prize, obstacle):
-        raise ValueError(f"no map could be drawn for seed {settings.seed}")
-    return state, prize, obstacle, rng
 
 
 def replay_actions(
@@ -250,43 +235,32 @@ def replay_actions(
     advice_shown=None,
     partial: bool = False,
 ) -> DemoEpisode:
-    """The episode that ``actions`` play from ``settings``' start, under its world's rules.
+    """The episode that ``actions`` play from ``settings``' start (its seed's map and
+    predator, or its layout), under its world's rules.
 
     ``ValueError`` if the episode ends before the last action (or, unless ``partial``, has
     not ended after it)."""
-    acts = np.asarray(actions, dtype=np.int64)
-    if acts.ndim != 1 or len(acts) == 0:
+    acts = np.asarray(actions, dtype=np.int64).ravel()
+    if len(acts) == 0:
         raise ValueError("actions must be a non-empty list of integers 0..3")
-    if acts.min() < 0 or acts.max() > 3:
-        raise ValueError("actions must be integers 0..3 (Up, Down, Left, Right)")
-    state, prize, obstacle, rng = start_arrays(settings)
+    w = settings.world
     n = len(acts)
-    m = settings.world.size
-    pos = np.zeros((n + 1, 4), dtype=np.int64)
-    masks = np.zeros((n, m * m), dtype=np.uint8)
-    reward = np.zeros(n)
-    flags = np.zeros(n, dtype=np.int64)
-    played = _play(state, prize, obstacle, acts, settings.world.params(), rng, pos, masks, reward, flags)
-    if played < n:
-        raise ValueError(
-            f"the episode ends after step {played} of {n}: actions after its end cannot be played"
-        )
-    if not partial and not flags[-1] & F_DONE:
-        raise ValueError(f"the episode has not ended after its {n} actions")
-    rows, cells = np.nonzero(masks)
+    run = _run(w, settings.layout, np.array([settings.seed]), np.array([w.p_obstacle]),
+               np.array([w.p_chase]), acts, np.array([n]), partial)  # fmt: skip
+    f = run.flags
     return DemoEpisode(
         settings=settings,
-        agent=pos[:n, 0:2].astype(np.int16),
-        predator=pos[:n, 2:4].astype(np.int16),
-        prize_counts=np.bincount(rows, minlength=n).astype(np.int64),
-        prize_cells=cells.astype(np.int16),
-        obstacle_cells=np.flatnonzero(obstacle.ravel()).astype(np.int16),
+        agent=run.pos[:, 0:2].astype(np.int16),
+        predator=run.pos[:, 2:4].astype(np.int16),
+        prize_counts=np.diff(run.prize_offsets),
+        prize_cells=run.prize_cells,
+        obstacle_cells=run.obstacle_cells[: run.obstacle_offsets[1]],
         action=acts.astype(np.int8),
-        reward=reward,
-        terminated=(flags & (F_CAPTURED | F_SUCCESS)) != 0,
-        truncated=(flags & F_TRUNCATED) != 0,
-        captured=(flags & F_CAPTURED) != 0,
-        success=(flags & F_SUCCESS) != 0,
+        reward=run.reward,
+        terminated=(f & (F_CAPTURED | F_SUCCESS)) != 0,
+        truncated=(f & F_TRUNCATED) != 0,
+        captured=(f & F_CAPTURED) != 0,
+        success=(f & F_SUCCESS) != 0,
         actor=actor,
         advice_shown=np.zeros(n, dtype=bool) if advice_shown is None else np.asarray(advice_shown),
     )
