@@ -147,3 +147,50 @@ def test_ctrl_c_stops_cleanly_with_the_finished_episodes_in_the_file_and_one_wri
     demos = load_demos(out)
     assert demos.n_episodes == 1 and verify(demos) == len(demos) == state["step"]
     assert Path(out).exists()
+
+
+def test_the_address_is_printed_and_opened_in_a_browser_on_the_port_asked(
+    modules5, monkeypatch
+):
+    import threading
+    import webbrowser
+
+    from modarb.play import PlayServer, serve
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        free = s.getsockname()[1]
+    opened, said = [], []
+    monkeypatch.setattr(webbrowser, "open", opened.append)
+    server = PlayServer(PlaySession(SETTINGS, modules5), port=free)
+    assert server.port == free and server.url.startswith(f"http://127.0.0.1:{free}/?token=")
+    ready = threading.Event()
+    thread = threading.Thread(target=serve, args=(server,), daemon=True,
+                              kwargs={"echo": said.append, "ready": ready})  # fmt: skip
+    thread.start()
+    ready.wait(10)
+    server.shutdown()
+    thread.join(10)
+    assert opened == [server.url] and any(server.url in line for line in said)
+    assert server.session.closed
+
+
+def test_a_port_in_use_is_a_one_line_error(modules5, tmp_path):
+    from typer.testing import CliRunner
+
+    from modarb.cli import app
+
+    mods = modules5.save(tmp_path / "m.npz")
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        result = CliRunner().invoke(app, ["play", "--human", "--no-browser", "--modules", str(mods),
+                                          "--size", "5", "--port", str(port),
+                                          "--record", str(tmp_path / "r.parquet")])  # fmt: skip
+    assert result.exit_code == 2
+    assert f"--port: cannot listen on 127.0.0.1:{port}" in result.output
+    assert not (tmp_path / "r.parquet").exists()
+    from modarb.demos import DemoWriter
+
+    DemoWriter(tmp_path / "r.parquet").close()  # the refused session let go of the file

@@ -263,3 +263,14 @@ def test_the_arbitrators_games_run_ahead_one_map_at_most_and_stop_with_the_sessi
     session.close()
     session._scorer.join(30)
     assert not session._scorer.is_alive() and sorted(session._scores) == [0, 1]
+
+
+def test_a_closed_session_lets_go_of_its_file(modules5, tmp_path):
+    path = tmp_path / "again.parquet"
+    session = PlaySession(SETTINGS, modules5, record=path)
+    play_out(session, [0, 2] * 20)
+    session.close()
+    again = PlaySession(SETTINGS, modules5, record=path)  # appends to the file
+    play_out(again, [1, 3] * 20)
+    again.close()
+    assert load_demos(path).n_episodes == 2

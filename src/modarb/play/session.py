@@ -446,7 +446,8 @@ class PlaySession:
             with self._ahead:
                 self._ahead.notify_all()
             if self.recorder is not None:
-                self.recorder.close()
+                self.recorder.close()  # drops the unfinished episode, flushes
+                self.recorder.writer.close()  # the session's own writer: releases the file
             return note
 
     def scoreboard(self) -> list[list[str]]:
