@@ -92,3 +92,55 @@ def test_a_missing_folder_and_a_folder_as_out(tmp_path):
     assert result.exit_code == 2 and "nowhere" in result.stderr
     result = runner.invoke(app, ["import-original", "--out", str(tmp_path)])
     assert result.exit_code == 2 and "is a folder" in result.stderr
+
+
+def _spoil_huge(folder):
+    """A file of lines much larger than any original table: refused by its size."""
+    with open(folder / "Q1.txt", "wb") as fh:
+        fh.write(b"1.0\n" * 300_000)
+    return "is larger than 1,000,000 bytes (1,200,000)"
+
+
+def _spoil_long_line(folder):
+    lines = (folder / "Q2.txt").read_text().splitlines()
+    lines[3] = "9" * 200_000 + "x"
+    (folder / "Q2.txt").write_text("\n".join(lines))
+    return "line 4 holds '9999999999999999999999999999999999999'... (200,001 characters)"
+
+
+def _spoil_huge_values(folder):
+    lines = (folder / "Q1.txt").read_text().splitlines()
+    lines[0], lines[1] = "1e308", "-1e308"
+    (folder / "Q1.txt").write_text("\n".join(lines))
+    return "holds Q values too large to weigh (largest magnitude 1e+308)"
+
+
+@pytest.mark.parametrize("spoil", [_spoil_huge, _spoil_long_line, _spoil_huge_values])
+def test_tables_beyond_the_originals_bounds_are_one_line_and_quick(folder, tmp_path, spoil):
+    message = spoil(folder)
+    out = tmp_path / "m.npz"
+    result = runner.invoke(app, ["import-original", str(folder), "--out", str(out)])
+    assert result.exit_code == 2, result.output
+    (line,) = result.stderr.strip().splitlines()
+    assert line.startswith("error: ") and message in line and len(line) < 300
+    assert not out.exists()
+
+
+def test_a_modules_set_whose_weights_overflow_is_refused():
+    import numpy as np
+
+    from modarb.modules import train_modules
+
+    ms = train_modules(size=3, episodes=1)
+    big = {n: np.full_like(t, 1e300) for n, t in ms.tables.items()}
+    big["prize"][0] = [1e308, -1e308, 0.0, 0.0]
+    with pytest.raises(ValueError, match="Q table of 'prize' holds values too large to weigh"):
+        ms.evolve(tables=big)
+
+
+def test_out_may_not_be_one_of_the_input_tables(folder):
+    before = (folder / "Q1.txt").read_bytes()
+    result = runner.invoke(app, ["import-original", str(folder), "--out", str(folder / "Q1.txt")])
+    assert result.exit_code == 2
+    assert "is the input table Q1.txt" in result.stderr
+    assert (folder / "Q1.txt").read_bytes() == before

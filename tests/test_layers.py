@@ -10,8 +10,8 @@ import modarb
 
 SRC = Path(modarb.__file__).parent
 RANK = {
-    "_atomic": 0, "_fielddocs": 0, "_jitcache": 0, "_named": 0, "_version": 0, "reference": 0,
-    "domain": 1, "schema": 1,
+    "_atomic": 0, "_fielddocs": 0, "_jitcache": 0, "_named": 0, "_version": 0,
+    "domain": 1, "reference": 1, "schema": 1,
     "env": 2, "exact": 2, "modules": 2,
     "arbitration": 3, "demos": 3,
     "engine": 4, "replay": 4,

@@ -19,13 +19,13 @@ import, lazy ones included)::
     modules | exact | env
                    module classes, relative states, Q-table files, trainers | the exact model
                    and solver of small worlds | the Gymnasium adapter over domain
-    domain | schema
+    domain | schema | reference
                    the grid world: config, layouts, rules of one step, generator, rendering |
-                   the columns of a run's tables and every derived column
-    _atomic, _named, _fielddocs, _jitcache, _version, reference   helpers and shipped data
+                   the columns of a run's tables and every derived column | shipped data
+    _atomic, _named, _fielddocs, _jitcache, _version   helpers (atomic writes, bounded reads)
 
-Layers of one rank (domain, schema; modules, exact, env; engine, replay) do not import each
-other.
+Layers of one rank (domain, schema, reference; modules, exact, env; engine, replay) do not
+import each other.
 """
 
 from modarb import _jitcache

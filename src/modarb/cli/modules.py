@@ -195,7 +195,12 @@ def import_original(
     * `modarb import-original path/to/folder --out m.npz`: Q1.txt .. Q3.txt of a folder
     """
     from modarb.modules.original import import_original as run_import
+    from modarb.reference import Q_FILES
 
+    if folder is not None:
+        for name in Q_FILES:
+            if (folder / name).resolve() == out.resolve():
+                fail(f"--out {out} is the input table {name}; write the modules to another file")
     try:
         modules = run_import(folder)
     except ValueError as exc:

@@ -189,7 +189,15 @@ class ModuleSet:
         object.__setattr__(self, "learned_w", learned)
         object.__setattr__(self, "history", tuple(dict(h) for h in self.history))
         # Derived per-state data, computed once here (never stored in files).
-        object.__setattr__(self, "weights", {n: _frozen(q_weights(t)) for n, t in tables.items()})
+        with np.errstate(over="ignore", invalid="ignore"):
+            weights = {n: q_weights(t) for n, t in tables.items()}
+        for n, wv in weights.items():
+            if not np.isfinite(wv).all():
+                raise ValueError(
+                    f"Q table of {n!r} holds values too large to weigh (largest magnitude "
+                    f"{np.abs(tables[n]).max():g}): their module weights are not finite"
+                )
+        object.__setattr__(self, "weights", {n: _frozen(w) for n, w in weights.items()})
         object.__setattr__(
             self, "greedy", {n: _frozen(unique_greedy(t)) for n, t in tables.items()}
         )

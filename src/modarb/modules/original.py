@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from modarb.domain.rules import N_ACTIONS
-from modarb.modules.artifact import ModuleSet
+from modarb.modules.artifact import ModuleSet, q_weights
 from modarb.modules.classes import ORIGINAL_CLASSES, ModuleClass
 from modarb.modules.config import TrainConfig
 from modarb.modules.relstate import embed_table
@@ -99,20 +99,31 @@ def _shape_text(vrange: int) -> str:
     return f"{side * side * N_ACTIONS} values ({side} x {side} x {N_ACTIONS} for VRANGE {vrange})"
 
 
+def _shown(text: str) -> str:
+    """``text`` as an error message quotes it: at most 40 characters of it."""
+    return repr(text) if len(text) <= 40 else f"{text[:37]!r}... ({len(text):,} characters)"
+
+
 def _number(text: str, where: str, line: int, what: str) -> float:
     try:
         value = float(text)
     except ValueError:
-        raise ValueError(f"{where}: line {line} holds {text!r}, not a number ({what})") from None
+        raise ValueError(
+            f"{where}: line {line} holds {_shown(text)}, not a number ({what})"
+        ) from None
     if not math.isfinite(value):
-        raise ValueError(f"{where}: line {line} holds {text!r}, not a finite number ({what})")
+        raise ValueError(
+            f"{where}: line {line} holds {_shown(text)}, not a finite number ({what})"
+        )
     return value
 
 
 def _integer(text: str, where: str, line: int, what: str) -> int:
     value = _number(text, where, line, what)
     if value != int(value) or value < 0:
-        raise ValueError(f"{where}: line {line} holds {text!r}, not a whole number ({what})")
+        raise ValueError(
+            f"{where}: line {line} holds {_shown(text)}, not a whole number ({what})"
+        )
     return int(value)
 
 
@@ -238,6 +249,14 @@ def import_original(folder: str | os.PathLike[str] | None = None) -> ModuleSet:
                     f"{where} was trained with {field} {got:g}; the original {cls.name} "
                     f"module has {field} {want:g}"
                 )
+        with np.errstate(over="ignore", invalid="ignore"):
+            finite = bool(np.isfinite(q_weights(q.table)).all())
+        if not finite:
+            raise ValueError(
+                f"{where} holds Q values too large to weigh (largest magnitude "
+                f"{np.abs(q.table).max():g}): their module weights, the spread of each row, "
+                f"are not finite numbers; the original's values are within a few hundred"
+            )
         tables[cls.name] = embed_table(q.table, vrange, ORIGINAL_SIZE)
         training[cls.name] = {"file": name, **q.to_dict()}
         hashes[name] = sha256(data)

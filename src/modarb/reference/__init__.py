@@ -19,6 +19,8 @@ import os
 from importlib import resources
 from pathlib import Path
 
+from modarb._atomic import read_limited
+
 ORIGINAL_REPOSITORY = "corgiTrax/Modular-Reinforcement-Learning"
 """GitHub repository of the thesis's original code and data."""
 ORIGINAL_COMMIT = "ba59aca13708ca8f067fa250870076c790c67815"
@@ -39,11 +41,17 @@ ORIGINAL_SHA256 = {
 """SHA-256 of each file as it is at :data:`ORIGINAL_COMMIT` (the packaged copies match)."""
 
 
+MAX_ORIGINAL_BYTES = 1_000_000
+"""Most bytes of an original file read from a folder: the largest packaged one (``Q1.txt``,
+1,448 lines) is about 30 KB, so a larger file is refused by its size before it is read."""
+
+
 def read_original(name: str, folder: str | os.PathLike[str] | None = None) -> tuple[bytes, str]:
     """``(content, where)``: the bytes of original file ``name`` and a name for messages.
 
     ``folder=None`` reads the packaged copy; otherwise ``folder/name``. Raises ``ValueError``
-    (one line, naming the file) when the file is missing, is not a file or cannot be read.
+    (one line, naming the file) when the file is missing, is not a file, is larger than
+    :data:`MAX_ORIGINAL_BYTES` or cannot be read.
     """
     if folder is None:
         res = resources.files(__name__).joinpath("original", name)
@@ -60,9 +68,13 @@ def read_original(name: str, folder: str | os.PathLike[str] | None = None) -> tu
     if not path.is_file():
         raise ValueError(f"{where} is not a file")
     try:
-        return path.read_bytes(), where
+        return read_limited(path, MAX_ORIGINAL_BYTES, where), where
     except OSError as exc:
         raise ValueError(f"{where} cannot be read: {exc.strerror or exc}") from None
+    except ValueError as exc:
+        raise ValueError(
+            f"{exc}: the original tables are kilobytes, so this is not one of them"
+        ) from None
 
 
 def sha256(data: bytes) -> str:
@@ -71,6 +83,7 @@ def sha256(data: bytes) -> str:
 
 
 __all__ = [
+    "MAX_ORIGINAL_BYTES",
     "ORIGINAL_COMMIT",
     "ORIGINAL_FILES",
     "ORIGINAL_REPOSITORY",
