@@ -217,3 +217,23 @@ def test_the_command_serves_three_maps_played_with_the_arrow_keys_and_the_file_v
     for e, actions in enumerate(played):
         ep = demos.episode(e)
         assert ep.settings.seed == e and list(ep.action) == actions
+
+
+def test_the_games_keys_work_while_the_drop_down_has_the_focus(served):
+    pg, run, _ = served
+    pg.focus("#arbitrator")
+    pg.keyboard.press("g")  # a drop-down would jump to greatest-mass; here it hands a step
+    state = settle(pg)
+    assert pg.input_value("#arbitrator") == SETTINGS.arbitrator
+    assert state["step"] == 1
+    pg.focus("#arbitrator")
+    pg.keyboard.press("ArrowDown")  # a move, not the next option
+    state = settle(pg)
+    assert pg.input_value("#arbitrator") == SETTINGS.arbitrator and state["step"] == 2
+    session = run.server.session
+    env, obs, _ = fresh_env()
+    agent = ModularAgent(session.modules, arbitrator=SETTINGS.arbitrator, seed=SEED)
+    obs, *_ = env.step(agent.act(obs))
+    obs, *_ = env.step(1)
+    assert np.array_equal(session.obs, obs)
+    assert not pg.errors

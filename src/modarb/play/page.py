@@ -241,15 +241,16 @@ $("next").addEventListener("click", next);
 $("showall").addEventListener("change", () => {
   if (last && last.advice) drawTable(picked(last));
 });
+const COMMANDS = {h: toggleAdvice, H: toggleAdvice, g: hand, G: hand, n: next, N: next,
+  Enter: next};
 document.addEventListener("keydown", (e) => {
   if (e.ctrlKey || e.metaKey || e.altKey) return;
-  if (e.key in KEYS) {
-    e.preventDefault();
-    if (e.target.blur) e.target.blur();
-    if (last && !last.done) send("/api/move", {action: KEYS[e.key]});
-  } else if (e.key === "h" || e.key === "H") { toggleAdvice(); }
-  else if (e.key === "g" || e.key === "G") { hand(); }
-  else if (e.key === "n" || e.key === "N" || e.key === "Enter") { e.preventDefault(); next(); }
+  if (!(e.key in KEYS) && !(e.key in COMMANDS)) return;
+  // The game's keys are the game's: not a scroll, nor a jump in the focused drop-down.
+  e.preventDefault();
+  if (e.target !== document.body && e.target.blur) e.target.blur();
+  if (e.key in KEYS) { if (last && !last.done) send("/api/move", {action: KEYS[e.key]}); }
+  else COMMANDS[e.key]();
 });
 window.addEventListener("beforeunload", (e) => {
   if (last && last.step > 0 && !last.done) { e.preventDefault(); e.returnValue = ""; }
