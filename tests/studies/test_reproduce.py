@@ -245,3 +245,40 @@ def test_the_worker_process_changes_no_file(tmp_path, monkeypatch):
     for name in ("published", "ablation", "claims", "voting"):
         assert repr(getattr(a, name)) == repr(getattr(b, name)), name
     assert a.figures == [tmp_path / "a" / f.relative_to(tmp_path / "b") for f in b.figures]
+
+
+def test_an_edited_stamp_or_table_of_the_overview_is_computed_again(tmp_path):
+    """reproduce.stamp's records and the files it lists carry digests: an edited record
+    (a published count) or an edited ablation.csv is not trusted, and the next run computes
+    the overview again, so the command's words and report.md agree."""
+    import json
+
+    out = tmp_path / "out"
+    opts = {**QUICK, "ablation_maps": 5, "trained_seeds": (), "train_seeds": (0,)}
+    first = reproduce(out, **opts)
+    stamp = out / "reproduce.stamp"
+    body = json.loads(stamp.read_text())
+    assert set(body["files"]) >= {"report.md", "ablation.csv", "voting.csv"}
+    body["records"]["published"][0]["trials"] = 99
+    stamp.write_text(json.dumps(body, indent=1))
+    lines: list[str] = []
+    again = reproduce(out, progress=lines.append, **opts)
+    assert (
+        "overview: the records in reproduce.stamp changed since it was written; computing it again"
+        in lines
+    )
+    assert "overview: counts, voting, ablation, claims and report are up to date" not in lines
+    assert repr(again.published) == repr(first.published)
+    assert json.loads(stamp.read_text())["records"]["published"] == json.loads(
+        json.dumps(first.published)
+    )
+    table = (out / "ablation.csv").read_text()
+    (out / "ablation.csv").write_text(table.replace(",", ";", 3))
+    lines.clear()
+    reproduce(out, progress=lines.append, **opts)
+    assert "overview: ablation.csv changed since it was written; computing it again" in lines
+    assert any(line.startswith("ablation:") for line in lines)
+    assert (out / "ablation.csv").read_text() == table
+    lines.clear()
+    reproduce(out, progress=lines.append, **opts)
+    assert "overview: counts, voting, ablation, claims and report are up to date" in lines

@@ -520,17 +520,36 @@ def _overview_stamp(parts: dict[str, Any]) -> str:
     return hashlib.sha256(json.dumps(body, sort_keys=True, default=str).encode()).hexdigest()
 
 
-def _reused_overview(out: Path, stamp: str) -> dict[str, Any] | None:
-    """The records of the last overview when its stamp is ``stamp`` and its files are all
-    there, else None."""
+def _records_sha(records: Any) -> str:
+    """SHA-256 of the overview's records as JSON (sorted keys): what reproduce.stamp
+    records beside them, so that records edited since are not trusted."""
+    text = json.dumps(records, sort_keys=True, default=_json_value)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _reused_overview(out: Path, stamp: str, say: Progress) -> dict[str, Any] | None:
+    """The records of the last overview when its stamp is ``stamp``, its records are the
+    ones it wrote (their digest) and its files are all there as it wrote them (each file's
+    digest), else None: then the overview is computed again."""
+    from modarb.experiments.storage import sha256_file
+
     try:
         last = json.loads((out / OVERVIEW_STAMP).read_text())
-        if last["stamp"] != stamp or not all((out / f).is_file() for f in last["files"]):
+        if last["stamp"] != stamp:
             return None
-        records = last["records"]
+        files, records = last["files"], last["records"]
+        if not isinstance(files, dict):
+            return None  # a stamp of an earlier version, without digests
+        changed = [
+            f for f, d in files.items() if not (out / f).is_file() or sha256_file(out / f) != d
+        ]
+        if changed or _records_sha(records) != last["records_sha256"]:
+            what = ", ".join(changed) if changed else f"the records in {OVERVIEW_STAMP}"
+            say(f"overview: {what} changed since it was written; computing it again")
+            return None
         records["claims"] = {k: [tuple(c) for c in v] for k, v in records["claims"].items()}
         return records
-    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+    except (OSError, ValueError, KeyError, TypeError, AttributeError, RecursionError):
         return None  # no stamp, or not one of ours: compute
 
 
@@ -757,7 +776,7 @@ def reproduce(
                 "standard": standard,
             }
         )
-        records = _reused_overview(out, stamp)
+        records = _reused_overview(out, stamp, say)
         if records is not None:
             summary, figures = finish()
             say("overview: counts, voting, ablation, claims and report are up to date")
@@ -808,15 +827,19 @@ def reproduce(
             files += written + [w.with_suffix(".csv") for w in written]
             tables = (("voting.csv", voting), ("ablation.csv", ablation))
             files += [Path(n) for n, rows in tables if rows]
+            from modarb.experiments.storage import sha256_file
+
+            kept = {
+                "published": published,
+                "voting": voting,
+                "ablation": ablation,
+                "claims": claims,
+            }
             body = {
                 "stamp": stamp,
-                "files": [f.as_posix() for f in files],
-                "records": {
-                    "published": published,
-                    "voting": voting,
-                    "ablation": ablation,
-                    "claims": claims,
-                },
+                "files": {f.as_posix(): sha256_file(out / f) for f in files},
+                "records": kept,
+                "records_sha256": _records_sha(json.loads(json.dumps(kept, default=_json_value))),
             }
             text = json.dumps(body, indent=1, default=_json_value)
             atomic_write(out / OVERVIEW_STAMP, lambda fh: fh.write(text.encode()))
