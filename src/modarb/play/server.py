@@ -147,6 +147,10 @@ class Handler(BaseHTTPRequestHandler):
     server_version = "modarb-play"
     sys_version = ""
     protocol_version = "HTTP/1.1"
+    # The headers and the body go out in two writes: with Nagle's algorithm on, the second
+    # waits for the client's delayed acknowledgement of the first (40 ms on Linux) at every
+    # key press.
+    disable_nagle_algorithm = True
 
     # -- answers ---------------------------------------------------------------------------
     def _send(
