@@ -10,6 +10,7 @@ from typer.testing import CliRunner
 
 from modarb.cli import app
 from modarb.domain.layout import draw_map
+from modarb.env import DEFAULT_P_OBSTACLE
 
 runner = CliRunner()
 
@@ -24,7 +25,7 @@ def test_show_prints_the_map_of_the_seed():
     result = runner.invoke(app, ["show", "--seed", "1"])
     assert result.exit_code == 0, result.output
     lines = result.stdout.splitlines()
-    expected = draw_map(9, 0.2, 0.2, 1)
+    expected = draw_map(9, 0.2, DEFAULT_P_OBSTACLE, 1)  # the env's default difficulty
     assert "\n".join(lines[:9]) == expected.to_text()
     assert lines[9].startswith(f"{expected.n_prizes} prizes, {expected.n_obstacles} obstacles")
 
@@ -116,7 +117,7 @@ def test_console_entry_point_in_a_subprocess():
         capture_output=True,
         text=True,
     )
-    assert ok.returncode == 0 and ok.stdout.startswith(draw_map(5, 0.2, 0.2, 1).to_text())
+    assert ok.returncode == 0 and ok.stdout.startswith(draw_map(5, 0.2, DEFAULT_P_OBSTACLE, 1).to_text())
     bad = subprocess.run(
         [sys.executable, "-c", code, "show", "--p-chase", "2"], capture_output=True, text=True
     )

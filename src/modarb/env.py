@@ -50,6 +50,14 @@ KEYS_TO_ACTION: tuple[tuple[int, ...], ...] = tuple(
 key and one of W S A D (:meth:`PredatorPrizeEnv.get_keys_to_action`)."""
 
 
+DEFAULT_P_OBSTACLE = 0.1
+DEFAULT_P_CHASE = 0.5
+"""The env's default difficulty (and ``modarb show``, ``play``, ``replay``'s): p_obstacle 0.1,
+p_chase 0.5, where the default modules succeed in about two trials of three (docs/domain.md,
+"Named variants"). The sweeps keep the thesis's grids and :class:`WorldConfig` its
+p_obstacle 0.2, p_chase 1.0, at which they succeed in under 1 % of trials."""
+
+
 class PredatorPrizeEnv(gym.Env[np.ndarray, np.int64]):
     """The predator-prize grid world of thesis Chapter 3, section 1.
 
@@ -99,7 +107,10 @@ class PredatorPrizeEnv(gym.Env[np.ndarray, np.int64]):
         does for trial seed ``s``: agent at the centre, predator at ``(0, 0)``, each other cell
         a prize with probability ``p_prize``, else an obstacle with probability
         ``p_obstacle``. ``reset(options={"layout": TEXT})`` places a fixed map instead;
-        ``options`` may also set ``p_obstacle`` and ``p_chase`` for that episode.
+        ``options`` may also set ``p_obstacle`` and ``p_chase`` for that episode. The
+        defaults, p_obstacle 0.1 and p_chase 0.5 (:data:`DEFAULT_P_CHASE`), are a task the
+        default modules often solve; the thesis's hardest corner is p_obstacle 0.5,
+        p_chase 1.0, and :data:`VARIANTS` names sizes and difficulties.
 
     Example
         >>> import gymnasium as gym, modarb
@@ -115,8 +126,8 @@ class PredatorPrizeEnv(gym.Env[np.ndarray, np.int64]):
         self,
         size: int = 9,
         p_prize: float = 0.2,
-        p_obstacle: float = 0.2,
-        p_chase: float = 1.0,
+        p_obstacle: float = DEFAULT_P_OBSTACLE,
+        p_chase: float = DEFAULT_P_CHASE,
         max_steps: int = 1000,
         r_prize: float = 10.0,
         r_obstacle: float = -10.0,
@@ -371,12 +382,42 @@ STEP_LIMIT = 1000
 """``max_episode_steps`` of both registered ids: the default ``max_steps`` (thesis: 1000)."""
 
 
+DIFFICULTIES = {"Easy": (0.1, 0.5), "Medium": (0.2, 0.8), "Hard": (0.4, 1.0)}
+"""``(p_obstacle, p_chase)`` of each named difficulty. Their task difficulty
+(p_obstacle + p_chase: 0.6, 1.0, 1.4) falls in the thesis's easy, medium and difficult band
+(below 0.833, up to 1.167, above)."""
+VARIANT_SIZES = (5, 9, 15)
+"""Grid sides of the named variants (9: the thesis's)."""
+
+
+def variant_id(size: int, difficulty: str) -> str:
+    """The id of a named variant, as MiniGrid names its envs:
+    ``modarb/PredatorPrize-9x9-Easy-v0``."""
+    return f"modarb/PredatorPrize-{size}x{size}-{difficulty}-v0"
+
+
+VARIANTS = {
+    variant_id(m, name): {"size": m, "p_obstacle": po, "p_chase": pc}
+    for m in VARIANT_SIZES
+    for name, (po, pc) in DIFFICULTIES.items()
+}
+"""Every named variant's id and its env arguments (:func:`register_envs` registers them)."""
+
+
 def register_envs() -> None:
-    """Register both env ids with Gymnasium (idempotent)."""
+    """Register both env ids and the named variants with Gymnasium (idempotent)."""
     if ENV_ID not in gym.registry:
         gym.register(
             id=ENV_ID, entry_point="modarb.env:PredatorPrizeEnv", max_episode_steps=STEP_LIMIT
         )
+    for vid, kwargs in VARIANTS.items():
+        if vid not in gym.registry:
+            gym.register(
+                id=vid,
+                entry_point="modarb.env:PredatorPrizeEnv",
+                max_episode_steps=STEP_LIMIT,
+                kwargs=kwargs,
+            )
     if MO_ENV_ID not in gym.registry:
         # Gymnasium's passive checker requires a scalar reward; MO-Gymnasium's make()
         # disables it for the same reason.
@@ -389,7 +430,12 @@ def register_envs() -> None:
 
 
 __all__ = [
+    "DEFAULT_P_CHASE",
+    "DEFAULT_P_OBSTACLE",
+    "DIFFICULTIES",
+    "VARIANTS",
     "PredatorPrizeEnv",
     "PredatorPrizeMOEnv",
     "register_envs",
+    "variant_id",
 ]

@@ -8,19 +8,23 @@ from modarb.replay import record_episode
 
 SEED = 0
 MAX_STEPS = 50
+WORLD = {"p_obstacle": 0.2, "p_chase": 1.0}
+"""The thesis's world defaults (harder than the env's): selection truncated at 50 steps."""
 
 
 @pytest.fixture(scope="session")
 def episode(modules9):
-    """Module Selection on the default 9 x 9 world (a decider at every step), 50 steps."""
-    return record_episode(modules9, arbitrator="selection", seed=SEED, max_steps=MAX_STEPS)
+    """Module Selection on the thesis's 9 x 9 world (a decider at every step), 50 steps."""
+    return record_episode(
+        modules9, arbitrator="selection", seed=SEED, max_steps=MAX_STEPS, **WORLD
+    )
 
 
 def play_again(modules, arbitrator, seed, max_steps, n):
     """``(frame, explanation, reward so far)`` of the first ``n`` steps, played afresh with
     the env from Gymnasium's registry and a new agent (nothing of modarb.replay)."""
     env = gym.make(
-        "modarb/PredatorPrize-v0", max_steps=max_steps, render_mode="rgb_array"
+        "modarb/PredatorPrize-v0", max_steps=max_steps, render_mode="rgb_array", **WORLD
     ).unwrapped
     agent = ModularAgent(modules, arbitrator=arbitrator, seed=seed)
     obs, _ = env.reset(seed=seed)

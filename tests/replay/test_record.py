@@ -6,6 +6,8 @@ import pytest
 from modarb.domain.rules import ACTION_NAMES
 from modarb.replay import check_settings, record_episode
 
+from .conftest import WORLD
+
 
 def test_one_record_per_step_and_a_last_frame_without_a_decision(episode):
     assert episode.n_steps == len(episode.steps) - 1 == 50
@@ -49,12 +51,12 @@ def test_the_record_matches_a_fresh_play_with_explain(episode, fresh):
 
 
 def test_same_seed_same_record_other_seed_other_record(modules9, episode):
-    again = record_episode(modules9, arbitrator="selection", seed=0, max_steps=50)
+    again = record_episode(modules9, arbitrator="selection", seed=0, max_steps=50, **WORLD)
     assert [s.action for s in again.steps] == [s.action for s in episode.steps]
     assert all(
         np.array_equal(a.frame, b.frame) for a, b in zip(again.steps, episode.steps, strict=True)
     )
-    other = record_episode(modules9, arbitrator="selection", seed=1, max_steps=50)
+    other = record_episode(modules9, arbitrator="selection", seed=1, max_steps=50, **WORLD)
     assert not np.array_equal(other.steps[0].frame, episode.steps[0].frame)
 
 

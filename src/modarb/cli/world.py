@@ -25,6 +25,7 @@ from modarb.cli._common import (
     read_layout,
     with_flag,
 )
+from modarb.env import DEFAULT_P_CHASE, DEFAULT_P_OBSTACLE
 
 PANEL = "World"
 
@@ -33,8 +34,8 @@ PANEL = "World"
 def show(
     seed: SeedOpt = 0,
     size: SizeOpt = 9,
-    p_obstacle: PObsOpt = 0.2,
-    p_chase: PChaseOpt = 1.0,
+    p_obstacle: PObsOpt = DEFAULT_P_OBSTACLE,
+    p_chase: PChaseOpt = DEFAULT_P_CHASE,
     layout: LayoutOpt = None,
     rules: RulesOpt = "standard",
 ) -> None:
@@ -62,8 +63,8 @@ def show(
 def play(
     seed: SeedOpt = 0,
     size: SizeOpt = 9,
-    p_obstacle: PObsOpt = 0.2,
-    p_chase: PChaseOpt = 1.0,
+    p_obstacle: PObsOpt = DEFAULT_P_OBSTACLE,
+    p_chase: PChaseOpt = DEFAULT_P_CHASE,
     layout: LayoutOpt = None,
     max_steps: Annotated[int, typer.Option("--max-steps", help="Step limit of the trial.")] = 1000,
     modules: Annotated[
@@ -259,8 +260,8 @@ def _play_human(
 def replay(
     seed: SeedOpt = 0,
     size: SizeOpt = 9,
-    p_obstacle: PObsOpt = 0.2,
-    p_chase: PChaseOpt = 1.0,
+    p_obstacle: PObsOpt = DEFAULT_P_OBSTACLE,
+    p_chase: PChaseOpt = DEFAULT_P_CHASE,
     layout: LayoutOpt = None,
     max_steps: Annotated[int, typer.Option("--max-steps", help="Step limit of the trial.")] = 1000,
     modules: Annotated[

@@ -24,7 +24,7 @@ from modarb.arbitration.agent import ModularAgent
 from modarb.demos import DemoWriter, RecordDemos
 from modarb.domain.rng import MAX_SEED, check_seed
 from modarb.domain.rules import ACTION_NAMES, RULE_SETS
-from modarb.env import PredatorPrizeEnv
+from modarb.env import DEFAULT_P_CHASE, DEFAULT_P_OBSTACLE, PredatorPrizeEnv
 from modarb.modules.artifact import ModuleSet, check_class_weights
 from modarb.replay.page import explanation_data, frame_uri
 
@@ -53,10 +53,10 @@ class PlaySettings:
     and predator draws of ``modarb play --seed SEED+k``."""
     size: int = 9
     """Side m of the m x m grid."""
-    p_obstacle: float = 0.2
-    """Obstacle probability per cell."""
-    p_chase: float = 1.0
-    """Probability the predator chases."""
+    p_obstacle: float = DEFAULT_P_OBSTACLE
+    """Obstacle probability per cell (default: the env's)."""
+    p_chase: float = DEFAULT_P_CHASE
+    """Probability the predator chases (default: the env's)."""
     max_steps: int = 1000
     """Step limit of an episode."""
     rules: str = "standard"

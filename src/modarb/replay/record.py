@@ -10,7 +10,7 @@ from modarb.arbitration.agent import Explanation, ModularAgent
 from modarb.demos.format import DemoEpisode
 from modarb.domain.render import CELL, render_rgb
 from modarb.domain.rules import ACTION_NAMES, RULE_SETS
-from modarb.env import PredatorPrizeEnv
+from modarb.env import DEFAULT_P_CHASE, DEFAULT_P_OBSTACLE, PredatorPrizeEnv
 from modarb.modules.artifact import ModuleSet
 
 OUTCOMES = ("success", "captured", "truncated")
@@ -118,8 +118,8 @@ def check_settings(
     tau: float | None = None,
     rules: str = "standard",
     size: int = 9,
-    p_obstacle: float = 0.2,
-    p_chase: float = 1.0,
+    p_obstacle: float = DEFAULT_P_OBSTACLE,
+    p_chase: float = DEFAULT_P_CHASE,
     max_steps: int = 1000,
     layout: str | None = None,
 ) -> PredatorPrizeEnv:
@@ -183,8 +183,8 @@ def record_episode(
     tau: float | None = None,
     rules: str = "standard",
     size: int = 9,
-    p_obstacle: float = 0.2,
-    p_chase: float = 1.0,
+    p_obstacle: float = DEFAULT_P_OBSTACLE,
+    p_chase: float = DEFAULT_P_CHASE,
     max_steps: int = 1000,
     layout: str | None = None,
 ) -> Episode:
