@@ -172,14 +172,12 @@ def upgrade_trials(table: pa.Table, r_predator: float) -> pa.Table:
     return pa.table(data).cast(schema)
 
 
+# and, made on first use (module __getattr__): SUMMARY_COLUMNS, TRIAL_COLUMNS, TRIAL_SCHEMA
 __all__ = [
     "DERIVED",
     "DIFFICULTY_DECIMALS",
     "LEGACY_PERCENT",
-    "SUMMARY_COLUMNS",
     "SUMMARY_TYPES",
-    "TRIAL_COLUMNS",
-    "TRIAL_SCHEMA",
     "TRIAL_TYPES",
     "collected_fraction",
     "published_reward",

@@ -10,18 +10,18 @@ import pytest
 from scipy.stats import hypergeom
 
 import modarb.analysis.published
+import modarb.analysis.stats
 from modarb.analysis.metrics import TRIAL_COLUMNS
 from modarb.analysis.published import (
     PUBLISHED_COLUMNS,
     compare_all,
     compare_published,
-    draw_published,
-    fisher_two_sided,
-    holm,
-    published_markdown,
     published_table,
 )
+from modarb.analysis.published_figures import draw_published
+from modarb.analysis.published_report import published_markdown
 from modarb.analysis.report import write_report
+from modarb.analysis.stats import fisher_two_sided, holm
 from modarb.analysis.summary import summarize, summarize_by_difficulty
 
 from .helpers import png_size, synthetic_trials, table, write_run
@@ -136,8 +136,10 @@ def test_repeated_setting_and_missing_file(tmp_path):
 
 
 def test_doctests():
-    result = doctest.testmod(modarb.analysis.published)
-    assert result.attempted > 0 and result.failed == 0
+    for module in (modarb.analysis.published, modarb.analysis.stats):  # holm's example
+        result = doctest.testmod(module)
+        assert result.failed == 0, module
+    assert doctest.testmod(modarb.analysis.stats).attempted > 0
 
 
 # --- the tests --------------------------------------------------------------------------------
@@ -374,7 +376,7 @@ def test_fisher_equals_scipy_to_the_bit():
     tables."""
     from scipy.stats import fisher_exact
 
-    from modarb.analysis.published import _fisher_two_sided
+    from modarb.analysis.stats import _fisher_two_sided
 
     rng = np.random.default_rng(0)
     tables = [(0, 300, 0, 300), (300, 300, 300, 300), (0, 1, 1, 1), (150, 300, 150, 300)]

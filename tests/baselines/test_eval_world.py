@@ -57,10 +57,9 @@ def test_a_baseline_evaluated_under_the_original_rules_plays_and_records_them(
 
 
 def test_a_baseline_of_another_rule_set_is_refused_beside_the_sweep(tmp_path, monkeypatch):
+    from analysis.helpers import synthetic_trials, write_run  # tests/analysis (on sys.path)
     from modarb.analysis.joint import join_baselines
     from modarb.analysis.run import load_run
-
-    from analysis.helpers import synthetic_trials, write_run  # tests/analysis (on sys.path)
 
     config = SweepConfig(maps=2, p_obstacle="0", p_chase="0.5", world=WORLD)
     run = _still_evaluated(tmp_path, monkeypatch, config)

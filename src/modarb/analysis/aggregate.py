@@ -411,7 +411,7 @@ def figure_aggregates(agg: Aggregates, path, seeds_only: Aggregates | None = Non
     from matplotlib.figure import Figure
     from matplotlib.lines import Line2D
 
-    from modarb.analysis.figures import _save, colour, display_name
+    from modarb.analysis.plotstyle import colour, display_name, save_png
 
     order = list(agg.arbitrators)
 
@@ -506,7 +506,7 @@ def figure_aggregates(agg: Aggregates, path, seeds_only: Aggregates | None = Non
         fontsize=12,
     )
     fig.subplots_adjust(left=0.1, right=0.98, top=0.86, bottom=0.2)
-    return _save(fig, Path(path))
+    return save_png(fig, Path(path))
 
 
 __all__ = [

@@ -32,6 +32,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from modarb._atomic import atomic_write
+from modarb.analysis.plotstyle import save_png
 from modarb.modules.training import CURVE_POINTS
 
 CURVE_SCHEMA = pa.schema(
@@ -49,7 +50,6 @@ of; ``episodes`` and ``env_steps``: how many the series had finished at this poi
 ``window_episodes``: the episodes the point averages (those just before it);
 ``cum_reward``: their mean undiscounted reward; ``success_rate``: their share of successes,
 0 to 1."""
-DPI = 110
 
 
 def curve_table(
@@ -228,7 +228,7 @@ def write_curve_table(table: pa.Table, path: str | os.PathLike[str]) -> Path:
 def write_curve_figure(table: pa.Table, path: str | os.PathLike[str], title: str) -> Path:
     """Draw :func:`plot_curves` into a PNG file (atomically)."""
     fig = plot_curves(table, title)
-    return atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=DPI))
+    return save_png(fig, Path(path))
 
 
 def write_curves(table: pa.Table, out: str | os.PathLike[str], title: str) -> tuple[Path, Path]:

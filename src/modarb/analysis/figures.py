@@ -37,19 +37,13 @@ touches pyplot's global state or needs a display.
 
 from __future__ import annotations
 
-import contextlib
-import contextvars
 import os
-import threading
-from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
-from matplotlib import rc_context
 from matplotlib.artist import Artist
-from matplotlib.backends.backend_agg import FigureCanvasAgg, RendererAgg
 from matplotlib.collections import PathCollection
 from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
@@ -60,7 +54,6 @@ from matplotlib.path import Path as MplPath
 from matplotlib.textpath import TextPath, TextToPath
 from matplotlib.transforms import Affine2D
 
-from modarb._atomic import atomic_write
 from modarb.analysis.compare import ALPHA, compare_settings
 from modarb.analysis.metrics import (
     CUM_REWARD,
@@ -69,42 +62,31 @@ from modarb.analysis.metrics import (
     STEPS_SUCCESS,
     SUCCESS,
     Metric,
+    column_floats,
 )
-from modarb.analysis.published import holm
+from modarb.analysis.plotstyle import (
+    COLOURS,
+    STYLES,
+    cell_edges,
+    check_style,
+    colour,
+    display_name,
+    grid_ticks,
+    heat_cells,
+    plain_axes,
+    save_png,
+    shown_as,
+)
 from modarb.analysis.run import Run, load_run, on_thesis_axis
+from modarb.analysis.stats import holm
 from modarb.analysis.summary import summarize, summarize_by_difficulty
-from modarb.arbitration import ARBITRATORS
-from modarb.arbitration import NAMES as ARBITRATOR_NAMES
-from modarb.arbitration import display_name as arbitrator_display_name
 
-STYLES = ("heatmap", "3d")
-"""How the grid panels are drawn (module docstring); the first is the default."""
 REFERENCE = "combination"
 """The arbitrator every other is compared with in the difference heatmaps."""
-
-COLOURS = {"combination": "#1f4fd6", "voting": "#f2a200", "selection": "#d62728"}
-"""Thesis colours (Chapter 4, 5): combination blue, voting yellow, selection red."""
-PALETTE = ("#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#17becf", "#bcbd22")
-"""Colours of further arbitrators, in order of appearance."""
-NAMES = {
-    **ARBITRATOR_NAMES,
-    "ppo": "PPO (deep RL baseline)",
-    "dqn": "DQN (deep RL baseline)",
-}
 
 EASY_P_OBSTACLE = 0.2
 DIFFICULT_P_OBSTACLE = 0.5
 """The two maps of thesis Figure 4 (Chapter 3, 3)."""
-
-DPI = 110
-
-
-def check_style(style: str) -> str:
-    """``style`` if it is one of :data:`STYLES`, else ``ValueError`` naming the choices."""
-    if style not in STYLES:
-        raise ValueError(f"style must be one of {', '.join(STYLES)}, got {style!r}")
-    return style
-
 
 _MARKS = (
     "a dot marks a setting whose paired test is significant at 5% (uncorrected), a black "
@@ -196,56 +178,6 @@ FIGURES = (FIG4, FIG5, *METRIC_FIGURES)
 """Every figure :func:`draw_all` can write, in thesis order."""
 
 
-_RECORDED: contextvars.ContextVar[dict[str, tuple[str | None, str | None]]] = (
-    contextvars.ContextVar("recorded_labels", default={})
-)
-"""Labels and colours a run recorded for user arbitrators that this process has not
-registered (:func:`shown_as`)."""
-
-
-@contextlib.contextmanager
-def shown_as(run: Run) -> Iterator[None]:
-    """Within the block, user arbitrators that are not registered here are named and
-    coloured as ``run`` recorded them (:meth:`~modarb.analysis.run.Run.recorded_labels`):
-    a report shows a plugin's label and colour without importing the plugin. A registered
-    arbitrator (``--plugin``) keeps its own."""
-    token = _RECORDED.set({**_RECORDED.get(), **run.recorded_labels()})
-    try:
-        yield
-    finally:
-        _RECORDED.reset(token)
-
-
-def _own_colour(arbitrator: str) -> str | None:
-    """The thesis's colour of one of its three, a registered user arbitrator's, or the one
-    the run being drawn recorded for it."""
-    arb = ARBITRATORS.get(arbitrator)
-    if arb is not None:
-        return COLOURS.get(arbitrator) or arb.colour
-    return _RECORDED.get().get(arbitrator, (None, None))[1]
-
-
-def colour(arbitrator: str, order: list[str]) -> str:
-    """The colour of ``arbitrator``: the thesis's for its three, the one a user arbitrator
-    was registered with, else the palette's next."""
-    own = _own_colour(arbitrator)
-    if own is not None:
-        return own
-    others = [a for a in order if _own_colour(a) is None]
-    i = others.index(arbitrator) if arbitrator in others else len(others)
-    return PALETTE[i % len(PALETTE)]
-
-
-def display_name(arbitrator: str) -> str:
-    """The name figures and reports show (a user arbitrator's registered label, or the one
-    the run being drawn recorded, :func:`shown_as`)."""
-    if arbitrator not in ARBITRATORS and arbitrator not in NAMES:
-        recorded = _RECORDED.get().get(arbitrator, (None, None))[0]
-        if recorded is not None:
-            return recorded
-    return NAMES.get(arbitrator) or arbitrator_display_name(arbitrator)
-
-
 def default_reference(arbitrators: list[str]) -> str:
     """The arbitrator the others are compared with when none is chosen: Module Combination
     when the run has it (the thesis's reference), else the run's first arbitrator."""
@@ -266,57 +198,6 @@ def check_reference(run: Run, reference: str | None) -> str:
     return reference
 
 
-PNG_COMPRESS_LEVEL = 3
-"""zlib level of the PNG files: twice as fast to write as Pillow's default (6), the same
-pixels, files a few per cent larger."""
-
-
-class _Canvas(FigureCanvasAgg):
-    """The Agg canvas, its renderer shared with the figure drawn before it in this thread
-    when both have one size and dpi (Figures 7-10 of a run do). matplotlib keeps its cache
-    of text sizes per renderer, and those figures print the same tick labels and titles;
-    a renderer's pixels are cleared before each draw and read out by ``savefig`` before
-    the next figure is drawn."""
-
-    _last = threading.local()
-
-    def get_renderer(self):
-        w, h = self.get_width_height(physical=True)
-        key = (w, h, self.figure.dpi)
-        last = getattr(self._last, "renderer", None)
-        if last is None or last[0] != key:
-            last = (key, RendererAgg(w, h, self.figure.dpi))
-            self._last.renderer = last
-        self.renderer = last[1]
-        return self.renderer
-
-
-def _save(fig: Figure, path: Path) -> Path:
-    _Canvas(fig)
-    return atomic_write(
-        path,
-        lambda fh: fig.savefig(
-            fh, format="png", dpi=DPI, pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL}
-        ),
-    )
-
-
-_TITLE_AT_TOP = {"axes.titley": 1.0}
-
-
-def _axes(fig: Figure, *spec):
-    """``fig.add_subplot(*spec)``, a 2-D axes with its ticks at the bottom, whose title is
-    fixed at the top edge (``axes.titley`` 1.0). That is where matplotlib's automatic title
-    position puts it for such axes; finding it measures every y tick label at each draw
-    (about a tenth of drawing a heatmap figure)."""
-    with rc_context(_TITLE_AT_TOP):
-        return fig.add_subplot(*spec)
-
-
-def _col(table: pa.Table, name: str) -> np.ndarray:
-    return table.column(name).to_numpy(zero_copy_only=False).astype(np.float64)
-
-
 def _rows(table: pa.Table, arbitrator: str) -> pa.Table:
     arb = np.asarray(table.column("arbitrator").to_pylist(), dtype=object)
     return table.filter(pa.array(arb == arbitrator))
@@ -328,9 +209,9 @@ def _grid(
     """``values[i, j]`` at ``(po[i], pc[j])``; nan where the run has no such setting/value."""
     t = _rows(summary, arbitrator)
     out = np.full((po.size, pc.size), np.nan)
-    i = np.searchsorted(po, _col(t, "p_obstacle"))
-    j = np.searchsorted(pc, _col(t, "p_chase"))
-    out[i, j] = _col(t, column)
+    i = np.searchsorted(po, column_floats(t, "p_obstacle"))
+    j = np.searchsorted(pc, column_floats(t, "p_chase"))
+    out[i, j] = column_floats(t, column)
     return out
 
 
@@ -341,10 +222,10 @@ def _task_seed(run: Run, p_obstacle: float) -> tuple[int, str, dict | None]:
     """The seed of a stored trial at ``p_obstacle`` (lowest p_chase, then map index), or the
     manifest's seed when the run has none there."""
     t = run.trials
-    po = _col(t, "p_obstacle")
+    po = column_floats(t, "p_obstacle")
     rows = np.nonzero(np.isclose(po, p_obstacle, rtol=0.0, atol=1e-9))[0]
     if rows.size:
-        pc = _col(t, "p_chase")[rows]
+        pc = column_floats(t, "p_chase")[rows]
         mi = t.column("map_index").to_numpy(zero_copy_only=False)[rows]
         r = int(rows[np.lexsort((mi, pc))[0]])
         row = {
@@ -390,7 +271,7 @@ def figure_tasks(run: Run, path: Path) -> Path:
                 f"{m.n_obstacles} obstacles, but the stored trial has {row['n_prizes']} and "
                 f"{row['n_obstacles']}: size {size} or p_prize {p_prize} differ from the run's"
             )
-        ax = _axes(fig, 1, 2, k + 1)
+        ax = plain_axes(fig, 1, 2, k + 1)
         ax.imshow(render_rgb(m.state, m.prize, m.obstacle), interpolation="nearest")
         ax.set_xticks([])
         ax.set_yticks([])
@@ -407,7 +288,7 @@ def figure_tasks(run: Run, path: Path) -> Path:
     handles.append(Patch(color=rgb(OBSTACLE_RGB), label="obstacle"))
     fig.legend(handles=handles, loc="lower center", ncol=4, frameon=False, fontsize=9)
     fig.subplots_adjust(left=0.03, right=0.97, top=0.92, bottom=0.2, wspace=0.1)
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 # --- surfaces ---------------------------------------------------------------------------------
@@ -423,7 +304,7 @@ def _surface_axes(fig: Figure, pos, po: np.ndarray, pc: np.ndarray):
         ax.set_ylabel("p_chase", fontsize=8, labelpad=2)
         ax.tick_params(labelsize=7, pad=0)
         return ax, True
-    ax = _axes(fig, *pos)
+    ax = plain_axes(fig, *pos)
     ax.grid(alpha=0.3)
     ax.tick_params(labelsize=8)
     if po.size > 1:
@@ -515,15 +396,6 @@ def _max_steps(run: Run) -> float:
 
 
 # --- heatmaps ---------------------------------------------------------------------------------
-
-
-def cell_edges(values: np.ndarray) -> np.ndarray:
-    """Cell edges around sorted grid values (midpoints; half a step beyond the ends)."""
-    values = np.asarray(values, dtype=np.float64)
-    if values.size == 1:
-        return np.array([values[0] - 0.025, values[0] + 0.025])
-    mid = (values[1:] + values[:-1]) / 2.0
-    return np.concatenate(([2 * values[0] - mid[0]], mid, [2 * values[-1] - mid[-1]]))
 
 
 @dataclass(frozen=True)
@@ -677,10 +549,7 @@ def _heatmap(
 ):
     """``z[i, j]`` at ``(p_obstacle[i], p_chase[j])`` as coloured cells, each value printed in
     its cell; grey where ``z`` is NaN. Returns the mesh (for a colour bar)."""
-    ax.set_facecolor("#d9d9d9")
-    mesh = ax.pcolormesh(
-        cell_edges(pc), cell_edges(po), np.ma.masked_invalid(z), cmap=cmap, norm=norm
-    )
+    mesh = heat_cells(ax, po, pc, z, cmap, norm)
     fmt = f"{{:{'+' if signed else ''}.{decimals}f}}"
     i, j = np.nonzero(np.isfinite(z))
     texts = []
@@ -691,11 +560,7 @@ def _heatmap(
         texts.append(text)
     colours = [_text_colour(rgba) for rgba in mesh.cmap(norm(z[i, j]))]  # one colour lookup
     _print_cells(ax, pc[j], po[i], texts, colours, _cell_font(ax, pc.size))
-    ticks_x = pc if pc.size <= 6 else pc[::2]
-    ticks_y = po if po.size <= 6 else po[::2]
-    ax.tick_params(labelsize=8)  # before the ticks exist: each is made with it
-    ax.set_xticks(ticks_x, [f"{v:g}" for v in ticks_x])
-    ax.set_yticks(ticks_y, [f"{v:g}" for v in ticks_y])
+    grid_ticks(ax, po, pc, 8)
     ax.set_xlabel("p_chase", fontsize=9)
     ax.set_ylabel("p_obstacle", fontsize=9)
     return mesh
@@ -768,7 +633,7 @@ def _combination_heatmaps(run: Run, summary: pa.Table, path: Path, arbitrator: s
     fig = Figure(figsize=(17.0, 6.8))
     gs = fig.add_gridspec(1, 3, wspace=0.22)
     for k, metric in enumerate((SUCCESS, STEPS_SUCCESS, PERC_COLLECTED_FAILED)):
-        ax = _axes(fig, gs[0, k])
+        ax = plain_axes(fig, gs[0, k])
         z = _grid(summary, arbitrator, metric.mean_col, po, pc) * metric.scale
         lo, hi, clipped = _limits([z], metric.bounds)
         norm = Normalize(lo, hi)
@@ -793,7 +658,7 @@ def _combination_heatmaps(run: Run, summary: pa.Table, path: Path, arbitrator: s
         fontsize=8,
     )
     fig.subplots_adjust(left=0.05, right=0.98, top=0.9, bottom=0.1)
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def _metric_heatmaps(
@@ -825,7 +690,7 @@ def _metric_heatmaps(
     decimals = _decimals(*values.values())
     mesh = None
     for k, arb in enumerate(order):
-        ax = _axes(fig, gs[k // ncols, k % ncols])
+        ax = plain_axes(fig, gs[k // ncols, k % ncols])
         mesh = _heatmap(ax, po, pc, values[arb], norm, _cmap(metric), decimals)
         ax.set_title(f"(a) {display_name(arb)}", fontsize=10, color=colour(arb, order))
     assert mesh is not None
@@ -848,7 +713,7 @@ def _metric_heatmaps(
     ddec = _decimals(*diffs)
     dmesh = None
     for k, arb in enumerate(others):
-        ax = _axes(fig, gs[rows_a + k // ncols, k % ncols])
+        ax = plain_axes(fig, gs[rows_a + k // ncols, k % ncols])
         g = grids[arb]
         if g is None:
             ax.text(0.5, 0.5, f"not paired with {ref_name}:\nno difference drawn",
@@ -876,7 +741,7 @@ def _metric_heatmaps(
             fontsize=9,
         )
     slot = len(others)
-    bx = _axes(fig, gs[rows_a + slot // ncols, slot % ncols])
+    bx = plain_axes(fig, gs[rows_a + slot // ncols, slot % ncols])
     _difficulty_panel(bx, by_difficulty, metric, order, _max_steps(run))
     handles: list[Artist] = [Patch(color=colour(a, order), label=display_name(a)) for a in order]
     if others:
@@ -891,7 +756,7 @@ def _metric_heatmaps(
     height = fig.get_figheight()  # margins in inches, whatever the number of rows
     fig.suptitle(f"{spec.thesis}: {metric.label}", fontsize=13, y=1.0 - 0.2 / height)
     fig.subplots_adjust(left=0.05, right=0.95, top=1.0 - 0.85 / height, bottom=1.2 / height)
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def _difficulty_panel(bx, by_difficulty: pa.Table, metric: Metric, order, max_steps) -> None:
@@ -899,12 +764,12 @@ def _difficulty_panel(bx, by_difficulty: pa.Table, metric: Metric, order, max_st
     width = 0.6 / max(1, len(order))
     for k, arb in enumerate(order):
         t = _rows(by_difficulty, arb)
-        x = _col(t, "task_difficulty")
-        y = _col(t, metric.mean_col) * metric.scale
+        x = column_floats(t, "task_difficulty")
+        y = column_floats(t, metric.mean_col) * metric.scale
         lo, hi = _clip(
             metric,
-            _col(t, metric.lo_col) * metric.scale,
-            _col(t, metric.hi_col) * metric.scale,
+            column_floats(t, metric.lo_col) * metric.scale,
+            column_floats(t, metric.hi_col) * metric.scale,
             max_steps,
         )
         c = colour(arb, order)
@@ -965,7 +830,7 @@ def figure_combination(
         bottom=0.03 if surface else 0.06,
         hspace=0.12 if surface else 0.45,
     )
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def figure_metric(
@@ -1012,7 +877,7 @@ def figure_metric(
         ax.set_ylabel(metric.label, fontsize=9)
         ax.set_title("(a) over the grid (one value on an axis: no surface)", fontsize=10)
 
-    bx = _axes(fig, 1, 2, 2)
+    bx = plain_axes(fig, 1, 2, 2)
     _difficulty_panel(bx, by_difficulty, metric, order, max_steps)
     handles = [Patch(color=colour(a, order), label=display_name(a)) for a in order]
     fig.legend(handles=handles, loc="lower center", ncol=len(handles), frameon=False, fontsize=9)
@@ -1020,7 +885,7 @@ def figure_metric(
     fig.subplots_adjust(
         left=0.04 if is_3d else 0.06, right=0.98, top=0.88, bottom=0.16, wspace=0.18
     )
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def draw_all(

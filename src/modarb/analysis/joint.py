@@ -4,10 +4,9 @@
 each played exactly the sweep's trials (same settings, map indices and seeds, same world),
 and returns a :class:`~modarb.analysis.run.Run` whose trials hold the arbitrators' rows and
 the baselines' rows side by side, so summaries and figures show them together.
-:func:`module_cost` measures what the modules cost to train, for the report's cost table
-(:func:`modarb.analysis.report.cost_rows`). Nothing here needs
-Stable-Baselines3 or PyTorch: it reads stored files only (and replays the compiled module
-training to count its steps, :func:`modarb.modules.cost.module_training_cost`).
+What the modules cost to train is measured outside analysis
+(:func:`modarb.studies.cost.module_cost`) and handed to the report. Nothing here needs
+Stable-Baselines3 or PyTorch: it reads stored files only.
 """
 
 from __future__ import annotations
@@ -16,7 +15,6 @@ import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pyarrow as pa
@@ -105,28 +103,4 @@ def join_baselines(run: Run, paths: Sequence[str | os.PathLike[str]]) -> Joint:
     return Joint(sweep=run, baselines=tuple(loaded), combined=combined)
 
 
-def module_cost(run: Run) -> dict[str, Any] | None:
-    """The module set's training cost (:func:`~modarb.modules.cost.module_training_cost`)
-    for the modules file the run's manifest names, or None with the reason in ``"why"``
-    when that file is gone or holds other modules."""
-    from modarb.modules import load_modules
-    from modarb.modules.cost import module_training_cost
-
-    found_mods = run.manifest.get("modules")
-    mods: dict[str, Any] = found_mods if isinstance(found_mods, dict) else {}
-    path = mods.get("path")
-    if not path or not Path(path).is_file():
-        return {"why": f"the modules file {path!r} the run names is not there"}
-    try:
-        found = load_modules(path)
-    except ValueError as exc:
-        return {"why": f"{path} does not load ({exc})"}
-    if found.checksum != mods.get("checksum"):
-        return {"why": f"{path} now holds other modules than the run's"}
-    try:
-        return module_training_cost(found).to_dict()
-    except ValueError as exc:
-        return {"why": str(exc)}
-
-
-__all__ = ["KEYS", "Joint", "join_baselines", "module_cost"]
+__all__ = ["KEYS", "Joint", "join_baselines"]

@@ -27,6 +27,7 @@ comparisons, aggregates)."""
 SETTING = ("p_obstacle", "p_chase")
 """The two swept parameters that make a setting (thesis Chapter 3, 3)."""
 
+
 @dataclass(frozen=True)
 class Metric:
     """One performance criterion, as read from the trials table."""
@@ -188,6 +189,12 @@ def check_trials(trials: pa.Table) -> pa.Table:
             if trials.column(name).null_count:
                 raise ValueError(f"trials column {name!r} has missing values")
     return trials
+
+
+def column_floats(table: pa.Table, name: str) -> np.ndarray:
+    """Column ``name`` of ``table`` as a ``float64`` array (nulls NaN): the one reader of a
+    numeric column for the tables and figures."""
+    return table.column(name).to_numpy(zero_copy_only=False).astype(np.float64)
 
 
 def arbitrator_order(names) -> list[str]:

@@ -21,7 +21,6 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from modarb._atomic import atomic_write
 from modarb.analysis import document as doc
 from modarb.analysis.stats import mean_interval
 from modarb.exact.flat import steps_to_reach
@@ -192,10 +191,9 @@ def draw_figure(out: str | os.PathLike[str]) -> Path:
     """Draw ``optimal_gap.png`` from the stored tables: (a) mean cum_reward and (b) success
     rate per policy with 95 % intervals over maps, (c) flat Q-learning's share of the
     random-to-optimum gap closed against environment steps."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    from modarb.analysis.figures import DPI, colour, display_name
+    from modarb.analysis.plotstyle import colour, display_name, save_png
 
     study = load(out)
     rows = gap_rows(study)
@@ -284,9 +282,7 @@ def draw_figure(out: str | os.PathLike[str]) -> Path:
         f"T = {c['max_steps']}, gamma {c['gamma']:g}",
         fontsize=11,
     )
-    FigureCanvasAgg(fig)
-    path = Path(out) / FIGURE
-    return atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=DPI))
+    return save_png(fig, Path(out) / FIGURE)
 
 
 # --- the report section -----------------------------------------------------------------------
@@ -307,7 +303,7 @@ def section_blocks(out: str | os.PathLike[str], level: int = 2) -> list:
     """The study's report section as blocks of :mod:`modarb.analysis.report`'s document
     model (headings from ``level``), read from the stored tables, so that the main report
     can include it."""
-    from modarb.analysis.figures import display_name
+    from modarb.analysis.plotstyle import display_name
 
     study = load(out)
     m = study.manifest

@@ -22,15 +22,15 @@ ACTION_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red")
 
 def plot_qvalues(modules: ModuleSet, out: str | os.PathLike[str]) -> Path:
     """Draw the figure to ``out`` (PNG) and return its path."""
-    import matplotlib
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from modarb.analysis.plotstyle import save_png
 
     m = modules.size
     offs = np.arange(-(m - 1), m)
     n = len(modules.classes)
-    fig, axes = plt.subplots(n, 3, figsize=(15, 4.6 * n), squeeze=False)
+    fig = Figure(figsize=(15, 4.6 * n), layout="tight")
+    axes = fig.subplots(n, 3, squeeze=False)
     for k, cls in enumerate(modules.classes):
         q = modules.tables[cls.name]
         w = modules.weights[cls.name]
@@ -94,9 +94,6 @@ def plot_qvalues(modules: ModuleSet, out: str | os.PathLike[str]) -> Path:
         f"Trained module classes (size {m}, {modules.config.episodes} episodes per "
         f"placement, lambda {modules.config.lam:g})"
     )
-    fig.tight_layout()
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=90)
-    plt.close(fig)
-    return out
+    return save_png(fig, out)

@@ -39,19 +39,18 @@ from modarb.analysis.figures import (
     FIGURES,
     check_reference,
     difference_grid,
-    display_name,
     draw_run,
-    shown_as,
 )
 from modarb.analysis.metrics import (
     CUM_REWARD,
     PERC_COLLECTED_FAILED,
     STEPS_SUCCESS,
     SUCCESS,
-    Metric,
 )
+from modarb.analysis.plotstyle import check_style, display_name, shown_as
 from modarb.analysis.run import Run, load_run, on_thesis_axis, rules_of
 from modarb.analysis.summary import headline, summarize
+from modarb.analysis.text import estimate, is_percent
 from modarb.arbitration import THESIS_ARBITRATORS
 
 if TYPE_CHECKING:
@@ -79,35 +78,6 @@ def is_thesis_run(run: Run) -> bool:
         return False
     quoted = {(v.p_obstacle, v.p_chase) for v in THESIS_VALUES}
     return bool(quoted & set(settings_of(on_thesis_axis(run).trials)))
-
-
-# --- numbers as text --------------------------------------------------------------------------
-
-
-def _num(metric: Metric, x: float) -> str:
-    """``x`` (in the summary's unit) in the metric's display unit."""
-    if x is None or not math.isfinite(x):
-        return "n/a"
-    x = x * metric.scale
-    return f"{x:.1f}" if _is_percent(metric) else f"{x:.2f}"
-
-
-def _is_percent(metric: Metric) -> bool:
-    return metric.scale == 100.0
-
-
-def estimate(metric: Metric, mean: float, lo: float, hi: float) -> str:
-    """``mean [lo, hi]`` in the metric's display unit, the interval clipped to the metric's
-    possible range (a t interval of a few step counts can reach below 0); 'n/a' where
-    undefined. Arguments are in the summary's unit (rates as fractions)."""
-    unit = "%" if _is_percent(metric) else ""
-    if mean is None or not math.isfinite(mean):
-        return "n/a"
-    if lo is None or hi is None or not (math.isfinite(lo) and math.isfinite(hi)):
-        return f"{_num(metric, mean)}{unit} [n/a]"
-    low, high = (b / metric.scale for b in metric.bounds)
-    lo, hi = min(max(lo, low), high), min(max(hi, low), high)
-    return f"{_num(metric, mean)}{unit} [{_num(metric, lo)}, {_num(metric, hi)}]"
 
 
 def _value(table: pa.Table, row: int, col: str) -> float:
@@ -283,7 +253,7 @@ def _values(run: Run, summary: pa.Table) -> list:
     for c in checks:
         s = c.spec
         thesis = f"{'at least ' if s.at_least else ''}{s.value:g}"
-        thesis += "%" if _is_percent(s.metric) else ""
+        thesis += "%" if is_percent(s.metric) else ""
         ours = (
             estimate(
                 s.metric, c.ours / s.metric.scale, c.lo / s.metric.scale, c.hi / s.metric.scale
@@ -346,7 +316,7 @@ def _published(run: Run, summary: pa.Table, out_dir: Path | None, draw: bool = T
     (:mod:`modarb.analysis.published`); nothing for any other run."""
     if rules_of(run) != "original":
         return []
-    from modarb.analysis.published import published_section
+    from modarb.analysis.published_report import published_section
     from modarb.analysis.summary import summarize_by_difficulty
 
     base = run.path if out_dir is None else out_dir
@@ -653,7 +623,7 @@ def differences_section(run: Run, reference: str) -> list:
             sign = 1.0 if metric.higher_is_better else -1.0
             better = np.nan_to_num(grid.diff * sign, nan=0.0) > 0
             worse = np.nan_to_num(grid.diff * sign, nan=0.0) < 0
-            unit = "" if not _is_percent(metric) else " pts"
+            unit = "" if not is_percent(metric) else " pts"
             diff = (
                 f"{pooled.diff * metric.scale:+.2f}{unit} "
                 f"[{pooled.diff_lo * metric.scale:+.2f}, {pooled.diff_hi * metric.scale:+.2f}]"
@@ -941,6 +911,7 @@ def write_report(
     seed_runs: Sequence[str | os.PathLike[str]] = (),
     draw: bool = True,
     reference: str | None = None,
+    cost: dict[str, Any] | None = None,
 ) -> Path:
     """Write ``report.md`` and ``report.html`` into ``out_dir`` (default ``run_dir``);
     returns the Markdown path. Every arbitrator is compared with ``reference`` (one of the
@@ -956,28 +927,27 @@ def write_report(
     ``extra`` holds facts the run folder does not know (e.g. module training time and
     options), printed in the Setup section. ``baselines`` are baseline run folders
     (``modarb baseline``) evaluated on the run's maps: they join the headline and Figures
-    7-10, the report gains a cost table, and ``cost.json`` (the module training cost) is
-    written beside it. Figures missing from ``figures/`` are drawn first (all of them, with
-    baselines, unless ``redraw`` is False). With ``draw`` False no figure is drawn at all:
-    the report links the ones in ``figures/``, which the caller knows are up to date (e.g.
-    only ``extra`` changed). Raises ``ValueError`` for a missing or malformed run or
-    baseline.
+    7-10, the report gains a cost table, and ``cost`` (the module training cost, measured by
+    the caller, :func:`modarb.studies.cost.module_cost`: analysis never retrains; None: not
+    measured) is written beside it as ``cost.json``. Figures missing from ``figures/`` are
+    drawn first (all of them, with baselines, unless ``redraw`` is False). With ``draw``
+    False no figure is drawn at all: the report links the ones in ``figures/``, which the
+    caller knows are up to date (e.g. only ``extra`` changed). Raises ``ValueError`` for a
+    missing or malformed run or baseline.
     """
     if extra is not None and not isinstance(extra, dict):
         raise ValueError(f"extra must be a dict of facts to print, got {type(extra).__name__}")
-    from modarb.analysis.figures import check_style
-
     check_style(style)
     run = load_run(run_dir)
     check_reference(run, reference)
     others = check_seed_runs(run, seed_runs)
     out = run.path if out_dir is None else Path(out_dir)
-    joint = cost = None
+    joint = None
     if baselines:
-        from modarb.analysis.joint import join_baselines, module_cost
+        from modarb.analysis.joint import join_baselines
 
         joint = join_baselines(run, list(baselines))
-        cost = module_cost(run)
+        cost = cost if cost is not None else {"why": "the caller did not measure it"}
         text = json.dumps(cost, indent=2) + "\n"
         atomic_write(out / "cost.json", lambda fh: fh.write(text.encode()))
     blocks = build_report(run, extra, joint, cost, out, redraw, style, others, draw, reference)

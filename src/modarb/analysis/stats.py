@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -347,3 +348,109 @@ def wilcoxon_signed_rank(a, b) -> PairedTest:
 
 PAIRED_TESTS = {"binary": mcnemar_exact, "continuous": wilcoxon_signed_rank}
 """The paired test used for each kind of metric (see :mod:`modarb.analysis.metrics`)."""
+
+
+# --- counts against counts, and many tests at once ----------------------------------------
+
+
+def holm(p_values: Sequence[float]) -> np.ndarray:
+    """Holm's step-down adjusted p-values, in the input's order.
+
+    Sorted ascending, ``p_(i)`` (i = 1 .. m) becomes ``max_{j <= i} min(1, (m - j + 1) p_(j))``;
+    a hypothesis is rejected at family-wise level alpha when its adjusted p-value is below
+    alpha. Controls the chance of any false rejection among the m without assuming
+    independence.
+
+    >>> holm([0.01, 0.04, 0.03]).round(4).tolist()
+    [0.03, 0.06, 0.06]
+    """
+    p = np.asarray(p_values, dtype=np.float64).ravel()
+    if p.size == 0:
+        return p.copy()
+    if np.isnan(p).any() or (p < 0).any() or (p > 1).any():
+        raise ValueError("p-values must lie in [0, 1]")
+    m = p.size
+    order = np.argsort(p, kind="stable")
+    scaled = np.minimum(1.0, (m - np.arange(m)) * p[order])
+    adjusted = np.maximum.accumulate(scaled)
+    out = np.empty(m, dtype=np.float64)
+    out[order] = adjusted
+    return out
+
+
+def fisher_two_sided(k1: int, n1: int, k2: int, n2: int) -> float:
+    """Two-sided p-value of Fisher's exact test that ``k1 / n1`` and ``k2 / n2`` are draws of
+    one success probability (the 2 x 2 table ``[[k1, n1 - k1], [k2, n2 - k2]]``)."""
+    for k, n in ((k1, n1), (k2, n2)):
+        if n < 1 or not 0 <= k <= n:
+            raise ValueError(f"need 0 <= successes <= n and n >= 1, got {k} of {n}")
+    return _fisher_two_sided(int(k1), int(n1), int(k2), int(n2))
+
+
+@functools.lru_cache(maxsize=16384)
+def _fisher_two_sided(k1: int, n1: int, k2: int, n2: int) -> float:
+    """:func:`fisher_two_sided`, computed once per table (the report and the overview test
+    the same counts)."""
+    try:
+        from scipy.special._ufuncs import _hypergeom_cdf, _hypergeom_pmf, _hypergeom_sf
+    except ImportError:  # a scipy without them: its own test, slower
+        from scipy.stats import fisher_exact
+
+        return float(fisher_exact([[k1, n1 - k1], [k2, n2 - k2]]).pvalue)
+    return _fisher_steps(k1, n1, k2, n2, _hypergeom_pmf, _hypergeom_cdf, _hypergeom_sf)
+
+
+def _fisher_steps(k1, n1, k2, n2, pmf_, cdf_, sf_) -> float:
+    """``scipy.stats.fisher_exact([[k1, n1 - k1], [k2, n2 - k2]]).pvalue`` (two-sided),
+    step by step as scipy 1.17 computes it, on the hypergeometric kernels its distribution
+    object calls (``pmf_``, ``cdf_``, ``sf_``: Boost's, argument order ``(k, good, draws,
+    total)``), without that object's argument handling (about 0.1 ms a call, a dozen calls
+    a table): the same p-value to the bit (tests/analysis/test_published.py compares them
+    on thousands of tables)."""
+    if n1 == 0 or n2 == 0 or k1 + k2 == 0 or k1 + k2 == n1 + n2:
+        return 1.0  # a row or a column of the table sums to 0
+    total, good, draws = n1 + n2, n1, k1 + k2
+    lo, hi = max(draws - (total - good), 0), min(good, draws)  # the support
+
+    def pmf(x: int) -> float:
+        return float(np.clip(pmf_(x, good, draws, total), 0, 1)) if lo <= x <= hi else 0.0
+
+    def cdf(x: int) -> float:
+        if x >= hi:
+            return 1.0
+        return float(np.clip(cdf_(x, good, draws, total), 0, 1)) if x >= lo else 0.0
+
+    def sf(x: int) -> float:
+        if x < lo:
+            return 1.0
+        return float(np.clip(sf_(x, good, draws, total), 0, 1)) if x < hi else 0.0
+
+    def search(f, d: float, a: int, b: int) -> int:  # scipy's _binary_search
+        while a < b:
+            mid = a + (b - a) // 2
+            v = f(mid)
+            if v < d:
+                a = mid + 1
+            elif v > d:
+                b = mid - 1
+            else:
+                return mid
+        return a if f(a) <= d else a - 1
+
+    mode = int((draws + 1) * (n1 + 1) / (total + 2))
+    pexact = pmf(k1)
+    pmode = pmf(mode)
+    gamma = 1 + 1e-14
+    if abs(pexact - pmode) / max(pexact, pmode) <= 1e-14:
+        return 1.0
+    if k1 < mode:
+        p = cdf(k1)
+        if pmf(draws) > pexact * gamma:
+            return min(p, 1.0)
+        p += sf(search(lambda x: -pmf(x), -pexact * gamma, mode, draws))
+    else:
+        p = sf(k1 - 1)
+        if pmf(0) > pexact * gamma:
+            return min(p, 1.0)
+        p += cdf(search(pmf, pexact * gamma, 0, mode))
+    return min(p, 1.0)

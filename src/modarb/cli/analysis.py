@@ -144,6 +144,7 @@ def report(
     try:
         from modarb.analysis.joint import join_baselines
         from modarb.analysis.run import load_run
+        from modarb.studies.cost import module_cost
 
         check_style(style)
         try:
@@ -162,6 +163,7 @@ def report(
             style=style,
             seed_runs=list(seed_run or []),
             reference=reference,
+            cost=module_cost(joint.sweep) if baselines else None,
         )
     except ValueError as exc:
         fail(str(exc))

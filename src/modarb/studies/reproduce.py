@@ -250,6 +250,7 @@ def _analyse(
     from modarb.analysis.report import write_report
     from modarb.analysis.run import load_run
     from modarb.analysis.summary import write_summary
+    from modarb.studies.cost import module_cost
 
     joint = None
     if baselines:
@@ -283,8 +284,15 @@ def _analyse(
         say(f"{label}: summary and figures are up to date; report")
         summary = run_dir / "summary.parquet"
         figures = [f for f in files if f.suffix == ".png"]
+    cost = module_cost(joint.sweep) if joint is not None else None
     report = write_report(
-        run_dir, extra=extra, baselines=baselines, redraw=False, seed_runs=seed_runs, draw=draw
+        run_dir,
+        extra=extra,
+        baselines=baselines,
+        redraw=False,
+        seed_runs=seed_runs,
+        draw=draw,
+        cost=cost,
     )
     written = [summary, report, report.with_suffix(".html"), *figures]
     body = {
@@ -326,6 +334,7 @@ ANALYSIS_MODULES = [
     "modarb.analysis.figures",
     "modarb.analysis.report",
     "modarb.analysis.published",
+    "modarb.analysis.published_report",
     "modarb.analysis.claims",
     "modarb.analysis.overview",
     "scipy.stats",
