@@ -133,6 +133,11 @@ def test_the_advice_shows_explains_numbers_and_g_hands_one_step(served):
     settle(pg)
     assert not pg.is_visible("#advice")
     assert pg.locator("#overlay *").count() == 0
+    # The scoreboard says how many steps of the map were handed to an arbitrator.
+    press(pg, ["ArrowUp", "ArrowLeft"] * 60)
+    state = pg.evaluate("window.playState")
+    you = pg.locator("#scoreboard tbody tr").first.locator("td").nth(1).inner_text()
+    assert you == f"{state['outcome']} · {state['step']} · {signed(state['reward'])} (1 handed)"
     assert not pg.errors
 
 

@@ -194,3 +194,27 @@ def test_a_port_in_use_is_a_one_line_error(modules5, tmp_path):
     from modarb.demos import DemoWriter
 
     DemoWriter(tmp_path / "r.parquet").close()  # the refused session let go of the file
+
+
+@pytest.mark.parametrize(
+    "args, match",
+    [
+        (["--human", "--explain"], "--explain: not with --human"),
+        (["--record", "x.parquet"], "--record: only with --human"),
+        (["--episodes", "3", "--port", "9"], "--episodes, --port: only with --human"),
+        (["--human", "--port", "70000"], "--port must be from 0"),
+        (["--human", "--record", "x.csv"], "--record: x.csv must end in .parquet"),
+        (["--human", "--episodes", "0"], "--episodes: episodes must be an integer from 1"),
+    ],
+)
+def test_bad_options_are_one_line_errors_before_anything_is_served(
+    args, match, tmp_path, monkeypatch
+):
+    from typer.testing import CliRunner
+
+    from modarb.cli import app
+
+    monkeypatch.chdir(tmp_path)
+    result = CliRunner().invoke(app, ["play", *args])
+    assert result.exit_code == 2 and match in result.output
+    assert "Traceback" not in result.output and list(tmp_path.iterdir()) == []

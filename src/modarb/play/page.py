@@ -213,7 +213,8 @@ function drawScores(s) {
     const tr = document.createElement("tr");
     tr.append(td(String(r.seed), "l"));
     [r.person, ...M.arbitrators.map((n) => r.arbitrators[n])].forEach((res, i) => {
-      tr.append(td(cell(res), res.outcome));
+      const handed = i === 0 && r.handed > 0 ? ` (${r.handed} handed)` : "";
+      tr.append(td(cell(res) + handed, res.outcome));
       sums[i].n += res.outcome === "success" ? 1 : 0;
       sums[i].reward += res.reward;
     });
