@@ -53,8 +53,11 @@ def load(out: str | os.PathLike[str]) -> Stored:
     ]
     if missing:
         raise ValueError(f"{p} is not a finished optimal-gap study (missing {', '.join(missing)})")
-    manifest = json.loads((p / "manifest.json").read_text())
-    if manifest.get("study") != "optimal-gap":
+    try:
+        manifest = json.loads((p / "manifest.json").read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError):
+        raise ValueError(f"{p}/manifest.json is not a readable optimal-gap manifest") from None
+    if not isinstance(manifest, dict) or manifest.get("study") != "optimal-gap":
         raise ValueError(f"{p}/manifest.json is not an optimal-gap manifest")
     return Stored(p, manifest, *(pq.read_table(p / f"{t}.parquet") for t in TABLES))
 

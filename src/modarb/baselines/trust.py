@@ -120,7 +120,7 @@ def check_trusted(model: str | os.PathLike[str], trust: bool = False) -> dict[st
         doc = loaded if isinstance(loaded, dict) else {}
     except FileNotFoundError:
         why = f"it has no modarb sidecar {side.name}"
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError):
         why = f"its sidecar {side.name} is unreadable"
     if why is None:
         fields = {k: v for k, v in doc.items() if k != "hmac_sha256"}

@@ -501,6 +501,8 @@ class SweepConfig:
             raise ValueError(f"{where}: cannot read it ({exc.strerror})") from None
         except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
             raise ValueError(f"{where}: not valid TOML ({exc})") from None
+        except RecursionError:
+            raise ValueError(f"{where}: nested too deeply to be a sweep config") from None
         return cls.from_dict(data, where, import_plugins, log)
 
 

@@ -129,7 +129,7 @@ def read_chunk_meta(path: Path) -> tuple[dict[str, Any], int] | None:
         md = pq.read_metadata(path)
         schema = md.schema.to_arrow_schema()
         meta = json.loads((schema.metadata or {})[CHUNK_META_KEY])
-    except (OSError, KeyError, ValueError, pa.ArrowException):
+    except (OSError, KeyError, ValueError, RecursionError, pa.ArrowException):
         return None
     if schema.remove_metadata() != TRIAL_SCHEMA or not isinstance(meta, dict):
         return None
@@ -157,6 +157,8 @@ def read_manifest(
         raise ValueError(f"{str(folder)!r} is not a {kind} folder (no {name})") from None
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise ValueError(f"{str(path)!r} is not a readable manifest ({exc})") from None
+    except RecursionError:
+        raise ValueError(f"{str(path)!r} is not a readable manifest (nested too deeply)") from None
     if not isinstance(data, dict) or data.get("format") != fmt:
         raise ValueError(f"{str(path)!r} is not a modarb {kind.split()[0]} manifest")
     if data.get("format_version") != version:

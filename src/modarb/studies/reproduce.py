@@ -313,8 +313,8 @@ def _last_analysis(run_dir: Path) -> tuple[dict[str, Any], list[Path]] | None:
     try:
         last = json.loads((run_dir / ANALYSIS_STAMP).read_text())
         return last, [run_dir / f for f in last["files"]]
-    except (OSError, ValueError, KeyError, TypeError):
-        return None
+    except (OSError, ValueError, KeyError, TypeError, RecursionError):
+        return None  # no stamp, or not one of ours (a nested one too): analyse again
 
 
 def _up_to_date(found: tuple[dict[str, Any], list[Path]] | None, stamp: str) -> bool:
