@@ -9,6 +9,9 @@ copyright: Copyright (c) 2026 modarb developers, MIT License
 docs_dir: docs
 theme:
   name: material
+  # No web fonts: the site uses the system's fonts and loads nothing from the internet, so it
+  # works offline (tests/test_docs_site.py checks that no page loads an external address).
+  font: false
   features:
     - navigation.sections
     - navigation.top
@@ -25,6 +28,20 @@ theme:
         name: Light mode
 hooks:
   - docs_hooks.py
+plugins:
+  - search
+  - mkdocstrings:
+      handlers:
+        python:
+          paths: [src]
+          options:
+            docstring_style: sphinx
+            show_source: false
+            show_root_heading: true
+            show_root_full_path: true
+            members_order: source
+            merge_init_into_class: true
+            heading_level: 3
 watch:
   - README.md
   - CHANGELOG.md
@@ -58,4 +75,5 @@ nav:
       - The optimality gap: optimal.md
       - Deep RL baselines: baselines.md
       - Performance: performance.md
+  - API reference: api.md
   - Changelog: changelog.md

@@ -45,6 +45,41 @@ def test_mkdocs_builds_strict_with_no_warning(site):
     assert (out / "index.html").is_file()
 
 
+_LOADS = re.compile(
+    r"<(?:link|script|img|iframe|source|video|audio|embed)\b[^>]*\b(?:src|href)=[\"']?"
+    r"(?:https?:)?//|url\(\s*[\"']?(?:https?:)?//|@import\s+[\"']?(?:https?:)?//",
+    re.I,
+)
+"""What makes a page load something from another host: a resource element's address, a CSS
+``url(...)`` or ``@import`` (links in the text, ``<a href>``, load nothing)."""
+
+
+def test_the_site_loads_nothing_from_the_internet(site):
+    """Offline: no page, style sheet or inline style loads an external address (no web
+    fonts: ``theme.font: false``)."""
+    out, _, _ = site
+    pages = sorted(out.rglob("*.html")) + sorted(out.rglob("*.css"))
+    assert len(pages) > 10
+    for path in pages:
+        text = path.read_text(encoding="utf-8")
+        hit = _LOADS.search(text)
+        assert hit is None, f"{path.relative_to(out)}: {text[hit.start() : hit.start() + 120]}"
+        assert "fonts.googleapis" not in text and "fonts.gstatic" not in text, path
+    assert _LOADS.search('<link rel="stylesheet" href="https://fonts.googleapis.com/css">')
+
+
+def test_the_api_reference_is_built_from_the_docstrings(site):
+    out, _, _ = site
+    api = (out / "api" / "index.html").read_text(encoding="utf-8")
+    for name in ("modarb.modules.artifact.ModuleSet", "modarb.engine.run_trials",
+                 "modarb.analysis.report.write_report", "modarb.env.PredatorPrizeEnv"):  # fmt: skip
+        assert f'id="{name}"' in api, name
+    # A docstring's own words, rendered.
+    assert "Read a spec file (or a built-in spec&#39;s name)" in api or (
+        "Read a spec file (or a built-in spec's name)" in api
+    )
+
+
 def test_every_docs_page_is_in_the_site(site):
     out, _, _ = site
     for page in sorted((ROOT / "docs").glob("*.md")):
@@ -82,7 +117,7 @@ def test_package_metadata_files():
     meta = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
     assert meta["license"] == {"text": "MIT"}
     assert "MIT License" in (ROOT / "LICENSE").read_text().splitlines()[0]
-    assert {"mkdocs>=1.6,<2", "mkdocs-material>=9.5,<10"} <= set(
+    assert {"mkdocs>=1.6,<2", "mkdocs-material>=9.5,<10", "mkdocstrings[python]>=0.25,<2"} <= set(
         meta["optional-dependencies"]["docs"]
     )
     assert any(d.startswith("tensorboard") for d in meta["optional-dependencies"]["baselines"])

@@ -300,3 +300,13 @@ def test_signature_needs_the_same_key_and_a_signed_file(modules5, tmp_path):
     assert load_modules(plain).checksum == load_modules(signed).checksum == modules5.checksum
     with pytest.raises(ValueError, match="key must be bytes"):
         modules5.save(tmp_path / "x.npz", key=b"short")
+
+
+def test_repr_is_one_short_line(modules5):
+    text = repr(modules5)
+    assert "\n" not in text and len(text) < 300, text
+    assert text == (
+        "ModuleSet(size 5, standard training, seed 0: prize (prize, reward 10, gamma 0.7), "
+        "obstacle (obstacle, reward -10, gamma 0), predator (predator, reward -100, gamma 0.1); "
+        f"checksum {modules5.checksum[:12]})"
+    )

@@ -202,6 +202,19 @@ class ModuleSet:
             self, "greedy", {n: _frozen(unique_greedy(t)) for n, t in tables.items()}
         )
 
+    def __repr__(self) -> str:
+        """One short line (the tables are ``tables[name]``): the classes, size, training
+        procedure and seed, what came after training, and the checksum's first digits."""
+        classes = ", ".join(
+            f"{c.name} ({c.plane}, reward {c.reward:g}, gamma {c.gamma:g})" for c in self.classes
+        )
+        extra = f", learned W of {', '.join(self.learned_w)}" if self.learned_w else ""
+        extra += f", {len(self.history)} history records" if self.history else ""
+        return (
+            f"ModuleSet(size {self.size}, {self.config.procedure} training, seed "
+            f"{self.config.seed}: {classes}{extra}; checksum {self.checksum[:12]})"
+        )
+
     @property
     def size(self) -> int:
         """Side of the world the tables were trained on."""
