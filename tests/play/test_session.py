@@ -274,3 +274,26 @@ def test_a_closed_session_lets_go_of_its_file(modules5, tmp_path):
     play_out(again, [1, 3] * 20)
     again.close()
     assert load_demos(path).n_episodes == 2
+
+
+@pytest.mark.slow
+def test_a_recorded_session_feeds_the_fit_of_module_weights(modules5, tmp_path):
+    import json
+
+    from typer.testing import CliRunner
+
+    from modarb.cli import app
+
+    path = tmp_path / "me.parquet"
+    session = PlaySession(PlaySettings(episodes=2, seed=4, size=5, max_steps=30), modules5,
+                          record=path)  # fmt: skip
+    play_out(session, [3, 1, 2] * 20)
+    session.next_episode()
+    play_out(session, [0, 2, 1] * 20)
+    session.close()
+    mods = modules5.save(tmp_path / "m.npz")
+    result = CliRunner().invoke(app, ["irl", str(path), "--modules", str(mods), "--bootstrap",
+                                      "0", "--folds", "0", "--out", str(tmp_path / "irl")])  # fmt: skip
+    assert result.exit_code == 0, result.output
+    assert f"{len(load_demos(path))} decisions (2 episodes)" in result.output
+    assert json.loads((tmp_path / "irl" / "irl.json").read_text())
