@@ -297,3 +297,20 @@ def test_a_recorded_session_feeds_the_fit_of_module_weights(modules5, tmp_path):
     assert result.exit_code == 0, result.output
     assert f"{len(load_demos(path))} decisions (2 episodes)" in result.output
     assert json.loads((tmp_path / "irl" / "irl.json").read_text())
+
+
+def test_a_fixed_layout_is_played_and_recorded_for_every_map(modules5, tmp_path):
+    layout = "X....\n.#*..\n..A..\n..*#.\n....*"
+    settings = PlaySettings(episodes=2, seed=7, layout=layout, max_steps=20, p_chase=0.5)
+    path = tmp_path / "layout.parquet"
+    session = PlaySession(settings, modules5, record=path)
+    assert session.base.size == 5 and session.state()["n_prizes"] == 3
+    play_out(session, [3, 1, 2, 0] * 10)
+    session.next_episode()
+    assert session.state()["n_prizes"] == 3  # the same map again, seed 8's predator
+    play_out(session, [2, 0, 3, 1] * 10)
+    session.close()
+    demos = load_demos(path)
+    assert demos.n_episodes == 2 and verify(demos) == len(demos)
+    assert [demos.episode(e).settings.seed for e in range(2)] == [7, 8]
+    assert all(demos.episode(e).settings.layout == layout for e in range(2))
