@@ -113,3 +113,33 @@ def test_hidden_rows_are_the_instances_without_a_preference(page, episode):
     pg.check("#showall")
     assert pg.locator("#instances tbody tr").count() == len(exp.instances)
     pg.uncheck("#showall")
+
+
+def test_a_label_that_opens_a_comment_and_a_script_leaves_the_page_working(
+    episode, tmp_path, chromium_browser
+):
+    """Text in the page's data (a plugin's label or reason) such as ``<!--<script>`` keeps
+    the data's script element open past its end tag unless it is escaped for that context:
+    the page's own script then never runs."""
+    import dataclasses
+
+    odd = "<!--<script>"
+    first = episode.steps[0]
+    said = dataclasses.replace(first.explanation, reason=f"{odd} chose it </script>")
+    ep = dataclasses.replace(
+        episode,
+        arbitrator=odd,
+        steps=(dataclasses.replace(first, explanation=said), *episode.steps[1:]),
+    )
+    path = write_html(ep, tmp_path / "odd.html")
+    assert "<!--" not in path.read_text().split('id="replay-data">')[1].split("</script>")[0]
+    pg = chromium_browser.new_page()
+    errors: list[str] = []
+    pg.on("pageerror", lambda e: errors.append(str(e)))
+    pg.goto(path.as_uri())
+    assert pg.inner_text("#counter") == f"step 0 / {ep.n_steps}"
+    assert f"{odd} chose it </script>" in pg.inner_text("#reason")
+    pg.locator("#step").fill("1")
+    assert pg.inner_text("#counter") == f"step 1 / {ep.n_steps}"
+    assert errors == []
+    pg.close()

@@ -19,7 +19,7 @@ import json
 from typing import Any
 
 from modarb.domain.rules import ACTION_NAMES
-from modarb.replay.page import fill_board
+from modarb.replay.page import fill_board, script_json
 
 WASD = "wsad"
 """The letter keys of Up, Down, Left, Right (as the env's ``get_keys_to_action``)."""
@@ -37,8 +37,7 @@ def key_map() -> dict[str, int]:
 
 def render_page(meta: dict[str, Any]) -> str:
     """The page's text for a session's :meth:`~modarb.play.session.PlaySession.meta`."""
-    data = json.dumps({**meta, "keys": key_map()}, separators=(",", ":"), allow_nan=False)
-    data = data.replace("</", "<\\/")
+    data = script_json({**meta, "keys": key_map()})
     record = meta.get("record")
     note = (
         f"Recording to {html.escape(str(record))}: each episode is written when it ends. "

@@ -135,10 +135,18 @@ def page_data(ep: Episode) -> dict[str, Any]:
     return {"meta": meta, "frames": frames, "steps": steps}
 
 
+def script_json(data: Any) -> str:
+    """``data`` as JSON safe inside an HTML ``<script>`` element: ``<``, ``>`` and ``&``
+    written as ``\\u003c``, ``\\u003e``, ``\\u0026`` (which only strings can hold, and
+    ``JSON.parse`` reads back as they were), so no text in it (``</script>``, or ``<!--``
+    with ``<script``, which keeps the element open past its end tag) changes the page."""
+    text = json.dumps(data, separators=(",", ":"), allow_nan=False)
+    return text.replace("<", "\\u003c").replace(">", "\\u003e").replace("&", "\\u0026")
+
+
 def render_html(ep: Episode) -> str:
     """The page's text (see the module docstring)."""
-    data = json.dumps(page_data(ep), separators=(",", ":"), allow_nan=False)
-    data = data.replace("</", "<\\/")  # the JSON cannot end its <script> element
+    data = script_json(page_data(ep))
     page = fill_board(_TEMPLATE, int(ep.steps[0].frame.shape[0]))
     return page.replace("%TITLE%", html.escape(ep.title())).replace("%DATA%", data)
 
