@@ -43,7 +43,10 @@ def served(modules9, tmp_path, chromium_browser):
 
 def settle(pg):
     """Wait until the page has its answer to every request it sent."""
-    pg.wait_for_function("() => window.playState !== null && document.body.dataset.busy === '0'")
+    # Generous: the end of a map may wait for the scoreboard's games (their first compile).
+    pg.wait_for_function(
+        "() => window.playState !== null && document.body.dataset.busy === '0'", timeout=180_000
+    )
     return pg.evaluate("window.playState")
 
 
