@@ -245,3 +245,17 @@ def test_the_games_keys_work_while_the_drop_down_has_the_focus(served):
     obs, *_ = env.step(1)
     assert np.array_equal(session.obs, obs)
     assert not pg.errors
+
+
+def test_the_address_opened_again_continues_the_episode(served, chromium_browser):
+    pg, run, _ = served
+    actions = press(pg, ["ArrowRight", "ArrowDown"])
+    pg.close()
+    again = chromium_browser.new_page()
+    again.goto(run.url)
+    state = settle(again)
+    assert state["step"] == len(actions) == run.server.session.step
+    assert again.inner_text("#status").startswith(f"step {len(actions)} / 1000")
+    again.keyboard.press("a")
+    assert settle(again)["step"] == len(actions) + 1
+    again.close()
