@@ -75,5 +75,6 @@ nav:
       - The optimality gap: optimal.md
       - Deep RL baselines: baselines.md
       - Performance: performance.md
+      - Performance log: performance-log.md
   - API reference: api.md
   - Changelog: changelog.md

@@ -13,8 +13,8 @@ time and wall time of:
 - ``rest``: the main process's own tests and tables once the sweeps are done: the claims of
   both runs, the published counts of the original and trained runs, the voting table.
 
-The parts are what docs/performance.md adds up; on two cores a cold run's wall time is about
-half their sum plus the compile. One untimed warm-up call per part first.
+The parts are what docs/performance-log.md adds up (round 5); on two cores a cold run's wall
+time is about half their sum plus the compile. One untimed warm-up call per part first.
 """
 
 import argparse

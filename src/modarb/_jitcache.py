@@ -90,7 +90,7 @@ COMPILE_GC_THRESHOLD = (5_000, 10, 1_000)
 default is ``(700, 10, 10)``): young collections a seventh as often and almost no full ones,
 which traverse every object of the process (numba's and LLVM's included). A cold compile of
 the engine and its leaves spent 1.8 s of about 21 CPU-s in full collections before, 0.06 s
-after (docs/performance.md)."""
+after (docs/performance-log.md, round 7)."""
 
 
 class CollectLess:
