@@ -17,6 +17,7 @@ from modarb.cli._common import (
     with_flag,
 )
 from modarb.irl.fit import FitConfig
+from modarb.studies.irl_study import IrlStudyConfig
 
 PANEL = "Inverse RL"
 
@@ -183,3 +184,67 @@ def _compare(s, config: FitConfig, out: Path, demos: Path) -> None:
     write_text(out / "compare.md", text)
     typer.echo("\n".join(rows))
     typer.echo(f"written: {out / 'compare.json'}, {out / 'compare.md'}")
+
+
+@app.command("irl-study", rich_help_panel=PANEL)
+def irl_study(
+    out: Annotated[
+        Path, typer.Option("--out", help="Folder for irl-study.json, irl-study.md, irl-study.png.")
+    ] = Path("runs/irl-study"),
+    episodes: Annotated[
+        str,
+        typer.Option(
+            "--episodes", help="Comma list of episodes per dataset [default: 10,30,100,300,1000]."
+        ),
+    ] = "10,30,100,300,1000",
+    repeats: Annotated[int, config_option(IrlStudyConfig, "repeats")] = 10,
+    size: Annotated[int, config_option(IrlStudyConfig, "size")] = 9,
+    max_steps: Annotated[int, config_option(IrlStudyConfig, "max_steps")] = 200,
+    tau: Annotated[float, config_option(IrlStudyConfig, "tau")] = 1.0,
+    fit_gamma: Annotated[
+        bool, typer.Option("--fit-gamma", help="Plant and fit discounts too.")
+    ] = False,
+    misspecified_episodes: Annotated[
+        int, config_option(IrlStudyConfig, "misspecified_episodes")
+    ] = 100,
+    seed: Annotated[int, config_option(IrlStudyConfig, "seed")] = 0,
+) -> None:
+    """Plant class weights (and discounts), record demonstrations, fit them back.
+
+    Error and 95 % interval coverage against the number of episodes over repeated datasets;
+    how wide the intervals are when the predator is rarely in sight; and what the fit says of
+    greedy Module Selection and Module Voting (docs/irl.md).
+
+    **Examples**
+
+    * `modarb irl-study --out runs/irl-study`
+    * `modarb irl-study --episodes 10,100 --repeats 4 --size 5 --out runs/irl-small`
+    * `modarb irl-study --fit-gamma --episodes 30,300 --out runs/irl-gamma`
+    """
+    from modarb.studies.irl_study import run_study
+
+    try:
+        counts = tuple(int(e) for e in episodes.split(","))
+    except ValueError:
+        fail(f"--episodes must be a comma list of whole numbers; got {episodes!r}")
+    try:
+        config = IrlStudyConfig(
+            episodes=counts, repeats=repeats, size=size, max_steps=max_steps, tau=tau,
+            fit_gamma=fit_gamma, misspecified_episodes=misspecified_episodes, seed=seed,
+        )  # fmt: skip
+        config.world  # noqa: B018 (checks the world's fields)
+    except ValueError as exc:
+        fail(with_flag(str(exc), IrlStudyConfig))
+    check_out_folder(out)
+    t0 = time.perf_counter()
+    data = run_study(config, out, progress=_say)
+    from modarb.cli._common import plain_table
+
+    rows = []
+    for r in data["summary"]:
+        rmse = "-" if r["rmse"] is None else f"{r['rmse']:.3g}"
+        rows.append([str(r["episodes"]), r["parameter"], f"{r['truth']:g}", rmse,
+                     f"{r['coverage_wald']:.2f}", f"{r['coverage_profile']:.2f}"])  # fmt: skip
+    typer.echo(plain_table(["episodes", "parameter", "planted", "RMSE", "cover Wald",
+                            "cover profile"], rows))  # fmt: skip
+    typer.echo(f"written: {out / 'irl-study.md'} ({time.perf_counter() - t0:.0f} s)")

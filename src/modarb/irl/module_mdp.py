@@ -30,6 +30,8 @@ import json
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.linalg import spsolve
 
 from modarb.domain.rules import CAPTURE_SWAP, N_ACTIONS, meets, move, predator_distribution
 from modarb.modules.artifact import ModuleSet
@@ -54,9 +56,10 @@ class ModuleMDP:
     set's layout (:func:`~modarb.modules.relstate.embed_table`); ``None``: same layout."""
     size: int
     """The module set's size (its tables' layout)."""
-    P: np.ndarray
-    """``float64[S * 4, S]``: probability of each next offset after (offset, action), the
-    episode continuing (a terminal contact leaves the row short of 1)."""
+    P: sp.csr_matrix
+    """``float64[S * 4, S]`` (sparse: at most 4 next offsets): probability of each next
+    offset after (offset, action) -- row ``4 s + a`` -- the episode continuing (a terminal
+    contact leaves the row short of 1)."""
     R: np.ndarray
     """``float64[S, 4]``: expected reward of (offset, action)."""
 
@@ -94,8 +97,8 @@ def build_mdp(modules: ModuleSet, name: str) -> ModuleMDP:
     seen = count > 0
     P[seen] /= count[seen, None, None]
     R[seen] /= count[seen, None]
-    return ModuleMDP(cls, m, cls.vision if original else None, modules.size,
-                     P.reshape(S * N_ACTIONS, S), R)  # fmt: skip
+    P = sp.csr_matrix(P.reshape(S * N_ACTIONS, S))
+    return ModuleMDP(cls, m, cls.vision if original else None, modules.size, P, R)
 
 
 def solve(mdp: ModuleMDP, gamma: float) -> tuple[np.ndarray, np.ndarray]:
@@ -104,13 +107,14 @@ def solve(mdp: ModuleMDP, gamma: float) -> tuple[np.ndarray, np.ndarray]:
     if not 0.0 <= gamma < 1.0:
         raise ValueError(f"gamma must be in [0, 1), got {gamma}")
     S = mdp.R.shape[0]
-    P3 = mdp.P.reshape(S, N_ACTIONS, S)
     rows = np.arange(S)
     pi = mdp.R.argmax(axis=1)
-    eye = np.eye(S)
+    eye = sp.identity(S, format="csc")
+    # Sparse solves: the transitions have at most 4 entries a row, and a dense LAPACK solve's
+    # threads cost far more than they save on a busy machine.
     for _ in range(_MAX_ITER):
-        A = eye - gamma * P3[rows, pi]
-        V = np.linalg.solve(A, mdp.R[rows, pi])
+        A = (eye - gamma * mdp.P[rows * N_ACTIONS + pi]).tocsc()
+        V = spsolve(A, mdp.R[rows, pi])
         Q = mdp.R + gamma * (mdp.P @ V).reshape(S, N_ACTIONS)
         best = Q.argmax(axis=1)
         better = Q[rows, best] > Q[rows, pi] + 1e-12 * np.maximum(1.0, np.abs(Q[rows, pi]))
@@ -118,7 +122,7 @@ def solve(mdp: ModuleMDP, gamma: float) -> tuple[np.ndarray, np.ndarray]:
             break
         pi = np.where(better, best, pi)
     PV = (mdp.P @ V).reshape(S, N_ACTIONS)
-    dV = np.linalg.solve(A, PV[rows, pi])
+    dV = spsolve(A, PV[rows, pi])
     dQ = PV + gamma * (mdp.P @ dV).reshape(S, N_ACTIONS)
     if mdp.embed is not None:
         return embed_table(Q, mdp.embed, mdp.size), embed_table(dQ, mdp.embed, mdp.size)
@@ -150,4 +154,4 @@ class GammaTables:
 
 def describe(mdp: ModuleMDP) -> str:
     """One line naming the MDP (for reports)."""
-    return json.dumps({"class": mdp.cls.name, "world": mdp.m, "states": mdp.R.shape[0]})
+    return json.dumps({"class": mdp.cls.name, "world": mdp.m, "states": int(mdp.R.shape[0])})

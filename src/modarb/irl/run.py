@@ -46,24 +46,25 @@ def setup(demos: Demos, modules: ModuleSet, where: object = "demonstrations") ->
 
 
 def recorded_truth(demos: Demos, modules: ModuleSet) -> dict[str, float]:
-    """The parameters a file says it was generated with: when every episode comes from Module
-    Combination with one set of class weights and one temperature, ``w_c = v_c / tau``
-    (a class the file does not weight has weight 1); and each class's own discount."""
-    out: dict[str, float] = {}
+    """The weights a file says it was generated with, when it can say: every episode from
+    Module Combination with these modules (the checksum each episode records), one set of
+    class weights ``v`` and one temperature ``tau > 0``; then ``w_c = v_c / tau`` (a class
+    the file does not weight has weight 1). Otherwise nothing: a discount is never recorded
+    (the modules' tables are SARSA's, not the exact solution at the class's discount)."""
     first = demos.settings[0]
     same = all(
-        s.policy == "combination" and s.class_weights == first.class_weights and s.tau == first.tau
+        s.policy == "combination"
+        and s.source == "arbitrator"
+        and s.class_weights == first.class_weights
+        and s.tau == first.tau
+        and s.modules == modules.checksum
         for s in demos.settings
     )
-    if same and first.policy == "combination":
-        tau = 1.0 if first.tau is None else float(first.tau)
-        if tau > 0:
-            cw = first.class_weights or {}
-            for c in modules.names:
-                out[f"w[{c}]"] = float(cw.get(c, 1.0)) / tau
-    for c in modules.classes:
-        out[f"gamma[{c.name}]"] = c.gamma
-    return out
+    tau = 1.0 if first.tau is None else float(first.tau)
+    if not same or tau <= 0:
+        return {}
+    cw = first.class_weights or {}
+    return {f"w[{c}]": float(cw.get(c, 1.0)) / tau for c in modules.names}
 
 
 def weights_model(s: IrlSetup) -> LinearModel:
@@ -78,11 +79,13 @@ def fit_demos(
     fit_gamma: bool = False,
     config: FitConfig | None = None,
     tables: GammaTables | None = None,
+    truth: dict[str, float] | None = None,
 ) -> tuple[FitResult, Any]:
     """Fit the class weights (and, with ``fit_gamma``, each class's discount) of ``model``
     (``"q"``: the modules' tables, or the exact solution of each class's MDP when
     discounts are fitted; ``"distance"``: the original driving code's ``w r gamma**d``).
-    Returns the result and the fitted model object."""
+    ``truth`` (default: :func:`recorded_truth`) gives parameters' known values, which the
+    result compares with its intervals. Returns the result and the fitted model object."""
     if model not in MODELS:
         raise ValueError(f"model must be one of {', '.join(MODELS)}; got {model!r}")
     config = config or FitConfig()
@@ -97,7 +100,7 @@ def fit_demos(
     else:
         m = GammaModel(s.inst, s.modules, model, tables=tables)
         first = np.concatenate([np.ones(C), np.clip(own, 0.0, 0.9)])
-    truth = recorded_truth(s.demos, s.modules)
+    truth = recorded_truth(s.demos, s.modules) if truth is None else truth
     label = model + ("+gamma" if fit_gamma else "")
     result = fit_model(m, s.inst.action, s.inst.episode, first, config, label, truth)
     result.notes.insert(0, SCALE_CONVENTION)
