@@ -28,6 +28,7 @@ from modarb.domain.rules import (
     F_TRUNCATED,
     MAX_REDRAWS,
     N_ACTIONS,
+    N_PREDATOR_ACTIONS,
     N_STATE,
     PC,
     PR,
@@ -160,7 +161,7 @@ class PredatorPrizeEnv(gym.Env[np.ndarray, np.int64]):
         self._prize = np.zeros((m, m), dtype=np.uint8)
         self._obstacle = np.zeros((m, m), dtype=np.uint8)
         self._components = np.zeros(3, dtype=np.float64)
-        self._scratch = np.zeros(4, dtype=np.float64)
+        self._scratch = np.zeros(N_PREDATOR_ACTIONS, dtype=np.float64)
         self._rng: np.ndarray | None = None
         self._n_prizes = 0
         self._collected = 0

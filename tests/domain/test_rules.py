@@ -20,9 +20,13 @@ from modarb.domain.rules import (
     F_SUCCESS,
     F_TRUNCATED,
     LEFT_ACTION,
+    N_ACTIONS,
+    N_PREDATOR_ACTIONS,
     N_STATE,
     PC,
     PR,
+    PREDATOR_DC,
+    PREDATOR_DR,
     PRIZES_LEFT,
     RIGHT,
     STEPS,
@@ -31,6 +35,7 @@ from modarb.domain.rules import (
     is_capture,
     move,
     predator_action,
+    predator_move,
     random_map,
     step,
 )
@@ -53,7 +58,7 @@ def play(layout, actions, p_chase=1.0, max_steps=1000, rewards=REWARDS, seed=0):
     for a in actions:
         comp = np.zeros(3)
         flags = step(
-            state, prize, obstacle, a, params(p_chase, max_steps, rewards), rng, comp, np.zeros(4)
+            state, prize, obstacle, a, params(p_chase, max_steps, rewards), rng, comp, np.zeros(N_PREDATOR_ACTIONS)
         )
         out.append((flags, comp))
     return state, prize, obstacle, out
@@ -70,6 +75,29 @@ def test_move_every_cell_and_action(m):
                 if not (0 <= nr < m and 0 <= nc < m):
                     nr, nc = r, c
                 assert move(r, c, a, m) == (nr, nc)
+
+
+@pytest.mark.parametrize("fn", [move, predator_move])
+@pytest.mark.parametrize("compiled", [True, False])
+def test_a_move_refuses_an_action_outside_its_set(fn, compiled):
+    """An unknown action is an error, compiled or not, never a move to the right."""
+    f = fn if compiled else fn.py_func
+    n = N_ACTIONS if fn is move else N_PREDATOR_ACTIONS
+    for a in (-1, n, n + 5):
+        with pytest.raises(ValueError, match="action"):
+            f(1, 1, a, 3)
+    assert f(1, 1, n - 1, 3) != (1, 1)
+
+
+def test_the_predators_action_set_is_its_own_and_the_thesiss_four_moves():
+    """The thesis's predator moves as the agent does, through its own set (the one a
+    diagonal predator would change)."""
+    assert N_PREDATOR_ACTIONS == len(PREDATOR_DR) == len(PREDATOR_DC) == 4
+    for m in (3, 5):
+        for r in range(m):
+            for c in range(m):
+                for a in range(N_PREDATOR_ACTIONS):
+                    assert predator_move(r, c, a, m) == move(r, c, a, m)
 
 
 def test_capture_on_the_same_cell_or_by_swapping_cells():

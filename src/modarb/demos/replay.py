@@ -33,6 +33,7 @@ from modarb.domain.rules import (
     F_DONE,
     F_SUCCESS,
     F_TRUNCATED,
+    N_PREDATOR_ACTIONS,
     N_STATE,
     PC,
     PRIZES_LEFT,
@@ -61,7 +62,7 @@ def _play_many(
     obstacle = np.zeros((m, m), dtype=np.uint8)
     rng = np.zeros(1, dtype=np.uint64)
     components = np.zeros(3)
-    scratch = np.zeros(4)
+    scratch = np.zeros(N_PREDATOR_ACTIONS)
     k = 0
     j = 0
     p_at[0] = 0

@@ -41,12 +41,20 @@ from numba import njit
 from modarb._named import named_value
 from modarb.domain.rng import argmax_random_tie, randint, uniform
 
-# Actions, in the thesis's order (Chapter 3, section 1).
+# The agent's actions, in the thesis's order (Chapter 3, section 1): the columns of every Q
+# table, and what :func:`move` knows.
 UP, DOWN, LEFT_ACTION, RIGHT = 0, 1, 2, 3
 N_ACTIONS = 4
 ACTION_NAMES = ("Up", "Down", "Left", "Right")
 ACTION_DR = np.array([-1, 1, 0, 0], dtype=np.int64)
 ACTION_DC = np.array([0, 0, -1, 1], dtype=np.int64)
+# The predator's actions (what :func:`predator_move` knows): a set of its own, the thesis's
+# predator moving as the agent does. Arrays of a predator choice (:func:`predator_action`'s
+# scratch, :func:`predator_distribution`'s probabilities) hold N_PREDATOR_ACTIONS values.
+PREDATOR_ACTION_NAMES = ACTION_NAMES
+PREDATOR_DR = ACTION_DR.copy()
+PREDATOR_DC = ACTION_DC.copy()
+N_PREDATOR_ACTIONS = len(PREDATOR_ACTION_NAMES)
 
 # Fields of the state vector.
 AR, AC, PR, PC, PRIZES_LEFT, STEPS = 0, 1, 2, 3, 4, 5
@@ -189,20 +197,29 @@ def trial_params(base: Params, p_chase: float) -> Params:
 
 @njit(cache=True, inline="always")
 def move(r: int, c: int, a: int, m: int) -> tuple[int, int]:
-    """The cell reached from ``(r, c)`` by action ``a`` on an ``m x m`` grid.
+    """The cell the agent reaches from ``(r, c)`` by action ``a`` (0 .. N_ACTIONS - 1) on an
+    ``m x m`` grid; ``ValueError`` for an action it does not know.
 
     A move off the grid leaves the mover where it is (thesis: T_prize, Chapter 3, 2.1).
     """
-    nr = r
-    nc = c
-    if a == 0:
-        nr = r - 1
-    elif a == 1:
-        nr = r + 1
-    elif a == 2:
-        nc = c - 1
-    else:
-        nc = c + 1
+    if a < 0 or a >= N_ACTIONS:
+        raise ValueError("move: the agent's action must be 0 (Up), 1 (Down), 2 (Left), 3 (Right)")
+    return _clipped(r, c, r + ACTION_DR[a], c + ACTION_DC[a], m)
+
+
+@njit(cache=True, inline="always")
+def predator_move(r: int, c: int, a: int, m: int) -> tuple[int, int]:
+    """The cell the predator reaches from ``(r, c)`` by its action ``a`` (0 ..
+    N_PREDATOR_ACTIONS - 1, :data:`PREDATOR_ACTION_NAMES`); ``ValueError`` for an action it
+    does not know. Off the grid it stays, as :func:`move`."""
+    if a < 0 or a >= N_PREDATOR_ACTIONS:
+        raise ValueError("predator_move: the predator's action is outside its action set")
+    return _clipped(r, c, r + PREDATOR_DR[a], c + PREDATOR_DC[a], m)
+
+
+@njit(cache=True, inline="always")
+def _clipped(r: int, c: int, nr: int, nc: int, m: int) -> tuple[int, int]:
+    """``(nr, nc)``, or ``(r, c)`` when that is off the ``m x m`` grid."""
     if nr < 0 or nr >= m or nc < 0 or nc >= m:
         return r, c
     return nr, nc
@@ -218,25 +235,27 @@ def predator_action(
     minimises the Manhattan distance to the agent's cell *before* the move, ties broken
     uniformly at random; otherwise a uniformly random action. It ignores prizes and
     obstacles. Draw order: one uniform for the chase decision, then (for a chase with tied
-    best actions, or for a random move) one more draw. ``scratch`` is a ``float64[4]``
-    work array (the hot path allocates nothing). :func:`predator_distribution` gives the
-    probabilities of this draw, for exact enumeration.
+    best actions, or for a random move) one more draw. ``scratch`` is a
+    ``float64[N_PREDATOR_ACTIONS]`` work array (the hot path allocates nothing).
+    :func:`predator_distribution` gives the probabilities of this draw, for exact
+    enumeration.
     """
     if uniform(rng) < p_chase:
         chase_scores(pr, pc, ar, ac, m, scratch)
         return argmax_random_tie(scratch, rng)
-    return randint(rng, N_ACTIONS)
+    return randint(rng, N_PREDATOR_ACTIONS)
 
 
 @njit(cache=True, inline="always")
 def chase_scores(pr: int, pc: int, ar: int, ac: int, m: int, scores: np.ndarray) -> None:
-    """Write into ``scores`` (``float64[4]``) how good each predator action is for a chase:
-    minus the Manhattan distance from the cell it reaches to the agent's cell ``(ar, ac)``.
+    """Write into ``scores`` (``float64[N_PREDATOR_ACTIONS]``) how good each predator action
+    is for a chase: minus the Manhattan distance from the cell it reaches to the agent's cell
+    ``(ar, ac)``.
 
     The chasing predator takes a best-scoring action, ties uniform (:func:`predator_action`).
     """
-    for a in range(N_ACTIONS):
-        nr, nc = move(pr, pc, a, m)
+    for a in range(N_PREDATOR_ACTIONS):
+        nr, nc = predator_move(pr, pc, a, m)
         scores[a] = -float(abs(nr - ar) + abs(nc - ac))
 
 
@@ -244,22 +263,23 @@ def chase_scores(pr: int, pc: int, ar: int, ac: int, m: int, scores: np.ndarray)
 def predator_distribution(
     pr: int, pc: int, ar: int, ac: int, m: int, p_chase: float, probs: np.ndarray
 ) -> None:
-    """Write into ``probs`` (``float64[4]``) the probability of each predator action, the
-    law of :func:`predator_action`'s draw: ``p_chase / k`` for each of the ``k`` tied best
-    actions of :func:`chase_scores` (``argmax_random_tie`` picks a tied entry uniformly),
-    plus ``(1 - p_chase) / 4`` for every action (the random move). The entries sum to 1.
+    """Write into ``probs`` (``float64[N_PREDATOR_ACTIONS]``) the probability of each
+    predator action, the law of :func:`predator_action`'s draw: ``p_chase / k`` for each of
+    the ``k`` tied best actions of :func:`chase_scores` (``argmax_random_tie`` picks a tied
+    entry uniformly), plus ``(1 - p_chase) / N_PREDATOR_ACTIONS`` for every action (the
+    random move). The entries sum to 1.
     """
     chase_scores(pr, pc, ar, ac, m, probs)
     best = probs[0]
-    for a in range(1, N_ACTIONS):
+    for a in range(1, N_PREDATOR_ACTIONS):
         if probs[a] > best:
             best = probs[a]
     k = 0
-    for a in range(N_ACTIONS):
+    for a in range(N_PREDATOR_ACTIONS):
         if probs[a] == best:
             k += 1
-    rand = (1.0 - p_chase) / N_ACTIONS
-    for a in range(N_ACTIONS):
+    rand = (1.0 - p_chase) / N_PREDATOR_ACTIONS
+    for a in range(N_PREDATOR_ACTIONS):
         probs[a] = rand + (p_chase / k if probs[a] == best else 0.0)
 
 
@@ -294,7 +314,7 @@ def object_move(
     if not chase:
         return orow, ocol
     oa = predator_action(orow, ocol, ar, ac, m, p_chase, rng, scratch)
-    return move(orow, ocol, oa, m)
+    return predator_move(orow, ocol, oa, m)
 
 
 @njit(cache=True, inline="always")
@@ -342,7 +362,7 @@ def step(
 
     ``components`` (``float64[3]``) receives this step's reward split into
     ``[prize, obstacle, predator]``; the step's reward is their sum. ``scratch`` is a
-    ``float64[4]`` work array for the predator's choice.
+    ``float64[N_PREDATOR_ACTIONS]`` work array for the predator's choice.
     """
     pa = predator_action(
         state[PR], state[PC], state[AR], state[AC], prize.shape[0], params.p_chase, rng, scratch
@@ -370,7 +390,7 @@ def step_given(
     pr0 = state[PR]
     pc0 = state[PC]
     ar1, ac1 = move(ar0, ac0, action, m)
-    pr1, pc1 = move(pr0, pc0, predator, m)
+    pr1, pc1 = predator_move(pr0, pc0, predator, m)
     state[AR] = ar1
     state[AC] = ac1
     state[PR] = pr1
@@ -454,3 +474,49 @@ def random_map(
     state[PRIZES_LEFT] = n
     state[STEPS] = 0
     return n > 0 or draw == MAP_INDEPENDENT
+
+
+class StartMap(NamedTuple):
+    """The map a trial starts on, as the compiled trial loops take it: a fixed layout's
+    arrays (``fixed``), or placeholders when every trial draws a random map."""
+
+    fixed: bool
+    state: np.ndarray
+    """``int64[N_STATE]``: the start state."""
+    prize: np.ndarray
+    """``uint8[m, m]``: the prizes at the start."""
+    obstacle: np.ndarray
+    """``uint8[m, m]``: the obstacles."""
+
+
+def random_start() -> StartMap:
+    """The :class:`StartMap` of trials that draw random maps (its arrays are unused)."""
+    return StartMap(False, np.zeros(N_STATE, np.int64), np.zeros((1, 1), np.uint8),
+                    np.zeros((1, 1), np.uint8))  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def start_trial(
+    start: StartMap,
+    m: int,
+    p_prize: float,
+    p_obstacle: float,
+    draw: int,
+    rng: np.ndarray,
+    state: np.ndarray,
+    prize: np.ndarray,
+    obstacle: np.ndarray,
+) -> None:
+    """Put a trial's start in ``state``, ``prize`` and ``obstacle``: ``start``'s arrays when
+    it is fixed, else a :func:`random_map` drawn from ``rng`` (the world stream). The one
+    trial start of the compiled loops (the rollout engine, the in-task learners, the flat
+    Q-learner's episodes)."""
+    if start.fixed:
+        for j in range(N_STATE):
+            state[j] = start.state[j]
+        for r in range(m):
+            for c in range(m):
+                prize[r, c] = start.prize[r, c]
+                obstacle[r, c] = start.obstacle[r, c]
+    else:
+        random_map(m, p_prize, p_obstacle, draw, rng, state, prize, obstacle)

@@ -50,6 +50,7 @@ from modarb.domain.rules import (
     F_COLLECTED,
     F_SUCCESS,
     N_ACTIONS,
+    N_PREDATOR_ACTIONS,
     N_STATE,
     PC,
     PR,
@@ -91,13 +92,13 @@ def trial_state_id(mask: int, state: np.ndarray, m: int) -> int:
 @njit(cache=True)
 def _positions(m: int, p_chase: float, prob: np.ndarray) -> None:
     cells = m * m
-    probs = np.zeros(N_ACTIONS)
+    probs = np.zeros(N_PREDATOR_ACTIONS)
     for a_cell in range(cells):
         for p_cell in range(cells):
             predator_distribution(
                 p_cell // m, p_cell % m, a_cell // m, a_cell % m, m, p_chase, probs
             )
-            for b in range(N_ACTIONS):
+            for b in range(N_PREDATOR_ACTIONS):
                 prob[a_cell * cells + p_cell, b] = probs[b]
 
 
@@ -128,12 +129,12 @@ def _build(
                 if left == 0:
                     # No prize left: never a state of a trial. Absorbing, worth 0.
                     for a in range(N_ACTIONS):
-                        for b in range(N_ACTIONS):
+                        for b in range(N_PREDATOR_ACTIONS):
                             nxt[s, a, b] = SUCCESS
                             rew[s, a, b] = 0.0
                     continue
                 for a in range(N_ACTIONS):
-                    for b in range(N_ACTIONS):
+                    for b in range(N_PREDATOR_ACTIONS):
                         for i in range(n):
                             c = prize_cells[i]
                             prize[c // m, c % m] = (mask >> i) & 1
@@ -161,9 +162,10 @@ def _build(
 class Model:
     """The exact model of one fixed map under one ``p_chase`` (see the module docstring).
 
-    ``next_state``: ``int32[S, 4, 4]``, indexed ``[state, agent action, predator action]``:
-    the next state, or :data:`CAPTURED` / :data:`SUCCESS`. ``reward``: ``float64[S, 4, 4]``,
-    the step's reward. ``predator``: ``float64[cells**2, 4]``, the predator's action
+    ``next_state``: ``int32[S, N_ACTIONS, N_PREDATOR_ACTIONS]``, indexed ``[state, agent
+    action, predator action]``: the next state, or :data:`CAPTURED` / :data:`SUCCESS`.
+    ``reward``: ``float64[S, N_ACTIONS, N_PREDATOR_ACTIONS]``, the step's reward.
+    ``predator``: ``float64[cells**2, N_PREDATOR_ACTIONS]``, the predator's action
     probabilities for position pair ``agent_cell * cells + predator_cell`` (``s % cells**2``).
     """
 
@@ -230,9 +232,9 @@ def build_model(layout: Map, p_chase: float, world: WorldConfig | None = None) -
     prize_cells = np.flatnonzero(prize.ravel()).astype(np.int64)
     obstacle = np.ascontiguousarray(obstacle, dtype=np.uint8)
     rewards = world.rewards
-    nxt = np.empty((n_states, N_ACTIONS, N_ACTIONS), dtype=np.int32)
-    rew = np.empty((n_states, N_ACTIONS, N_ACTIONS), dtype=np.float64)
-    prob = np.empty((m**4, N_ACTIONS), dtype=np.float64)
+    nxt = np.empty((n_states, N_ACTIONS, N_PREDATOR_ACTIONS), dtype=np.int32)
+    rew = np.empty((n_states, N_ACTIONS, N_PREDATOR_ACTIONS), dtype=np.float64)
+    prob = np.empty((m**4, N_PREDATOR_ACTIONS), dtype=np.float64)
     _positions(m, p_chase, prob)
     params = world.params(p_chase, limit=_NO_TRUNCATION)
     _build(m, prize_cells, obstacle, params, nxt, rew)
@@ -273,7 +275,7 @@ def _backward(nxt, rew, prob, horizon, gamma, success_only, policy, v, p, g) -> 
                 q = 0.0
                 ps = 0.0
                 gs = 0.0
-                for b in range(N_ACTIONS):
+                for b in range(N_PREDATOR_ACTIONS):
                     pb = prob[pos, b]
                     if pb == 0.0:
                         continue
@@ -331,7 +333,7 @@ def _evaluate(nxt, rew, prob, pi, horizon, gamma, v, p, g) -> None:
                 pa = pi[s, a]
                 if pa == 0.0:
                     continue
-                for b in range(N_ACTIONS):
+                for b in range(N_PREDATOR_ACTIONS):
                     pb = prob[pos, b]
                     if pb == 0.0:
                         continue

@@ -36,7 +36,14 @@ from modarb.domain.rng import (
     randint,
     uniform,
 )
-from modarb.domain.rules import CAPTURE_SWAP, N_ACTIONS, meets, move, object_move
+from modarb.domain.rules import (
+    CAPTURE_SWAP,
+    N_ACTIONS,
+    N_PREDATOR_ACTIONS,
+    meets,
+    move,
+    object_move,
+)
 from modarb.modules.artifact import ModuleSet
 from modarb.modules.classes import PLANES, THESIS_CLASSES, ModuleClass
 from modarb.modules.config import (
@@ -257,7 +264,7 @@ def train_table(
     The work arrays come from the caller (:func:`_train_work`, so that the compiled code
     allocates nothing): ``trace`` (float64), ``trace_action``, ``visited`` (int64) and
     ``in_list`` (bool), one entry per state, zeros; ``n_list`` int64[1], zero; ``scratch``
-    float64[4]; ``order`` ``arange(len(placements))``.
+    float64[N_PREDATOR_ACTIONS] (the object's move); ``order`` ``arange(len(placements))``.
     """
     n_place = placements.shape[0]
     total = episodes * n_place
@@ -330,7 +337,7 @@ def _train_work(m: int, n_place: int) -> tuple[np.ndarray, ...]:
         np.zeros(ns, dtype=np.int64),
         np.zeros(ns, dtype=np.bool_),
         np.zeros(1, dtype=np.int64),
-        np.zeros(N_ACTIONS),
+        np.zeros(N_PREDATOR_ACTIONS),
         np.arange(n_place, dtype=np.int64),
     )
 
