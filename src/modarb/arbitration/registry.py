@@ -22,7 +22,7 @@ from modarb.arbitration import (
     w_learning,
 )
 from modarb.arbitration.interface import ArbitratorFile, Decision, EngineCode
-from modarb.domain.rules import ACTION_NAMES
+from modarb.domain.rules import ACTION_NAMES, N_ACTIONS
 
 ENGINES: tuple[EngineCode, ...] = (combination, selection, voting, negotiated_w)
 """The files with engine code; their order gives the engine ids."""
@@ -186,7 +186,7 @@ def _user_choose(name: str, decide: Decision) -> Callable[..., int]:
     """``choose`` of a user decision: the trace marks no instance and holds its scores."""
 
     def choose(q, w, n, tau, rng, trace, ap, order) -> int:
-        scores = np.zeros(4)
+        scores = np.zeros(N_ACTIONS)
         action = check_action(decide(q, w, n, tau, rng, scores), name)
         trace[:n] = -1.0
         trace[n:] = scores

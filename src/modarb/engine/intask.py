@@ -35,13 +35,17 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
 from modarb.arbitration import (
     ARBITRATORS,
+    COMBINATION,
     PLUGIN,
+    SELECTION,
+    VOTING,
     Arbitrator,
     combination,
     get_arbitrator,
@@ -49,7 +53,7 @@ from modarb.arbitration import (
     selection,
     voting,
 )
-from modarb.arbitration.rules import AGENT_RULES
+from modarb.arbitration.rules import AGENT_RULES, ArbParams
 from modarb.domain.config import (
     THESIS_P_CHASE,
     THESIS_P_OBSTACLE,
@@ -65,15 +69,18 @@ from modarb.domain.rules import (
     F_COLLECTED,
     F_DONE,
     F_SUCCESS,
+    N_ACTIONS,
+    N_PREDATOR_ACTIONS,
     N_STATE,
     PC,
     PR,
     STEPS,
-    random_map,
+    random_start,
+    start_trial,
     step,
     trial_params,
 )
-from modarb.engine.rollout import drop_prize, list_objects, thesis_classes
+from modarb.engine.rollout import Batch, World, drop_prize, list_objects, thesis_classes
 from modarb.modules.artifact import ModuleSet
 from modarb.modules.relstate import index_lut, offset_row
 
@@ -129,13 +136,42 @@ class InTaskConfig:
         return d
 
 
+class Learner(NamedTuple):
+    """What :func:`_in_task` runs: the arbitrator, the learner and their settings."""
+
+    kind: int
+    """The arbitrator's engine id (of the registry)."""
+    mode: int
+    """MODE_REFINE or MODE_LEARN_W."""
+    wkind: int
+    """The strengths the arbitrator reads: W_STD, W_MAX_Q or W_LEARNED."""
+    ap: ArbParams
+    tau: float
+    alpha: float
+
+
+class Classes(NamedTuple):
+    """The obstacle, predator and prize classes' tables, learned in place, and constants."""
+
+    qs: tuple
+    """Their Q tables (``float64[S, N_ACTIONS]`` each)."""
+    ws: tuple
+    """Their W tables (``float64[S]``; ``[1]`` where unused)."""
+    visits: tuple
+    """Their W visit counts (``int64[S]``)."""
+    reward: np.ndarray
+    gamma: np.ndarray
+    terminal: np.ndarray
+
+
 @njit(cache=True)
 def _choose(kind, q, w, n, tau, rng, trace, ap, order) -> int:
-    if kind == 0:
+    """``choose`` of the built-in engine code ``kind`` (an engine id of the registry)."""
+    if kind == COMBINATION:
         return combination.choose(q, w, n, tau, rng, trace, ap, order)
-    if kind == 1:
+    if kind == SELECTION:
         return selection.choose(q, w, n, tau, rng, trace, ap, order)
-    if kind == 2:
+    if kind == VOTING:
         return voting.choose(q, w, n, tau, rng, trace, ap, order)
     return negotiated_w.choose(q, w, n, tau, rng, trace, ap, order)
 
@@ -206,34 +242,18 @@ def _gather(state, obs_r, obs_c, n_obs, prize_r, prize_c, n_prize, m, lut, cls, 
 
 
 @njit(cache=True)
-def _in_task(
-    kind,
-    mode,
-    wkind,
-    seeds,
-    p_obstacle,
-    p_chase,
-    m,
-    p_prize,
-    map_draw,
-    base,
-    ap,
-    tau,
-    alpha,
-    lut,
-    qs,
-    ws,
-    visits,
-    class_reward,
-    class_gamma,
-    class_terminal,
-    stats,
-):
-    """Play ``len(seeds)`` episodes, updating ``qs`` (refine) or ``ws`` (learn W) in place.
-
-    ``qs``/``ws``/``visits``: tuples of the obstacle, predator and prize classes' Q tables,
-    W tables and W visit counts. ``stats[e]`` receives (success, steps, cum_reward).
+def _in_task(learner, batch, world, start, classes, stats):
+    """Play the episodes of ``batch`` (a :class:`~modarb.engine.rollout.Batch`) in ``world``
+    (a :class:`~modarb.engine.rollout.World`; every class seen) from ``start`` (a
+    :class:`~modarb.domain.rules.StartMap`), updating ``classes.qs``
+    (refine) or ``classes.ws`` (learn W) in place, as ``learner`` says (a :class:`Learner`).
+    ``stats[e]`` receives (success, steps, cum_reward).
     """
+    kind, mode, wkind, ap, tau, alpha = learner
+    qs, ws, visits, class_reward, class_gamma, class_terminal = classes
+    seeds = batch.seeds
+    m = world.m
+    lut = world.lut
     cells = m * m
     nmax = cells + 1
     state = np.zeros(N_STATE, dtype=np.int64)
@@ -246,9 +266,9 @@ def _in_task(
     cls = np.empty(nmax, dtype=np.int64)
     rows = np.empty(nmax, dtype=np.int64)
     pos = np.empty((nmax, 2), dtype=np.int64)
-    q = np.empty((nmax, 4))
+    q = np.empty((nmax, N_ACTIONS))
     w = np.empty(nmax)
-    trace = np.empty(nmax + 4)
+    trace = np.empty(nmax + N_ACTIONS)
     # The previous step's transitions awaiting the next action (refinement).
     p_cls = np.empty(nmax, dtype=np.int64)
     p_x = np.empty(nmax, dtype=np.int64)
@@ -256,15 +276,16 @@ def _in_task(
     p_r = np.empty(nmax)
     p_end = np.empty(nmax, dtype=np.bool_)
     comp = np.zeros(3)
-    buf = np.zeros(4)
+    scratch = np.zeros(N_PREDATOR_ACTIONS)
     order = np.arange(nmax)  # the selection 'last' tie is not used here (standard rules)
     for e in range(seeds.shape[0]):
         wrng = np.empty(1, dtype=np.uint64)
         wrng[0] = stream_state(seeds[e], STREAM_WORLD)
         arng = np.empty(1, dtype=np.uint64)
         arng[0] = stream_state(seeds[e], STREAM_AGENT)
-        random_map(m, p_prize, p_obstacle[e], map_draw, wrng, state, prize, obstacle)
-        params = trial_params(base, p_chase[e])
+        start_trial(start, m, world.p_prize, batch.p_obstacle[e], world.map_draw, wrng, state,
+                    prize, obstacle)  # fmt: skip
+        params = trial_params(world.params, batch.p_chase[e])
         n_obs, n_prize = list_objects(prize, obstacle, obs_r, obs_c, prize_r, prize_c)
         n_pending = 0
         cum = 0.0
@@ -276,7 +297,7 @@ def _in_task(
             )
             for i in range(n):
                 t = qs[cls[i]]
-                for b in range(4):
+                for b in range(N_ACTIONS):
                     q[i, b] = t[rows[i], b]
                 w[i] = _strength(wkind, t, ws[cls[i]], rows[i])
             a = _choose(kind, q, w, n, tau, arng, trace, ap, order[:n])
@@ -287,7 +308,7 @@ def _in_task(
                     if not p_end[k]:
                         target += class_gamma[p_cls[k]] * t[p_y[k], a]
                     t[p_x[k], prev_a] += alpha * (target - t[p_x[k], prev_a])
-            flags = step(state, prize, obstacle, a, params, wrng, comp, buf)
+            flags = step(state, prize, obstacle, a, params, wrng, comp, scratch)
             cum += comp[0] + comp[1] + comp[2]
             nar = state[AR]
             nac = state[AC]
@@ -403,12 +424,11 @@ def _run(
     seeds, po, pc = _episode_settings(config)
     stats = np.zeros((config.episodes, 3))
     wkind = W_LEARNED if mode == MODE_LEARN_W else _WEIGHT_CODE[arb.weight_kind]
-    kind = arb.kind
     world = replace(world, max_steps=config.max_steps)
-    ap = AGENT_RULES["standard"].params()
-    base = world.params()
-    args = (world.size, world.p_prize, world.rules.map_code, base, ap, t, config.alpha, lut)
-    tabs = (
+    learner = Learner(arb.kind, mode, wkind, AGENT_RULES["standard"].params(), t, config.alpha)
+    vision = np.full(3, world.size, dtype=np.int64)  # every class sees everything
+    kw = World(world.params(), world.size, world.p_prize, world.rules.map_code, vision, lut)
+    classes = Classes(
         tuple(qs[n] for n in names),
         tuple(ws[n] for n in names),
         visits,
@@ -416,23 +436,15 @@ def _run(
         gamma,
         terminal,
     )
+    start = random_start()
     # Compile (or load) first, on no episodes, so that the timing is the learning's alone.
-    _in_task(kind, mode, wkind, seeds[:0], po[:0], pc[:0], *args, *tabs, stats[:0])
+    _in_task(learner, Batch(seeds[:0], po[:0], pc[:0]), kw, start, classes, stats[:0])
     t0 = time.perf_counter()
     chunk = max(1, min(500, config.episodes // 20 or 1))
     for lo in range(0, config.episodes, chunk):
         hi = min(lo + chunk, config.episodes)
-        _in_task(
-            kind,
-            mode,
-            wkind,
-            seeds[lo:hi],
-            po[lo:hi],
-            pc[lo:hi],
-            *args,
-            *tabs,
-            stats[lo:hi],
-        )
+        batch = Batch(seeds[lo:hi], po[lo:hi], pc[lo:hi])
+        _in_task(learner, batch, kw, start, classes, stats[lo:hi])
         if progress is not None:
             progress(hi, config.episodes)
     return qs, ws, stats, time.perf_counter() - t0

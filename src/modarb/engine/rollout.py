@@ -26,8 +26,10 @@ import numpy as np
 from numba import njit
 
 from modarb.arbitration import (
-    ENGINES,
+    COMBINATION,
     PLUGIN,
+    SELECTION,
+    VOTING,
     Arbitrator,
     combination,
     get_arbitrator,
@@ -63,11 +65,17 @@ from modarb.domain.rules import (
     F_ON_OBSTACLE,
     F_SUCCESS,
     F_TRUNCATED,
+    N_ACTIONS,
+    N_PREDATOR_ACTIONS,
     N_STATE,
     PC,
     PR,
     STEPS,
+    Params,
+    StartMap,
     random_map,
+    random_start,
+    start_trial,
     step,
     trial_params,
     world_rules,
@@ -200,6 +208,9 @@ class Work(NamedTuple):
     obs_rows: np.ndarray
     prize_rows: np.ndarray
     buf: np.ndarray
+    """``float64[N_ACTIONS]``: the decisions' scratch."""
+    pscratch: np.ndarray
+    """``float64[N_PREDATOR_ACTIONS]``: the predator's choice's scratch."""
     comp: np.ndarray
     work: np.ndarray
     slot_store: np.ndarray
@@ -245,7 +256,8 @@ def work_arrays(m: int, width: int = 0) -> Work:
         counts=_padded(cells, i64),
         obs_rows=_padded(cells, i64),
         prize_rows=_padded(cells, i64),
-        buf=_padded(4, np.float64),
+        buf=_padded(N_ACTIONS, np.float64),
+        pscratch=_padded(N_PREDATOR_ACTIONS, np.float64),
         comp=_padded(3, np.float64),
         work=_padded(5 * (cells + 1), np.float64),  # every cell's object and the predator
         slot_store=_padded(cells * width, i64),
@@ -253,36 +265,94 @@ def work_arrays(m: int, width: int = 0) -> Work:
     )
 
 
+class Batch(NamedTuple):
+    """The trials of one kernel call, in play order (``[n]`` arrays)."""
+
+    seeds: np.ndarray
+    """``int64``: each trial's seed (its world and agent streams)."""
+    p_obstacle: np.ndarray
+    """``float64``: each trial's p_obstacle (unused on a fixed map)."""
+    p_chase: np.ndarray
+    """``float64``: each trial's p_chase."""
+
+
+class World(NamedTuple):
+    """The world every trial of a call plays, and how the agent's modules see it."""
+
+    params: Params
+    """The world's parameters (:meth:`~modarb.domain.config.WorldConfig.params`); each trial
+    replaces ``p_chase`` with its own."""
+    m: int
+    """The grid's side."""
+    p_prize: float
+    map_draw: int
+    """The map-draw rule code (``MAP_EXCLUSIVE`` or ``MAP_INDEPENDENT``)."""
+    vision: np.ndarray
+    """``int64[3]``: how far the obstacle, predator and prize classes are seen."""
+    lut: np.ndarray
+    """The relative-state index table (:func:`~modarb.modules.relstate.index_lut`)."""
+
+
+class Outputs(NamedTuple):
+    """Where the kernel writes: per-trial metrics, and trajectories when ``record``."""
+
+    ints: np.ndarray
+    """``int64[n, N_INT]``: the integer columns (``I_*``) of each trial of the batch."""
+    floats: np.ndarray
+    """``float64[n, N_FLOAT]``: the float columns (``F_*``)."""
+    rec: np.ndarray
+    """``int64[k, limit, 5]``: with ``record``, trial ``i``'s trajectory goes to ``rec[i -
+    first]`` (step ``s``'s action and the positions after it in row ``s``; ``REC_*``)."""
+    record: bool
+    first: int
+    """The trial whose trajectory goes to ``rec[0]``."""
+
+
+@njit(cache=True, inline="always")
+def _builtin_prepare(kind, t, obs_rows, k, fc, sc) -> int:
+    """The ``prepare`` of the built-in engine code ``kind`` (an id of the registry)."""
+    if kind == COMBINATION:
+        return combination.prepare(t, obs_rows, k, fc, sc)
+    if kind == SELECTION:
+        return selection.prepare(t, obs_rows, k, fc, sc)
+    if kind == VOTING:
+        return voting.prepare(t, obs_rows, k, fc, sc)
+    return negotiated_w.prepare(t, obs_rows, k, fc, sc)
+
+
+@njit(cache=True, inline="always")
+def _builtin_decide(kind, t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf, work) -> int:
+    """The ``decide`` of the built-in engine code ``kind`` (an id of the registry)."""
+    if kind == COMBINATION:
+        return combination.decide(t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf, work)
+    if kind == SELECTION:
+        return selection.decide(t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf, work)
+    if kind == VOTING:
+        return voting.decide(t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf, work)
+    return negotiated_w.decide(t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf, work)
+
+
+@njit(cache=True, inline="always")
+def _write_outcome(o, n_prize, n_obs, flags, steps, collected, hits, prize_steps) -> None:
+    """One trial's integer columns (``I_*``) into ``o``."""
+    o[I_N_PRIZES] = n_prize
+    o[I_N_OBSTACLES] = n_obs
+    o[I_SUCCESS] = 1 if flags & F_SUCCESS else 0
+    o[I_CAPTURED] = 1 if flags & F_CAPTURED else 0
+    o[I_TRUNCATED] = 1 if flags & F_TRUNCATED else 0
+    o[I_STEPS] = steps
+    o[I_COLLECTED] = collected
+    o[I_HITS] = hits
+    o[I_PRIZE_STEPS] = prize_steps
+
+
 @njit(cache=True, nogil=True, _nrt=False)
-def _run_chunk(
-    lo,
-    hi,
-    fn,
-    t,
-    seeds,
-    p_obstacle,
-    p_chase,
-    base,
-    m,
-    p_prize,
-    map_draw,
-    vision,
-    lut,
-    out_i,
-    out_f,
-    rec,
-    record,
-    fixed,
-    fix_state,
-    fix_prize,
-    fix_obstacle,
-    w,
-) -> int:
-    """Play trials ``lo .. hi - 1``: trial ``i`` from ``seeds[i]``, ``p_obstacle[i]`` and
-    ``p_chase[i]``, its metrics written to ``out_i[i]`` (int64[N_INT]) and ``out_f[i]``;
-    returns ``hi``, or the first trial not played when its map has more obstacles than
-    ``w.slot_store`` has room for (``w.need[0]`` is then the room it needs; the caller grows
-    the store and calls again from there: trials share nothing, so this changes no result).
+def _run_chunk(lo, hi, fn, t, batch, world, start, out, w) -> int:
+    """Play trials ``lo .. hi - 1`` of ``batch`` (a :class:`Batch`) in ``world`` (a
+    :class:`World`), their metrics written to ``out`` (an :class:`Outputs`); returns ``hi``,
+    or the first trial not played when its map has more obstacles than ``w.slot_store`` has
+    room for (``w.need[0]`` is then the room it needs; the caller grows the store and calls
+    again from there: trials share nothing, so this changes no result).
 
     The engine's one compiled entry point, called without the GIL (threads run chunks side
     by side) and compiled without numba's reference counting (``_nrt=False``): it allocates
@@ -290,74 +360,59 @@ def _run_chunk(
     call), so the step loop makes no atomic reference-count updates (they cost about a
     quarter of a step when this loop was reference counted). The trial loop and the step
     loop are one compiled function: numba links a called function's code into its caller and
-    optimises and compiles it once more there, which a separate step function cost.
+    optimises and compiles it once more there, which a separate step function cost. Its
+    arguments are named tuples of arrays and numbers (no jitclass: numba's disk cache keeps
+    those).
 
-    Per trial the map is drawn here (from stream ``STREAM_WORLD``, the arbitrator drawing
-    from ``STREAM_AGENT``), then its steps are played in place. With ``fixed``, every trial
-    plays the map ``(fix_state, fix_prize, fix_obstacle)`` instead of drawing one, and the
-    predator's draws start at the beginning of the world stream (as ``env.reset(seed=seed,
-    options={"layout": ...})`` does); ``p_obstacle`` is then unused. With ``record``, trial
-    ``lo``'s trajectory goes to ``rec``: ``rec[k]`` receives step k's action and the positions
-    after it.
+    Per trial the map is :func:`~modarb.domain.rules.start_trial`'s: ``start`` (a
+    :class:`~modarb.domain.rules.StartMap`) when fixed, every trial then playing that map
+    with the predator's draws starting at the beginning of the world stream (as
+    ``env.reset(seed=seed, options={"layout": ...})`` does), else a random map drawn from
+    stream ``STREAM_WORLD`` (the arbitrator drawing from ``STREAM_AGENT``). Then its steps
+    are played in place.
 
     The decision reads ``t`` (the stacked tables of the obstacle, predator and prize
     classes, the temperature, the rule codes; see
     :class:`~modarb.arbitration.interface.Tables`): it is the built-in engine code of
-    ``t.kind`` (a runtime value: one compiled kernel serves every built-in arbitrator) or,
-    for :data:`~modarb.arbitration.PLUGIN`, :func:`_prepare_rows` (once per agent cell) and
-    :func:`_decide_rows` (every step) with the user decision ``fn``: ``None`` for the
-    built-ins (numba then prunes that branch at compile time), or a first-class function of
-    the type :data:`DECISION_TYPE`, for which :func:`_user_kernel` compiles this function once
-    more, so that one kernel serves every user arbitrator. ``w.work`` is ``float64[>= 5 (m *
-    m + 1)]`` scratch for the decisions. ``vision`` (``int64[3]``: obstacle, predator, prize)
-    is how far each class is seen.
+    ``t.kind`` (an engine id of the registry, a runtime value: one compiled kernel serves
+    every built-in arbitrator) or, for :data:`~modarb.arbitration.PLUGIN`,
+    :func:`_prepare_rows` (once per agent cell) and :func:`_decide_rows` (every step) with
+    the user decision ``fn``: ``None`` for the built-ins (numba then prunes that branch at
+    compile time), or a first-class function of the type :data:`DECISION_TYPE`, for which
+    :func:`_user_kernel` compiles this function once more, so that one kernel serves every
+    user arbitrator. ``w.work`` is ``float64[>= 5 (m * m + 1)]`` scratch for the decisions.
     """
+    m = world.m
     cells = m * m
-    wrng = w.wrng
-    arng = w.arng
+    lut = world.lut
     state = w.state
     prize = w.prize
     obstacle = w.obstacle
-    obs_r = w.obs_r
-    obs_c = w.obs_c
     prize_r = w.prize_r
     prize_c = w.prize_c
-    field = w.field
     counts = w.counts
-    slot_store = w.slot_store
-    obs_rows = w.obs_rows
     prize_rows = w.prize_rows
-    buf = w.buf
-    comp = w.comp
-    work = w.work
-    v_obs = vision[0]
-    v_pred = vision[1]
-    v_prize = vision[2]
+    v_obs = world.vision[0]
+    v_pred = world.vision[1]
+    v_prize = world.vision[2]
     see_all_prizes = v_prize >= m
     kind = t.kind
     for i in range(lo, hi):
-        seed = seeds[i]
-        params = trial_params(base, p_chase[i])
-        wrng[0] = stream_state(seed, STREAM_WORLD)
-        arng[0] = stream_state(seed, STREAM_AGENT)
-        if fixed:
-            for j in range(N_STATE):
-                state[j] = fix_state[j]
-            for r in range(m):
-                for c in range(m):
-                    prize[r, c] = fix_prize[r, c]
-                    obstacle[r, c] = fix_obstacle[r, c]
-        else:
-            random_map(m, p_prize, p_obstacle[i], map_draw, wrng, state, prize, obstacle)
-        n_obs, n_prize = list_objects(prize, obstacle, obs_r, obs_c, prize_r, prize_c)
+        seed = batch.seeds[i]
+        params = trial_params(world.params, batch.p_chase[i])
+        w.wrng[0] = stream_state(seed, STREAM_WORLD)
+        w.arng[0] = stream_state(seed, STREAM_AGENT)
+        start_trial(start, m, world.p_prize, batch.p_obstacle[i], world.map_draw, w.wrng,
+                    state, prize, obstacle)  # fmt: skip
+        n_obs, n_prize = list_objects(prize, obstacle, w.obs_r, w.obs_c, prize_r, prize_c)
         width = max(n_obs, 1)
-        if slot_store.shape[0] < cells * width:
+        if w.slot_store.shape[0] < cells * width:
             w.need[0] = cells * width
             return i
-        slots = slot_store[: cells * width].reshape((cells, width))
+        slots = w.slot_store[: cells * width].reshape((cells, width))
         for j in range(cells):
             counts[j] = -1  # no agent cell prepared yet
-        recording = record and i == lo
+        rec = out.rec[i - out.first] if out.record else out.rec[0]
         n_left = n_prize  # prizes still on the map
         cum = 0.0
         collected = 0
@@ -381,50 +436,41 @@ def _run_chunk(
             else:
                 n_seen = _in_sight(lut, prize_r, prize_c, n_left, ar, ac, v_prize, prize_rows)
             prize_steps += n_seen
-            fc = field[cell]
+            fc = w.field[cell]
             sc = slots[cell]
             cnt = counts[cell]
-            if cnt < 0 and kind == 1 and selection.outranked(t, pred_row, prize_rows, n_seen):
+            if (
+                cnt < 0
+                and kind == SELECTION
+                and selection.outranked(t, pred_row, prize_rows, n_seen)
+            ):
                 fc[0] = -np.inf  # no obstacle can win at this step: the cell waits unprepared
                 cnt = 0
             elif cnt < 0:
-                k = _in_sight(lut, obs_r, obs_c, n_obs, ar, ac, v_obs, obs_rows)
-                if kind == 0:
-                    cnt = combination.prepare(t, obs_rows, k, fc, sc)
-                elif kind == 1:
-                    cnt = selection.prepare(t, obs_rows, k, fc, sc)
-                elif kind == 2:
-                    cnt = voting.prepare(t, obs_rows, k, fc, sc)
-                elif kind == 3:
-                    cnt = negotiated_w.prepare(t, obs_rows, k, fc, sc)
+                k = _in_sight(lut, w.obs_r, w.obs_c, n_obs, ar, ac, v_obs, w.obs_rows)
+                if kind != PLUGIN:
+                    cnt = _builtin_prepare(kind, t, w.obs_rows, k, fc, sc)
                 elif fn is not None:
-                    cnt = _prepare_rows(t, obs_rows, k, fc, sc)
+                    cnt = _prepare_rows(t, w.obs_rows, k, fc, sc)
                 counts[cell] = cnt
-            if kind == 0:
-                a = combination.decide(
-                    t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf, work
-                )
-            elif kind == 1:
-                a = selection.decide(t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf, work)
-            elif kind == 2:
-                a = voting.decide(t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf, work)
-            elif kind == 3:
-                a = negotiated_w.decide(
-                    t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf, work
+            a = 0
+            if kind != PLUGIN:
+                a = _builtin_decide(
+                    kind, t, fc, sc, cnt, pred_row, prize_rows, n_seen, w.arng, w.buf, w.work
                 )
             elif fn is not None:
-                a = _decide_rows(fn, t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf, work)
-            else:
-                a = 0  # unreachable: kind is a built-in's when fn is None
-            flags = step(state, prize, obstacle, a, params, wrng, comp, buf)
-            cum += comp[0] + comp[1] + comp[2]
-            if recording:
-                t_ = state[STEPS] - 1
-                rec[t_, REC_ACTION] = a
-                rec[t_, REC_AR] = state[AR]
-                rec[t_, REC_AC] = state[AC]
-                rec[t_, REC_PR] = state[PR]
-                rec[t_, REC_PC] = state[PC]
+                a = _decide_rows(
+                    fn, t, fc, sc, cnt, pred_row, prize_rows, n_seen, w.arng, w.buf, w.work
+                )
+            flags = step(state, prize, obstacle, a, params, w.wrng, w.comp, w.pscratch)
+            cum += w.comp[0] + w.comp[1] + w.comp[2]
+            if out.record:
+                s = state[STEPS] - 1
+                rec[s, REC_ACTION] = a
+                rec[s, REC_AR] = state[AR]
+                rec[s, REC_AC] = state[AC]
+                rec[s, REC_PR] = state[PR]
+                rec[s, REC_PC] = state[PC]
             if flags & F_COLLECTED:
                 collected += 1
                 n_left = drop_prize(prize_r, prize_c, n_left, state[AR], state[AC])
@@ -432,17 +478,9 @@ def _run_chunk(
                 hits += 1
             if flags & F_DONE:
                 break
-        o = out_i[i]
-        o[I_N_PRIZES] = n_prize
-        o[I_N_OBSTACLES] = n_obs
-        o[I_SUCCESS] = 1 if flags & F_SUCCESS else 0
-        o[I_CAPTURED] = 1 if flags & F_CAPTURED else 0
-        o[I_TRUNCATED] = 1 if flags & F_TRUNCATED else 0
-        o[I_STEPS] = state[STEPS]
-        o[I_COLLECTED] = collected
-        o[I_HITS] = hits
-        o[I_PRIZE_STEPS] = prize_steps
-        out_f[i, F_CUM_REWARD] = cum
+        _write_outcome(out.ints[i], n_prize, n_obs, flags, state[STEPS], collected, hits,
+                       prize_steps)  # fmt: skip
+        out.floats[i, F_CUM_REWARD] = cum
     return hi
 
 
@@ -462,7 +500,8 @@ _USER_KERNELS: dict[tuple, object] = {}
 
 def _user_kernel(args: tuple):
     """:func:`_run_chunk` compiled for a user decision and the argument types of ``args`` (the
-    arguments after ``lo, hi, fn``): compiled with an explicit signature on first use, under
+    arguments after ``lo, hi, fn`` but for the work arrays): compiled with an explicit
+    signature on first use, under
     modarb's code-keyed numba cache, so later processes load it from disk."""
     key = tuple(numba.typeof(a) for a in args)
     kernel = _USER_KERNELS.get(key)
@@ -717,25 +756,20 @@ def plan(
     W = np.ascontiguousarray(np.stack([arb.weights(modules, n) for n in names]))
     G = np.ascontiguousarray(np.stack([modules.greedy[n] for n in names]))
     vision = class_vision(modules, names, agent, world.size)
-    V = voting.votes(W, G) if arb.kind == ENGINES.index(voting) else np.zeros((3, 0, 4))
+    V = voting.votes(W, G) if arb.kind == VOTING else np.zeros((3, 0, N_ACTIONS))
     T = greedy_sets(Q)
     return EnginePlan(arb.kind, tau, world, agent, lut, Q, W, G, vision, T, V, arb.decide)
 
 
-_NO_REC = np.zeros((1, 5), dtype=np.int64)
-_NO_MAP = (
-    np.zeros(N_STATE, dtype=np.int64),
-    np.zeros((1, 1), np.uint8),
-    np.zeros((1, 1), np.uint8),
-)
+_NO_REC = np.zeros((1, 1, 5), dtype=np.int64)
 
 
-def _map_arrays(layout: Map | None, world: WorldConfig) -> tuple:
-    """``(fixed, state, prize, obstacle)`` for the engine: the layout's arrays, or
+def _start_map(layout: Map | None, world: WorldConfig) -> StartMap:
+    """The engine's :class:`~modarb.domain.rules.StartMap`: the layout's arrays, or
     placeholders when maps are drawn at random (which needs ``p_prize > 0``)."""
     if layout is None:
         world.require_random_maps()
-        return (False, *_NO_MAP)
+        return random_start()
     if not isinstance(layout, Map):
         raise ValueError(
             f"layout must be a modarb.domain.layout.Map (see parse_layout), got "
@@ -749,7 +783,7 @@ def _map_arrays(layout: Map | None, world: WorldConfig) -> tuple:
     if layout.n_prizes < 1:
         raise ValueError("layout must hold at least one prize")
     state, prize, obstacle = layout.arrays()
-    return (True, state, np.ascontiguousarray(prize), np.ascontiguousarray(obstacle))
+    return StartMap(True, state, np.ascontiguousarray(prize), np.ascontiguousarray(obstacle))
 
 
 def _settings(seeds, p_obstacle, p_chase, world: WorldConfig):
@@ -821,23 +855,15 @@ def run_trials(
     return execute(p, seeds, p_obstacle, p_chase, layout)
 
 
-def _kernel_args(p: EnginePlan, seeds, p_obstacle, p_chase, *rest) -> tuple:
-    """The kernel and its arguments after ``lo, hi`` for plan ``p``: ``rest`` is ``(out_i,
-    out_f, rec, record, fixed, fix_state, fix_prize, fix_obstacle)``."""
+def engine_world(p: EnginePlan) -> World:
+    """The kernel's :class:`World` of plan ``p``."""
     w = p.world
-    args = (
-        p.tables(),
-        seeds,
-        p_obstacle,
-        p_chase,
-        w.params(),
-        w.size,
-        w.p_prize,
-        w.rules.map_code,
-        p.vision,
-        p.lut,
-        *rest,
-    )
+    return World(w.params(), w.size, w.p_prize, w.rules.map_code, p.vision, p.lut)
+
+
+def _kernel(p: EnginePlan, args: tuple) -> tuple:
+    """The kernel for plan ``p`` and its arguments after ``lo, hi``: ``(fn, *args)``, where
+    ``args`` is ``(tables, batch, world, start, out)``."""
     if p.kind != PLUGIN:
         return _run_chunk, (None, *args)
     return _user_kernel(args), (p.decide, *args)
@@ -851,21 +877,18 @@ def execute(
     layout: Map | None = None,
 ) -> TrialResults:
     """Run checked settings under a checked plan (see :func:`run_trials`)."""
-    fixed = _map_arrays(layout, p.world)
+    start = _start_map(layout, p.world)
     n = len(seeds)
     out_i = np.zeros((n, N_INT), dtype=np.int64)
     out_f = np.zeros((n, N_FLOAT), dtype=np.float64)
     if n:
         order, bounds = _dealt(n, _threads(n))
-        dealt_i = np.zeros_like(out_i)
-        dealt_f = np.zeros_like(out_f)
-        kernel, args = _kernel_args(
-            p, seeds[order], p_obstacle[order], p_chase[order], dealt_i, dealt_f, _NO_REC,
-            False, *fixed,
-        )  # fmt: skip
+        out = Outputs(np.zeros_like(out_i), np.zeros_like(out_f), _NO_REC, False, 0)
+        batch = Batch(seeds[order], p_obstacle[order], p_chase[order])
+        kernel, args = _kernel(p, (p.tables(), batch, engine_world(p), start, out))
         _run_many(kernel, bounds, p.world.size, *args)
-        out_i[order] = dealt_i
-        out_f[order] = dealt_f
+        out_i[order] = out.ints
+        out_f[order] = out.floats
     captured = out_i[:, I_CAPTURED].astype(bool)
     cum = out_f[:, F_CUM_REWARD].copy()
     return TrialResults(
@@ -912,6 +935,11 @@ def record_trial(
     return next(trajectories(p, seeds, po, pc, layout)).copy()
 
 
+RECORD_CALL_STEPS = 1 << 17
+"""Steps of trajectory room per kernel call of :func:`trajectories` (about 5 MB): the
+trials of one call are recorded side by side."""
+
+
 def trajectories(
     p: EnginePlan,
     seeds: np.ndarray,
@@ -920,17 +948,28 @@ def trajectories(
     layout: Map | None = None,
 ) -> Iterator[np.ndarray]:
     """Each checked trial's trajectory under plan ``p``, one after another (as
-    :func:`record_trial`'s): the engine plays trial ``i`` alone with its recorder on. The
-    arrays yielded are reused: copy what you keep."""
-    fixed = _map_arrays(layout, p.world)
-    rec = np.zeros((p.world.params().limit, 5), dtype=np.int64)
-    out_i = np.zeros((len(seeds), N_INT), dtype=np.int64)
-    out_f = np.zeros((len(seeds), N_FLOAT))
+    :func:`record_trial`'s): the engine plays up to ``RECORD_CALL_STEPS // limit`` trials per
+    call with its recorder on, each into its own rows. The arrays yielded are reused: copy
+    what you keep."""
+    n = len(seeds)
+    limit = p.world.params().limit
+    per_call = max(1, min(n, RECORD_CALL_STEPS // limit))
+    out = Outputs(
+        np.zeros((n, N_INT), dtype=np.int64),
+        np.zeros((n, N_FLOAT)),
+        np.zeros((per_call, limit, 5), dtype=np.int64),
+        True,
+        0,
+    )
+    fixed = (p.tables(), Batch(seeds, p_obstacle, p_chase), engine_world(p),
+             _start_map(layout, p.world))  # fmt: skip
     work = [work_arrays(p.world.size)]
-    kernel, args = _kernel_args(p, seeds, p_obstacle, p_chase, out_i, out_f, rec, True, *fixed)
-    for i in range(len(seeds)):
-        _play_range(kernel, i, i + 1, args, work, p.world.size)
-        yield rec[: out_i[i, I_STEPS]]
+    for lo in range(0, n, per_call):
+        hi = min(n, lo + per_call)
+        kernel, args = _kernel(p, (*fixed, out._replace(first=lo)))
+        _play_range(kernel, lo, hi, args, work, p.world.size)
+        for i in range(lo, hi):
+            yield out.rec[i - lo, : out.ints[i, I_STEPS]]
 
 
 def _leaf_signatures() -> list[tuple[object, tuple]]:

@@ -42,7 +42,11 @@ from modarb.domain.rules import (
     F_COLLECTED,
     F_DONE,
     F_SUCCESS,
+    N_ACTIONS,
+    N_PREDATOR_ACTIONS,
     Params,
+    StartMap,
+    start_trial,
     step,
 )
 from modarb.exact import mdp
@@ -93,10 +97,8 @@ def _learn(
     state: np.ndarray,
     prize: np.ndarray,
     mask: np.ndarray,
-    start_state: np.ndarray,
-    start_prize: np.ndarray,
+    start: StartMap,
     start_mask: int,
-    obstacle: np.ndarray,
     cell_prize: np.ndarray,
     params: Params,
     epsilon: float,
@@ -107,14 +109,16 @@ def _learn(
     episodes: np.ndarray,
 ) -> None:
     """``n_steps`` steps of Q-learning, continuing the episode held in ``state``/``prize``/
-    ``mask`` (``mask[0]``: the prizes-left bits); ``episodes[0]`` counts finished episodes."""
+    ``mask`` (``mask[0]``: the prizes-left bits); every episode starts on the fixed map
+    ``start``; ``episodes[0]`` counts finished episodes."""
     m = prize.shape[0]
+    obstacle = start.obstacle
     comp = np.zeros(3)
-    scratch = np.zeros(4)
+    scratch = np.zeros(N_PREDATOR_ACTIONS)
     for _ in range(n_steps):
         s = mdp.trial_state_id(mask[0], state, m)
         if uniform(arng) < epsilon:
-            a = randint(arng, 4)
+            a = randint(arng, N_ACTIONS)
         else:
             a = argmax_random_tie(q[s], arng)
         flags = step(state, prize, obstacle, a, params, wrng, comp, scratch)
@@ -126,15 +130,14 @@ def _learn(
         else:
             s2 = mdp.trial_state_id(mask[0], state, m)
             best = q[s2, 0]
-            for b in range(1, 4):
+            for b in range(1, N_ACTIONS):
                 if q[s2, b] > best:
                     best = q[s2, b]
             target = r + gamma * best
         q[s, a] += alpha * (target - q[s, a])
         if flags & F_DONE:
             episodes[0] += 1
-            state[:] = start_state
-            prize[:, :] = start_prize
+            start_trial(start, m, 0.0, 0.0, 0, wrng, state, prize, obstacle)
             mask[0] = start_mask
 
 
@@ -176,7 +179,7 @@ def q_learning(
     start_mask = (1 << model.n_prizes) - 1
     state, prize = start_state.copy(), start_prize.copy()
     mask = np.array([start_mask], dtype=np.int64)
-    q = np.zeros((model.n_states, 4))
+    q = np.zeros((model.n_states, N_ACTIONS))
     wrng = new_rng(config.seed, STREAM_WORLD)
     arng = new_rng(config.seed, STREAM_TRAIN)
     episodes = np.zeros(1, dtype=np.int64)
@@ -190,10 +193,8 @@ def q_learning(
             state,
             prize,
             mask,
-            start_state,
-            start_prize,
+            StartMap(True, start_state, start_prize, obstacle),
             start_mask,
-            obstacle,
             cell_prize,
             world.params(model.p_chase),
             config.epsilon,
