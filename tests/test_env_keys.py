@@ -10,12 +10,18 @@ from modarb.env import ENV_ID, PredatorPrizeEnv
 
 @pytest.fixture
 def pygame(monkeypatch):
+    import matplotlib
+
+    backend = matplotlib.get_backend()
     monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
     monkeypatch.setenv("SDL_AUDIODRIVER", "dummy")
     import pygame
 
     yield pygame
     pygame.quit()
+    # Importing gymnasium.utils.play switches matplotlib to TkAgg, which a headless run
+    # cannot load: the tests after this one get their backend back.
+    matplotlib.use(backend)
 
 
 def test_the_key_map_presses_each_action_by_its_arrow_and_wasd(pygame):
@@ -60,3 +66,13 @@ def test_gymnasium_play_steps_the_env_with_the_keys_pressed(pygame):
         obs2, rew2, term, trunc, _ = again.step(action)
         assert np.array_equal(obs, obs2) and rew == rew2
         assert not (term or trunc)  # the scripted keys stay within one episode
+
+
+def test_matplotlib_still_draws_after_the_play_tests():
+    """Runs after the tests above (pytest keeps file order): their fixture gave matplotlib
+    its backend back, so a figure can be drawn headless."""
+    import matplotlib.pyplot as plt
+
+    fig = plt.figure()
+    fig.canvas.draw()
+    plt.close(fig)
