@@ -64,9 +64,10 @@ def _chromium() -> str:
     return found
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
 def chromium_browser():
-    """A headless Chromium (Debian's, driven by Playwright), shared by the browser tests."""
+    """A headless Chromium (Debian's, driven by Playwright) for one browser test module (it
+    closes with the module, so no browser outlives the tests that need it)."""
     exe = _chromium()
     from playwright.sync_api import sync_playwright
 
