@@ -162,8 +162,16 @@ def test_a_finished_episode_is_scored_recorded_and_survives_a_page_closed_mid_ep
     # The file holds the episode already, before the session ends.
     demos = load_demos(path)
     assert demos.n_episodes == 1 and verify(demos) == len(demos) == len(actions)
-    assert list(demos.episode(0).action) == actions
-    assert set(demos.episode(0).actor) == {"person"}
+    ep = demos.episode(0)
+    assert list(ep.action) == actions
+    assert set(ep.actor) == {"person"} and not ep.advice_shown.any()
+    env, obs, _ = fresh_env()  # every recorded row is the env's own, stepped afresh
+    for t, a in enumerate(actions):
+        assert tuple(np.argwhere(obs[0])[0]) == tuple(ep.agent[t])
+        assert tuple(np.argwhere(obs[1])[0]) == tuple(ep.predator[t])
+        obs, r, term, trunc, info = env.step(a)
+        assert r == ep.reward[t] and (term or trunc) == (t == len(actions) - 1)
+    assert ep.outcome == state["outcome"]
     # The next map, a few moves, and the page closed mid-episode.
     pg.keyboard.press("n")
     state = settle(pg)
