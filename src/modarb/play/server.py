@@ -285,7 +285,11 @@ def serve(
     unfinished episode (``None`` if there was none)."""
     say = echo or (lambda line: print(line, flush=True))
     say(f"modarb play: open {server.url}")
-    say("(Ctrl-C stops the server; each episode is recorded as it ends)")
+    recorder = server.session.recorder
+    where = ""
+    if recorder is not None:
+        where = f"; each episode is recorded in {recorder.writer.path} as it ends"
+    say(f"(Ctrl-C stops the server{where})")
     if open_browser:
         import webbrowser
 
