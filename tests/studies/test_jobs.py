@@ -102,3 +102,19 @@ def test_an_import_job_freezes_what_it_imported():
     finally:
         gc.unfreeze()
         gc.set_threshold(*before)
+
+
+def test_a_worker_whose_caller_is_gone_runs_no_job():
+    """The worker is told its caller's pid and ends with it (the kernel's parent-death
+    signal on Linux, a check of its parent elsewhere): one started after its caller died, as
+    after a SIGKILL of reproduce, exits at once without running the job it is sent."""
+    gone = subprocess.Popen([sys.executable, "-c", "pass"])
+    gone.wait()
+    child = subprocess.run(
+        [sys.executable, "-m", "modarb.studies.jobs", str(gone.pid)],
+        input=b'{"kind": "import", "modules": ["json"]}\n',
+        capture_output=True,
+        timeout=120,
+    )
+    assert child.returncode != 0
+    assert b'"done"' not in child.stdout

@@ -173,8 +173,9 @@ PARENT_POLL_SECONDS = 0.5
 """How often a local worker checks that its driver is still alive."""
 
 
-def _exit_with_parent(parent: int) -> None:
-    """Make this worker exit once process ``parent`` (its driver) is gone.
+def exit_with_parent(parent: int) -> None:
+    """Make this worker process exit once process ``parent`` (its driver) is gone (also
+    used by the analyses' worker of :mod:`modarb.studies.jobs`).
 
     On Linux the kernel sends SIGTERM at the driver's death (``PR_SET_PDEATHSIG``), which
     also stops a worker inside compiled code; everywhere a daemon thread sees the worker
@@ -219,7 +220,7 @@ def _init_local_worker(
     # Ctrl-C reaches the whole process group; only the driver handles it (and then
     # terminates the workers), so a worker never prints a KeyboardInterrupt traceback.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    _exit_with_parent(parent)
+    exit_with_parent(parent)
     import numba
 
     numba.set_num_threads(threads)

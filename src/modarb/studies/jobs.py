@@ -17,7 +17,9 @@ them out of the garbage collector's sight: :func:`_keep_imported`). Everything a
 job writes is written atomically and is the same bytes as when the main process does it
 itself: the caller waits for a job (:meth:`Background.result`), then runs the same step in
 process, which finds the child's files complete and reuses them, or, if the child failed or
-was stopped, does the work (and raises its error) itself.
+was stopped, does the work (and raises its error) itself. The child ends with the process
+that started it, even when that one is killed (SIGKILL): it writes nothing after its caller
+is gone.
 """
 
 from __future__ import annotations
@@ -46,7 +48,7 @@ class Background:
         self._submitted = 0
         self._cond = threading.Condition()
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "modarb.studies.jobs"],
+            [sys.executable, "-m", "modarb.studies.jobs", str(os.getpid())],
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             stderr=subprocess.DEVNULL,
@@ -176,6 +178,10 @@ RUNNERS: dict[str, Callable[[dict[str, Any], Progress], Any]] = {
 
 
 def _main() -> None:
+    if len(sys.argv) > 1:  # the caller's pid: this process ends with it (even by SIGKILL)
+        from modarb.experiments.backends import exit_with_parent
+
+        exit_with_parent(int(sys.argv[1]))
     out = sys.stdout
 
     def emit(obj: dict[str, Any]) -> None:
