@@ -282,3 +282,44 @@ def test_an_edited_stamp_or_table_of_the_overview_is_computed_again(tmp_path):
     lines.clear()
     reproduce(out, progress=lines.append, **opts)
     assert "overview: counts, voting, ablation, claims and report are up to date" in lines
+
+
+def test_a_second_reproduction_into_a_folder_in_use_is_refused_before_it_trains(tmp_path):
+    from modarb.experiments.storage import take_lock
+    from modarb.studies.reproduce import REPRODUCE_LOCK
+
+    out = tmp_path / "out"
+    out.mkdir()
+    held = take_lock(out, REPRODUCE_LOCK, "reproduce")  # as a running reproduction holds it
+    try:
+        with pytest.raises(ValueError, match="is in use by another running reproduce"):
+            reproduce(out, **QUICK)
+    finally:
+        held.close()
+    assert [p.name for p in out.iterdir()] == [REPRODUCE_LOCK]  # nothing trained or written
+
+
+@pytest.mark.parametrize(
+    "options, message",
+    [
+        ({"ablation_maps": 10**12}, "ablation_maps must be an integer >= 0 and <= 1,000,000"),
+        ({"train_seeds": "0:1000000000000"}, "train_seeds: '0:1000000000000' is 1,000,000,000,000"),
+        ({"train_seeds": str(2**63)}, "train_seeds must be below 2**63 - 16"),
+        ({"trained_seeds": tuple(range(101))}, "trained_seeds: 101 runs, more than 100"),
+    ],
+)
+def test_sizes_beyond_the_bounds_are_refused_before_any_work(tmp_path, options, message):
+    with pytest.raises(ValueError, match=message.replace("*", r"\*")):
+        reproduce(tmp_path / "out", **{**QUICK, **options})
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_command_refuses_too_many_trained_seeds_in_one_line(tmp_path):
+    result = runner.invoke(
+        app, ["reproduce", "--out", str(tmp_path / "o"), "--trained-seeds", str(10**12)]
+    )
+    assert result.exit_code == 2
+    assert result.stderr.strip() == (
+        "error: trained_seeds must be at most 100 (each trains a module set and plays a sweep), "
+        "got 1,000,000,000,000"
+    )

@@ -127,7 +127,7 @@ def reproduce(
     * `modarb reproduce --out runs/r2 --maps 100 --seed 7`
     * `modarb reproduce --train-seeds 0:5`: five training seeds, folded into the aggregates
     """
-    from modarb.studies.reproduce import parse_seeds
+    from modarb.studies.reproduce import MAX_TRAIN_SEEDS, parse_seeds
     from modarb.studies.reproduce import reproduce as run_reproduction
 
     # (the analyses' modules, matplotlib and scipy, are imported by the run itself while
@@ -141,6 +141,11 @@ def reproduce(
         seeds = parse_seeds("0:3" if train_seeds is None else train_seeds)
         if trained_seeds is not None and trained_seeds < 0:
             raise ValueError(f"trained_seeds must be an integer >= 0, got {trained_seeds}")
+        if trained_seeds is not None and trained_seeds > MAX_TRAIN_SEEDS:
+            raise ValueError(
+                f"trained_seeds must be at most {MAX_TRAIN_SEEDS} (each trains a module set and "
+                f"plays a sweep), got {trained_seeds:,}"
+            )
         result = run_reproduction(
             out,
             maps=maps,

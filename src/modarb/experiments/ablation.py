@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from modarb.arbitration.rules import AGENT_RULES
-from modarb.domain.config import THESIS_AXIS_OFFSET, WorldConfig
+from modarb.domain.config import THESIS_AXIS_OFFSET, WorldConfig, check_int
 from modarb.domain.rules import RULE_SETS
 from modarb.engine import run_trials
 from modarb.modules.artifact import ModuleSet
@@ -103,6 +103,11 @@ VARIANTS: tuple[Variant, ...] = (
 )
 
 
+MAX_ABLATION_MAPS = 1_000_000
+"""Most maps per ablation cell (each cell plays them once per variant: the default 1000
+takes seconds); more are refused before any trial is played."""
+
+
 def run_ablation(
     original: ModuleSet,
     text_modules: ModuleSet,
@@ -114,7 +119,8 @@ def run_ablation(
 ) -> list[dict[str, Any]]:
     """One row per (variant, arbitrator, setting): success rate and mean cum_reward, and
     their paired change from the base with a 95% interval (normal approximation of the mean
-    of the per-map differences)."""
+    of the per-map differences). ``maps`` is 1 .. :data:`MAX_ABLATION_MAPS`."""
+    check_int(maps, "maps", 1, MAX_ABLATION_MAPS)
     seeds = np.arange(seed * 1_000_003, seed * 1_000_003 + maps, dtype=np.int64)
     rows: list[dict[str, Any]] = []
     for arb in arbitrators:

@@ -48,12 +48,6 @@ from modarb.experiments.config import SweepConfig, to_toml
 from modarb.experiments.seeds import SEED_RULE, trial_seeds
 from modarb.modules.artifact import ModuleSet
 
-try:  # advisory lock on the run folder, where the platform has one
-    import fcntl
-except ImportError:  # pragma: no cover - not on POSIX
-    fcntl = None  # type: ignore[assignment]
-
-
 class SweepTerminated(KeyboardInterrupt):
     """SIGTERM reached the driver during :func:`run_sweep`: handled as Ctrl-C (workers
     stopped, the attempt marked interrupted), then raised to the caller."""
@@ -338,16 +332,9 @@ def _make_out_dir(out: Path) -> tuple[bool, Any]:
     created = not out.exists()
     try:
         out.mkdir(parents=True, exist_ok=True)
-        lock = open(out / storage.LOCK, "a")  # held for the whole run
     except OSError as exc:
         raise ValueError(f"out: cannot write in {str(out)!r} ({exc.strerror})") from None
-    if fcntl is not None:
-        try:
-            fcntl.flock(lock.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            lock.close()
-            raise ValueError(f"out: {str(out)!r} is in use by another running sweep") from None
-    return created, lock
+    return created, storage.take_lock(out, storage.LOCK, "sweep")  # held for the whole run
 
 
 def _remove_if_unused(out: Path) -> None:

@@ -114,6 +114,27 @@ def read_verified_chunk(path: Path) -> tuple[dict[str, Any], pa.Table] | None:
     return found[0], table
 
 
+def take_lock(folder: Path, name: str, what: str) -> Any:
+    """Open ``folder/name`` and take an exclusive advisory lock on it (where the platform
+    has ``fcntl``); returns the open file, which holds the lock until it is closed.
+    ``ValueError`` ``"out: FOLDER is in use by another running WHAT"`` when another process
+    holds it, or when the file cannot be opened."""
+    try:
+        lock = open(folder / name, "a")
+    except OSError as exc:
+        raise ValueError(f"out: cannot write in {str(folder)!r} ({exc.strerror})") from None
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not on POSIX
+        return lock
+    try:
+        fcntl.flock(lock.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        lock.close()
+        raise ValueError(f"out: {str(folder)!r} is in use by another running {what}") from None
+    return lock
+
+
 def sha256_file(path: Path) -> str:
     """SHA-256 of a file's bytes."""
     h = hashlib.sha256()

@@ -210,6 +210,14 @@ def _sweep(config, modules, run_dir: Path, modules_path: Path, say: Progress, la
     return time.perf_counter() - t0
 
 
+MAX_TRAIN_SEEDS = 100
+"""Most training seeds of one reproduction (each trains a module set and plays a sweep, a
+minute or more at the thesis's size); more are refused before any work."""
+REPRODUCE_LOCK = ".reproduce.lock"
+"""File in the output folder locked while a reproduction runs there (a second is refused
+before it trains or writes anything)."""
+
+
 def parse_seeds(text: str | int | Sequence[int], name: str = "train_seeds") -> tuple[int, ...]:
     """Training seeds from ``"0:5"`` (0, 1, 2, 3, 4: start and end, the end left out, as a
     Python range), ``"0,3,7"``, ``"4"`` or a sequence of integers; ``ValueError`` naming
@@ -218,6 +226,8 @@ def parse_seeds(text: str | int | Sequence[int], name: str = "train_seeds") -> t
     >>> parse_seeds("0:5"), parse_seeds("3,1"), parse_seeds(2)
     ((0, 1, 2, 3, 4), (3, 1), (2,))
     """
+    from modarb.domain.rng import MAX_SEED
+
     allowed = (
         f"{name} must be distinct integers >= 0 as 'START:END' (END left out), 'A,B,...' or 'N'"
     )
@@ -228,10 +238,17 @@ def parse_seeds(text: str | int | Sequence[int], name: str = "train_seeds") -> t
         try:
             if ":" in t:
                 a, b = t.split(":")
+                if int(b) - int(a) > MAX_TRAIN_SEEDS:
+                    raise ValueError(
+                        f"{name}: {t!r} is {int(b) - int(a):,} seeds, more than "
+                        f"{MAX_TRAIN_SEEDS} (each trains a module set and plays a sweep)"
+                    )
                 seeds = tuple(range(int(a), int(b)))
             else:
                 seeds = tuple(int(x) for x in t.split(","))
-        except ValueError:
+        except ValueError as exc:
+            if str(exc).startswith(f"{name}: "):
+                raise
             raise ValueError(f"{allowed}, got {text!r}") from None
     else:
         try:
@@ -240,6 +257,13 @@ def parse_seeds(text: str | int | Sequence[int], name: str = "train_seeds") -> t
             raise ValueError(f"{allowed}, got {text!r}") from None
     if not seeds or min(seeds) < 0 or len(set(seeds)) != len(seeds):
         raise ValueError(f"{allowed}, got {text!r}")
+    if len(seeds) > MAX_TRAIN_SEEDS:
+        raise ValueError(
+            f"{name}: {len(seeds):,} seeds, more than {MAX_TRAIN_SEEDS} (each trains a module "
+            f"set and plays a sweep)"
+        )
+    if max(seeds) > MAX_SEED - 16:  # each set's classes train on seed + class index
+        raise ValueError(f"{name} must be below 2**63 - 16, got {max(seeds)}")
     return seeds
 
 
@@ -599,8 +623,10 @@ def reproduce(
     standard run's maps. Raises ``ValueError`` for bad options, files that fail their
     checksum, or folders that hold other runs.
     """
-    from modarb.domain.config import ORIGINAL_P_CHASE, THESIS_AXIS_OFFSET, WorldConfig
+    from modarb.domain.config import ORIGINAL_P_CHASE, THESIS_AXIS_OFFSET, WorldConfig, check_int
     from modarb.experiments import SweepConfig
+    from modarb.experiments.ablation import MAX_ABLATION_MAPS
+    from modarb.experiments.storage import take_lock
 
     say = progress or (lambda _msg: None)
     seeds = parse_seeds(train_seeds)
@@ -618,12 +644,19 @@ def reproduce(
         maps=maps, world=WorldConfig(rules="original"), **orig_grids, **common
     )
     std_config = SweepConfig(maps=maps, **std_grids, **common)
-    if ablation_maps < 0:
-        raise ValueError(f"ablation_maps must be an integer >= 0, got {ablation_maps}")
+    check_int(ablation_maps, "ablation_maps", 0, MAX_ABLATION_MAPS)
+    if len(orig_seeds) > MAX_TRAIN_SEEDS:
+        raise ValueError(
+            f"trained_seeds: {len(orig_seeds):,} runs, more than {MAX_TRAIN_SEEDS} (each "
+            f"trains a module set and plays a sweep)"
+        )
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise ValueError(f"out: {out} exists and is not a folder")
     out.mkdir(parents=True, exist_ok=True)
+    # Locked before anything is trained or written: a second reproduction into this folder
+    # is refused here, not after it has trained and rewritten module files.
+    lock = take_lock(out, REPRODUCE_LOCK, "reproduce")
 
     # On two cores or more, a worker process compiles the engine (one core's work) while
     # this one trains every module set modarb needs; once either is done, a second worker
@@ -640,15 +673,23 @@ def reproduce(
         for k in std_seeds[1:]:
             folder = out / "standard" / f"seed-{k}"
             std_sets.append((folder / "modules.npz", folder / "run", k))
-    for path, run_dir, k in std_sets:
-        _reusable(path, run_dir, k, lambda _msg: None)  # a refusal comes before any work
+    try:
+        for path, run_dir, k in std_sets:
+            _reusable(path, run_dir, k, lambda _msg: None)  # a refusal comes before any work
+    except BaseException:
+        lock.close()
+        raise
     to_train = [(p, "standard", k) for p, _, k in std_sets if not p.exists()]
     to_train += [
         (p, "original", k)
         for k in orig_seeds
         if not (p := out / "trained" / f"seed-{k}" / "modules.npz").exists()
     ]
-    compiler = jobs.start(say)
+    try:
+        compiler = jobs.start(say)
+    except BaseException:
+        lock.close()
+        raise
     worker: jobs.Background | None = None  # the analyses' (see above)
     queued: dict[str, tuple[jobs.Background, int]] = {}  # job -> its worker and number there
 
@@ -856,6 +897,7 @@ def reproduce(
         for background in (compiler, worker):
             if background is not None:
                 background.stop()
+        lock.close()
     return ReproduceResult(
         out_dir=out,
         modules_path=orig_path,
