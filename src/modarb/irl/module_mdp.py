@@ -33,7 +33,15 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import spsolve
 
-from modarb.domain.rules import CAPTURE_SWAP, N_ACTIONS, meets, move, predator_distribution
+from modarb.domain.rules import (
+    CAPTURE_SWAP,
+    N_ACTIONS,
+    N_PREDATOR_ACTIONS,
+    meets,
+    move,
+    predator_distribution,
+    predator_move,
+)
 from modarb.modules.artifact import ModuleSet
 from modarb.modules.classes import ModuleClass
 from modarb.modules.relstate import embed_table, state_index
@@ -74,7 +82,7 @@ def build_mdp(modules: ModuleSet, name: str) -> ModuleMDP:
     P = np.zeros((S, N_ACTIONS, S))
     R = np.zeros((S, N_ACTIONS))
     count = np.zeros(S)
-    probs = np.zeros(N_ACTIONS)
+    probs = np.zeros(N_PREDATOR_ACTIONS)
     capture = cls.contact == "capture"
     chase = cls.motion == "chase"
     for ar, ac, orow, ocol in placements.tolist():
@@ -82,7 +90,11 @@ def build_mdp(modules: ModuleSet, name: str) -> ModuleMDP:
         count[s] += 1.0
         if chase:
             predator_distribution(orow, ocol, ar, ac, m, cls.p_chase, probs)
-            moves = [(move(orow, ocol, b, m), probs[b]) for b in range(N_ACTIONS) if probs[b] > 0]
+            moves = [
+                (predator_move(orow, ocol, b, m), probs[b])
+                for b in range(N_PREDATOR_ACTIONS)
+                if probs[b] > 0
+            ]
         else:
             moves = [((orow, ocol), 1.0)]
         for a in range(N_ACTIONS):
