@@ -83,6 +83,11 @@ def test_in_task_options_are_checked():
         InTaskConfig(alpha=0.0)
     with pytest.raises(ValueError, match="p_chase"):
         InTaskConfig(p_chase=(0.5, 1.5))
+    # Sizes beyond the bounds are refused before anything is allocated.
+    with pytest.raises(ValueError, match=r"episodes must be an integer >= 1 and <= 10,000,000,"):
+        InTaskConfig(episodes=10**12)
+    with pytest.raises(ValueError, match=r"max_steps must be an integer >= 1 and <= 1,000,000,"):
+        InTaskConfig(max_steps=10**12)
 
 
 def _world5():

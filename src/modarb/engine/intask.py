@@ -55,6 +55,7 @@ from modarb.arbitration import (
 )
 from modarb.arbitration.rules import AGENT_RULES, ArbParams
 from modarb.domain.config import (
+    MAX_STEPS,
     THESIS_P_CHASE,
     THESIS_P_OBSTACLE,
     WorldConfig,
@@ -93,6 +94,14 @@ K_OBSTACLE, K_PREDATOR, K_PRIZE = 0, 1, 2
 _SPAWN = 7
 
 
+MAX_INTASK_EPISODES = 10_000_000
+"""Most episodes of one in-task learning run: its seeds and per-episode statistics take
+32 bytes an episode and its seeds are derived one by one in Python (hundreds of MB and
+tens of seconds at the limit; the default is 3000), so more are refused before anything is
+allocated. The learner plays them in chunks of at most 500, between which Ctrl-C reaches
+it."""
+
+
 @dataclass(frozen=True)
 class InTaskConfig:
     """Options of :func:`refine` and :func:`learn_w` (recorded in the modules' history)."""
@@ -113,12 +122,14 @@ class InTaskConfig:
     """Root seed of the episodes."""
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "episodes", check_int(self.episodes, "episodes", 1))
+        object.__setattr__(
+            self, "episodes", check_int(self.episodes, "episodes", 1, MAX_INTASK_EPISODES)
+        )
         a = check_probability(self.alpha, "alpha")
         if a <= 0.0:
             raise ValueError(f"alpha must be a number in (0, 1], got {a!r}")
         object.__setattr__(self, "alpha", a)
-        object.__setattr__(self, "max_steps", check_int(self.max_steps, "max_steps", 1))
+        object.__setattr__(self, "max_steps", check_int(self.max_steps, "max_steps", 1, MAX_STEPS))
         for name in ("p_obstacle", "p_chase"):
             values = getattr(self, name)
             if isinstance(values, int | float):
