@@ -177,7 +177,9 @@ def test_a_finished_episode_is_scored_recorded_and_survives_a_page_closed_mid_ep
     state = settle(pg)
     assert (state["episode"], state["seed"], state["step"]) == (1, SEED + 1, 0)
     assert pg.inner_text("#title").startswith("map 2 of 2 · seed 1")
+    assert pg.inner_text("#unsaved") == ""  # nothing unsaved at the start of a map
     press(pg, ["ArrowRight", "ArrowDown"])
+    assert "Closing this page now loses this episode's 2 steps only" in pg.inner_text("#unsaved")
     pg.close()
     run.server.shutdown()  # as Ctrl-C: serve() returns and closes the session
     for _ in range(100):

@@ -40,9 +40,7 @@ def render_page(meta: dict[str, Any]) -> str:
     data = script_json({**meta, "keys": key_map()})
     record = meta.get("record")
     note = (
-        f"Recording to {html.escape(str(record))}: each episode is written when it ends. "
-        "Closing this page mid-episode loses that episode only (reopen the address while "
-        "the server runs to finish it); the finished ones are in the file."
+        f"Recording to {html.escape(str(record))}: each episode is written when it ends."
         if record
         else "Not recording (start with --record FILE to keep your episodes)."
     )
@@ -85,6 +83,7 @@ _TEMPLATE = """<!DOCTYPE html>
       chosen arbitrator make one move; N or Enter starts the next map. Red dot: you;
       black: the predator; yellow: prizes; blue: obstacles (each step on one costs).</p>
     <p class="note">%NOTE%</p>
+    <p class="note" id="unsaved"></p>
   </section>
   <section>
     <div class="controls">
@@ -161,6 +160,11 @@ function draw(s) {
   else if (s.done) msg = `Episode over: ${outcomeText(s)}. Press N or Enter for the next map.`;
   if (s.write_error) msg = `${msg} Warning: ${s.write_error}.`;
   $("message").textContent = msg;
+  // Said only while it is true: an episode begun and not finished is not in the file yet.
+  $("unsaved").textContent = M.record && s.step > 0 && !s.done
+    ? `Closing this page now loses this episode's ${s.step} steps only (reopen the address `
+      + "while the server runs to finish it); the finished episodes are in the file."
+    : "";
   $("next").disabled = !s.done || s.over;
   $("hand").disabled = s.done;
   $("advice-toggle").checked = s.advice_on;
