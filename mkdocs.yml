@@ -77,4 +77,5 @@ nav:
       - Performance: performance.md
       - Performance log: performance-log.md
   - API reference: api.md
+  - Contributing: contributing.md
   - Changelog: changelog.md

@@ -75,3 +75,28 @@ def chromium_browser():
         browser = pw.chromium.launch(executable_path=exe, args=CHROMIUM_FLAGS)
         yield browser
         browser.close()
+
+
+REQUIRE_EXTRAS = os.environ.get("MODARB_REQUIRE_EXTRAS") == "1"
+MISSING_EXTRA = "could not import"
+"""How ``pytest.importorskip`` words its skip."""
+
+
+def _fail_missing_extra(report) -> None:
+    if REQUIRE_EXTRAS and report.skipped and MISSING_EXTRA in str(report.longrepr):
+        report.outcome = "failed"
+        report.longrepr = f"MODARB_REQUIRE_EXTRAS=1, and an extra is missing: {report.longrepr}"
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_make_collect_report(collector):
+    """A test file skipped at import for a missing extra (module-level importorskip)."""
+    outcome = yield
+    _fail_missing_extra(outcome.get_result())
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    """A test skipped for a missing extra while it runs (importorskip in the test)."""
+    outcome = yield
+    _fail_missing_extra(outcome.get_result())

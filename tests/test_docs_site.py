@@ -25,6 +25,7 @@ def _hooks():
 @pytest.fixture(scope="module")
 def site(tmp_path_factory):
     """The site built with ``mkdocs build --strict``, and what the build printed."""
+    pytest.importorskip("mkdocs")  # the docs extra (CI has it: MODARB_REQUIRE_EXTRAS=1)
     out = tmp_path_factory.mktemp("site")
     env = dict(os.environ, NO_MKDOCS_2_WARNING="1")
     done = subprocess.run(

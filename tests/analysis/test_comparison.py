@@ -41,6 +41,7 @@ def _headline_names(md: str) -> list[str]:
     return re.findall(r"^\| ([^|]+?) \| \d+ \| \d", part, re.M)
 
 
+@pytest.mark.slow
 def test_a_run_without_combination_is_compared_with_its_first_arbitrator(tmp_path):
     trials = synthetic_trials(arbitrators=("voting", "selection"), maps=10)
     run = write_run(tmp_path / "run", trials)
@@ -53,6 +54,7 @@ def test_a_run_without_combination_is_compared_with_its_first_arbitrator(tmp_pat
     assert not (run / "figures" / "fig5_combination.png").exists()
 
 
+@pytest.mark.slow
 def test_headline_keeps_the_sweep_order_and_the_reference_is_chosen(tmp_path):
     trials = synthetic_trials(arbitrators=("selection", "combination", "voting"), maps=10)
     run = write_run(tmp_path / "run", trials)
@@ -69,6 +71,7 @@ def test_headline_keeps_the_sweep_order_and_the_reference_is_chosen(tmp_path):
     assert "each arbitrator minus Module Voting" in md
 
 
+@pytest.mark.slow
 def test_a_run_of_other_module_classes_is_not_a_thesis_run(tmp_path):
     trials = synthetic_trials(arbitrators=("combination", "selection", "voting"), maps=4)
     run = load_run(write_run(tmp_path / "a", trials))
@@ -79,6 +82,7 @@ def test_a_run_of_other_module_classes_is_not_a_thesis_run(tmp_path):
     assert "thesis's claims" not in write_report(other.path).read_text()
 
 
+@pytest.mark.slow
 def test_report_cli_reference_and_a_bad_one(tmp_path):
     run = write_run(tmp_path / "run", synthetic_trials(maps=6))
     res = runner.invoke(app, ["report", str(run), "--reference", "selection"])
@@ -96,6 +100,7 @@ def test_report_cli_reference_and_a_bad_one(tmp_path):
     assert "## Paired differences against Module Voting" in (run / "report.md").read_text()
 
 
+@pytest.mark.slow
 def test_a_plugin_label_through_report_plugin(tmp_path, forget_plugin):
     trials = synthetic_trials(arbitrators=("least-worst", "voting"), maps=6)
     run = write_run(tmp_path / "run", trials)  # a run that recorded no label
@@ -112,6 +117,7 @@ def test_a_plugin_label_through_report_plugin(tmp_path, forget_plugin):
     assert "## Paired differences against Least Worst" in md
 
 
+@pytest.mark.slow
 def test_a_recorded_label_is_shown_without_importing_the_plugin(tmp_path):
     trials = synthetic_trials(arbitrators=("least-worst", "voting"), maps=6)
     entries = {

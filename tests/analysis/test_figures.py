@@ -33,6 +33,7 @@ def test_two_arbitrators_on_a_2x2_grid(tmp_path, small_trials):
     check_pngs(draw_all(run), STEMS)
 
 
+@pytest.mark.slow
 def test_one_value_on_an_axis_draws_lines(tmp_path):
     trials = synthetic_trials(p_obstacle=(0.2,), p_chase=(0.5, 0.75, 1.0), maps=8)
     check_pngs(draw_all(write_run(tmp_path / "po", trials)), STEMS)
@@ -45,6 +46,7 @@ def test_single_setting_draws_points(tmp_path):
     check_pngs(draw_all(write_run(tmp_path / "one", trials)), STEMS)
 
 
+@pytest.mark.slow
 def test_figure5_needs_combination(tmp_path):
     trials = synthetic_trials(arbitrators=("voting", "selection"), maps=5)
     paths = draw_all(write_run(tmp_path / "run", trials))
@@ -173,6 +175,7 @@ def test_marks_are_drawn_on_the_cells_of_the_mask():
     assert [(f.get_x(), f.get_y()) for f in frames] == [(ex[0], ey[0])]
 
 
+@pytest.mark.slow
 def test_heatmap_and_3d_styles_write_every_figure(tmp_path):
     trials = _scripted(("combination", "voting", "selection"))
     run = write_run(tmp_path / "run", trials)
@@ -194,6 +197,7 @@ def test_unknown_style_is_a_clear_error(tmp_path, small_trials):
     assert not (run / "figures").exists()
 
 
+@pytest.mark.slow
 def test_many_arbitrators_and_an_unpaired_one_still_draw(tmp_path):
     """Five arbitrators wrap onto more rows; one that played other maps gets no test."""
     trials = synthetic_trials(

@@ -301,6 +301,7 @@ def _original_trials(maps=20, rules="original"):
     )
 
 
+@pytest.mark.slow
 def test_figures_are_drawn(tmp_path):
     trials = _original_trials()
     comps = compare_all(summarize(trials))
@@ -355,6 +356,7 @@ def reports(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_report_of_an_original_run_has_the_section(reports):
     folder, md = reports["original"]
     assert "## Beside the published tables of the original experiment" in md
@@ -370,6 +372,7 @@ def test_report_of_other_runs_has_none(reports):
         assert not (folder / "figures" / "published_differences.png").exists()
 
 
+@pytest.mark.slow
 def test_fisher_equals_scipy_to_the_bit():
     """modarb's Fisher test runs scipy's steps on scipy's hypergeometric kernels: the same
     p-values as scipy.stats.fisher_exact, exactly, over small, large, extreme and balanced

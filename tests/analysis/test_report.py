@@ -89,6 +89,7 @@ def test_html_has_the_text_and_inline_figures(report):
     assert "<table>" in page and "figures/" not in page  # self-contained
 
 
+@pytest.mark.slow
 def test_a_grid_without_some_quoted_settings_says_so(tmp_path):
     trials = synthetic_trials(
         arbitrators=("combination", "selection", "voting"), p_obstacle=(0.0, 0.1),
@@ -101,6 +102,7 @@ def test_a_grid_without_some_quoted_settings_says_so(tmp_path):
     assert "(c) selection is the worst overall" in md
 
 
+@pytest.mark.slow
 def test_a_run_that_is_not_the_thesis_s_makes_no_thesis_claim(tmp_path):
     """Two arbitrators on a grid the thesis quotes nothing at: a comparison, titled by the
     run, with paired differences against the reference and no thesis number or claim."""
@@ -143,6 +145,7 @@ def test_aggregate_section_with_intervals(report):
     assert len(csv) == 1 + 3 * 3 + 3  # three statistics per arbitrator, three pairs
 
 
+@pytest.mark.slow
 def test_seed_runs_join_the_aggregates(tmp_path):
     from modarb.analysis.aggregate import aggregate, success_scores
 

@@ -5,10 +5,13 @@ import warnings
 import gymnasium as gym
 import numpy as np
 import pytest
-from stable_baselines3.common.env_checker import check_env
 
 from modarb.baselines.encoding import EgocentricObservation, egocentric, make_env
 from modarb.env import ENV_ID, register_envs
+
+# Stable-Baselines3 is the baselines extra: without it this file is skipped (a failure where
+# MODARB_REQUIRE_EXTRAS=1, as CI sets it; tests/conftest.py).
+check_env = pytest.importorskip("stable_baselines3.common.env_checker").check_env
 
 
 def _check(env, **kwargs):

@@ -1,6 +1,7 @@
 """`modarb wlearn`, `modarb refine` and `modarb refine-study` on tiny budgets."""
 
 import pyarrow.parquet as pq
+import pytest
 from typer.testing import CliRunner
 
 from modarb.analysis.curves import read_curves
@@ -10,6 +11,7 @@ from modarb.modules import load_modules
 runner = CliRunner()
 
 
+@pytest.mark.slow
 def test_wlearn_then_play_and_refine_study(tmp_path, modules5):
     src = modules5.save(tmp_path / "m.npz")
     out = tmp_path / "w.npz"

@@ -40,7 +40,16 @@ def play_env(modules, arbitrator, seed, world, layout=None, rules="standard", ag
             return np.array(traj), cum, info, term, trunc
 
 
-@pytest.mark.parametrize("arbitrator", list(ARBITRATORS))
+FAST = ("combination", "top-q")
+"""The arbitrators the fast loop plays env against engine with (the others: slow)."""
+
+
+def by_speed(names):
+    """``names`` as parameters, those outside :data:`FAST` marked slow."""
+    return [n if n in FAST else pytest.param(n, marks=pytest.mark.slow) for n in names]
+
+
+@pytest.mark.parametrize("arbitrator", by_speed(ARBITRATORS))
 def test_engine_trials_equal_env_episodes(modules9, modules9_w, arbitrator):
     modules9 = modules9_w if arbitrator == "w-learning" else modules9
     world = WorldConfig(p_obstacle=0.3, p_chase=0.8, max_steps=150)
@@ -70,7 +79,7 @@ def modules9_ties(modules9):
     return ModuleSet(modules9.classes, tables, modules9.config)
 
 
-@pytest.mark.parametrize("arbitrator", ["selection", "top-q", "voting", "negotiated-w"])
+@pytest.mark.parametrize("arbitrator", by_speed(["selection", "top-q", "voting", "negotiated-w"]))
 def test_engine_equals_env_episodes_when_values_tie(modules9_ties, arbitrator):
     world = WorldConfig(p_obstacle=0.4, p_chase=0.8, max_steps=120)
     seeds = np.arange(150)

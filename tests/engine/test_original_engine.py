@@ -13,6 +13,7 @@ from modarb.domain.rng import argmax_coin, new_rng
 from modarb.engine import record_trial, run_trials
 from modarb.env import PLANE_PREDATOR
 
+from .test_engine import by_speed
 from .test_engine import play_env as play_engine_env
 
 ORIGINAL = AGENT_RULES["original"].params()
@@ -25,7 +26,7 @@ def play_env(modules, arbitrator, seed, world, rules="original", agent=None, tau
     return traj, cum, info
 
 
-@pytest.mark.parametrize("arbitrator", list(ARBITRATORS))
+@pytest.mark.parametrize("arbitrator", by_speed(ARBITRATORS))
 def test_engine_trials_equal_env_episodes_under_the_original_rules(
     modules9, modules9_w, arbitrator
 ):
