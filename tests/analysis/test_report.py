@@ -196,3 +196,13 @@ def test_report_cli_refuses_a_bad_seed_run_before_writing(tmp_path):
     )
     assert result.exit_code == 2 and "share a grid" in result.output
     assert not out.exists() or not any(out.iterdir())
+
+
+def test_html_shows_no_literal_markdown_marks(report):
+    from modarb.analysis.document import inline_html
+
+    _, md, page = report
+    assert "`" not in page and "**" not in page
+    assert inline_html("run `modarb plot` for **all** <figures>") == (
+        "run <code>modarb plot</code> for <strong>all</strong> &lt;figures&gt;"
+    )

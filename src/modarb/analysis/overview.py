@@ -11,7 +11,12 @@ from pathlib import Path
 from typing import Any
 
 from modarb.analysis import document as doc
+from modarb.analysis.figures import METRIC_FIGURES
+from modarb.analysis.metrics import SUCCESS
 from modarb.analysis.report import headline_rows
+
+FIG8_STEM = next(s.stem for s in METRIC_FIGURES if s.metric is SUCCESS)
+"""The figure each run stands for in the overview (success rate, thesis Figure 8)."""
 
 TITLE = "modarb reproduce: the thesis as it was run, and as its text reads"
 
@@ -104,9 +109,20 @@ def write_overview(
             "compares it setting by setting with the published tables; then with modules "
             "trained by modarb under the original procedure; then switches each original "
             "rule back to the text's reading alone; and tests the thesis's claims under both "
-            "rule sets. Each run's own report: "
+            "rule sets. Each run's own report is linked below, with its Figure 8."
+        ),
+        doc.Heading(2, "The runs"),
+        doc.Para(
+            "Each run's report (its setup, headline, paired tests, claims and figures), "
+            "behind its success-rate figure (Figure 8): "
             + ", ".join(f"{k}: {os.path.relpath(v / 'report.md', out)}" for k, v in runs.items())
             + "."
+        ),
+        doc.Gallery(
+            [
+                (v / "figures" / f"{FIG8_STEM}.png", f"{k}: success rate", v / "report.md")
+                for k, v in runs.items()
+            ]
         ),
     ]
     names = {
