@@ -159,3 +159,22 @@ def test_stated_number_outside_the_grid():
     assert checks[1].verdict == INCONCLUSIVE
     assert checks[1].note == "setting (p_obstacle 0, p_chase 1) of combination is not in this run"
     assert math.isnan(checks[1].ours)
+
+
+def test_a_stated_number_on_too_few_trials_gets_no_verdict():
+    """At (0, 0.5) 2 trials and at (0, 1) 9 successes: 'too few', however the interval
+    lies; 10 trials are judged."""
+    from modarb.analysis.claims import TOO_FEW
+    from modarb.analysis.metrics import MIN_N
+
+    assert MIN_N == 10
+    rows = [
+        hand_rows("combination", 0.0, 0.5, [(True, False, 60, 40.0, 100.0)] * 2),
+        hand_rows("combination", 0.0, 1.0, [(True, False, 69, 40.0, 100.0)] * 9),
+        hand_rows("combination", 0.5, 1.0, [(False, True, 30, -90.0, 60.0)] * 10),
+    ]
+    checks = check_values(summarize(concat(*rows)))
+    assert [(c.n, c.verdict) for c in checks] == [
+        (2, TOO_FEW), (9, TOO_FEW), (10, AGREE), (10, AGREE),
+    ]  # fmt: skip
+    assert checks[0].note == "2 trials, fewer than the 10 a check needs"

@@ -216,3 +216,29 @@ def test_many_arbitrators_and_an_unpaired_one_still_draw(tmp_path):
     check_pngs(paths, STEMS)
     w, h = png_size(run / "figures" / "fig8_success.png")
     assert w <= 3000 and h <= 3000
+
+
+def test_cells_on_fewer_than_min_n_trials_are_hatched(tmp_path):
+    """Steps to succeed over a 2 x 2 grid with 0, 3, 9 and 10 successes: the 3 and the 9 are
+    hatched, the empty cell is grey (no value) and the 10 plain."""
+    from matplotlib.figure import Figure
+
+    from modarb.analysis.figures import LOW_N_HATCH, mark_low_n, trial_counts
+    from modarb.analysis.metrics import STEPS_SUCCESS
+    from modarb.analysis.summary import summarize
+
+    from .helpers import concat, hand_rows
+
+    def cell(po, pc, wins):
+        return hand_rows("combination", po, pc,
+                         [(True, False, 20, 30.0, 100.0)] * wins
+                         + [(False, True, 5, -100.0, 0.0)] * (12 - wins))  # fmt: skip
+
+    trials = concat(cell(0.0, 0.5, 0), cell(0.0, 1.0, 3), cell(0.5, 0.5, 9), cell(0.5, 1.0, 10))
+    po, pc = np.array([0.0, 0.5]), np.array([0.5, 1.0])
+    n = trial_counts(summarize(trials), "combination", STEPS_SUCCESS, po, pc)
+    np.testing.assert_array_equal(n, [[0, 3], [9, 10]])
+    ax = Figure().add_subplot()
+    rects = mark_low_n(ax, po, pc, n)
+    assert len(rects) == 2 and all(r.get_hatch() == LOW_N_HATCH for r in rects)
+    assert sorted((r.get_x(), r.get_y()) for r in rects) == [(0.25, 0.25), (0.75, -0.25)]

@@ -57,6 +57,8 @@ def test_training_logs_to_tensorboard_and_draws_its_learning_curve(tiny_baseline
     acc.Reload()
     tags = set(acc.Tags()["scalars"])
     assert {"modarb/recent_success", "modarb/recent_cum_reward", "time/fps"} <= tags
+    # SB3's standard episode scalars (the envs run under its VecMonitor).
+    assert {"rollout/ep_rew_mean", "rollout/ep_len_mean"} <= tags
     steps = [e.step for e in acc.Scalars("modarb/recent_success")]
     assert steps and steps[-1] == load_baseline_manifest(out)["training"]["env_steps"]
     assert (out / "curves.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -57,6 +57,8 @@ from modarb.analysis.metrics import (
     SETTING,
     STEPS_SUCCESS,
     SUCCESS,
+    MIN_N,
+    N_COLUMNS,
     Metric,
     arbitrator_codes,
     arbitrator_order,
@@ -65,6 +67,10 @@ from modarb.analysis.stats import PairedTest, binomial_two_sided
 from modarb.schema import task_difficulty
 
 AGREE, DIFFER, INCONCLUSIVE = "agree", "differ", "inconclusive"
+TOO_FEW = "too few"
+"""The verdict on a stated number whose estimate rests on fewer than :data:`MIN_N` trials:
+its interval is too wide to agree or differ with anything (a rate from 2 trials spans
+nearly 0-100 %)."""
 LOW_P_OBSTACLE = 0.05
 HIGH_P_CHASE = 0.9
 """Region of claim (c): p_obstacle <= LOW_P_OBSTACLE and p_chase >= HIGH_P_CHASE."""
@@ -140,8 +146,9 @@ def check_values(
 
     An exact number *agrees* when it lies inside our 95 % interval and *differs* otherwise;
     an "at least" number agrees when our whole interval is at or above it, differs when our
-    whole interval is below it, else is inconclusive. A setting missing from the grid, or an
-    estimate without an interval (fewer than two trials), is inconclusive.
+    whole interval is below it, else is inconclusive. A setting missing from the grid is
+    inconclusive; an estimate from fewer than :data:`MIN_N` trials gets no verdict but
+    :data:`TOO_FEW`.
     """
     out = []
     for v in values:
@@ -162,13 +169,13 @@ def check_values(
             )
             continue
         m = v.metric
-        n_col = {"all": "n", "success": "n_success", "failed": "n_failed"}[m.applies_to]
+        n_col = N_COLUMNS[m.applies_to]
         n = int(summary.column(n_col)[r].as_py())
         ours, lo, hi = (
             float(summary.column(c)[r].as_py()) * m.scale for c in (m.mean_col, m.lo_col, m.hi_col)
         )
-        if not (math.isfinite(lo) and math.isfinite(hi)):
-            verdict, note = INCONCLUSIVE, f"too few trials for an interval ({n})"
+        if n < MIN_N or not (math.isfinite(lo) and math.isfinite(hi)):
+            verdict, note = TOO_FEW, f"{n} trials, fewer than the {MIN_N} a check needs"
         elif v.at_least:
             verdict = AGREE if lo >= v.value else DIFFER if hi < v.value else INCONCLUSIVE
             note = (

@@ -23,7 +23,9 @@ paired test (McNemar's exact test for success, Wilcoxon's signed-rank test other
 uncorrected, a black frame one that stays significant after Holm's correction over the
 settings. ``style="3d"`` draws the thesis's look: translucent surfaces, one per arbitrator,
 stacked in one 3-D axes. Grey cells have no value (no success for steps, no failure for
-prizes collected; no pair for a difference).
+prizes collected; no pair for a difference); hatched cells rest on fewer than
+:data:`~modarb.analysis.metrics.MIN_N` trials (:func:`mark_low_n`), whose value is printed but
+is not to be read like the others'.
 
 Colours follow the thesis: Module Combination blue, Module Voting yellow-orange, Module
 Selection red; a user arbitrator takes the colour it was registered with
@@ -58,6 +60,8 @@ from modarb.analysis.compare import ALPHA, compare_settings
 from modarb.analysis.metrics import (
     CUM_REWARD,
     METRICS,
+    MIN_N,
+    N_COLUMNS,
     PERC_COLLECTED_FAILED,
     STEPS_SUCCESS,
     SUCCESS,
@@ -566,6 +570,42 @@ def _heatmap(
     return mesh
 
 
+LOW_N_HATCH = "////"
+"""How a heatmap cell built on fewer than :data:`~modarb.analysis.metrics.MIN_N` trials is
+marked: hatched over its colour (its value is still printed)."""
+
+
+def trial_counts(
+    summary: pa.Table, arbitrator: str, metric: Metric, po: np.ndarray, pc: np.ndarray
+) -> np.ndarray:
+    """``n[i, j]``: the trials behind ``metric``'s value at ``(po[i], pc[j])`` (all trials,
+    the successful or the failed ones); 0 where the run has no such setting."""
+    n = _grid(summary, arbitrator, N_COLUMNS[metric.applies_to], po, pc)
+    return np.nan_to_num(n, nan=0.0)
+
+
+def mark_low_n(ax, po: np.ndarray, pc: np.ndarray, n: np.ndarray) -> list[Rectangle]:
+    """Hatch every cell of a heatmap whose value rests on 1 to ``MIN_N - 1`` trials (cells on
+    none are grey already). Returns the hatched rectangles."""
+    ex, ey = cell_edges(pc), cell_edges(po)
+    out = []
+    for i, j in zip(*np.nonzero((n > 0) & (n < MIN_N)), strict=True):
+        rect = Rectangle(
+            (ex[j], ey[i]), ex[j + 1] - ex[j], ey[i + 1] - ey[i], fill=False,
+            hatch=LOW_N_HATCH, edgecolor="#555555", lw=0.0, zorder=3,
+        )  # fmt: skip
+        ax.add_patch(rect)
+        out.append(rect)
+    return out
+
+
+def _low_n_handle() -> Patch:
+    return Patch(
+        facecolor="white", edgecolor="#555555", hatch=LOW_N_HATCH,
+        label=f"fewer than {MIN_N} trials behind the value",
+    )  # fmt: skip
+
+
 def mark_significant(ax, grid: DifferenceGrid) -> tuple[Line2D, list[Rectangle]]:
     """Mark ``grid``'s significant settings on its heatmap ``ax``: a dot in the upper right
     corner of each cell significant at ``alpha`` (uncorrected), a black frame around each
@@ -638,6 +678,7 @@ def _combination_heatmaps(run: Run, summary: pa.Table, path: Path, arbitrator: s
         lo, hi, clipped = _limits([z], metric.bounds)
         norm = Normalize(lo, hi)
         mesh = _heatmap(ax, po, pc, z, norm, _cmap(metric), _decimals(z))
+        mark_low_n(ax, po, pc, trial_counts(summary, arbitrator, metric, po, pc))
         ax.set_title(metric.label, fontsize=10)
         cb = fig.colorbar(
             mesh,
@@ -653,7 +694,8 @@ def _combination_heatmaps(run: Run, summary: pa.Table, path: Path, arbitrator: s
     fig.text(
         0.5,
         0.015,
-        "grey cell: no value (no success for steps, no failure for prizes collected)",
+        "grey cell: no value (no success for steps, no failure for prizes collected); "
+        f"hatched cell: fewer than {MIN_N} trials behind the value",
         ha="center",
         fontsize=8,
     )
@@ -689,9 +731,11 @@ def _metric_heatmaps(
     norm = Normalize(lo, hi)
     decimals = _decimals(*values.values())
     mesh = None
+    low_n = 0
     for k, arb in enumerate(order):
         ax = plain_axes(fig, gs[k // ncols, k % ncols])
         mesh = _heatmap(ax, po, pc, values[arb], norm, _cmap(metric), decimals)
+        low_n += len(mark_low_n(ax, po, pc, trial_counts(summary, arb, metric, po, pc)))
         ax.set_title(f"(a) {display_name(arb)}", fontsize=10, color=colour(arb, order))
     assert mesh is not None
     cb = fig.colorbar(
@@ -750,6 +794,8 @@ def _metric_heatmaps(
                    label=f"paired test p < {ALPHA:g} ({_test_name(metric)})"),
             Patch(fill=False, ec="black", lw=1.8, label="significant after Holm's correction"),
         ]  # fmt: skip
+    if low_n:
+        handles.append(_low_n_handle())
     handles.append(Patch(color="#d9d9d9", label="no value"))
     fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 6), frameon=False,
                fontsize=9)  # fmt: skip
@@ -954,6 +1000,8 @@ __all__ = [
     "figure_combination",
     "figure_metric",
     "figure_tasks",
+    "mark_low_n",
     "mark_significant",
     "shown_as",
+    "trial_counts",
 ]

@@ -28,6 +28,15 @@ SETTING = ("p_obstacle", "p_chase")
 """The two swept parameters that make a setting (thesis Chapter 3, 3)."""
 
 
+MIN_N = 10
+"""The fewest trials an estimate may rest on to be judged: below it a stated number of the
+thesis gets the verdict 'too few' (:func:`modarb.analysis.claims.check_values`) and a
+heatmap cell is hatched (:mod:`modarb.analysis.figures`)."""
+
+N_COLUMNS = {"all": "n", "success": "n_success", "failed": "n_failed"}
+"""The summary column that counts the trials behind a metric, by its ``applies_to``."""
+
+
 @dataclass(frozen=True)
 class Metric:
     """One performance criterion, as read from the trials table."""

@@ -43,6 +43,7 @@ from modarb.analysis.figures import (
 )
 from modarb.analysis.metrics import (
     CUM_REWARD,
+    MIN_N,
     PERC_COLLECTED_FAILED,
     STEPS_SUCCESS,
     SUCCESS,
@@ -279,7 +280,8 @@ def _values(run: Run, summary: pa.Table) -> list:
             "estimate with its 95% interval (Wilson for a rate, Student t for a mean); n "
             "counts the trials behind it (all trials, the successful ones, or the failed "
             "ones). An exact number agrees when it lies inside our interval; 'at least' "
-            "agrees when our whole interval is at or above it."
+            "agrees when our whole interval is at or above it. An estimate on fewer than "
+            f"{MIN_N} trials is not judged: its verdict is 'too few'."
         ),
         doc.Table(
             ["result", "(p_obstacle, p_chase)", "thesis", "ours [95% CI]", "n", "verdict", "note"],

@@ -17,8 +17,9 @@ A baseline run folder::
       curves.png              (modarb baseline) the learning curve drawn from progress.csv by
                               modarb.analysis.curves (success rate and reward of the last
                               200 training episodes against env steps)
-      tensorboard/            with tensorboard=True: SB3's TensorBoard logs (train/*) and
-                              modarb's progress (modarb/recent_*), tensorboard --logdir DIR
+      tensorboard/            with tensorboard=True: SB3's TensorBoard logs (rollout/*,
+                              train/*) and modarb's progress (modarb/recent_*),
+                              tensorboard --logdir DIR
       trials.parquet          evaluation: one row per trial, in the sweep's TRIAL_SCHEMA
 
 Stable-Baselines3 and PyTorch are imported on first use (the ``modarb[baselines]`` extra);
@@ -327,7 +328,10 @@ def _check_new_folder(out: Path) -> None:
 
 
 def _vec_env(config: BaselineConfig):
-    from stable_baselines3.common.vec_env import DummyVecEnv
+    """The training envs, under SB3's ``VecMonitor``: it adds each finished episode's
+    return and length to its ``info``, from which SB3 logs its standard
+    ``rollout/ep_rew_mean`` and ``rollout/ep_len_mean`` (rewards and steps unchanged)."""
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
 
     def factory(i: int):
         return lambda: make_env(
@@ -339,7 +343,7 @@ def _vec_env(config: BaselineConfig):
             seed=int(np.random.SeedSequence(config.seed, spawn_key=(i,)).generate_state(1)[0]),
         )
 
-    return DummyVecEnv([factory(i) for i in range(config.n_envs)])
+    return VecMonitor(DummyVecEnv([factory(i) for i in range(config.n_envs)]))
 
 
 def require_tensorboard() -> None:

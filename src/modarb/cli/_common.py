@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import re
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Annotated, Any
@@ -278,9 +279,55 @@ def load_modules_or_fail(path: Path):
         fail(str(exc))
 
 
+LOG_STEPS = 10
+"""A progress count written to a log (not a terminal) gets a line at each tenth of its total,
+at most 11 lines however many chunks or episodes it counts."""
+
+
+class ProgressLines:
+    """Progress on stderr: a counted line (``LABEL: DONE/TOTAL ...``, one kind of line per
+    label) updates in place on a terminal; in a log it is written at its start, at each
+    :data:`LOG_STEPS`-th of its total and at its end only. Other lines pass unchanged."""
+
+    _COUNT = re.compile(r"^(?P<label>[^:]*): (?P<done>\d+)/(?P<total>\d+) ")
+
+    def __init__(self, tty: bool | None = None) -> None:
+        import sys
+
+        self.tty = sys.stderr.isatty() if tty is None else tty
+        self.width = 0
+        self.steps: dict[str, int] = {}
+
+    def __call__(self, line: str) -> None:
+        m = self._COUNT.match(line)
+        if m is None:
+            self.close()
+            typer.echo(line, err=True)
+            return
+        done, total = int(m["done"]), max(int(m["total"]), 1)
+        if self.tty:
+            typer.echo("\r" + line.ljust(self.width), err=True, nl=False)
+            self.width = len(line)
+            if done >= total:
+                self.close()
+            return
+        step = min(done * LOG_STEPS // total, LOG_STEPS)
+        if self.steps.get(m["label"]) != step or done >= total:
+            self.steps[m["label"]] = step
+            typer.echo(line, err=True)
+
+    def close(self) -> None:
+        """End an in-place line (call before printing anything else)."""
+        if self.tty and self.width:
+            typer.echo("", err=True)
+            self.width = 0
+
+
 def episode_progress(label: str):
+    lines = ProgressLines()
+
     def say(done: int, total: int) -> None:
-        typer.echo(f"  {label}: {done}/{total} episodes", err=True)
+        lines(f"  {label}: {done}/{total} episodes")
 
     return say
 

@@ -9,6 +9,7 @@ import typer
 
 from modarb.arbitration import ARBITRATORS
 from modarb.cli._common import (
+    ProgressLines,
     app,
     config_option,
     fail,
@@ -67,13 +68,11 @@ def bench(
 
 
 class _SweepDisplay:
-    """Progress of a sweep on stderr: one updating line on a terminal, else a line a chunk."""
+    """Progress of a sweep on stderr: one updating line on a terminal, else a line at each
+    tenth of the chunks (:class:`~modarb.cli._common.ProgressLines`)."""
 
     def __init__(self) -> None:
-        import sys
-
-        self.tty = sys.stderr.isatty()
-        self.width = 0
+        self.lines = ProgressLines()
         self.last = None
 
     def __call__(self, p) -> None:
@@ -87,16 +86,10 @@ class _SweepDisplay:
             line += f", about {(p.trials_total - p.trials_done) / p.trials_per_second:.0f} s left"
         if p.resumed_chunks:
             line += f" ({p.resumed_chunks} chunks from an earlier attempt)"
-        if self.tty:
-            typer.echo("\r" + line.ljust(self.width), err=True, nl=False)
-            self.width = len(line)
-        else:
-            typer.echo(line, err=True)
+        self.lines(line)
 
     def close(self) -> None:
-        if self.tty and self.width:
-            typer.echo("", err=True)
-            self.width = 0
+        self.lines.close()
 
 
 @app.command(rich_help_panel=PANEL)

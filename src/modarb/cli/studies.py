@@ -15,6 +15,7 @@ from modarb.cli._common import (
     THESIS_OBSTACLE_GRID,
     AlphaOpt,
     EpisodesOpt,
+    ProgressLines,
     app,
     check_out_folder,
     config_option,
@@ -132,6 +133,7 @@ def reproduce(
 
     # (the analyses' modules, matplotlib and scipy, are imported by the run itself while
     # its worker compiles the engine: importing them here would only delay that worker)
+    lines = ProgressLines()  # chunk counts in place on a terminal, a tenth at a time in a log
     try:
         if train_seeds is not None and (train_seed is not None or trained_seeds is not None):
             raise ValueError(
@@ -151,7 +153,7 @@ def reproduce(
             maps=maps,
             workers=workers,
             seed=seed,
-            progress=lambda line: typer.echo(line, err=True),
+            progress=lines,
             p_obstacle=p_obstacle,
             p_chase=p_chase,
             train_seed=train_seed,
@@ -161,14 +163,17 @@ def reproduce(
             train_seeds=seeds,
         )
     except ValueError as exc:
+        lines.close()
         fail(str(exc))
     except KeyboardInterrupt as exc:
+        lines.close()
         typer.echo(
             f"interrupted: finished chunks are stored in {out}; run the same command again "
             f"to resume",
             err=True,
         )
         raise typer.Exit(code=interrupted_code(exc)) from None
+    lines.close()
     from modarb.analysis.overview import ablation_rows, published_rows
     from modarb.analysis.report import format_headline
 

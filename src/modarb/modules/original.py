@@ -213,7 +213,9 @@ def import_original(folder: str | os.PathLike[str] | None = None) -> ModuleSet:
     packaged in :mod:`modarb.reference`; else a folder holding ``Q1.txt`` .. ``Q3.txt``).
 
     Classes are :data:`ORIGINAL_CLASSES`: prize (+10, gamma 0.7, vision 9), obstacle (-10,
-    gamma 0.0, vision 9, not terminal), predator (-100, gamma 0.0, capture, chase, vision 3).
+    gamma 0.0, vision 9, terminal: ``reinforceM2.py`` ends an episode on the obstacle),
+    predator (-100, gamma 0.0, contact 'enter': the same cell after both moves, as
+    ``reinforceM3.py`` tests it; chase, vision 3).
 
     **Index order.** The original code maps an object to the state
     ``[obj_row - agent_row + VRANGE, obj_col - agent_col + VRANGE]`` (``stateMapping_M1`` ..
