@@ -28,7 +28,7 @@ FACADE = {"__init__", "__main__"}  # the package's own entry points import from 
 ANALYSIS = {
     "_memo": 0, "metrics": 0, "run": 0, "stats": 0,
     "claims": 1, "compare": 1, "frames": 1, "joint": 1, "published": 1,
-    "refinement": 1, "summary": 1, "text": 1,
+    "refinement": 1, "seeds": 1, "summary": 1, "text": 1,
     "plotstyle": 2, "aggregate": 2, "curves": 2, "figures": 2, "published_figures": 2,
     "qvalues": 2,
     "document": 3, "optimal_gap": 3, "overview": 3, "published_report": 3, "report": 3,

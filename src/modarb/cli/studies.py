@@ -111,6 +111,16 @@ def reproduce(
             "N-1 (0: none; still accepted).",
         ),
     ] = None,
+    sweep_seeds: Annotated[
+        str | None,
+        typer.Option(
+            "--sweep-seeds",
+            help="Sweep seeds (maps and predator moves) to test the claims over, e.g. 0:4: "
+            "the original and standard sweeps played again with each (ORIGINAL/sweep-seeds/"
+            "seed-S/), each claim's verdict per seed, combined over all seeds, and which are "
+            "seed-sensitive (claims_over_seeds.md) [default: none, the --seed sweep only].",
+        ),
+    ] = None,
 ) -> None:
     """Reproduce the thesis as it was run, then as its text reads.
 
@@ -141,6 +151,7 @@ def reproduce(
                 "--trained-seeds), not both"
             )
         seeds = parse_seeds("0:3" if train_seeds is None else train_seeds)
+        extra_seeds = None if sweep_seeds is None else parse_seeds(sweep_seeds, "sweep_seeds")
         if trained_seeds is not None and trained_seeds < 0:
             raise ValueError(f"trained_seeds must be an integer >= 0, got {trained_seeds}")
         if trained_seeds is not None and trained_seeds > MAX_TRAIN_SEEDS:
@@ -173,6 +184,15 @@ def reproduce(
             err=True,
         )
         raise typer.Exit(code=interrupted_code(exc)) from None
+    over_seeds = None
+    if extra_seeds is not None:
+        from modarb.studies.sweep_seeds import claims_over_sweep_seeds
+
+        try:
+            over_seeds = claims_over_sweep_seeds(out, extra_seeds, workers, lines)
+        except ValueError as exc:
+            lines.close()
+            fail(str(exc))
     lines.close()
     from modarb.analysis.overview import ablation_rows, published_rows
     from modarb.analysis.report import format_headline
@@ -212,6 +232,18 @@ def reproduce(
         typer.echo("")
         typer.echo("Today's rules as the text reads (modarb's training):")
         typer.echo(format_headline(result.standard_headline))
+    if over_seeds is not None:
+        import pyarrow.csv as pacsv
+
+        table = pacsv.read_csv(over_seeds.with_suffix(".csv"))
+        typer.echo("")
+        typer.echo("The claims over sweep seeds (combined: all seeds' maps together):")
+        rows = [
+            [str(v) if c != "claim" else str(v).split(")")[0] + ")" for c, v in r.items()]
+            for r in table.to_pylist()
+        ]
+        typer.echo(plain_table(table.column_names, rows))
+        typer.echo(f"claims over seeds: {over_seeds} and {over_seeds.with_suffix('.html')}")
 
 
 _GAP = OptimalGapConfig()
