@@ -84,7 +84,8 @@ class GammaModel:
         """``(G_c, dG_c/dgamma_c)``, each ``float64[4, n]``."""
         if self.model == "q":
             Q, dQ = self.tables(self.classes[c], gamma)
-            return (self.counts[c] @ Q).T, (self.counts[c] @ dQ).T
+            both = (self.counts[c] @ np.hstack([Q, dQ])).T  # one pass over the instances
+            return both[:4], both[4:]
         d = np.arange(self.d_max + 1, dtype=float)
         basis = self.reward[c] * gamma**d
         dbasis = self.reward[c] * np.where(d > 0, d * gamma ** np.maximum(d - 1, 0), 0.0)

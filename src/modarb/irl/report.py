@@ -128,7 +128,8 @@ def plot(result: FitResult, surf: dict[str, Any] | None, out: str | os.PathLike[
                             label=label if x == 0 else None)  # fmt: skip
             ax.plot(x, p.estimate, "ko", ms=5, label="estimate" if x == 0 else None)
             if p.truth is not None:
-                ax.plot(x, p.truth, "r_", ms=22, mew=2, label="recorded" if x == 0 else None)
+                ax.plot([x - 0.35, x + 0.35], [p.truth, p.truth], "r--", lw=1, zorder=0,
+                        label="recorded" if x == 0 else None)  # fmt: skip
         ax.set_xticks(range(len(ps)), [p.name[len(prefix) : -1] for p in ps])
         ax.set_title(f"{title}: estimate and 95 % intervals")
         ax.grid(alpha=0.3, axis="y")
@@ -138,7 +139,7 @@ def plot(result: FitResult, surf: dict[str, Any] | None, out: str | os.PathLike[
         names = result.names
         X, Y = np.meshgrid(surf["x"], surf["y"])
         ll = surf["loglik"] - np.nanmax(surf["loglik"])
-        levels = -np.array([50, 20, 10, 5, 1.92, 0.5])[::1]
+        levels = -np.array([50, 20, 10, 3.0, 1.92, 0.5])
         cs = ax.contour(X, Y, ll, levels=np.sort(levels), cmap="viridis")
         ax.clabel(cs, fmt="%g", fontsize=7)
         th = result.theta
@@ -148,7 +149,8 @@ def plot(result: FitResult, surf: dict[str, Any] | None, out: str | os.PathLike[
             ax.plot(pi.truth, pj.truth, "r+", ms=12, mew=2, label="recorded")
         ax.set_xlabel(names[surf["i"]])
         ax.set_ylabel(names[surf["j"]])
-        ax.set_title("log-likelihood - max (others at estimate);\n-1.92: the 95 % profile level")
+        ax.set_title("log-likelihood - max, the others at their estimates;\n"
+                     "-1.92: one parameter's 95 % level, -3.0: the pair's")  # fmt: skip
         ax.legend(fontsize=8)
     fig.suptitle(f"modarb irl: model {result.model}, {result.n_decisions:,} decisions")
     fig.tight_layout()

@@ -295,7 +295,7 @@ def plot(summary, out: str | os.PathLike[str]) -> Path:
     ax2.set_xscale("log")
     ax2.set_ylim(0, 1.05)
     ax2.set_xlabel("episodes per dataset")
-    ax2.set_ylabel("share of datasets whose interval holds the planted value")
+    ax2.set_ylabel("share of datasets covering the planted value")
     ax2.set_title("coverage of the 95 % profile intervals")
     ax2.grid(alpha=0.3)
     ax2.legend(fontsize=8)
