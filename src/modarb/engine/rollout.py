@@ -27,6 +27,7 @@ from numba import njit
 
 from modarb.arbitration import (
     COMBINATION,
+    NEGOTIATED_W,
     PLUGIN,
     SELECTION,
     VOTING,
@@ -309,30 +310,6 @@ class Outputs(NamedTuple):
 
 
 @njit(cache=True, inline="always")
-def _builtin_prepare(kind, t, obs_rows, k, fc, sc) -> int:
-    """The ``prepare`` of the built-in engine code ``kind`` (an id of the registry)."""
-    if kind == COMBINATION:
-        return combination.prepare(t, obs_rows, k, fc, sc)
-    if kind == SELECTION:
-        return selection.prepare(t, obs_rows, k, fc, sc)
-    if kind == VOTING:
-        return voting.prepare(t, obs_rows, k, fc, sc)
-    return negotiated_w.prepare(t, obs_rows, k, fc, sc)
-
-
-@njit(cache=True, inline="always")
-def _builtin_decide(kind, t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf, work) -> int:
-    """The ``decide`` of the built-in engine code ``kind`` (an id of the registry)."""
-    if kind == COMBINATION:
-        return combination.decide(t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf, work)
-    if kind == SELECTION:
-        return selection.decide(t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf, work)
-    if kind == VOTING:
-        return voting.decide(t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf, work)
-    return negotiated_w.decide(t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf, work)
-
-
-@njit(cache=True, inline="always")
 def _write_outcome(o, n_prize, n_obs, flags, steps, collected, hits, prize_steps) -> None:
     """One trial's integer columns (``I_*``) into ``o``."""
     o[I_N_PRIZES] = n_prize
@@ -392,6 +369,7 @@ def _run_chunk(lo, hi, fn, t, batch, world, start, out, w) -> int:
     prize_c = w.prize_c
     counts = w.counts
     prize_rows = w.prize_rows
+    arng, buf, work = w.arng, w.buf, w.work
     v_obs = world.vision[0]
     v_pred = world.vision[1]
     v_prize = world.vision[2]
@@ -401,7 +379,7 @@ def _run_chunk(lo, hi, fn, t, batch, world, start, out, w) -> int:
         seed = batch.seeds[i]
         params = trial_params(world.params, batch.p_chase[i])
         w.wrng[0] = stream_state(seed, STREAM_WORLD)
-        w.arng[0] = stream_state(seed, STREAM_AGENT)
+        arng[0] = stream_state(seed, STREAM_AGENT)
         start_trial(start, m, world.p_prize, batch.p_obstacle[i], world.map_draw, w.wrng,
                     state, prize, obstacle)  # fmt: skip
         n_obs, n_prize = list_objects(prize, obstacle, w.obs_r, w.obs_c, prize_r, prize_c)
@@ -448,20 +426,34 @@ def _run_chunk(lo, hi, fn, t, batch, world, start, out, w) -> int:
                 cnt = 0
             elif cnt < 0:
                 k = _in_sight(lut, w.obs_r, w.obs_c, n_obs, ar, ac, v_obs, w.obs_rows)
-                if kind != PLUGIN:
-                    cnt = _builtin_prepare(kind, t, w.obs_rows, k, fc, sc)
+                if kind == COMBINATION:
+                    cnt = combination.prepare(t, w.obs_rows, k, fc, sc)
+                elif kind == SELECTION:
+                    cnt = selection.prepare(t, w.obs_rows, k, fc, sc)
+                elif kind == VOTING:
+                    cnt = voting.prepare(t, w.obs_rows, k, fc, sc)
+                elif kind == NEGOTIATED_W:
+                    cnt = negotiated_w.prepare(t, w.obs_rows, k, fc, sc)
                 elif fn is not None:
                     cnt = _prepare_rows(t, w.obs_rows, k, fc, sc)
                 counts[cell] = cnt
+            # The built-ins' dispatch is written here, not in an inlined helper: a helper
+            # inlining the four decisions cost the engine's compile about 2 s CPU.
             a = 0
-            if kind != PLUGIN:
-                a = _builtin_decide(
-                    kind, t, fc, sc, cnt, pred_row, prize_rows, n_seen, w.arng, w.buf, w.work
+            if kind == COMBINATION:
+                a = combination.decide(
+                    t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf, work
+                )
+            elif kind == SELECTION:
+                a = selection.decide(t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf, work)
+            elif kind == VOTING:
+                a = voting.decide(t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf, work)
+            elif kind == NEGOTIATED_W:
+                a = negotiated_w.decide(
+                    t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf, work
                 )
             elif fn is not None:
-                a = _decide_rows(
-                    fn, t, fc, sc, cnt, pred_row, prize_rows, n_seen, w.arng, w.buf, w.work
-                )
+                a = _decide_rows(fn, t, fc, sc, cnt, pred_row, prize_rows, n_seen, arng, buf, work)
             flags = step(state, prize, obstacle, a, params, w.wrng, w.comp, w.pscratch)
             cum += w.comp[0] + w.comp[1] + w.comp[2]
             if out.record:
