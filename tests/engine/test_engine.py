@@ -162,6 +162,43 @@ def test_chunking_and_per_trial_settings_do_not_change_results(modules9):
     assert one.cum_reward[0] == whole.cum_reward[123]
 
 
+def test_a_batch_plays_in_calls_of_bounded_size_and_an_interrupt_stops_it(
+    modules9, monkeypatch
+):
+    """Each engine thread plays its trials in calls of at most ENGINE_CHUNK_TRIALS (the
+    same results as one call each); Ctrl-C during one call ends the batch: no thread starts
+    another call."""
+    from modarb.engine import rollout
+
+    seeds = np.arange(200)
+    po = np.linspace(0, 0.5, len(seeds))
+    whole = run_trials(modules9, "voting", seeds, po, 0.75)
+    monkeypatch.setattr(rollout, "ENGINE_CHUNK_TRIALS", 7)
+    calls = []
+    play = rollout._play_range
+    monkeypatch.setattr(
+        rollout, "_play_range", lambda k, lo, hi, *a: calls.append(hi - lo) or play(k, lo, hi, *a)
+    )
+    chunked = run_trials(modules9, "voting", seeds, po, 0.75)
+    assert max(calls) == 7 and sum(calls) == 200
+    for name, col in whole.columns().items():
+        np.testing.assert_array_equal(col, chunked.columns()[name])
+
+    calls.clear()
+
+    def interrupted(k, lo, hi, *a):
+        calls.append(hi - lo)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        play(k, lo, hi, *a)
+
+    monkeypatch.setattr(rollout, "_play_range", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        run_trials(modules9, "voting", seeds, po, 0.75)
+    threads = rollout._threads(len(seeds))
+    assert len(calls) <= 3 + threads - 1  # each other thread ends the call it is in, at most
+
+
 @pytest.mark.parametrize("arbitrator", ["selection", "voting"])
 def test_growing_the_slot_room_mid_run_does_not_change_results(modules9, monkeypatch, arbitrator):
     from modarb.engine import rollout

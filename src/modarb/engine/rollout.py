@@ -16,7 +16,8 @@ engine waits for a visit at which an obstacle could win, see
 
 from __future__ import annotations
 
-from concurrent.futures import ThreadPoolExecutor
+import threading
+from concurrent.futures import FIRST_EXCEPTION, ThreadPoolExecutor, wait
 from dataclasses import dataclass, fields, replace
 from collections.abc import Iterator, Mapping
 from typing import NamedTuple
@@ -568,23 +569,48 @@ def _dealt(n: int, threads: int) -> tuple[np.ndarray, list[int]]:
     return np.concatenate(parts), bounds
 
 
+ENGINE_CHUNK_TRIALS = 4096
+"""Most trials of one call into the compiled engine from :func:`_run_many` (about a second
+at most at the thesis's sizes, usually far less): between calls Ctrl-C reaches the batch."""
+
+
 def _run_many(kernel, bounds: list[int], m: int, *args) -> None:
     """``kernel(lo, hi, *args, work)`` over trials ``bounds[k] .. bounds[k + 1] - 1`` of
     ``m x m`` maps, one thread per range (:func:`_dealt`), each with its own work arrays
     (:func:`work_arrays`). A thread takes the GIL only to start and to end, so the engine
     plays on while the caller's threads run Python (a sweep storing its last chunk). One
     kernel serves every built-in arbitrator and rule set (the arbitrator's id and the rule
-    codes are runtime values). Trials share no state, so the split never changes a result."""
+    codes are runtime values). Trials share no state, so the split never changes a result.
+
+    Each thread plays its range in calls of at most :data:`ENGINE_CHUNK_TRIALS` trials, so
+    Ctrl-C reaches a long batch between two of them: in this thread directly, and the
+    other threads stop at their next call once this one is interrupted."""
+    stop = threading.Event()
 
     def worker(k: int) -> None:
-        _play_range(kernel, bounds[k], bounds[k + 1], args, [work_arrays(m)], m)
+        work = [work_arrays(m)]
+        lo, hi = bounds[k], bounds[k + 1]
+        try:
+            while lo < hi and not stop.is_set():
+                part = min(hi, lo + ENGINE_CHUNK_TRIALS)
+                _play_range(kernel, lo, part, args, work, m)
+                lo = part
+        except BaseException:
+            stop.set()  # the other threads end after their current call
+            raise
 
     if len(bounds) == 2:
         worker(0)
         return
     with ThreadPoolExecutor(len(bounds) - 1) as pool:
-        for f in [pool.submit(worker, k) for k in range(len(bounds) - 1)]:
-            f.result()
+        futures = [pool.submit(worker, k) for k in range(len(bounds) - 1)]
+        try:
+            wait(futures, return_when=FIRST_EXCEPTION)  # (Ctrl-C lands here, in this thread)
+            for f in futures:
+                f.result()
+        except BaseException:
+            stop.set()  # the others end after their current call, then this re-raises
+            raise
 
 
 def perc_collected(collected: np.ndarray, n_prizes: np.ndarray) -> np.ndarray:
