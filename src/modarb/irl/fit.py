@@ -15,7 +15,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy import optimize, stats
+from scipy import optimize
 
 from modarb.domain.config import check_int
 from modarb.irl.likelihood import LogitModel, chosen, evaluate, information, softmax, varies
@@ -232,6 +232,8 @@ def profile_interval(
 ) -> tuple[float, float]:
     """Where the profile log-likelihood of parameter ``k`` falls ``chi2(level, 1) / 2`` below
     the maximum, on each side (a side reaching its bound stops there)."""
+    from scipy import stats  # here: `modarb --help` does not load scipy.stats
+
     drop = stats.chi2.ppf(level, 1) / 2.0
     lo_b, hi_b = model.bounds[k]
     theta0 = opt.theta
@@ -301,6 +303,8 @@ def fit_model(
             cov[np.ix_(free, free)] = np.linalg.inv(sub)
         except np.linalg.LinAlgError:
             cov[np.ix_(free, free)] = np.linalg.pinv(sub)
+    from scipy import stats
+
     zq = stats.norm.ppf(0.5 + config.level / 2.0)
     params = []
     notes = []
