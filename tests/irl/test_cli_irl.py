@@ -6,6 +6,7 @@ import json
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
+import pytest
 from typer.testing import CliRunner
 
 from modarb.cli import app
@@ -151,3 +152,24 @@ def test_every_bad_file_is_one_line_naming_it_and_exit_2(
     assert res.exit_code == 2
     assert "world of size 5, and the modules were trained at size 9" in res.output
     assert n > 0 and not (tmp_path / "r").exists()
+
+
+@pytest.mark.parametrize("extra", [["--model", "distance"], ["--fit-gamma"],
+                                   ["--fit-gamma", "--model", "distance"]])  # fmt: skip
+def test_irl_other_models_run_and_compare_nothing_with_the_recorded_weights(
+    extra, planted_demos, modules5_file, tmp_path
+):
+    out = tmp_path / "r"
+    res = runner.invoke(app, ["irl", str(planted_demos), "--modules", str(modules5_file),
+                              "--out", str(out), "--bootstrap", "0", "--folds", "2",
+                              "--no-profile", *extra])  # fmt: skip
+    assert res.exit_code == 0, res.output
+    data = json.loads((out / "irl.json").read_text())
+    names = [p["name"] for p in data["parameters"]]
+    assert names[:3] == ["w[prize]", "w[obstacle]", "w[predator]"]
+    assert ("gamma[prize]" in names) == ("--fit-gamma" in extra)
+    assert all(p["truth"] is None for p in data["parameters"])
+    assert data["cross_validation"]["loglik_per_decision"] > np.log(0.25)
+    for p in data["parameters"]:
+        if p["name"].startswith("gamma") and p["identified"]:
+            assert 0.0 <= p["estimate"] <= 0.99

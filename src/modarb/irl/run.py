@@ -101,9 +101,10 @@ def fit_demos(
         m = GammaModel(s.inst, s.modules, model, tables=tables)
         first = np.concatenate([np.ones(C), np.clip(own, 0.0, 0.9)])
     if truth is None:
-        # The recorded weights scale the modules' Q tables: the distance model's weights scale
-        # something else, so they are not compared with them.
-        truth = recorded_truth(s.demos, s.modules) if model == "q" else {}
+        # The recorded weights scale the modules' trained Q tables: the distance model's and
+        # the exact solutions' (--fit-gamma) weights scale something else.
+        same_tables = model == "q" and not fit_gamma
+        truth = recorded_truth(s.demos, s.modules) if same_tables else {}
     label = model + ("+gamma" if fit_gamma else "")
     result = fit_model(m, s.inst.action, s.inst.episode, first, config, label, truth)
     result.notes.insert(0, SCALE_CONVENTION)
