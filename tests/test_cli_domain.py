@@ -110,6 +110,7 @@ def test_a_missing_layout_file_exits_2(tmp_path):
     assert line.startswith("error: --layout: cannot read")
 
 
+@pytest.mark.slow
 def test_console_entry_point_in_a_subprocess():
     code = "import sys; from modarb.cli import main; sys.argv[0] = 'modarb'; main()"
     ok = subprocess.run(

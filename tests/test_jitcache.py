@@ -60,6 +60,7 @@ print(float(np.max(model.reward)))
 """
 
 
+@pytest.mark.slow
 def test_an_edited_rule_reaches_the_cached_exact_solver(tmp_path):
     """The exact solver inlines the rules; after an edit of rules.py in a copy of the
     package, the same cache folder must give the new reward, not the cached old one."""

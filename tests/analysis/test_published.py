@@ -365,6 +365,7 @@ def test_report_of_an_original_run_has_the_section(reports):
     assert "data:image/png;base64" in (folder / "report.html").read_text()
 
 
+@pytest.mark.slow
 def test_report_of_other_runs_has_none(reports):
     for rules in ("standard", None):
         folder, md = reports[rules]

@@ -40,13 +40,10 @@ def play_env(modules, arbitrator, seed, world, layout=None, rules="standard", ag
             return np.array(traj), cum, info, term, trunc
 
 
-FAST = ("combination", "top-q")
-"""The arbitrators the fast loop plays env against engine with (the others: slow)."""
-
-
-def by_speed(names):
-    """``names`` as parameters, those outside :data:`FAST` marked slow."""
-    return [n if n in FAST else pytest.param(n, marks=pytest.mark.slow) for n in names]
+def by_speed(names, fast=("top-q",)):
+    """``names`` as parameters, those outside ``fast`` marked slow: the fast loop plays env
+    against engine with one arbitrator (the cheapest by default), the full run with all."""
+    return [n if n in fast else pytest.param(n, marks=pytest.mark.slow) for n in names]
 
 
 @pytest.mark.parametrize("arbitrator", by_speed(ARBITRATORS))

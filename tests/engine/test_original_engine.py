@@ -26,7 +26,7 @@ def play_env(modules, arbitrator, seed, world, rules="original", agent=None, tau
     return traj, cum, info
 
 
-@pytest.mark.parametrize("arbitrator", by_speed(ARBITRATORS))
+@pytest.mark.parametrize("arbitrator", by_speed(ARBITRATORS, fast=("combination",)))
 def test_engine_trials_equal_env_episodes_under_the_original_rules(
     modules9, modules9_w, arbitrator
 ):

@@ -70,6 +70,7 @@ def test_solve_matches_monte_carlo_of_its_own_policy():
         assert sol.value[model.start] >= fixed.value[model.start] - 1e-9
 
 
+@pytest.mark.slow
 def test_flat_q_learning_reaches_the_optimum_of_a_tiny_map():
     text = "X..\n.A*\n*.."
     layout = parse_layout(text)

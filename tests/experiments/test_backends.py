@@ -32,6 +32,7 @@ def test_a_payload_of_another_set_is_refused(modules9_wh, modules9):
         modules_from_payload(payload)
 
 
+@pytest.mark.slow
 def test_two_worker_processes_play_w_learned_modules_like_one(modules9_wh, tiny, tmp_path):
     cfg = dataclasses.replace(tiny, arbitrators=("w-learning", "combination"))
     one = load_trials(run_sweep(cfg, modules9_wh, tmp_path / "one"))

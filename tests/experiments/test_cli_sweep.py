@@ -181,6 +181,7 @@ def forget_plugin():
             break
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("workers", [1, 2])
 def test_sweep_runs_a_plugin_arbitrator_into_the_report(
     modules_file, tmp_path, workers, forget_plugin

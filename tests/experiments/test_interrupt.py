@@ -74,6 +74,7 @@ def reference(modules_file, tmp_path):
     return load_trials(out)
 
 
+@pytest.mark.slow
 def test_sigkill_then_rerun_resumes_to_the_same_table(modules_file, tmp_path, reference):
     out = tmp_path / "killed"
     proc = subprocess.Popen(
@@ -101,6 +102,7 @@ def test_sigkill_then_rerun_resumes_to_the_same_table(modules_file, tmp_path, re
     assert not list(out.rglob(".*.tmp"))
 
 
+@pytest.mark.slow
 def test_ctrl_c_on_the_cli_stops_cleanly_and_the_same_command_resumes(
     modules_file, tmp_path, reference
 ):
@@ -207,6 +209,7 @@ def _wait_for_workers(sid, timeout=60.0):
     pytest.fail("the sweep started no worker processes in time")
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="needs /proc to list processes")
 def test_sigterm_stops_the_workers_says_what_is_stored_and_marks_the_attempt(
     modules_file, tmp_path
@@ -226,6 +229,7 @@ def test_sigterm_stops_the_workers_says_what_is_stored_and_marks_the_attempt(
     assert _wait_until_no_process_of(proc.pid) == []
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="needs /proc to list processes")
 def test_workers_exit_when_their_driver_is_killed(modules_file, tmp_path):
     out = tmp_path / "killed"

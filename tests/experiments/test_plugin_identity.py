@@ -87,6 +87,7 @@ def test_a_run_of_built_ins_keeps_its_identity_without_plugin_fields(modules5, t
     assert "plugin_sha256" not in load_manifest(out)["identity"]
 
 
+@pytest.mark.slow
 def test_a_changed_plugin_does_not_resume_an_interrupted_run(probe, modules5, tmp_path):
     """Stopped after two chunks, then the plugin file changes: the rerun is refused,
     naming the file, and the stored chunks of the first version stay as they were."""
@@ -112,6 +113,7 @@ def test_a_changed_plugin_does_not_resume_an_interrupted_run(probe, modules5, tm
     assert fresh.num_rows == 8
 
 
+@pytest.mark.slow
 def test_a_finished_run_is_not_reused_for_a_changed_plugin(probe, modules5, tmp_path):
     out = run_sweep(_config(probe), modules5, tmp_path / "run")
     before = (out / "trials.parquet").read_bytes()

@@ -18,6 +18,7 @@ def local_ray():
     ray.shutdown()
 
 
+@pytest.mark.slow
 def test_ray_gives_bit_for_bit_the_local_table(local_ray, tiny, modules9, tmp_path):
     local = load_trials(run_sweep(tiny, modules9, tmp_path / "local"))
     cfg = dataclasses.replace(tiny, backend="ray")

@@ -250,6 +250,7 @@ def test_load_trials_refuses_an_incomplete_run(run):
         load_manifest(out / "chunks")
 
 
+@pytest.mark.slow
 def test_worker_processes_give_the_same_table(run, modules9, tiny, tmp_path):
     _, ref = run
     out = run_sweep(dataclasses.replace(tiny, workers=2), modules9, tmp_path / "w2")
@@ -258,6 +259,7 @@ def test_worker_processes_give_the_same_table(run, modules9, tiny, tmp_path):
     assert len(hosts) >= 2  # really ran in other processes
 
 
+@pytest.mark.slow
 def test_workers_are_capped_at_the_cores_and_the_chunks_and_the_sweep_says_so(
     run, modules9, tiny, tmp_path
 ):

@@ -17,6 +17,7 @@ from .conftest import PLANTED
 runner = CliRunner()
 
 
+@pytest.mark.slow
 def test_irl_recovers_planted_weights_within_their_intervals(
     planted_demos, modules5_file, tmp_path
 ):

@@ -35,8 +35,8 @@ def test_selection_model_limits():
     ("arbitrator", "weights", "tau"),
     [
         ("combination", PLANTED, 1.0),
-        ("selection", None, 0.0),
-        ("voting", None, 0.0),
+        pytest.param("selection", None, 0.0, marks=pytest.mark.slow),
+        pytest.param("voting", None, 0.0, marks=pytest.mark.slow),
     ],
 )
 def test_compare_ranks_the_generating_arbitrator_first(

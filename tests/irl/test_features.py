@@ -65,6 +65,7 @@ def test_the_module_mdp_at_gamma_0_pays_the_contact_reward(modules5):
     assert np.abs(q[state_index(2, 2, m)]).max() == 0
 
 
+@pytest.mark.slow
 def test_the_discount_derivative_and_the_trained_tables(modules9):
     tables = GammaTables(modules9)
     for cls in modules9.classes:

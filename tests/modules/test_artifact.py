@@ -139,6 +139,7 @@ def test_round_trip_keeps_learned_w_and_history(small, tmp_path):
         np.testing.assert_array_equal(back.learned_w[n], small.learned_w[n])
 
 
+@pytest.mark.slow
 def test_a_zip_bomb_member_the_metadata_does_not_name_is_refused_unread(modules5, tmp_path):
     # 512 MiB of zeros, deflated to about 0.5 MB, under a name no class has.
     path = modules5.save(tmp_path / "m.npz")
@@ -234,6 +235,7 @@ def test_an_array_of_another_dtype_or_shape_is_refused(modules5, tmp_path):
         load_modules(path)
 
 
+@pytest.mark.slow
 def test_single_byte_flips_give_only_modules_file_errors(small, tmp_path):
     """Every byte of a small file flipped in turn: each load either gives the very same set
     (a flip in a field the zip reader ignores) or a one-line ModulesFileError."""

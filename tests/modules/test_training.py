@@ -252,6 +252,7 @@ def test_training_in_chunks_gives_the_tables_and_curves_of_one_pass(monkeypatch)
     np.testing.assert_array_equal(chunked_curve.cum_reward, whole_curve.cum_reward)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not hasattr(signal, "SIGINT"), reason="needs SIGINT")
 def test_ctrl_c_reaches_a_long_training_and_nothing_is_written(tmp_path):
     """``modarb train`` with weeks of episodes, interrupted inside its compiled loop: it

@@ -7,10 +7,13 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 from modarb.engine.rollout import _leaf_signatures
 from modarb.studies import jobs
 
 
+@pytest.mark.slow
 def test_engine_job_compiles_the_engine_into_the_cache_for_this_process(tmp_path, monkeypatch):
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
     said: list[str] = []
@@ -68,6 +71,7 @@ def test_a_failing_job_ends_the_worker_and_later_jobs_are_not_done(tmp_path):
     assert worker.submit({"kind": "import", "modules": ["json"]}) == 2  # no error either
 
 
+@pytest.mark.slow
 def test_an_analyse_job_returns_the_claims_checked_in_process(tmp_path):
     from analysis.helpers import synthetic_trials, write_run  # tests/analysis (on sys.path)
     from modarb.studies.reproduce import _claims

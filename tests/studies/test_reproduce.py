@@ -22,6 +22,7 @@ def reproduced(tmp_path_factory):
     return out, result
 
 
+@pytest.mark.slow
 def test_reproduce_writes_everything(reproduced):
     out, result = reproduced
     for part in ("original", "standard", "trained/seed-0"):
@@ -59,6 +60,7 @@ def test_reproduce_writes_everything(reproduced):
     assert load_modules(out / "original" / "modules.npz").checksum == import_original().checksum
 
 
+@pytest.mark.slow
 def test_reproduce_again_reuses_modules_and_runs(reproduced):
     out, _ = reproduced
     before = (out / "original" / "run" / "trials.parquet").stat().st_mtime_ns
@@ -68,6 +70,7 @@ def test_reproduce_again_reuses_modules_and_runs(reproduced):
     assert (out / "original" / "run" / "trials.parquet").stat().st_mtime_ns == before
 
 
+@pytest.mark.slow
 def test_reproduce_again_keeps_an_analysis_nothing_changed_for(reproduced):
     out, _ = reproduced
     run = out / "original" / "run"
@@ -84,6 +87,7 @@ def test_reproduce_again_keeps_an_analysis_nothing_changed_for(reproduced):
     assert (run / "figures" / "fig8_success.png").is_file()
 
 
+@pytest.mark.slow
 def test_plot_redraws_from_the_stored_run(reproduced):
     out, _ = reproduced
     fig = out / "original" / "run" / "figures" / "fig7_cum_reward.png"
@@ -107,6 +111,7 @@ def test_plot_and_reproduce_errors_are_one_line(tmp_path):
 QUICK = {"maps": 1, "p_obstacle": "0.5", "p_chase": "1.0", "ablation_maps": 0}
 
 
+@pytest.mark.slow
 def test_other_modules_are_retrained_unless_a_run_uses_them(tmp_path):
     out = tmp_path / "out"
     (out / "standard").mkdir(parents=True)
@@ -121,6 +126,7 @@ def test_other_modules_are_retrained_unless_a_run_uses_them(tmp_path):
     assert result.headline.num_rows == 3
 
 
+@pytest.mark.slow
 def test_train_seed_is_used_and_changes_the_modules(tmp_path):
     a = reproduce(tmp_path / "a", train_seed=1, trained_seeds=(), **QUICK)
     b = reproduce(tmp_path / "b", trained_seeds=(), **QUICK)
@@ -134,6 +140,7 @@ def test_train_seed_is_used_and_changes_the_modules(tmp_path):
         reproduce(tmp_path / "a", train_seed=2, trained_seeds=(), **QUICK)
 
 
+@pytest.mark.slow
 def test_default_seeds_fold_into_the_standard_aggregates(reproduced):
     """Without --train-seeds the standard run is played with training seeds 0, 1, 2; the
     others' runs land in standard/seed-K/ and the standard report's aggregates fold them."""
@@ -146,6 +153,7 @@ def test_default_seeds_fold_into_the_standard_aggregates(reproduced):
     assert not (out / "trained" / "seed-1").exists()  # --trained-seeds 1 (old) still works
 
 
+@pytest.mark.slow
 def test_train_seeds_option(tmp_path):
     out = tmp_path / "out"
     grid = ["--maps", "2", "--p-obstacle", "0,0.5", "--p-chase", "0.5,1.0", "--ablation-maps", "0"]
@@ -163,6 +171,7 @@ def test_train_seeds_option(tmp_path):
     assert both.exit_code == 2 and "not both" in both.output
 
 
+@pytest.mark.slow
 def test_plot_style_option(reproduced):
     out, _ = reproduced
     run = out / "standard" / "run"
@@ -177,6 +186,7 @@ def test_plot_style_option(reproduced):
     assert bad.exit_code == 2 and "style must be one of heatmap, 3d" in bad.output
 
 
+@pytest.mark.slow
 def test_rerun_rewrites_only_what_its_facts_changed(tmp_path):
     """The first run trains the standard modules, the second reuses them: the standard
     report's Setup describes them in the same words (their recorded training time), so its
@@ -220,6 +230,7 @@ def test_rerun_rewrites_only_what_its_facts_changed(tmp_path):
     assert (out / "ablation.csv").is_file() and (out / "report.md").read_bytes() == overview
 
 
+@pytest.mark.slow
 def test_the_worker_process_changes_no_file(tmp_path, monkeypatch):
     """On two cores worker processes compile the engine and analyse the runs; on one
     core reproduce does it all itself: the same summaries, figures and records."""
@@ -247,6 +258,7 @@ def test_the_worker_process_changes_no_file(tmp_path, monkeypatch):
     assert a.figures == [tmp_path / "a" / f.relative_to(tmp_path / "b") for f in b.figures]
 
 
+@pytest.mark.slow
 def test_an_edited_stamp_or_table_of_the_overview_is_computed_again(tmp_path):
     """reproduce.stamp's records and the files it lists carry digests: an edited record
     (a published count) or an edited ablation.csv is not trusted, and the next run computes
