@@ -142,6 +142,7 @@ def test_a_recorded_label_is_shown_without_importing_the_plugin(tmp_path):
     assert display_name("least-worst") == "least-worst"  # only within the block
 
 
+@pytest.mark.slow
 def test_a_sweep_records_its_plugin_s_label_and_colour(tmp_path, modules5, forget_plugin):
     from modarb.arbitration import load_plugins
     from modarb.experiments import SweepConfig, run_sweep

@@ -55,6 +55,7 @@ def test_wrapper_records_every_step_of_a_scripted_policy(recorded):
         assert ep.outcome == ("success" if info["success"] else "captured" if info["captured"] else "truncated")
 
 
+@pytest.mark.slow
 def test_recorded_episodes_replay_exactly(recorded):
     demos = load_demos(recorded)
     assert verify(demos) == len(demos)

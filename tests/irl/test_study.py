@@ -11,6 +11,7 @@ from modarb.cli import app
 runner = CliRunner()
 
 
+@pytest.mark.slow
 def test_irl_study_writes_its_tables(tmp_path):
     out = tmp_path / "s"
     res = runner.invoke(app, ["irl-study", "--episodes", "10,30", "--repeats", "2", "--size", "5",
