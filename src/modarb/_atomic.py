@@ -1,14 +1,16 @@
 """Atomic file writes: a reader sees the old file or the whole new one, never half of it.
-And bounded reads: a file is read only up to a size its reader expects."""
+And bounded reads: a file is read only up to a size its reader expects. And the two other
+helpers of files: an exclusive lock against a second writer, and a file's digest."""
 
 from __future__ import annotations
 
+import hashlib
 import os
 import stat
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
-from typing import BinaryIO
+from typing import IO, BinaryIO
 
 
 def _umask() -> int:
@@ -56,3 +58,30 @@ def read_limited(path: str | os.PathLike[str], limit: int, what: str) -> bytes:
     if len(data) > limit:
         raise ValueError(f"{what} is larger than {limit:,} bytes")
     return data
+
+
+def try_lock(path: str | os.PathLike[str]) -> IO[str] | None:
+    """Open ``path`` (created if missing) and take an exclusive advisory lock on it
+    (``fcntl.flock``, released when the file is closed or the process ends); returns the open
+    file, or ``None`` when another holder has it. Without ``fcntl`` (not POSIX) no lock is
+    taken. An ``OSError`` of the open is raised as it is."""
+    fh = open(path, "a")  # noqa: SIM115 (the caller holds it open)
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not on POSIX
+        return fh
+    try:
+        fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        fh.close()
+        return None
+    return fh
+
+
+def sha256_file(path: str | os.PathLike[str]) -> str:
+    """SHA-256 of a file's bytes, read a megabyte at a time."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()

@@ -26,7 +26,7 @@ import secrets
 from pathlib import Path
 from typing import Any
 
-from modarb._atomic import atomic_write
+from modarb._atomic import atomic_write, sha256_file
 from modarb._version import __version__
 
 SIDECAR_SUFFIX = ".modarb.json"
@@ -67,14 +67,6 @@ def _key(create: bool) -> bytes | None:
     if len(data) < KEY_BYTES:
         raise ValueError(f"modarb's model key {str(path)!r} is shorter than {KEY_BYTES} bytes")
     return data
-
-
-def sha256_file(path: str | os.PathLike[str]) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def _tag(key: bytes, fields: dict[str, Any]) -> str:

@@ -15,7 +15,6 @@ file (``.NAME.lock``, :func:`fcntl.flock`) refuses a second writer of the same f
 
 from __future__ import annotations
 
-import fcntl
 import json
 import math
 import os
@@ -30,7 +29,7 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
-from modarb._atomic import atomic_write
+from modarb._atomic import atomic_write, try_lock
 from modarb._version import __version__
 from modarb.domain.config import WorldConfig, check_finite
 from modarb.domain.layout import parse_layout
@@ -763,16 +762,13 @@ class DemoWriter:
         if self.path.exists() and self.path.is_dir():
             raise _fail(self.path, "is a folder; give a file name such as demos.parquet")
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        lock_path = self.path.with_name(f".{self.path.name}.lock")
-        self._lock = open(lock_path, "a+")  # noqa: SIM115 (held until close)
-        try:
-            fcntl.flock(self._lock.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            self._lock.close()
+        lock = try_lock(self.path.with_name(f".{self.path.name}.lock"))
+        if lock is None:
             raise _fail(
                 self.path, "is being written by another recording session (refused: two "
                 "sessions must not write one file)"
-            ) from None
+            )
+        self._lock = lock
         self._tables: list[pa.Table] = []
         self.existing = 0
         if self.path.exists() and not overwrite:
@@ -829,10 +825,7 @@ class DemoWriter:
         self._last = time.monotonic()
 
     def _release(self) -> None:
-        try:
-            fcntl.flock(self._lock.fileno(), fcntl.LOCK_UN)
-        finally:
-            self._lock.close()
+        self._lock.close()  # closing the file releases its lock
 
     def close(self) -> None:
         """Flush and release the file."""

@@ -30,7 +30,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from modarb._atomic import atomic_write
+from modarb._atomic import atomic_write, sha256_file, try_lock
 from modarb.domain.config import WorldConfig
 from modarb.schema import TRIAL_SCHEMA, trials_table, upgrade_trials
 
@@ -115,33 +115,17 @@ def read_verified_chunk(path: Path) -> tuple[dict[str, Any], pa.Table] | None:
 
 
 def take_lock(folder: Path, name: str, what: str) -> Any:
-    """Open ``folder/name`` and take an exclusive advisory lock on it (where the platform
-    has ``fcntl``); returns the open file, which holds the lock until it is closed.
-    ``ValueError`` ``"out: FOLDER is in use by another running WHAT"`` when another process
-    holds it, or when the file cannot be opened."""
+    """Open ``folder/name`` and take an exclusive advisory lock on it
+    (:func:`modarb._atomic.try_lock`); returns the open file, which holds the lock until it
+    is closed. ``ValueError`` ``"out: FOLDER is in use by another running WHAT"`` when
+    another process holds it, or when the file cannot be opened."""
     try:
-        lock = open(folder / name, "a")
+        lock = try_lock(folder / name)
     except OSError as exc:
         raise ValueError(f"out: cannot write in {str(folder)!r} ({exc.strerror})") from None
-    try:
-        import fcntl
-    except ImportError:  # pragma: no cover - not on POSIX
-        return lock
-    try:
-        fcntl.flock(lock.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except OSError:
-        lock.close()
-        raise ValueError(f"out: {str(folder)!r} is in use by another running {what}") from None
+    if lock is None:
+        raise ValueError(f"out: {str(folder)!r} is in use by another running {what}")
     return lock
-
-
-def sha256_file(path: Path) -> str:
-    """SHA-256 of a file's bytes."""
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def read_chunk_meta(path: Path) -> tuple[dict[str, Any], int] | None:
