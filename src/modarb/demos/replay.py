@@ -39,7 +39,9 @@ from modarb.domain.rules import (
     PRIZES_LEFT,
     PR,
     Params,
-    random_map,
+    StartMap,
+    random_start,
+    start_trial,
     step,
     trial_params,
 )
@@ -47,16 +49,16 @@ from modarb.domain.rules import (
 
 @njit(cache=True)
 def _play_many(
-    seeds, p_obstacle, p_chase, base: Params, p_prize, draw, fixed, fix_state, fix_prize,
-    fix_obstacle, actions, starts, pos, reward, flags, p_at, p_cells, o_at, o_cells,
+    seeds, p_obstacle, p_chase, base: Params, p_prize, draw, m, start: StartMap, actions,
+    starts, pos, reward, flags, p_at, p_cells, o_at, o_cells,
 ) -> int:  # fmt: skip
-    """:func:`_play` for many episodes: episode ``i`` plays ``actions[starts[i]:starts[i+1]]``
-    from seed ``seeds[i]``'s map (or the fixed map) and predator, writing ``pos``, ``reward``
+    """Many episodes in one loop: episode ``i`` plays ``actions[starts[i]:starts[i+1]]``
+    from seed ``seeds[i]``'s map (or ``start``'s fixed map, :func:`start_trial`) and
+    predator, writing ``pos``, ``reward``
     and ``flags`` per decision (flat over all decisions) and the cells of the prizes left and
     of the obstacles before each decision ``t`` into ``p_cells[p_at[t]:p_at[t + 1]]`` and
     ``o_cells[o_at[t]:o_at[t + 1]]``. Returns -1; or ``i >= 0``, the first episode that ends
     before its actions do; or ``-2 - i`` when the cell arrays are full at episode ``i``."""
-    m = fix_prize.shape[0]
     state = np.zeros(N_STATE, dtype=np.int64)
     prize = np.zeros((m, m), dtype=np.uint8)
     obstacle = np.zeros((m, m), dtype=np.uint8)
@@ -69,12 +71,7 @@ def _play_many(
     o_at[0] = 0
     for i in range(len(seeds)):
         rng[0] = stream_state(seeds[i], STREAM_WORLD)
-        if fixed:
-            state[:] = fix_state
-            prize[:, :] = fix_prize
-            obstacle[:, :] = fix_obstacle
-        else:
-            random_map(m, p_prize, p_obstacle[i], draw, rng, state, prize, obstacle)
+        start_trial(start, m, p_prize, p_obstacle[i], draw, rng, state, prize, obstacle)
         n_obs = 0
         for r in range(m):
             for c in range(m):
@@ -143,11 +140,10 @@ def _run(
     if acts.min() < 0 or acts.max() > 3:
         raise ValueError("actions must be integers 0..3 (Up, Down, Left, Right)")
     if layout is not None:
-        fix = parse_layout(layout, size=m).arrays()
+        start = StartMap(True, *parse_layout(layout, size=m).arrays())
     else:
         world.require_random_maps()
-        fix = (np.zeros(N_STATE, dtype=np.int64), np.zeros((m, m), np.uint8),
-               np.zeros((m, m), np.uint8))  # fmt: skip
+        start = random_start()
     pos = np.zeros((n, 4), dtype=np.int64)
     reward = np.zeros(n)
     flags = np.zeros(n, dtype=np.int64)
@@ -161,9 +157,8 @@ def _run(
         cells = np.zeros(room[0], dtype=np.int16)
         obstacle_cells = np.zeros(room[1], dtype=np.int16)
         bad = _play_many(
-            seeds, po, pc, world.params(), world.p_prize, world.rules.map_code,
-            layout is not None, *fix, acts, starts, pos, reward, flags, prize_offsets, cells,
-            obstacle_offsets, obstacle_cells,
+            seeds, po, pc, world.params(), world.p_prize, world.rules.map_code, m, start, acts,
+            starts, pos, reward, flags, prize_offsets, cells, obstacle_offsets, obstacle_cells,
         )  # fmt: skip
         if bad > -2:
             break
