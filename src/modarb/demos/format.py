@@ -20,7 +20,7 @@ import math
 import os
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -842,8 +842,3 @@ class DemoWriter:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
-
-
-def with_settings(episode: DemoEpisode, **changes: Any) -> DemoEpisode:
-    """``episode`` with its settings' fields ``changes`` replaced."""
-    return replace(episode, settings=replace(episode.settings, **changes))
