@@ -144,3 +144,29 @@ def test_out_may_not_be_one_of_the_input_tables(folder):
     assert result.exit_code == 2
     assert "is the input table Q1.txt" in result.stderr
     assert (folder / "Q1.txt").read_bytes() == before
+
+
+def test_the_unedited_predator_table(tmp_path):
+    out = tmp_path / "unedited.npz"
+    result = runner.invoke(app, ["import-original", "--predator-table", "copy", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    loaded = load_modules(out)
+    assert loaded.checksum == import_original(predator_table="copy").checksum
+    assert loaded.checksum != import_original().checksum
+    assert "(predator: Q3 (copy).txt)" in result.stderr
+    # The default names the table the experiment ran with.
+    out2 = tmp_path / "q3.npz"
+    result = runner.invoke(app, ["import-original", "--predator-table", "Q3", "--out", str(out2)])
+    assert result.exit_code == 0, result.output
+    assert load_modules(out2).checksum == import_original().checksum
+
+
+def test_an_unknown_predator_table_exits_2_and_writes_nothing(tmp_path):
+    out = tmp_path / "m.npz"
+    result = runner.invoke(app, ["import-original", "--predator-table", "edited", "--out", str(out)])
+    assert result.exit_code == 2
+    (line,) = result.stderr.strip().splitlines()
+    assert line == (
+        "error: --predator-table: 'edited' is not one of 'Q3' (Q3.txt), 'copy' (Q3 (copy).txt)"
+    )
+    assert not out.exists()

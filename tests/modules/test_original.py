@@ -10,12 +10,20 @@ from modarb.modules import load_modules
 from modarb.modules.original import (
     ORIGINAL_CLASSES,
     ORIGINAL_SIZE,
+    PREDATOR_TABLES,
     import_original,
     parse_q_text,
     read_q_file,
 )
 from modarb.modules.relstate import state_index
-from modarb.reference import ORIGINAL_COMMIT, ORIGINAL_REPOSITORY, ORIGINAL_SHA256, Q_FILES
+from modarb.reference import (
+    ORIGINAL_COMMIT,
+    ORIGINAL_REPOSITORY,
+    ORIGINAL_SHA256,
+    Q3_COPY,
+    Q3_COPY_COMMIT,
+    Q_FILES,
+)
 
 VRANGE = {"Q1.txt": 9, "Q2.txt": 9, "Q3.txt": 3}
 NAMES = {"Q1.txt": "prize", "Q2.txt": "obstacle", "Q3.txt": "predator"}
@@ -121,6 +129,70 @@ def test_other_files_are_recorded_as_such(folder):
     (record,) = import_original(folder).history
     assert record["files_as_at_commit"] is False
     assert record["files"]["Q1.txt"] != ORIGINAL_SHA256["Q1.txt"]
+
+
+# --- the predator's table before its hand edit ----------------------------------------------
+
+
+def test_the_unedited_predator_table_differs_at_the_12_adjacent_entries():
+    """predator_table='copy' changes only the predator's table, and there exactly the 12
+    entries next to the agent where the copy has -100 (read here line by line)."""
+    edited, unedited = import_original(), import_original(predator_table="copy")
+    assert unedited.classes == edited.classes and unedited.config == edited.config
+    for name in ("prize", "obstacle"):
+        assert np.array_equal(unedited.tables[name], edited.tables[name]), name
+    lines = packaged_lines(Q3_COPY)
+    want = edited.tables["predator"].copy()
+    for dr in range(-3, 4):
+        for dc in range(-3, 4):
+            for a in range(4):
+                want[state_index(dr, dc, ORIGINAL_SIZE), a] = float(
+                    lines[((dr + 3) * 7 + (dc + 3)) * 4 + a]
+                )
+    assert np.array_equal(unedited.tables["predator"], want)
+    changed = np.argwhere(unedited.tables["predator"] != edited.tables["predator"])
+    assert len(changed) == 12
+    assert (unedited.tables["predator"][tuple(changed.T)] == -100.0).all()
+    assert unedited.checksum != edited.checksum
+
+
+def test_the_unedited_import_names_its_file_and_commit():
+    (record,) = import_original(predator_table="copy").history
+    assert record["predator_table"] == "copy"
+    assert record["files"] == {
+        "Q1.txt": ORIGINAL_SHA256["Q1.txt"],
+        "Q2.txt": ORIGINAL_SHA256["Q2.txt"],
+        Q3_COPY: ORIGINAL_SHA256[Q3_COPY],
+    }
+    assert record["files_as_at_commit"] is True
+    assert record["file_commits"] == {
+        "Q1.txt": ORIGINAL_COMMIT,
+        "Q2.txt": ORIGINAL_COMMIT,
+        Q3_COPY: Q3_COPY_COMMIT,
+    }
+    assert record["training"]["predator"]["file"] == Q3_COPY
+    # The default's record is as it was: no new keys.
+    (default,) = import_original().history
+    assert "predator_table" not in default and "file_commits" not in default
+
+
+def test_the_unedited_table_from_a_folder(folder):
+    with pytest.raises(ValueError, match=r"Q3 \(copy\)\.txt.* does not exist"):
+        import_original(folder, predator_table="copy")
+    src = resources.files("modarb.reference").joinpath("original", Q3_COPY)
+    (folder / Q3_COPY).write_bytes(src.read_bytes())
+    (folder / "Q3.txt").unlink()  # not read
+    got = import_original(folder, predator_table="copy")
+    assert got.checksum == import_original(predator_table="copy").checksum
+
+
+@pytest.mark.parametrize("value", ["q3", "unedited", "", None, 3])
+def test_an_unknown_predator_table_is_one_line(value):
+    message = r"^predator_table: .* is not one of 'Q3' \(Q3\.txt\), 'copy' \(Q3 \(copy\)\.txt\)$"
+    with pytest.raises(ValueError, match=message) as info:
+        import_original(predator_table=value)
+    assert "\n" not in str(info.value)
+    assert set(PREDATOR_TABLES) == {"Q3", "copy"}
 
 
 # --- the reader -------------------------------------------------------------------------------

@@ -15,6 +15,9 @@ from modarb.reference import (
     ORIGINAL_FILES,
     ORIGINAL_REPOSITORY,
     ORIGINAL_SHA256,
+    Q3_COPY,
+    Q3_COPY_COMMIT,
+    SOURCE_COMMIT,
     read_original,
     sha256,
 )
@@ -33,9 +36,31 @@ def test_every_file_is_packaged_unchanged():
 
 def test_readme_names_the_source():
     text = resources.files("modarb.reference").joinpath("original", "README.md").read_text()
-    assert ORIGINAL_REPOSITORY in text and ORIGINAL_COMMIT in text
+    assert ORIGINAL_REPOSITORY in text and ORIGINAL_COMMIT in text and Q3_COPY_COMMIT in text
     for name in ORIGINAL_FILES:
         assert f"`{name}`" in text, name
+    assert set(SOURCE_COMMIT) == set(ORIGINAL_FILES) == set(ORIGINAL_SHA256)
+    assert SOURCE_COMMIT[Q3_COPY] == Q3_COPY_COMMIT != ORIGINAL_COMMIT
+
+
+def test_the_copy_is_q3_before_its_hand_edit():
+    """Q3 (copy).txt equals Q3.txt but for 12 values, read line by line here: at each of the
+    four offsets next to the agent, the three moves that do not step onto the predator, -100
+    in the copy and 0 in Q3.txt. The training-parameter lines are the same."""
+    edited = read_original("Q3.txt")[0].decode().splitlines()
+    copy = read_original(Q3_COPY)[0].decode().splitlines()
+    assert len(edited) == len(copy) == 7 * 7 * 4 + 4
+    assert edited[196:] == copy[196:]
+    moves = {0: (-1, 0), 1: (1, 0), 2: (0, -1), 3: (0, 1)}  # Up, Down, Left, Right
+    differ = set()
+    for i in range(196):
+        if edited[i] != copy[i]:
+            assert (float(edited[i]), float(copy[i])) == (0.0, -100.0), i
+            cell, action = divmod(i, 4)
+            differ.add((cell // 7 - 3, cell % 7 - 3, action))
+    adjacent = {(-1, 0), (1, 0), (0, -1), (0, 1)}
+    expected = {(dr, dc, a) for dr, dc in adjacent for a in range(4) if moves[a] != (dr, dc)}
+    assert len(expected) == 12 and differ == expected
 
 
 def test_read_from_a_folder(tmp_path):

@@ -185,6 +185,14 @@ def import_original(
     out: Annotated[Path, typer.Option("--out", help="Modules file to write (.npz).")] = Path(
         "modules-original.npz"
     ),
+    predator_table: Annotated[
+        str,
+        typer.Option(
+            "--predator-table",
+            help="The predator's table: 'Q3' (Q3.txt, as the experiment ran) or 'copy' "
+            "(Q3 (copy).txt, the same table before its hand edit).",
+        ),
+    ] = "Q3",
 ) -> None:
     """Import the thesis's original trained Q tables (prize, obstacle, predator) into a
     modules file.
@@ -193,21 +201,29 @@ def import_original(
 
     * `modarb import-original --out original.npz`: the packaged tables of the thesis's experiment
     * `modarb import-original path/to/folder --out m.npz`: Q1.txt .. Q3.txt of a folder
+    * `modarb import-original --predator-table copy --out unedited.npz`: the predator's table
+      before its hand edit
     """
+    from modarb.modules.original import PREDATOR_TABLES
     from modarb.modules.original import import_original as run_import
     from modarb.reference import Q_FILES
 
+    if predator_table not in PREDATOR_TABLES:
+        allowed = ", ".join(f"'{k}' ({v})" for k, v in PREDATOR_TABLES.items())
+        fail(f"--predator-table: {predator_table!r} is not one of {allowed}")
     if folder is not None:
-        for name in Q_FILES:
+        for name in (*Q_FILES, PREDATOR_TABLES[predator_table]):
             if (folder / name).resolve() == out.resolve():
                 fail(f"--out {out} is the input table {name}; write the modules to another file")
     try:
-        modules = run_import(folder)
+        modules = run_import(folder, predator_table=predator_table)
     except ValueError as exc:
         fail(str(exc))
     check_writable(out)
     path = modules.save(out)
     source = "the packaged copies" if folder is None else str(folder)
+    if predator_table != "Q3":
+        source += f" (predator: {PREDATOR_TABLES[predator_table]})"
     typer.echo(
         f"imported {', '.join(modules.names)} from {source} (table size {modules.size}, "
         f"vision {', '.join(str(c.vision) for c in modules.classes)})",

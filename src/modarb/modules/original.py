@@ -6,6 +6,13 @@ with three trained tables, ``Q1.txt`` (prize), ``Q2.txt`` (obstacle) and ``Q3.tx
 shipped in :mod:`modarb.reference`. :func:`import_original` turns them into a
 :class:`~modarb.modules.ModuleSet` that the engine can play (``modarb import-original``).
 
+``Q3.txt`` looks edited by hand: the same repository holds ``Q3 (copy).txt`` at commit
+:data:`~modarb.reference.Q3_COPY_COMMIT` (packaged as :data:`~modarb.reference.Q3_COPY`),
+which equals it except for the 12 values of the three moves that do not step onto an adjacent
+predator, at each of the four adjacent offsets: -100 in the copy, 0 in ``Q3.txt``. No training
+by the commit's code gives zeros there (docs/modules.md). ``import_original(predator_table=
+"copy")`` imports the set with that unedited predator table instead (:data:`PREDATOR_TABLES`).
+
 The text format (written by ``mathtool.writeQToFile`` and ``writeTrainParamsToFile``): one
 value per line, the table ``Q[row offset][column offset][action]`` in row-major order, then
 four lines of training parameters::
@@ -41,7 +48,9 @@ from modarb.reference import (
     ORIGINAL_COMMIT,
     ORIGINAL_REPOSITORY,
     ORIGINAL_SHA256,
+    Q3_COPY,
     Q_FILES,
+    SOURCE_COMMIT,
     read_original,
     sha256,
 )
@@ -49,6 +58,10 @@ from modarb.reference import (
 ORIGINAL_SIZE = 10
 """Table size of the imported set: VRANGE 9 gives offsets -9 .. 9, the 19 = 2 * 10 - 1 rows
 per axis of a modarb table trained at size 10 (enough for every offset of the 9 x 9 world)."""
+
+PREDATOR_TABLES = {"Q3": "Q3.txt", "copy": Q3_COPY}
+"""The predator tables :func:`import_original` reads, by name: ``"Q3"`` the table the
+experiment ran with (the default), ``"copy"`` the same table before its hand edit."""
 
 # The classes as run (gammas, visions, contact and episode ends from the training code).
 ORIGINAL_PRIZE, ORIGINAL_OBSTACLE, ORIGINAL_PREDATOR = ORIGINAL_CLASSES
@@ -208,9 +221,16 @@ def read_q_file(path: str | os.PathLike[str], vrange: int) -> OriginalQ:
     return parse_q_text(data, where, vrange)
 
 
-def import_original(folder: str | os.PathLike[str] | None = None) -> ModuleSet:
+def import_original(
+    folder: str | os.PathLike[str] | None = None, predator_table: str = "Q3"
+) -> ModuleSet:
     """The original experiment's three tables as a module set (``folder=None``: the copies
     packaged in :mod:`modarb.reference`; else a folder holding ``Q1.txt`` .. ``Q3.txt``).
+
+    ``predator_table`` (a key of :data:`PREDATOR_TABLES`) picks the predator's file:
+    ``"Q3"`` reads ``Q3.txt``, the table the experiment ran with; ``"copy"`` reads
+    ``Q3 (copy).txt``, the same table before its hand edit (the module docstring). The
+    prize and obstacle tables are the same either way.
 
     Classes are :data:`ORIGINAL_CLASSES`: prize (+10, gamma 0.7, vision 9), obstacle (-10,
     gamma 0.0, vision 9, terminal: ``reinforceM2.py`` ends an episode on the obstacle),
@@ -235,13 +255,21 @@ def import_original(folder: str | os.PathLike[str] | None = None) -> ModuleSet:
     episodes by the original code, which the ``history`` record holds per class as each file
     states it, beside the repository, commit and every file's SHA-256 (``imported: true``).
 
+    With ``predator_table="copy"`` the record also says ``"predator_table": "copy"`` and
+    names each file's commit (``"file_commits"``: the copy's is not ``commit``).
+
     Raises ``ValueError`` (one line naming the file and what is wrong) for a missing, short,
-    non-numeric or wrongly sized file, or one whose reward or gamma is not the class's.
+    non-numeric or wrongly sized file, or one whose reward or gamma is not the class's, and
+    for a ``predator_table`` that is not a key of :data:`PREDATOR_TABLES`.
     """
+    if not isinstance(predator_table, str) or predator_table not in PREDATOR_TABLES:
+        allowed = ", ".join(f"{k!r} ({v})" for k, v in PREDATOR_TABLES.items())
+        raise ValueError(f"predator_table: {predator_table!r} is not one of {allowed}")
+    files = (*Q_FILES[:2], PREDATOR_TABLES[predator_table])
     tables: dict[str, np.ndarray] = {}
     training: dict[str, dict[str, Any]] = {}
     hashes: dict[str, str] = {}
-    for name, cls in zip(Q_FILES, ORIGINAL_CLASSES, strict=True):
+    for name, cls in zip(files, ORIGINAL_CLASSES, strict=True):
         data, where = read_original(name, folder)
         vrange = _vision(cls)
         q = parse_q_text(data, where, vrange)
@@ -268,9 +296,12 @@ def import_original(folder: str | os.PathLike[str] | None = None) -> ModuleSet:
         "repository": ORIGINAL_REPOSITORY,
         "commit": ORIGINAL_COMMIT,
         "files": hashes,
-        "files_as_at_commit": all(hashes[n] == ORIGINAL_SHA256[n] for n in Q_FILES),
+        "files_as_at_commit": all(hashes[n] == ORIGINAL_SHA256[n] for n in files),
         "training": training,
     }
+    if predator_table != "Q3":  # the default's record (and so its checksum) stays as it was
+        record["predator_table"] = predator_table
+        record["file_commits"] = {n: SOURCE_COMMIT[n] for n in files}
     return ModuleSet(
         classes=ORIGINAL_CLASSES,
         tables=tables,
@@ -291,6 +322,7 @@ __all__ = [
     "ORIGINAL_PRIZE",
     "ORIGINAL_SIZE",
     "OriginalQ",
+    "PREDATOR_TABLES",
     "import_original",
     "parse_q_text",
     "read_q_file",
