@@ -26,7 +26,6 @@ from modarb.domain.rules import (
     F_ON_OBSTACLE,
     F_SUCCESS,
     F_TRUNCATED,
-    MAX_REDRAWS,
     N_ACTIONS,
     N_PREDATOR_ACTIONS,
     N_STATE,
@@ -34,10 +33,7 @@ from modarb.domain.rules import (
     PR,
     PRIZES_LEFT,
     STEPS,
-    WorldRules,
-    random_map,
     step,
-    world_rules,
 )
 
 PLANE_AGENT, PLANE_PREDATOR, PLANE_PRIZE, PLANE_OBSTACLE = 0, 1, 2, 3
@@ -57,6 +53,8 @@ DEFAULT_P_CHASE = 0.5
 p_chase 0.5, where the default modules succeed in about two trials of three (docs/domain.md,
 "Named variants"). The sweeps keep the thesis's grids and :class:`WorldConfig` its
 p_obstacle 0.2, p_chase 1.0, at which they succeed in under 1 % of trials."""
+DEFAULT_WORLD = WorldConfig(p_obstacle=DEFAULT_P_OBSTACLE, p_chase=DEFAULT_P_CHASE)
+"""The env's world when none is given: the thesis's world at the env's default difficulty."""
 
 
 class PredatorPrizeEnv(gym.Env[np.ndarray, np.int64]):
@@ -113,40 +111,44 @@ class PredatorPrizeEnv(gym.Env[np.ndarray, np.int64]):
         default modules often solve; the thesis's hardest corner is p_obstacle 0.5,
         p_chase 1.0, and :data:`VARIANTS` names sizes and difficulties.
 
+    World
+        ``world`` (a :class:`~modarb.domain.config.WorldConfig`) gives the whole world:
+        size, p_prize, p_obstacle, p_chase, max_steps, the rewards and the rules. Keyword
+        arguments named as its fields replace single ones, on ``world`` or, without it, on
+        :data:`DEFAULT_WORLD` (the thesis's world at p_obstacle 0.1, p_chase 0.5):
+        ``PredatorPrizeEnv(world=w, p_chase=0.3)``, ``PredatorPrizeEnv(size=5)``. A name
+        that is no world field, or a bad value, is a ``ValueError`` naming it.
+        :attr:`config` is the resulting world (``world`` itself when nothing is replaced).
+
     Example
         >>> import gymnasium as gym, modarb
         >>> env = gym.make("modarb/PredatorPrize-v0", size=5)
         >>> obs, info = env.reset(seed=0)
         >>> obs.shape, obs.dtype.name
         ((4, 5, 5), 'int8')
+        >>> from modarb.domain.config import WorldConfig
+        >>> world = WorldConfig(size=5, p_chase=0.8, rules="original")
+        >>> PredatorPrizeEnv(world=world).config == world
+        True
+        >>> PredatorPrizeEnv(world=world, p_chase=0.3).config.p_chase
+        0.3
     """
 
     metadata = {"render_modes": ["ansi", "rgb_array", "human"], "render_fps": 4}  # noqa: RUF012
 
     def __init__(
         self,
-        size: int = 9,
-        p_prize: float = 0.2,
-        p_obstacle: float = DEFAULT_P_OBSTACLE,
-        p_chase: float = DEFAULT_P_CHASE,
-        max_steps: int = 1000,
-        r_prize: float = 10.0,
-        r_obstacle: float = -10.0,
-        r_predator: float = -100.0,
+        world: WorldConfig | None = None,
+        *,
         render_mode: str | None = None,
-        rules: str | WorldRules = "standard",
+        **overrides: Any,
     ) -> None:
-        self.config = WorldConfig(
-            size=size,
-            p_prize=p_prize,
-            p_obstacle=p_obstacle,
-            p_chase=p_chase,
-            max_steps=max_steps,
-            r_prize=r_prize,
-            r_obstacle=r_obstacle,
-            r_predator=r_predator,
-            rules=world_rules(rules),
-        )
+        if world is not None and not isinstance(world, WorldConfig):
+            raise ValueError(
+                f"world must be a WorldConfig (modarb.domain.config), got {type(world).__name__}"
+            )
+        base = DEFAULT_WORLD if world is None else world
+        self.config = base.with_fields(**overrides)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode must be None, 'ansi', 'rgb_array' or 'human', got {render_mode!r}"
@@ -207,21 +209,7 @@ class PredatorPrizeEnv(gym.Env[np.ndarray, np.int64]):
             start = parse_layout(layout, size=self.size)
             self._state, self._prize, self._obstacle = start.arrays()
         else:
-            self.config.require_random_maps()
-            if not random_map(
-                self.size,
-                self.config.p_prize,
-                p_obstacle,
-                self.config.rules.map_code,
-                self._rng,
-                self._state,
-                self._prize,
-                self._obstacle,
-            ):
-                raise ValueError(
-                    f"no map with a prize in {MAX_REDRAWS} draws: p_prize "
-                    f"{self.config.p_prize} is too small for size {self.size}"
-                )
+            self.config.draw_map(self._rng, self._state, self._prize, self._obstacle, p_obstacle)
         self._n_prizes = int(self._state[PRIZES_LEFT])
         self._collected = 0
         self._obstacle_hits = 0
@@ -336,13 +324,18 @@ class PredatorPrizeEnv(gym.Env[np.ndarray, np.int64]):
         return obs
 
     @classmethod
-    def for_layout(cls, layout: str | None, size: int = 9, **kwargs: Any) -> PredatorPrizeEnv:
+    def for_layout(
+        cls, layout: str | None, size: int | None = None, **kwargs: Any
+    ) -> PredatorPrizeEnv:
         """An env for a text ``layout`` (its size then replaces ``size``), or for random
-        maps of side ``size`` when ``layout`` is None; ``kwargs`` as the constructor's. The
-        layout itself is given to ``reset(options={"layout": ...})``."""
+        maps of side ``size`` (default: the world's) when ``layout`` is None; ``kwargs`` as
+        the constructor's (``world=`` among them). The layout itself is given to
+        ``reset(options={"layout": ...})``."""
         if layout is not None:
             size = parse_layout(layout).size
-        return cls(size=size, **kwargs)
+        if size is not None:
+            kwargs["size"] = size
+        return cls(**kwargs)
 
     def _info(self) -> dict[str, Any]:
         return {
@@ -363,8 +356,8 @@ class PredatorPrizeMOEnv(PredatorPrizeEnv):
     and the env exposes ``reward_space``; the scalar env's reward is this vector's sum.
     """
 
-    def __init__(self, **kwargs: Any) -> None:
-        super().__init__(**kwargs)
+    def __init__(self, world: WorldConfig | None = None, **kwargs: Any) -> None:
+        super().__init__(world, **kwargs)
         r = self.config.rewards
         low = np.minimum(r, 0.0).astype(np.float32)
         high = np.maximum(r, 0.0).astype(np.float32)
@@ -433,6 +426,7 @@ def register_envs() -> None:
 __all__ = [
     "DEFAULT_P_CHASE",
     "DEFAULT_P_OBSTACLE",
+    "DEFAULT_WORLD",
     "DIFFICULTIES",
     "VARIANTS",
     "PredatorPrizeEnv",

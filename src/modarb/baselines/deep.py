@@ -659,16 +659,7 @@ def play_trials(
     c = res.cols
     width = min(batch, n)
     envs = [
-        PredatorPrizeEnv(
-            size=world.size,
-            p_prize=world.p_prize,
-            p_obstacle=float(np.max(p_obstacle)) if n else 0.0,
-            max_steps=world.max_steps,
-            r_prize=world.r_prize,
-            r_obstacle=world.r_obstacle,
-            r_predator=world.r_predator,
-            rules=world.rules,
-        )
+        PredatorPrizeEnv(world=world, p_obstacle=float(np.max(p_obstacle)) if n else 0.0)
         for _ in range(width)
     ]
     dim = 4 * (2 * world.size - 1) ** 2

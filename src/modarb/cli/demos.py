@@ -242,10 +242,7 @@ def _record_agent(writer, ms, arb, world, text, seed, episodes, tau, weights) ->
     name = world.rules.name
     agent = ModularAgent(ms, arb.name, tau=tau, rules=name if name != "custom" else "standard",
                          class_weights=weights)  # fmt: skip
-    env = PredatorPrizeEnv(
-        size=world.size, p_obstacle=world.p_obstacle, p_chase=world.p_chase,
-        max_steps=world.max_steps, rules=world.rules,
-    )  # fmt: skip
+    env = PredatorPrizeEnv(world=world)
     rec = RecordDemos(
         env, writer, source="arbitrator" if arb.builtin else "plugin", policy=arb.name,
         agent_seed=lambda s: s, tau=agent.tau, class_weights=weights or None,
@@ -273,10 +270,7 @@ def _record_baseline(writer, policy, world, text, seed, episodes) -> None:
     from modarb.env import PredatorPrizeEnv
 
     name, act = policy
-    env = PredatorPrizeEnv(
-        size=world.size, p_obstacle=world.p_obstacle, p_chase=world.p_chase,
-        max_steps=world.max_steps, rules=world.rules,
-    )  # fmt: skip
+    env = PredatorPrizeEnv(world=world)
     rec = RecordDemos(env, writer, source="baseline", policy=name, agent_seed=lambda s: s)
     options = {"layout": text} if text else None
     for k in range(episodes):

@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
+from typing import Any
 
 import numpy as np
 
-from modarb.domain.rules import Params, WorldRules, world_rules
+from modarb.domain.rules import MAX_REDRAWS, Params, WorldRules, random_map, world_rules
 
 STANDARD_RULES = WorldRules()
 
@@ -110,6 +111,40 @@ class WorldConfig:
         for name in ("r_prize", "r_obstacle", "r_predator"):
             object.__setattr__(self, name, check_finite(getattr(self, name), name))
 
+    def with_fields(self, **overrides: Any) -> WorldConfig:
+        """This world with the fields ``overrides`` replaced (checked as the constructor
+        checks them); a ``ValueError`` names a field a world does not have. ``self`` itself
+        when nothing is replaced."""
+        if not overrides:
+            return self
+        unknown = sorted(set(overrides) - set(WORLD_CONFIG_FIELDS))
+        if unknown:
+            raise ValueError(
+                f"unknown world field(s) {', '.join(unknown)}; a world has "
+                f"{', '.join(WORLD_CONFIG_FIELDS)}"
+            )
+        return replace(self, **overrides)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Every field as a plain JSON value (rules by their set's name, or a table of their
+        fields when they are no named set); :meth:`from_dict` reads it back."""
+        d: dict[str, Any] = {name: getattr(self, name) for name in WORLD_CONFIG_FIELDS}
+        d["rules"] = self.rules.name if self.rules.name != "custom" else self.rules.to_dict()
+        return d
+
+    @classmethod
+    def from_dict(cls, data: object, field: str = "world") -> WorldConfig:
+        """The world of a :meth:`to_dict` mapping (fields left out keep their defaults); a
+        ``ValueError`` naming ``field`` for anything else, or naming the bad field."""
+        if isinstance(data, WorldConfig):
+            return data
+        if not isinstance(data, dict):
+            raise ValueError(f"{field} must be a table of world fields, got {data!r}")
+        try:
+            return cls().with_fields(**data)
+        except ValueError as exc:
+            raise ValueError(f"{field}: {exc}") from None
+
     @property
     def exclusive(self) -> bool:
         """Whether a cell's prize and obstacle share one draw (the standard map draw), so
@@ -150,6 +185,28 @@ class WorldConfig:
             self.rules.score_capture_step,
         )
 
+    def draw_map(
+        self,
+        rng: np.ndarray,
+        state: np.ndarray,
+        prize: np.ndarray,
+        obstacle: np.ndarray,
+        p_obstacle: float | None = None,
+    ) -> None:
+        """Draw this world's random map into ``state``, ``prize`` and ``obstacle`` (of side
+        ``size``) from ``rng`` (the world stream): :func:`~modarb.domain.rules.random_map`
+        at the world's size, ``p_prize`` and map draw, at ``p_obstacle`` (default: the
+        world's; a given one is not checked here). Checks
+        :meth:`require_random_maps` first; a ``ValueError`` if no map could be drawn."""
+        self.require_random_maps()
+        po = self.p_obstacle if p_obstacle is None else float(p_obstacle)
+        m = self.size
+        if not random_map(m, self.p_prize, po, self.rules.map_code, rng, state, prize, obstacle):
+            raise ValueError(
+                f"no map with a prize in {MAX_REDRAWS} draws: p_prize {self.p_prize} is too "
+                f"small for size {m}"
+            )
+
     def require_random_maps(self) -> None:
         """Raise unless random maps can be drawn in reasonable time.
 
@@ -180,3 +237,7 @@ class WorldConfig:
                 f"{about} draws on average (at most {MAX_EXPECTED_DRAWS:.0e} allowed); use "
                 f"p_prize >= {lowest:.3g} at this size, or pass a layout"
             )
+
+
+WORLD_CONFIG_FIELDS = tuple(f.name for f in fields(WorldConfig))
+"""The fields of a :class:`WorldConfig`, in order."""

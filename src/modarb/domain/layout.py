@@ -10,7 +10,7 @@ import numpy as np
 from modarb._atomic import read_limited
 from modarb.domain.config import WorldConfig
 from modarb.domain.rng import STREAM_WORLD, new_rng
-from modarb.domain.rules import AC, AR, MAX_REDRAWS, N_STATE, PC, PR, PRIZES_LEFT, STEPS, random_map
+from modarb.domain.rules import AC, AR, N_STATE, PC, PR, PRIZES_LEFT, STEPS
 
 EMPTY, AGENT, PREDATOR, PRIZE, OBSTACLE = ".", "A", "X", "*", "#"
 LAYOUT_CHARS = (EMPTY, AGENT, PREDATOR, PRIZE, OBSTACLE)
@@ -144,17 +144,25 @@ def draw_map(
 ) -> Map:
     """The random map of trial seed ``seed`` (stream ``STREAM_WORLD``) under ``rules`` (a rule
     set's name or a :class:`~modarb.domain.rules.WorldRules`), as the env and the engine
-    draw it: the one entry point of the map generator.
+    draw it: :func:`world_map` of the world of these fields.
 
     Raises ``ValueError`` naming the field for a bad size, probability or seed (under the
     standard rules ``p_prize`` must be > 0: a map with no prize is redrawn).
     """
     world = WorldConfig(size=size, p_prize=p_prize, p_obstacle=p_obstacle, rules=rules)
-    world.require_random_maps()
+    return world_map(world, seed)
+
+
+def world_map(world: WorldConfig, seed: int, p_obstacle: float | None = None) -> Map:
+    """The random map of trial seed ``seed`` (stream ``STREAM_WORLD``) in ``world`` (its
+    size, p_prize, map draw and, unless ``p_obstacle`` is given, its p_obstacle), as the env
+    and the engine draw it (:meth:`~modarb.domain.config.WorldConfig.draw_map`)."""
+    if p_obstacle is not None:
+        p_obstacle = world.check_p_obstacle(p_obstacle)
     rng = new_rng(seed, STREAM_WORLD)
+    m = world.size
     state = np.zeros(N_STATE, dtype=np.int64)
-    prize = np.zeros((size, size), dtype=np.uint8)
-    obstacle = np.zeros((size, size), dtype=np.uint8)
-    if not random_map(size, p_prize, p_obstacle, world.rules.map_code, rng, state, prize, obstacle):
-        raise ValueError(f"no map with a prize in {MAX_REDRAWS} draws: p_prize {p_prize} too small")
+    prize = np.zeros((m, m), dtype=np.uint8)
+    obstacle = np.zeros((m, m), dtype=np.uint8)
+    world.draw_map(rng, state, prize, obstacle, p_obstacle)
     return Map(state, prize, obstacle)

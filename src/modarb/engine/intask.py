@@ -81,7 +81,7 @@ from modarb.domain.rules import (
     step,
     trial_params,
 )
-from modarb.engine.rollout import Batch, World, drop_prize, list_objects, thesis_classes
+from modarb.engine.rollout import Batch, drop_prize, kernel_world, list_objects, thesis_classes
 from modarb.modules.artifact import ModuleSet
 from modarb.modules.relstate import index_lut, offset_row
 
@@ -438,7 +438,7 @@ def _run(
     world = replace(world, max_steps=config.max_steps)
     learner = Learner(arb.kind, mode, wkind, AGENT_RULES["standard"].params(), t, config.alpha)
     vision = np.full(3, world.size, dtype=np.int64)  # every class sees everything
-    kw = World(world.params(), world.size, world.p_prize, world.rules.map_code, vision, lut)
+    kw = kernel_world(world, vision, lut)
     classes = Classes(
         tuple(qs[n] for n in names),
         tuple(ws[n] for n in names),

@@ -873,10 +873,16 @@ def run_trials(
     return execute(p, seeds, p_obstacle, p_chase, layout)
 
 
+def kernel_world(world: WorldConfig, vision: np.ndarray, lut: np.ndarray) -> World:
+    """The kernel's :class:`World` of ``world`` (its params, size, p_prize and map draw),
+    seen with ``vision`` through ``lut``: the one place a world value becomes the kernels'
+    arguments (the rollout engine's and the in-task learners')."""
+    return World(world.params(), world.size, world.p_prize, world.rules.map_code, vision, lut)
+
+
 def engine_world(p: EnginePlan) -> World:
     """The kernel's :class:`World` of plan ``p``."""
-    w = p.world
-    return World(w.params(), w.size, w.p_prize, w.rules.map_code, p.vision, p.lut)
+    return kernel_world(p.world, p.vision, p.lut)
 
 
 def _kernel(p: EnginePlan, args: tuple) -> tuple:

@@ -1,7 +1,7 @@
 """The optimality-gap study: arbitrators against the exact optimum on many small random maps
 (``modarb optimal-gap``).
 
-For each map (drawn by :func:`modarb.domain.layout.draw_map` from a seed, as the engine draws
+For each map (drawn by :func:`modarb.domain.layout.world_map` from a seed, as the engine draws
 one), :mod:`modarb.exact.mdp` builds the full MDP and solves it exactly, and every
 arbitrator plays ``rollouts`` trials of that very map in the compiled engine
 (:func:`modarb.engine.run_trials` with ``layout=``). A few maps are also learned from
@@ -37,7 +37,7 @@ from modarb._atomic import atomic_write
 from modarb._version import __version__
 from modarb.analysis.optimal_gap import gap_table
 from modarb.domain.config import STANDARD_RULES, WorldConfig, check_int, check_probability
-from modarb.domain.layout import Map, draw_map
+from modarb.domain.layout import Map, world_map
 from modarb.domain.rng import check_seed, spawn_seeds
 from modarb.exact import mdp
 from modarb.exact.flat import QLearningConfig, fraction_closed, q_learning
@@ -215,8 +215,7 @@ def select_maps(config: OptimalGapConfig) -> tuple[list[tuple[int, int, Map]], i
                 f"{config.min_prizes}..{config.max_prizes} prizes; widen the range"
             )
         s = map_seed(config.seed, j)
-        w = config.world
-        layout = draw_map(w.size, w.p_prize, w.p_obstacle, s)
+        layout = world_map(config.world, s)
         if config.min_prizes <= layout.n_prizes <= config.max_prizes:
             kept.append((j, s, layout))
         j += 1
