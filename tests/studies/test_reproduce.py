@@ -47,7 +47,7 @@ def test_reproduce_writes_everything(reproduced):
     stdout = result.stdout
     assert "Settings that differ from the published tables" in stdout
     assert "original tables" in stdout and "trained by modarb, seed 0" in stdout
-    assert "swap capture" in stdout and "all of the text" in stdout
+    assert "swap capture" in stdout and "all of the text" in stdout and "unedited Q3" in stdout
     assert "The thesis's claims" in stdout and "original, published reward" in stdout
     md = (out / "original" / "run" / "report.md").read_text()
     assert "Beside the published tables of the original experiment" in md

@@ -152,7 +152,9 @@ def write_overview(
                 f"({ablation[0]['maps']} maps per setting) at the settings "
                 + ", ".join(f"({a:g}, {b:g})" for a, b in settings)
                 + " (p_chase on the thesis's axis); the change is the mean over those "
-                "settings of the paired per-map difference. Per setting: ablation.csv."
+                "settings of the paired per-map difference. The row 'unedited Q3' keeps "
+                "every original rule and plays the predator's table as it was before its "
+                "hand edit, so it shows what the edit changes. Per setting: ablation.csv."
             ),
             doc.Table(ABLATION_HEADER, ablation_rows(ablation)),
         ]

@@ -213,7 +213,8 @@ def reproduce(
     if result.ablation:
         typer.echo("")
         typer.echo(
-            "Each original rule switched back to the text alone (paired, headline settings):"
+            "Each original rule switched back to the text alone, and the predator's table "
+            "before its hand edit (unedited Q3) (paired, headline settings):"
         )
         rows = [
             [r[0].split(":")[0], r[1], r[2], r[3], r[4]] for r in ablation_rows(result.ablation)

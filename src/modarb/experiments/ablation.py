@@ -4,9 +4,11 @@ published results: each difference switched back to the text's reading alone.
 The base is the thesis as it was run: the original rules (:data:`~modarb.domain.rules.RULE_SETS`
 and :data:`~modarb.arbitration.rules.AGENT_RULES` ``"original"``) with the original Q tables,
 on the chase probability the original loop ran. Each variant changes one thing back to the
-text's reading (docs/reproduce.md lists them with their sources); the last changes all of
-them. Every variant plays the same trial seeds as the base at each setting (paired), so the
-change in success and cum_reward is measured map by map.
+text's reading (docs/reproduce.md lists them with their sources); "all of the text" changes
+all of them. One more row, "unedited Q3", keeps every original rule and plays the predator's
+table as it was before its hand edit (``Q3 (copy).txt``, :mod:`modarb.modules.original`), so
+it measures what the edit changes. Every variant plays the same trial seeds as the base at each
+setting (paired), so the change in success and cum_reward is measured map by map.
 """
 
 from __future__ import annotations
@@ -43,6 +45,9 @@ class Variant:
     """Whether the modules are modarb's, trained under the text's procedure."""
     only: tuple[str, ...] = ()
     """Arbitrators the variant applies to (empty: all)."""
+    unedited_predator: bool = False
+    """Whether the modules are the original tables with the predator's before its hand edit
+    (``import_original(predator_table="copy")``)."""
 
 
 _ORIG_WORLD = RULE_SETS["original"]
@@ -100,6 +105,13 @@ VARIANTS: tuple[Variant, ...] = (
         shift_axis=True,
         text_modules=True,
     ),
+    Variant(
+        "unedited Q3",
+        "the predator's table before its hand edit (Q3 (copy).txt: its 12 values at the "
+        "adjacent offsets -100, not 0), all else original",
+        {},
+        unedited_predator=True,
+    ),
 )
 
 
@@ -116,11 +128,19 @@ def run_ablation(
     maps: int = 1000,
     seed: int = 0,
     progress: Callable[[str], None] | None = None,
+    unedited: ModuleSet | None = None,
 ) -> list[dict[str, Any]]:
     """One row per (variant, arbitrator, setting): success rate and mean cum_reward, and
     their paired change from the base with a 95% interval (normal approximation of the mean
-    of the per-map differences). ``maps`` is 1 .. :data:`MAX_ABLATION_MAPS`."""
+    of the per-map differences). ``maps`` is 1 .. :data:`MAX_ABLATION_MAPS`.
+
+    ``unedited`` is the set the "unedited Q3" row plays; ``None`` imports the packaged tables
+    with the predator's before its hand edit (``import_original(predator_table="copy")``)."""
     check_int(maps, "maps", 1, MAX_ABLATION_MAPS)
+    if unedited is None:
+        from modarb.modules.original import import_original
+
+        unedited = import_original(predator_table="copy")
     seeds = np.arange(seed * 1_000_003, seed * 1_000_003 + maps, dtype=np.int64)
     rows: list[dict[str, Any]] = []
     for arb in arbitrators:
@@ -131,7 +151,11 @@ def run_ablation(
                     continue
                 kwargs = {"rules": "original", "agent_rules": "original", **v.kwargs}
                 pc = chase + THESIS_AXIS_OFFSET if v.shift_axis else chase
-                modules = text_modules if v.text_modules else original
+                modules = (
+                    text_modules
+                    if v.text_modules
+                    else unedited if v.unedited_predator else original
+                )
                 res = run_trials(modules, arb, seeds, po, pc, world=WorldConfig(), **kwargs)
                 success = res.success.astype(np.float64)
                 reward = res.cum_reward
