@@ -489,6 +489,18 @@ def _check_record(data: object, cls: type, what: str, where: str) -> dict[str, A
     if unknown:
         raise _fail(where, f"has unknown metadata field(s) {unknown} in {what}")
     for name, value in data.items():
+        if str(known[name].type) == "WorldRules":
+            # A rule set by its name, or a table of its fields (TrainConfig.rules).
+            ok = isinstance(value, str) or (
+                isinstance(value, dict)
+                and len(value) <= 16
+                and all(isinstance(k, str) and _scalar(v) for k, v in value.items())
+            )
+            if not ok:
+                raise _fail(
+                    where, f"has metadata {what}.{name} of the wrong type ({_short(value)})"
+                )
+            continue
         if str(known[name].type) == "tuple[int, ...]":
             # A tuple of integers is stored as a JSON list (TrainConfig.original_episodes).
             ok = (

@@ -10,8 +10,9 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 from typing import Any
 
-from modarb.domain.config import MAX_SIZE, check_int
+from modarb.domain.config import MAX_SIZE, STANDARD_RULES, WorldConfig, check_int
 from modarb.domain.rng import check_seed
+from modarb.domain.rules import WorldRules, world_rules
 from modarb.modules.classes import PLANES
 
 MAX_TRAIN_PLACEMENTS = 10_000_000
@@ -88,8 +89,16 @@ class TrainConfig:
     original_episodes: tuple[int, ...] = ORIGINAL_EPISODES
     """For procedure 'original': episodes per placement of the prize, obstacle and predator
     planes' classes (the original's 100 / 10 / 20; smaller for a quick run)."""
+    rules: WorldRules = STANDARD_RULES
+    """The world's rule set the training plays ('standard', 'original' or a WorldRules;
+    :meth:`for_world` takes a world's): its ``capture`` rule decides contact for a class
+    whose contact is 'capture' (the thesis's predator): 'swap', the same cell or a swap,
+    'cell', the same cell only. The training world holds the agent and one object, caps its
+    episodes by ``max_episode_steps`` and draws no map, so the other rules do not arise
+    there. A file records the rules unless they are the standard ones."""
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "rules", world_rules(self.rules))
         check_int(self.size, "size", 2, MAX_SIZE)
         check_int(self.episodes, "episodes", 1, MAX_TRAIN_EPISODES)
         check_int(self.max_episode_steps, "max_episode_steps", 1, MAX_EPISODE_STEPS)
@@ -148,6 +157,13 @@ class TrainConfig:
                     )
 
     @classmethod
+    def for_world(cls, world: WorldConfig, **options: Any) -> TrainConfig:
+        """Training for ``world``: its size and rule set; ``options`` are further fields."""
+        if not isinstance(world, WorldConfig):
+            raise ValueError(f"world must be a WorldConfig, got {type(world).__name__}")
+        return cls(**({"size": world.size, "rules": world.rules} | options))
+
+    @classmethod
     def original(cls, seed: int = 0, **options: Any) -> TrainConfig:
         """The original procedure at its own table size (:data:`ORIGINAL_SIZE`);
         ``options`` are further fields (``original_episodes``, ``size``)."""
@@ -155,8 +171,14 @@ class TrainConfig:
 
     def to_dict(self) -> dict[str, Any]:
         """The fields that apply to the procedure, JSON-able (a standard config omits the
-        original's fields, so that files written before they existed keep their checksum)."""
+        original's fields, and standard rules are left out, so that files written before
+        those fields existed keep their checksum; other rules by their set's name, or a
+        table of their fields)."""
         d = asdict(self)
+        if self.rules == STANDARD_RULES:
+            del d["rules"]  # as files written before the field existed
+        else:
+            d["rules"] = self.rules.name if self.rules.name != "custom" else self.rules.to_dict()
         if self.procedure == "standard":
             del d["procedure"], d["original_episodes"]
         else:

@@ -5,10 +5,10 @@ A ``[[class]]`` table holds the fields of :class:`~modarb.modules.classes.Module
 (``name``, ``reward``, ``gamma``, ``plane``, ``contact``, ``terminal``, ``motion``,
 ``p_chase``, ``vision``); ``[train]`` the fields of
 :class:`~modarb.modules.config.TrainConfig` (``procedure``, ``size``, ``episodes``,
-``lambda``, ``max_episode_steps``, ``schedule``, ``seed``, ``original_episodes``), which
-apply to every class of the file, as a modules file records one training config. Missing
-fields take their defaults. The thesis's and the original experiment's classes are shipped
-in this format (:data:`BUILTIN_SPECS`); :func:`spec_toml` writes one.
+``lambda``, ``max_episode_steps``, ``schedule``, ``seed``, ``original_episodes``,
+``rules``), which apply to every class of the file, as a modules file records one training
+config. Missing fields take their defaults. The thesis's and the original experiment's
+classes are shipped in this format (:data:`BUILTIN_SPECS`); :func:`spec_toml` writes one.
 """
 
 from __future__ import annotations
@@ -39,6 +39,7 @@ _KINDS = {
     "bool": (bool,),
     "int | None": (int,),
     "tuple[int, ...]": (list,),
+    "WorldRules": (str, dict),
 }
 
 
@@ -148,6 +149,7 @@ def _kind_text(annotation: str) -> str:
         "bool": "true or false",
         "int | None": "an integer (leave it out for none)",
         "tuple[int, ...]": "an array of integers",
+        "WorldRules": "a rule set's name ('standard', 'original') or a table of its fields",
     }.get(annotation, annotation)
 
 
@@ -158,6 +160,8 @@ def _toml(v: Any) -> str:
         return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
     if isinstance(v, list | tuple):
         return "[" + ", ".join(_toml(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{k} = {_toml(x)}" for k, x in v.items()) + "}"
     return repr(v)
 
 

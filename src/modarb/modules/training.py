@@ -6,7 +6,8 @@ alpha anneal linearly from 1 towards 0 (equations 9 and 10). The training world 
 agent and one object of the class (Figure 3) and uses the grid world's own rules: the
 agent's and the object's moves (:func:`modarb.domain.rules.move`,
 :func:`~modarb.domain.rules.object_move`) and the contact test
-(:func:`~modarb.domain.rules.meets`), the class's ``contact`` choosing capture or entering.
+(:func:`~modarb.domain.rules.meets`), the class's ``contact`` choosing capture or entering
+and the config's rule set (:attr:`TrainConfig.rules`) the capture rule.
 
 Choices where the thesis is silent are options of :class:`TrainConfig`; docs/modules.md gives
 the measurements behind the defaults.
@@ -37,7 +38,6 @@ from modarb.domain.rng import (
     uniform,
 )
 from modarb.domain.rules import (
-    CAPTURE_SWAP,
     N_ACTIONS,
     N_PREDATOR_ACTIONS,
     meets,
@@ -84,6 +84,7 @@ def _episode(
     gamma: float,
     lam: float,
     capture: bool,
+    capture_rule: int,
     terminal: bool,
     chase: bool,
     p_chase: float,
@@ -105,6 +106,8 @@ def _episode(
 
     The object moves first when it chases (the original's order; moves are decided from
     the positions before the step, so the order changes nothing under these rules).
+    ``capture`` says whether contact is the capture test, taken under the world's capture
+    rule ``capture_rule`` (``CAPTURE_SWAP`` or ``CAPTURE_CELL``, :func:`meets`).
     """
     s = state_index(orow - ar, ocol - ac, m)
     a = _epsilon_greedy(q, s, eps, original, rng)
@@ -116,7 +119,7 @@ def _episode(
     while True:
         nor, noc = object_move(orow, ocol, ar, ac, chase, m, p_chase, rng, scratch)
         nar, nac = move(ar, ac, a, m)
-        contact = meets(capture, ar, ac, nar, nac, orow, ocol, nor, noc, CAPTURE_SWAP)
+        contact = meets(capture, ar, ac, nar, nac, orow, ocol, nor, noc, capture_rule)
         r = reward if contact else 0.0
         done = contact and terminal
         steps += 1
@@ -219,6 +222,7 @@ def train_table(
     gamma: float,
     lam: float,
     capture: bool,
+    capture_rule: int,
     terminal: bool,
     chase: bool,
     p_chase: float,
@@ -253,7 +257,9 @@ def train_table(
     learn). ``original=True`` is the original code's procedure (``reinforceM1.py``): the
     placements in turn, ``episodes`` in a row each, episode ``e`` of a placement at epsilon
     ``rates[e, 0]`` and alpha ``rates[e, 1]`` (:func:`original_rates`); ``global_schedule``
-    is then unused. ``progress[0]`` counts finished episodes and ``progress[1]`` steps.
+    is then unused. ``capture_rule`` is the world's capture rule (the config's
+    ``rules.capture_code``), under which a class with contact 'capture' meets its object.
+    ``progress[0]`` counts finished episodes and ``progress[1]`` steps.
 
     ``curve`` (``float64[b, 4]``, zeros, ``b >= 1``) receives the learning curve in ``b``
     consecutive blocks of (nearly) equally many episodes: episode ``e`` counts in row
@@ -306,6 +312,7 @@ def train_table(
             gamma,
             lam,
             capture,
+            capture_rule,
             terminal,
             chase,
             p_chase,
@@ -413,6 +420,7 @@ def train_class_curve(
             cls.gamma,
             lam,
             cls.contact == "capture",
+            config.rules.capture_code,
             cls.terminal,
             cls.motion == "chase",
             cls.p_chase,
