@@ -36,7 +36,7 @@ def test_to_dict_reads_back_as_the_same_world(world):
 def test_from_dict_names_the_field_of_a_bad_world():
     with pytest.raises(ValueError, match="train.world: unknown world field\\(s\\) sizes"):
         WorldConfig.from_dict({"sizes": 5}, "train.world")
-    with pytest.raises(ValueError, match="world must be a table of world fields"):
+    with pytest.raises(ValueError, match="world must be a WorldConfig or a table of its fields"):
         WorldConfig.from_dict([5])
 
 

@@ -93,12 +93,15 @@ def to_table(rows: list[RefineRow]) -> pa.Table:
 
 def markdown(rows: list[RefineRow], meta: dict) -> str:
     """The report section: one row per arbitrator, before and after, with paired tests."""
+    # The step cap is the recorded world's (a study written before the world was recorded
+    # has the cap at the top level).
+    cap = meta["world"]["max_steps"] if meta.get("world") else meta["max_steps"]
     lines = [
         "## On-policy refinement",
         "",
         f"Each arbitrator's modules were refined inside the task by local SARSA on the "
         f"arbitrator's own actions ({meta['episodes']} episodes, alpha {meta['alpha']:g}, "
-        f"step cap {meta['max_steps']}, random maps over the thesis's grid; `modarb refine`), "
+        f"step cap {cap}, random maps over the thesis's grid; `modarb refine`), "
         f"then the original and the refined modules played the same "
         f"{rows[0].trials if rows else 0} trials ({meta['maps']} maps in each of "
         f"{meta['settings']} settings, paired seeds). p-values: McNemar exact (success), "

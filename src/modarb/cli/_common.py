@@ -13,7 +13,7 @@ import typer.core
 
 from modarb._fielddocs import field_docs
 from modarb._version import __version__
-from modarb.engine.intask import InTaskConfig
+from modarb.engine.intask import INTASK_MAX_STEPS, InTaskConfig
 
 _type_label = typer.core.TyperOption.display_type_rich
 
@@ -255,19 +255,34 @@ def check_out_folder(folder: Path) -> None:
 
 
 def intask_config(episodes, alpha, max_steps, p_obstacle, p_chase, seed):
+    """The in-task learners' config of these options, without its world (which
+    :func:`intask_world` adds once the modules are loaded); ``--max-steps`` is checked
+    here, so that every bad option fails before a file is read."""
+    from modarb.domain.config import MAX_STEPS, check_int
     from modarb.experiments.config import parse_grid
 
     try:
+        check_int(max_steps, "--max-steps", 1, MAX_STEPS)
         return InTaskConfig(
             episodes=episodes,
             alpha=alpha,
-            max_steps=max_steps,
             p_obstacle=parse_grid(p_obstacle, "p_obstacle"),
             p_chase=parse_grid(p_chase, "p_chase"),
             seed=seed,
         )
     except ValueError as exc:
         fail(with_flag(str(exc), InTaskConfig))
+
+
+def intask_world(config, modules, max_steps):
+    """``config`` with the world its episodes play: the in-task default world at the
+    modules' size, capped at ``max_steps`` steps."""
+    import dataclasses
+
+    from modarb.engine.intask import default_world
+
+    world = default_world(modules.size).with_fields(max_steps=max_steps)
+    return dataclasses.replace(config, world=world)
 
 
 def load_modules_or_fail(path: Path):
@@ -350,10 +365,18 @@ ArbitratorOpt = Annotated[
 
 INTASK = InTaskConfig()
 """The in-task learners' defaults (``wlearn``, ``refine``, ``refine-study``)."""
+
 _GRID_NOTE = "As START:STOP:STEP or a comma list."
 EpisodesOpt = Annotated[int, config_option(InTaskConfig, "episodes")]
 AlphaOpt = Annotated[float, config_option(InTaskConfig, "alpha")]
-EpisodeCapOpt = Annotated[int, config_option(InTaskConfig, "max_steps")]
+EpisodeCapOpt = Annotated[
+    int,
+    typer.Option(
+        "--max-steps",
+        help="Step cap of a learning episode (the in-task world's max_steps; shorter than "
+        "the thesis's 1000 to spend the budget on more maps).",
+    ),
+]
 EpisodePObsOpt = Annotated[str, config_option(InTaskConfig, "p_obstacle", note=_GRID_NOTE)]
 EpisodePChaseOpt = Annotated[str, config_option(InTaskConfig, "p_chase", note=_GRID_NOTE)]
 EpisodeSeedOpt = Annotated[int, config_option(InTaskConfig, "seed")]

@@ -10,6 +10,7 @@ import typer
 
 from modarb.cli._common import (
     INTASK,
+    INTASK_MAX_STEPS,
     THESIS_CHASE_GRID,
     THESIS_OBSTACLE_GRID,
     AlphaOpt,
@@ -23,6 +24,7 @@ from modarb.cli._common import (
     episode_progress,
     fail,
     intask_config,
+    intask_world,
     load_modules_or_fail,
     registered_arbitrators,
     with_flag,
@@ -262,7 +264,7 @@ def wlearn(
     ),
     episodes: EpisodesOpt = INTASK.episodes,
     alpha: AlphaOpt = INTASK.alpha,
-    max_steps: EpisodeCapOpt = INTASK.max_steps,
+    max_steps: EpisodeCapOpt = INTASK_MAX_STEPS,
     p_obstacle: EpisodePObsOpt = THESIS_OBSTACLE_GRID,
     p_chase: EpisodePChaseOpt = THESIS_CHASE_GRID,
     seed: EpisodeSeedOpt = INTASK.seed,
@@ -277,6 +279,7 @@ def wlearn(
 
     config = intask_config(episodes, alpha, max_steps, p_obstacle, p_chase, seed)
     ms = load_modules_or_fail(modules)
+    config = intask_world(config, ms, max_steps)
     check_writable(out)
     typer.echo(
         f"W-learning: {episodes} episodes on random {ms.size} x {ms.size} maps "
@@ -314,7 +317,7 @@ def refine(
     ),
     episodes: EpisodesOpt = INTASK.episodes,
     alpha: AlphaOpt = INTASK.alpha,
-    max_steps: EpisodeCapOpt = INTASK.max_steps,
+    max_steps: EpisodeCapOpt = INTASK_MAX_STEPS,
     p_obstacle: EpisodePObsOpt = THESIS_OBSTACLE_GRID,
     p_chase: EpisodePChaseOpt = THESIS_CHASE_GRID,
     seed: EpisodeSeedOpt = INTASK.seed,
@@ -335,6 +338,7 @@ def refine(
     except ValueError as exc:
         fail(f"--arbitrator: {exc}")
     ms = load_modules_or_fail(modules)
+    config = intask_world(config, ms, max_steps)
     check_writable(out)
     try:
         check_refinable(ms, arbitrator)

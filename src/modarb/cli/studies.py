@@ -11,6 +11,7 @@ import typer
 
 from modarb.cli._common import (
     INTASK,
+    INTASK_MAX_STEPS,
     THESIS_CHASE_GRID,
     THESIS_OBSTACLE_GRID,
     AlphaOpt,
@@ -385,7 +386,7 @@ def refine_study(
     from modarb.studies.refinement import run_study
 
     config = intask_config(
-        episodes, alpha, INTASK.max_steps, THESIS_OBSTACLE_GRID, THESIS_CHASE_GRID, seed
+        episodes, alpha, INTASK_MAX_STEPS, THESIS_OBSTACLE_GRID, THESIS_CHASE_GRID, seed
     )
     names = None
     if arbitrators is not None:

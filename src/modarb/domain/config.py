@@ -134,12 +134,15 @@ class WorldConfig:
 
     @classmethod
     def from_dict(cls, data: object, field: str = "world") -> WorldConfig:
-        """The world of a :meth:`to_dict` mapping (fields left out keep their defaults); a
-        ``ValueError`` naming ``field`` for anything else, or naming the bad field."""
+        """The world of a :meth:`to_dict` mapping (fields left out keep their defaults), or
+        ``data`` itself if it is a world; a ``ValueError`` naming ``field`` for anything
+        else, or naming the bad field."""
         if isinstance(data, WorldConfig):
             return data
         if not isinstance(data, dict):
-            raise ValueError(f"{field} must be a table of world fields, got {data!r}")
+            raise ValueError(
+                f"{field} must be a WorldConfig or a table of its fields, got {data!r}"
+            )
         try:
             return cls().with_fields(**data)
         except ValueError as exc:

@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, replace
+from dataclasses import InitVar, asdict, dataclass
 from typing import NamedTuple
 
 import numpy as np
@@ -55,7 +55,6 @@ from modarb.arbitration import (
 )
 from modarb.arbitration.rules import AGENT_RULES, ArbParams
 from modarb.domain.config import (
-    MAX_STEPS,
     THESIS_P_CHASE,
     THESIS_P_OBSTACLE,
     WorldConfig,
@@ -102,6 +101,18 @@ allocated. The learner plays them in chunks of at most 500, between which Ctrl-C
 it."""
 
 
+INTASK_MAX_STEPS = 300
+"""Step cap of a learning episode in the default in-task world (shorter than the thesis's
+1000 to spend the budget on more maps; escape loops under a chasing predator rarely teach
+anything after it)."""
+
+
+def default_world(size: int) -> WorldConfig:
+    """The in-task learners' world when a config gives none: the thesis's world of side
+    ``size`` (the modules' size), its episodes capped at :data:`INTASK_MAX_STEPS`."""
+    return WorldConfig(size=size, max_steps=INTASK_MAX_STEPS)
+
+
 @dataclass(frozen=True)
 class InTaskConfig:
     """Options of :func:`refine` and :func:`learn_w` (recorded in the modules' history)."""
@@ -111,17 +122,28 @@ class InTaskConfig:
     alpha: float = 0.05
     """Step size. Refinement: constant. W-learning: ``max(1/n, alpha)`` with n the visits
     of the (class, relative state) being updated, so early W values are sample means."""
-    max_steps: int = 300
-    """Step cap of a learning episode (shorter than the thesis's 1000 to spend the budget
-    on more maps; escape loops under a chasing predator rarely teach anything after it)."""
     p_obstacle: tuple[float, ...] = THESIS_P_OBSTACLE
     """p_obstacle of each episode, drawn uniformly from these values (thesis grid)."""
     p_chase: tuple[float, ...] = THESIS_P_CHASE
     """p_chase of each episode, drawn uniformly from these values (thesis grid)."""
     seed: int = 0
     """Root seed of the episodes."""
+    world: WorldConfig | None = None
+    """The world the episodes play: its size, p_prize, rewards, rules and step cap
+    (``max_steps``); each episode's p_obstacle and p_chase come from the grids above
+    instead of the world's. None: :func:`default_world` at the modules' size (the thesis's
+    world, episodes capped at :data:`INTASK_MAX_STEPS`, 300 steps)."""
+    max_steps: InitVar[int | None] = None
+    """Removed: the step cap is the world's ``max_steps``; giving it is a ``ValueError``
+    that says so (the cap was once a field of its own beside the world's)."""
 
-    def __post_init__(self) -> None:
+    def __post_init__(self, max_steps: int | None = None) -> None:
+        if max_steps is not None:
+            raise ValueError(
+                "max_steps is the world's step cap: pass InTaskConfig(world=WorldConfig("
+                f"size=..., max_steps={max_steps!r})); without a world the episodes play "
+                f"the thesis's world at the modules' size, capped at {INTASK_MAX_STEPS} steps"
+            )
         object.__setattr__(
             self, "episodes", check_int(self.episodes, "episodes", 1, MAX_INTASK_EPISODES)
         )
@@ -129,7 +151,6 @@ class InTaskConfig:
         if a <= 0.0:
             raise ValueError(f"alpha must be a number in (0, 1], got {a!r}")
         object.__setattr__(self, "alpha", a)
-        object.__setattr__(self, "max_steps", check_int(self.max_steps, "max_steps", 1, MAX_STEPS))
         for name in ("p_obstacle", "p_chase"):
             values = getattr(self, name)
             if isinstance(values, int | float):
@@ -139,11 +160,23 @@ class InTaskConfig:
                 raise ValueError(f"{name} must hold at least one value")
             object.__setattr__(self, name, values)
         object.__setattr__(self, "seed", check_seed(self.seed))
+        if self.world is not None:
+            object.__setattr__(self, "world", WorldConfig.from_dict(self.world))
+
+    def world_for(self, modules: ModuleSet) -> WorldConfig:
+        """The world the episodes play for ``modules``: :attr:`world`, or
+        :func:`default_world` at the modules' size."""
+        return self.world if self.world is not None else default_world(modules.size)
 
     def to_dict(self) -> dict:
+        """The options as JSON values; ``world`` only when one is given."""
         d = asdict(self)
         d["p_obstacle"] = list(self.p_obstacle)
         d["p_chase"] = list(self.p_chase)
+        if self.world is None:
+            del d["world"]
+        else:
+            d["world"] = self.world.to_dict()
         return d
 
 
@@ -406,12 +439,12 @@ def _run(
     arbitrator: str,
     mode: int,
     config: InTaskConfig,
-    world: WorldConfig,
     tau: float | None,
     progress: Callable[[int, int], None] | None,
 ) -> tuple[dict, dict, np.ndarray, float]:
     if not isinstance(modules, ModuleSet):
         raise ValueError(f"modules must be a ModuleSet, got {type(modules).__name__}")
+    world = config.world_for(modules)
     arb = get_arbitrator(arbitrator)
     _check_builtin(arb)
     t = arb.tau(tau)
@@ -435,7 +468,6 @@ def _run(
     seeds, po, pc = _episode_settings(config)
     stats = np.zeros((config.episodes, 3))
     wkind = W_LEARNED if mode == MODE_LEARN_W else _WEIGHT_CODE[arb.weight_kind]
-    world = replace(world, max_steps=config.max_steps)
     learner = Learner(arb.kind, mode, wkind, AGENT_RULES["standard"].params(), t, config.alpha)
     vision = np.full(3, world.size, dtype=np.int64)  # every class sees everything
     kw = kernel_world(world, vision, lut)
@@ -481,34 +513,79 @@ def check_refinable(modules: ModuleSet, arbitrator: str) -> None:
     thesis_classes(modules)
 
 
+def _config(config: InTaskConfig | None, world: object) -> InTaskConfig:
+    """``config`` (default: :class:`InTaskConfig`'s); ``world``, the learners' earlier
+    argument, is refused: the world is the config's, where its ``max_steps`` caps the
+    episodes (it once gave the world beside a cap of the config's own)."""
+    if world is not None:
+        raise ValueError(
+            "world belongs to the config: pass InTaskConfig(world=...), whose max_steps caps "
+            "the episodes"
+        )
+    if config is not None and not isinstance(config, InTaskConfig):
+        raise ValueError(f"config must be an InTaskConfig, got {type(config).__name__}")
+    return config or InTaskConfig()
+
+
+def _record(
+    step: str, config: InTaskConfig, modules: ModuleSet, stats: np.ndarray, **extra: object
+) -> dict:
+    """The history record of a learner's run: ``extra``, its options and the world it
+    played: ``world_size`` and ``max_steps`` always (as records have held them from the
+    start, so that a default run's record, and with it the file's checksum, is unchanged),
+    and the whole world (:meth:`~modarb.domain.config.WorldConfig.to_dict`) as ``world``
+    when it differs in more than these two from the thesis's; :func:`recorded_world` reads
+    it back."""
+    world = config.world_for(modules)
+    options = config.to_dict()
+    options.pop("world", None)
+    record = {
+        "step": step,
+        **extra,
+        "world_size": world.size,
+        **options,
+        "max_steps": world.max_steps,
+        "env_steps": int(stats[:, 1].sum()),
+    }
+    if world != WorldConfig(size=world.size, max_steps=world.max_steps):
+        record["world"] = world.to_dict()
+    return record
+
+
+def recorded_world(record: dict) -> WorldConfig:
+    """The world an in-task record's episodes played (a record of :func:`refine` or
+    :func:`learn_w`, old or new): its ``world``, else the thesis's world of its
+    ``world_size`` and ``max_steps``."""
+    if record.get("world") is not None:
+        return WorldConfig.from_dict(record["world"], "history world")
+    return WorldConfig(size=record["world_size"], max_steps=record["max_steps"])
+
+
 def refine(
     modules: ModuleSet,
     arbitrator: str,
     config: InTaskConfig | None = None,
-    world: WorldConfig | None = None,
+    world: None = None,
     tau: float | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> InTaskResult:
     """Refine every class's Q table by local SARSA inside the task under ``arbitrator``.
 
-    ``world`` gives size, p_prize and rewards (default: the thesis world at the modules'
-    size). The result's module set has the new tables (learned W, if any, is dropped: it
-    was learned on the old tables) and a history record of the refinement.
+    ``config.world`` gives size, p_prize, rewards, rules and the step cap (default: the
+    thesis world at the modules' size, :func:`default_world`); ``world`` must be left out
+    (it is the config's). The result's module set has the new tables (learned W, if any, is
+    dropped: it was learned on the old tables) and a history record of the refinement,
+    which holds the world played (:func:`recorded_world` reads it).
     """
     if not isinstance(modules, ModuleSet):
         raise ValueError(f"modules must be a ModuleSet, got {type(modules).__name__}")
+    config = _config(config, world)
     check_refinable(modules, arbitrator)
-    config = config or InTaskConfig()
-    world = world or WorldConfig(size=modules.size)
-    qs, _, stats, secs = _run(modules, arbitrator, MODE_REFINE, config, world, tau, progress)
-    record = {
-        "step": "refine",
-        "arbitrator": arbitrator,
-        "tau": get_arbitrator(arbitrator).tau(tau),
-        "world_size": world.size,
-        **config.to_dict(),
-        "env_steps": int(stats[:, 1].sum()),
-    }
+    qs, _, stats, secs = _run(modules, arbitrator, MODE_REFINE, config, tau, progress)
+    record = _record(
+        "refine", config, modules, stats, arbitrator=arbitrator,
+        tau=get_arbitrator(arbitrator).tau(tau),
+    )  # fmt: skip
     return InTaskResult(
         modules.evolve(tables=qs, record=record),
         stats[:, 0].astype(bool),
@@ -521,23 +598,19 @@ def refine(
 def learn_w(
     modules: ModuleSet,
     config: InTaskConfig | None = None,
-    world: WorldConfig | None = None,
+    world: None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> InTaskResult:
     """Learn W-learning's W values in the task (Q tables unchanged); see
     :mod:`modarb.arbitration.w_learning`. W starts at 0 for every state, so early winners
-    are drawn uniformly: the exploration W-learning needs comes from its own ties."""
-    config = config or InTaskConfig()
-    world = world or WorldConfig(size=modules.size)
-    _, ws, stats, secs = _run(modules, "w-learning", MODE_LEARN_W, config, world, None, progress)
-    record = {
-        "step": "wlearn",
-        "world_size": world.size,
-        **config.to_dict(),
-        "env_steps": int(stats[:, 1].sum()),
-    }
+    are drawn uniformly: the exploration W-learning needs comes from its own ties. The world
+    is ``config.world`` (as :func:`refine`'s); the history record holds it."""
+    if not isinstance(modules, ModuleSet):
+        raise ValueError(f"modules must be a ModuleSet, got {type(modules).__name__}")
+    config = _config(config, world)
+    _, ws, stats, secs = _run(modules, "w-learning", MODE_LEARN_W, config, None, progress)
     return InTaskResult(
-        modules.evolve(learned_w=ws, record=record),
+        modules.evolve(learned_w=ws, record=_record("wlearn", config, modules, stats)),
         stats[:, 0].astype(bool),
         stats[:, 1].astype(np.int64),
         stats[:, 2].copy(),

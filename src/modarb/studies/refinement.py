@@ -73,7 +73,7 @@ def study(
     for a in arbitrators:
         if progress:
             progress(f"{a}: refining ({config.episodes} episodes; compiles once per arbitrator)")
-        res = refine(modules, a, config, WorldConfig(size=modules.size))
+        res = refine(modules, a, config)
         before = run_trials(modules, a, seeds, po, pc, world=world)
         after = run_trials(res.modules, a, seeds, po, pc, world=world)
         rows.append(
@@ -114,6 +114,7 @@ def run_study(
     rows = study(modules, arbitrators, config, p_obstacle, p_chase, maps, seed, progress)
     meta = {
         **config.to_dict(),
+        "world": config.world_for(modules).to_dict(),  # the world the refinement played
         "maps": maps,
         "settings": len(tuple(p_obstacle)) * len(tuple(p_chase)),
         "eval_p_obstacle": list(p_obstacle),
