@@ -5,8 +5,9 @@ in domain/rules.py), and every array of a predator choice is sized by that name.
 that lets the predator also move diagonally (a rule of :class:`WorldRules`, a code in
 :class:`Params`) is an edit of the rules core, of the params the world config builds, and of
 the exact model, which enumerates the predator's moves: :data:`TOUCHED`. The test makes that
-edit in a copy, then plays it through the rules, the exact model and the compiled engine (with
-no edit of their own), and checks the standard predator is unchanged there.
+edit in a copy, then plays it through the rules, the exact model, the compiled engine and the
+module trainer (which steps by the world's params: :meth:`TrainConfig.params`), with no edit
+of their own, and checks the standard predator is unchanged there.
 """
 
 import os
@@ -109,6 +110,11 @@ PATCH = {
             "params.p_chase, rng, scratch\n    )",
             "params.p_chase, rng, scratch,\n        params.predator_moves,\n    )",
         ),
+        (
+            "    oa = predator_action(orow, ocol, ar, ac, m, params.p_chase, rng, scratch)",
+            "    oa = predator_action(orow, ocol, ar, ac, m, params.p_chase, rng, scratch,\n"
+            "                         params.predator_moves)",
+        ),
     ],
     "domain/config.py": [
         (
@@ -145,6 +151,7 @@ from modarb.exact.mdp import build_model
 from modarb.modules.artifact import ModuleSet
 from modarb.modules.classes import THESIS_CLASSES
 from modarb.modules.config import TrainConfig
+from modarb.modules.training import train_class
 
 assert N_PREDATOR_ACTIONS == 8
 diag = WorldRules(predator="diagonal")
@@ -168,8 +175,12 @@ for name, rules in (("four", WorldRules()), ("diagonal", diag)):
     q = {c.name: np.zeros((81, 4)) for c in THESIS_CLASSES}
     ms = ModuleSet(THESIS_CLASSES, q, TrainConfig(size=5))
     rec = record_trial(ms, "combination", 7, p_obstacle=0.0, world=world)
+    # Module training: the predator class trains against the world's predator.
+    trained = train_class(THESIS_CLASSES[2], TrainConfig(size=3, episodes=2, rules=rules))
     out[name] = (rules_after, (int(rec[0, 3]), int(rec[0, 4])),
-                 int((model.predator > 0).sum(axis=1).max()))
+                 int((model.predator > 0).sum(axis=1).max()), trained)
+assert not np.array_equal(out["four"][3], out["diagonal"][3])
+out = {k: v[:3] for k, v in out.items()}
 print(out)
 assert out["diagonal"][0] == (1, 1), out
 assert out["diagonal"][1] == (1, 1), out

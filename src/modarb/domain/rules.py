@@ -304,16 +304,18 @@ def object_move(
     ac: int,
     chase: bool,
     m: int,
-    p_chase: float,
+    params: Params,
     rng: np.ndarray,
     scratch: np.ndarray,
 ) -> tuple[int, int]:
     """Where one object is after a step: a chasing object moves by :func:`predator_action`
-    (decided from the positions before the step, as in :func:`step`), a static one stays.
-    Module training's two-object world (agent and one object) steps by this and :func:`move`."""
+    at ``params.p_chase`` (decided from the positions before the step, as in :func:`step`),
+    a static one stays. Module training's two-object world (agent and one object) steps by
+    this, :func:`move` and :func:`meets` under ``params.capture``, so that its world's
+    params reach it as they reach :func:`step`."""
     if not chase:
         return orow, ocol
-    oa = predator_action(orow, ocol, ar, ac, m, p_chase, rng, scratch)
+    oa = predator_action(orow, ocol, ar, ac, m, params.p_chase, rng, scratch)
     return predator_move(orow, ocol, oa, m)
 
 

@@ -12,7 +12,7 @@ from typing import Any
 
 from modarb.domain.config import MAX_SIZE, STANDARD_RULES, WorldConfig, check_int
 from modarb.domain.rng import check_seed
-from modarb.domain.rules import WorldRules, world_rules
+from modarb.domain.rules import Params, WorldRules, world_rules
 from modarb.modules.classes import PLANES
 
 MAX_TRAIN_PLACEMENTS = 10_000_000
@@ -168,6 +168,15 @@ class TrainConfig:
         """The original procedure at its own table size (:data:`ORIGINAL_SIZE`);
         ``options`` are further fields (``original_episodes``, ``size``)."""
         return cls(procedure="original", seed=seed, **({"size": ORIGINAL_SIZE} | options))
+
+    def params(self, p_chase: float) -> Params:
+        """The rules' :class:`~modarb.domain.rules.Params` of the training world, a chasing
+        object moving at ``p_chase`` (its class's): the rule codes of :attr:`rules`, as
+        :meth:`WorldConfig.params <modarb.domain.config.WorldConfig.params>` builds them for
+        every world. The trainer reads its ``p_chase`` and rule codes (its step limit and
+        rewards are the world's defaults, unused there: a class has its own reward and the
+        training its own step cap)."""
+        return WorldConfig(rules=self.rules).params(p_chase)
 
     def to_dict(self) -> dict[str, Any]:
         """The fields that apply to the procedure, JSON-able (a standard config omits the

@@ -40,6 +40,7 @@ from modarb.domain.rng import (
 from modarb.domain.rules import (
     N_ACTIONS,
     N_PREDATOR_ACTIONS,
+    Params,
     meets,
     move,
     object_move,
@@ -84,10 +85,9 @@ def _episode(
     gamma: float,
     lam: float,
     capture: bool,
-    capture_rule: int,
+    params: Params,
     terminal: bool,
     chase: bool,
-    p_chase: float,
     max_steps: int,
     eps: float,
     alpha: float,
@@ -107,7 +107,8 @@ def _episode(
     The object moves first when it chases (the original's order; moves are decided from
     the positions before the step, so the order changes nothing under these rules).
     ``capture`` says whether contact is the capture test, taken under the world's capture
-    rule ``capture_rule`` (``CAPTURE_SWAP`` or ``CAPTURE_CELL``, :func:`meets`).
+    rule ``params.capture`` (:func:`meets`); a chasing object moves at ``params.p_chase``
+    (:func:`object_move`). ``params`` is :meth:`TrainConfig.params` of the class.
     """
     s = state_index(orow - ar, ocol - ac, m)
     a = _epsilon_greedy(q, s, eps, original, rng)
@@ -117,9 +118,9 @@ def _episode(
     ret = 0.0
     touched = False
     while True:
-        nor, noc = object_move(orow, ocol, ar, ac, chase, m, p_chase, rng, scratch)
+        nor, noc = object_move(orow, ocol, ar, ac, chase, m, params, rng, scratch)
         nar, nac = move(ar, ac, a, m)
-        contact = meets(capture, ar, ac, nar, nac, orow, ocol, nor, noc, capture_rule)
+        contact = meets(capture, ar, ac, nar, nac, orow, ocol, nor, noc, params.capture)
         r = reward if contact else 0.0
         done = contact and terminal
         steps += 1
@@ -222,10 +223,9 @@ def train_table(
     gamma: float,
     lam: float,
     capture: bool,
-    capture_rule: int,
+    params: Params,
     terminal: bool,
     chase: bool,
-    p_chase: float,
     episodes: int,
     max_steps: int,
     global_schedule: bool,
@@ -257,8 +257,9 @@ def train_table(
     learn). ``original=True`` is the original code's procedure (``reinforceM1.py``): the
     placements in turn, ``episodes`` in a row each, episode ``e`` of a placement at epsilon
     ``rates[e, 0]`` and alpha ``rates[e, 1]`` (:func:`original_rates`); ``global_schedule``
-    is then unused. ``capture_rule`` is the world's capture rule (the config's
-    ``rules.capture_code``), under which a class with contact 'capture' meets its object.
+    is then unused. ``params`` (:meth:`TrainConfig.params` at the class's p_chase) gives the
+    chasing object's p_chase and the world's capture rule, under which a class with contact
+    'capture' meets its object.
     ``progress[0]`` counts finished episodes and ``progress[1]`` steps.
 
     ``curve`` (``float64[b, 4]``, zeros, ``b >= 1``) receives the learning curve in ``b``
@@ -312,10 +313,9 @@ def train_table(
             gamma,
             lam,
             capture,
-            capture_rule,
+            params,
             terminal,
             chase,
-            p_chase,
             max_steps,
             eps,
             alpha,
@@ -412,6 +412,7 @@ def train_class_curve(
     curve = np.zeros((max(1, min(CURVE_POINTS, total)), 4))
     work = _train_work(m, len(placements))
     q = work[0]
+    params = config.params(cls.p_chase)
     per = max(1, TRAIN_CHUNK_STEPS // max_steps)
     for first in range(0, total, per):  # back in Python between chunks: Ctrl-C gets here
         train_table(
@@ -420,10 +421,9 @@ def train_class_curve(
             cls.gamma,
             lam,
             cls.contact == "capture",
-            config.rules.capture_code,
+            params,
             cls.terminal,
             cls.motion == "chase",
-            cls.p_chase,
             episodes,
             max_steps,
             config.schedule == "global",
