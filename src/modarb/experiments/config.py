@@ -259,13 +259,8 @@ def _arbitrators_field(value: Any) -> tuple[str, ...]:
 def world_table(world: WorldConfig, names: Sequence[str] = WORLD_FIELDS) -> dict[str, Any]:
     """The fields ``names`` of ``world`` as plain TOML/JSON values (rules by their set's name,
     or a table of their fields when they are no named set)."""
-    out: dict[str, Any] = {}
-    for name in names:
-        v = getattr(world, name)
-        if name == "rules":
-            v = v.name if v.name != "custom" else v.to_dict()
-        out[name] = v
-    return out
+    d = world.to_dict()
+    return {name: d[name] for name in names}
 
 
 def split_world(
