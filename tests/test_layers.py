@@ -36,11 +36,7 @@ ANALYSIS = {
 """Analysis's modules by layer: 0 statistics (reading a run, intervals and tests), 1 tables,
 2 plots (every figure draws in :mod:`modarb.analysis.plotstyle`'s look), 3 report sections.
 A module that makes a table and draws it stands with the plots."""
-KNOWN_CIRCLES = {
-    frozenset({"modarb.studies.jobs", "modarb.studies.reproduce"}): (
-        "issue 30, item 3: the job module becomes a generic step runner with no import back"
-    ),
-}
+KNOWN_CIRCLES: dict[frozenset[str], str] = {}
 """Circles that are known and owned by an open item, each with the item: the test fails
 when one is gone as well, so that it leaves this list."""
 

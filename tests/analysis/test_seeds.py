@@ -58,7 +58,8 @@ def test_claims_over_sweep_seeds_of_a_small_reproduction(tmp_path, modules5):
     said = []
     md = claims_over_sweep_seeds(out, [0, 1], progress=said.append)
     other = out / "standard" / "sweep-seeds" / "seed-1" / "run"
-    assert said == [f"standard, sweep seed 1: {cfg.n_trials} trials into {other}"]
+    assert said[0] == f"standard, sweep seed 1: {cfg.n_trials} trials into {other}"
+    assert said[-1].startswith(f"standard, sweep seed 1: {cfg.n_trials} trials in ")
     table = pacsv.read_csv(out / "claims_over_seeds.csv").to_pylist()
     assert [r["claim"][:3] for r in table] == ["(a)", "(b)", "(c)", "(d)", "(e)"]
     by_seed = {0: load_run(out / "standard" / "run").trials, 1: load_run(other).trials}
@@ -70,6 +71,7 @@ def test_claims_over_sweep_seeds_of_a_small_reproduction(tmp_path, modules5):
     assert md.read_text().startswith("# The thesis's claims over sweep seeds")
     said.clear()
     claims_over_sweep_seeds(out, [0, 1], progress=said.append)
+    assert not any("trials into" in line for line in said)  # nothing swept again
     assert load_run(other).trials.num_rows == cfg.n_trials
 
 

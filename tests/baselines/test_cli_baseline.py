@@ -148,7 +148,7 @@ def test_cli_errors_name_the_option(tmp_path):
 def test_reproduce_with_baseline(tiny_baseline, tmp_path):
     out, _ = tiny_baseline
     grids = ["--p-obstacle", "0,0.5", "--p-chase", "0.5,1", "--maps", 2]
-    grids += ["--ablation-maps", 0, "--trained-seeds", 0]
+    grids += ["--ablation-maps", 0, "--skip-trained", "--sweep-seeds", 0]
     result = invoke("reproduce", "--out", tmp_path / "rep", *grids)
     assert result.exit_code == 0, result.output
     run = tmp_path / "rep" / "standard" / "run"

@@ -11,7 +11,7 @@ from modarb.studies.reproduce import reproduce
 
 runner = CliRunner()
 TINY = ["--maps", "3", "--p-obstacle", "0,0.5", "--p-chase", "0.5,1.0"]
-TINY += ["--ablation-maps", "20", "--trained-seeds", "1"]
+TINY += ["--ablation-maps", "20", "--train-seeds", "0:2", "--sweep-seeds", "0:2"]
 
 
 @pytest.fixture(scope="module")
@@ -25,7 +25,7 @@ def reproduced(tmp_path_factory):
 @pytest.mark.slow
 def test_reproduce_writes_everything(reproduced):
     out, result = reproduced
-    for part in ("original", "standard", "trained/seed-0"):
+    for part in ("original", "standard", "trained/seed-0", "trained/seed-1"):
         run = out / part / "run"
         for name in ("trials.parquet", "manifest.json"):
             assert (run / name).is_file(), (part, name)
@@ -49,6 +49,14 @@ def test_reproduce_writes_everything(reproduced):
     assert "original tables" in stdout and "trained by modarb, seed 0" in stdout
     assert "swap capture" in stdout and "all of the text" in stdout and "unedited Q3" in stdout
     assert "The thesis's claims" in stdout and "original, published reward" in stdout
+    # The claims over the two sweep seeds: each run played again with seed 1.
+    assert "The claims over sweep seeds" in stdout
+    for part in ("original", "standard"):
+        seed_run = out / part / "sweep-seeds" / "seed-1" / "run"
+        assert pq.read_table(seed_run / "trials.parquet").num_rows == original.num_rows
+    table = (out / "claims_over_seeds.csv").read_text().splitlines()
+    assert table[0] == '"run","claim","seed 0","seed 1","combined","seed-sensitive"'
+    assert len(table) == 1 + 2 * 5  # two runs, five claims
     md = (out / "original" / "run" / "report.md").read_text()
     assert "Beside the published tables of the original experiment" in md
     assert "| (0, 0.5) | 92.5% |" in md  # read on the thesis's axis
@@ -56,6 +64,7 @@ def test_reproduce_writes_everything(reproduced):
     assert "## Against the published tables" in overview
     assert "## Which differences explain the gap" in overview
     assert "## Greedy or softmax voting" in overview
+    assert "## The claims over sweep seeds" in overview
     # The imported tables are the package's.
     assert load_modules(out / "original" / "modules.npz").checksum == import_original().checksum
 
@@ -108,7 +117,7 @@ def test_plot_and_reproduce_errors_are_one_line(tmp_path):
     assert not (tmp_path / "x").exists()
 
 
-QUICK = {"maps": 1, "p_obstacle": "0.5", "p_chase": "1.0", "ablation_maps": 0}
+QUICK = {"maps": 1, "p_obstacle": "0.5", "p_chase": "1.0", "ablation_maps": 0, "sweep_seeds": 0}
 
 
 @pytest.mark.slow
@@ -118,18 +127,18 @@ def test_other_modules_are_retrained_unless_a_run_uses_them(tmp_path):
     train_modules(size=9, episodes=1).save(out / "standard" / "modules.npz")
     (out / "standard" / "run").mkdir()
     with pytest.raises(ValueError, match="other training options"):
-        reproduce(out, trained_seeds=(), **QUICK)
+        reproduce(out, trained=False, **QUICK)
     (out / "standard" / "run").rmdir()
     lines = []
-    result = reproduce(out, trained_seeds=(), progress=lines.append, **QUICK)
+    result = reproduce(out, trained=False, progress=lines.append, **QUICK)
     assert not result.modules_reused and any("retraining" in line for line in lines)
     assert result.headline.num_rows == 3
 
 
 @pytest.mark.slow
 def test_train_seed_is_used_and_changes_the_modules(tmp_path):
-    a = reproduce(tmp_path / "a", train_seed=1, trained_seeds=(), **QUICK)
-    b = reproduce(tmp_path / "b", trained_seeds=(), **QUICK)
+    a = reproduce(tmp_path / "a", train_seeds=1, trained=False, **QUICK)
+    b = reproduce(tmp_path / "b", trained=False, **QUICK)
     ma = load_modules(tmp_path / "a" / "standard" / "modules.npz")
     mb = load_modules(tmp_path / "b" / "standard" / "modules.npz")
     assert ma.config.seed == 1 and mb.config.seed == 0
@@ -137,26 +146,26 @@ def test_train_seed_is_used_and_changes_the_modules(tmp_path):
     assert a.published and b.published
     # Asking the first folder for another training seed retrains only while no run uses it.
     with pytest.raises(ValueError, match="other training options"):
-        reproduce(tmp_path / "a", train_seed=2, trained_seeds=(), **QUICK)
+        reproduce(tmp_path / "a", train_seeds=2, trained=False, **QUICK)
 
 
 @pytest.mark.slow
-def test_default_seeds_fold_into_the_standard_aggregates(reproduced):
-    """Without --train-seeds the standard run is played with training seeds 0, 1, 2; the
-    others' runs land in standard/seed-K/ and the standard report's aggregates fold them."""
+def test_training_seeds_fold_into_the_standard_aggregates(reproduced):
+    """With --train-seeds 0:2 the standard run is played with training seeds 0 and 1; the
+    second's run lands in standard/seed-1/ and the standard report's aggregates fold it."""
     out, _ = reproduced
-    for k in (1, 2):
-        assert (out / "standard" / f"seed-{k}" / "run" / "trials.parquet").is_file()
-        assert (out / "standard" / f"seed-{k}" / "run" / "summary.csv").is_file()
+    assert (out / "standard" / "seed-1" / "run" / "trials.parquet").is_file()
+    assert (out / "standard" / "seed-1" / "run" / "summary.csv").is_file()
+    assert not (out / "standard" / "seed-2").exists()
     md = (out / "standard" / "run" / "report.md").read_text()
-    assert "3 training seeds" in md and "CI over training seeds" in md
-    assert not (out / "trained" / "seed-1").exists()  # --trained-seeds 1 (old) still works
+    assert "2 training seeds" in md and "CI over training seeds" in md
 
 
 @pytest.mark.slow
 def test_train_seeds_option(tmp_path):
     out = tmp_path / "out"
     grid = ["--maps", "2", "--p-obstacle", "0,0.5", "--p-chase", "0.5,1.0", "--ablation-maps", "0"]
+    grid += ["--seed", "0"]  # (the option --sweep-seeds replaces: one sweep seed)
     result = runner.invoke(app, ["reproduce", "--out", str(out), *grid, "--train-seeds", "3:5"])
     assert result.exit_code == 0, result.output
     assert sorted(p.name for p in (out / "trained").iterdir()) == ["seed-3", "seed-4"]
@@ -165,8 +174,10 @@ def test_train_seeds_option(tmp_path):
     assert "2 training seeds" in (out / "standard" / "run" / "report.md").read_text()
     bad = runner.invoke(app, ["reproduce", "--out", str(out), *grid, "--train-seeds", "2:2"])
     assert bad.exit_code == 2 and "train_seeds must be distinct integers" in bad.output
+    old = runner.invoke(app, ["reproduce", "--out", str(out), *grid, "--train-seed", "1"])
+    assert old.exit_code == 2 and "--train-seed was replaced by --train-seeds" in old.output
     both = runner.invoke(
-        app, ["reproduce", "--out", str(out), *grid, "--train-seeds", "0", "--train-seed", "1"]
+        app, ["reproduce", "--out", str(out), *grid, "--seed", "1", "--sweep-seeds", "0:2"]
     )
     assert both.exit_code == 2 and "not both" in both.output
 
@@ -193,7 +204,7 @@ def test_rerun_rewrites_only_what_its_facts_changed(tmp_path):
     summary, figures and report stay as they were, and the overview's records come back
     from reproduce.stamp unchanged. A third run changes nothing at all."""
     out = tmp_path / "out"
-    opts = {**QUICK, "ablation_maps": 5, "trained_seeds": (0,), "train_seeds": (0,)}
+    opts = {**QUICK, "ablation_maps": 5, "train_seeds": (0,)}
     first = reproduce(out, **opts)
     run = out / "standard" / "run"
     pictures = sorted((run / "figures").glob("*.png"))
@@ -236,7 +247,7 @@ def test_the_worker_process_changes_no_file(tmp_path, monkeypatch):
     core reproduce does it all itself: the same summaries, figures and records."""
     import os
 
-    opts = {**QUICK, "ablation_maps": 5, "trained_seeds": (0,), "train_seeds": (0, 1)}
+    opts = {**QUICK, "ablation_maps": 5, "train_seeds": (0, 1)}
     lines: list[str] = []
     monkeypatch.setattr(os, "cpu_count", lambda: 2)
     a = reproduce(tmp_path / "a", progress=lines.append, **opts)
@@ -266,7 +277,7 @@ def test_an_edited_stamp_or_table_of_the_overview_is_computed_again(tmp_path):
     import json
 
     out = tmp_path / "out"
-    opts = {**QUICK, "ablation_maps": 5, "trained_seeds": (), "train_seeds": (0,)}
+    opts = {**QUICK, "ablation_maps": 5, "trained": False, "train_seeds": (0,)}
     first = reproduce(out, **opts)
     stamp = out / "reproduce.stamp"
     body = json.loads(stamp.read_text())
@@ -317,7 +328,8 @@ def test_a_second_reproduction_into_a_folder_in_use_is_refused_before_it_trains(
         ({"ablation_maps": 10**12}, "ablation_maps must be an integer >= 0 and <= 1,000,000"),
         ({"train_seeds": "0:1000000000000"}, "train_seeds: '0:1000000000000' is 1,000,000,000,000"),
         ({"train_seeds": str(2**63)}, "train_seeds must be below 2**63 - 16"),
-        ({"trained_seeds": tuple(range(101))}, "trained_seeds: 101 runs, more than 100"),
+        ({"sweep_seeds": tuple(range(101))}, "sweep_seeds: 101 seeds, more than 100"),
+        ({"trained": 1}, "trained must be true or false, got 1"),
     ],
 )
 def test_sizes_beyond_the_bounds_are_refused_before_any_work(tmp_path, options, message):
@@ -326,12 +338,30 @@ def test_sizes_beyond_the_bounds_are_refused_before_any_work(tmp_path, options, 
     assert not (tmp_path / "out").exists()
 
 
-def test_the_command_refuses_too_many_trained_seeds_in_one_line(tmp_path):
+def test_the_command_refuses_the_options_it_replaced_in_one_line(tmp_path):
     result = runner.invoke(
         app, ["reproduce", "--out", str(tmp_path / "o"), "--trained-seeds", str(10**12)]
     )
     assert result.exit_code == 2
     assert result.stderr.strip() == (
-        "error: trained_seeds must be at most 100 (each trains a module set and plays a sweep), "
-        "got 1,000,000,000,000"
+        "error: trained_seeds: --trained-seeds was replaced by --train-seeds (the same seeds "
+        "for every module set) and --skip-trained (no runs under the original procedure)"
     )
+    assert not (tmp_path / "o").exists()
+
+
+def test_the_plan_lists_every_step_and_runs_nothing(tmp_path):
+    out = tmp_path / "o"
+    result = runner.invoke(
+        app, ["reproduce", "--out", str(out), "--plan", "--train-seeds", "0:2", "--sweep-seeds", "5,6"]
+    )
+    assert result.exit_code == 0, result.output
+    names = [line.split("  ")[0] for line in result.stdout.splitlines()[2:]]
+    assert names[:2] == ["compile engine", "compile here"]
+    for name in ("train standard seed 1", "train original seed 0", "sweep original",
+                 "analyse original", "sweep standard seed 1", "sweep trained seed 1",
+                 "sweep original, sweep seed 6", "sweep standard, sweep seed 6"):  # fmt: skip
+        assert name in names, name
+    assert "sweep original, sweep seed 5" not in names  # seed 5 plays every run itself
+    assert names[-1] == "overview"
+    assert not out.exists()

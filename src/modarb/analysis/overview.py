@@ -98,8 +98,11 @@ def write_overview(
     claims: dict[str, list[tuple[str, str, str]]],
     voting: list[dict[str, Any]],
     runs: dict[str, Path],
+    over_seeds: dict[str, Any] | None = None,
 ) -> Path:
-    """Write ``out/report.md`` and ``out/report.html``; returns the Markdown path."""
+    """Write ``out/report.md`` and ``out/report.html``; returns the Markdown path.
+    ``over_seeds``: the claims' verdicts over sweep seeds (``header`` and ``rows``, as
+    :func:`modarb.studies.sweep_seeds.over_seeds_table` gives them), when there are several."""
     blocks: list = [
         doc.Heading(1, TITLE),
         doc.Para(
@@ -195,4 +198,25 @@ def write_overview(
             [[f"({k}) {titles[k]}", *(verdicts[n].get(k, "-") for n in claims)] for k in keys],
         ),
     ]
+    if over_seeds and over_seeds.get("rows"):
+        header, rows = list(over_seeds["header"]), over_seeds["rows"]
+        sensitive = [f"{r[0]} {r[1].split(')')[0]})" for r in rows if r[-1] == "yes"]
+        blocks += [
+            doc.Heading(2, "The claims over sweep seeds"),
+            doc.Para(
+                "The verdicts above rest on one sweep seed (its maps and predator moves). "
+                "The original and standard sweeps were played again with further sweep seeds: "
+                "'seed S' is a claim's verdict on that seed's trials alone, 'combined' on "
+                "every seed's trials together (each pair of arbitrators kept within its seed, "
+                "so the same paired tests run on all the maps), 'seed-sensitive' a claim "
+                "whose verdict is not the same at every seed. "
+                + (
+                    "Seed-sensitive: " + ", ".join(sensitive) + "."
+                    if sensitive
+                    else "No verdict changes with the seed."
+                )
+                + " Also in claims_over_seeds.csv."
+            ),
+            doc.Table(header, [list(r) for r in rows]),
+        ]
     return doc.write(out, blocks, TITLE)[0]

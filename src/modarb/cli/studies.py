@@ -58,24 +58,37 @@ def reproduce(
             "already uses every core].",
         ),
     ] = None,
-    seed: Annotated[int, typer.Option("--seed", help="Root seed of the sweep's maps.")] = 0,
     train_seeds: Annotated[
-        str | None,
+        str,
         typer.Option(
             "--train-seeds",
             help="Training seeds of every module set modarb trains, e.g. 0:5 (0 to 4), 0,3,7 "
             "or 4: one run under the original procedure each (trained/seed-K/) and one "
             "standard run each (standard/, then standard/seed-K/), folded into the standard "
-            "report's aggregate statistics [default: 0:3].",
+            "report's aggregate statistics.",
         ),
+    ] = "0:3",
+    sweep_seeds: Annotated[
+        str,
+        typer.Option(
+            "--sweep-seeds",
+            help="Sweep seeds (maps and predator moves): the first plays every run; each "
+            "further one plays the original and standard sweeps again (LABEL/sweep-seeds/"
+            "seed-S/), and each claim's verdict is stated per seed, combined over all seeds, "
+            "and marked when seed-sensitive (claims_over_seeds.md). One seed: the claims on "
+            "that sweep alone.",
+        ),
+    ] = "0:4",
+    seed: Annotated[
+        int | None,
+        typer.Option("--seed", hidden=True, help="Replaced by --sweep-seeds S (one sweep seed)."),
     ] = None,
     train_seed: Annotated[
+        int | None, typer.Option("--train-seed", hidden=True, help="Replaced by --train-seeds.")
+    ] = None,
+    trained_seeds: Annotated[
         int | None,
-        typer.Option(
-            "--train-seed",
-            help="Replaced by --train-seeds: the standard run's one training seed "
-            "(still accepted).",
-        ),
+        typer.Option("--trained-seeds", hidden=True, help="Replaced by --train-seeds."),
     ] = None,
     p_obstacle: Annotated[
         str | None,
@@ -104,24 +117,22 @@ def reproduce(
         int,
         typer.Option("--ablation-maps", help="Maps per ablation cell (0: no ablation)."),
     ] = 1000,
-    trained_seeds: Annotated[
-        int | None,
+    skip_trained: Annotated[
+        bool,
         typer.Option(
-            "--trained-seeds",
-            help="Replaced by --train-seeds: N runs under the original procedure, seeds 0 to "
-            "N-1 (0: none; still accepted).",
+            "--skip-trained",
+            help="Leave out the runs of modules trained under the original procedure "
+            "(trained/).",
         ),
-    ] = None,
-    sweep_seeds: Annotated[
-        str | None,
+    ] = False,
+    show_plan: Annotated[
+        bool,
         typer.Option(
-            "--sweep-seeds",
-            help="Sweep seeds (maps and predator moves) to test the claims over, e.g. 0:4: "
-            "the original and standard sweeps played again with each (ORIGINAL/sweep-seeds/"
-            "seed-S/), each claim's verdict per seed, combined over all seeds, and which are "
-            "seed-sensitive (claims_over_seeds.md) [default: none, the --seed sweep only].",
+            "--plan",
+            help="Print the steps (what each reads and writes, where it runs, the file that "
+            "records what its outputs were made from) and exit; nothing is run.",
         ),
-    ] = None,
+    ] = False,
 ) -> None:
     """Reproduce the thesis as it was run, then as its text reads.
 
@@ -136,44 +147,49 @@ def reproduce(
     **Examples**
 
     * `modarb reproduce`: everything, into runs/reproduce
-    * `modarb reproduce --out runs/r2 --maps 100 --seed 7`
+    * `modarb reproduce --out runs/r2 --maps 100 --sweep-seeds 7`: one sweep seed, 7
     * `modarb reproduce --train-seeds 0:5`: five training seeds, folded into the aggregates
+    * `modarb reproduce --plan`: the steps, what each reads and writes, nothing run
     """
-    from modarb.studies.reproduce import MAX_TRAIN_SEEDS, parse_seeds
+    from modarb.studies.reproduce import ReproduceConfig, plan
     from modarb.studies.reproduce import reproduce as run_reproduction
+    from modarb.studies.steps import describe
 
     # (the analyses' modules, matplotlib and scipy, are imported by the run itself while
     # its worker compiles the engine: importing them here would only delay that worker)
     lines = ProgressLines()  # chunk counts in place on a terminal, a tenth at a time in a log
     try:
-        if train_seeds is not None and (train_seed is not None or trained_seeds is not None):
+        if train_seed is not None:
+            raise ValueError("train_seed: --train-seed was replaced by --train-seeds")
+        if trained_seeds is not None:
             raise ValueError(
-                "train_seeds: give --train-seeds or the options it replaces (--train-seed, "
-                "--trained-seeds), not both"
+                "trained_seeds: --trained-seeds was replaced by --train-seeds (the same seeds "
+                "for every module set) and --skip-trained (no runs under the original "
+                "procedure)"
             )
-        seeds = parse_seeds("0:3" if train_seeds is None else train_seeds)
-        extra_seeds = None if sweep_seeds is None else parse_seeds(sweep_seeds, "sweep_seeds")
-        if trained_seeds is not None and trained_seeds < 0:
-            raise ValueError(f"trained_seeds must be an integer >= 0, got {trained_seeds}")
-        if trained_seeds is not None and trained_seeds > MAX_TRAIN_SEEDS:
-            raise ValueError(
-                f"trained_seeds must be at most {MAX_TRAIN_SEEDS} (each trains a module set and "
-                f"plays a sweep), got {trained_seeds:,}"
-            )
-        result = run_reproduction(
-            out,
+        if seed is not None:
+            if sweep_seeds != "0:4":
+                raise ValueError("sweep_seeds: give --sweep-seeds or --seed (which it "
+                                 "replaces), not both")  # fmt: skip
+            sweep_seeds = str(seed)
+        config = ReproduceConfig(
+            out_dir=out,
             maps=maps,
             workers=workers,
-            seed=seed,
-            progress=lines,
+            train_seeds=train_seeds,
+            sweep_seeds=sweep_seeds,
             p_obstacle=p_obstacle,
             p_chase=p_chase,
-            train_seed=train_seed,
-            baselines=list(with_baseline or []),
+            baselines=tuple(with_baseline or ()),
             ablation_maps=ablation_maps,
-            trained_seeds=None if trained_seeds is None else tuple(range(trained_seeds)),
-            train_seeds=seeds,
+            trained=not skip_trained,
         )
+        if show_plan:
+            typer.echo(plain_table(
+                ["step", "runs", "after", "reads", "writes", "stamp"], describe(plan(config))
+            ))  # fmt: skip
+            return
+        result = run_reproduction(config, progress=lines)
     except ValueError as exc:
         lines.close()
         fail(str(exc))
@@ -185,15 +201,6 @@ def reproduce(
             err=True,
         )
         raise typer.Exit(code=interrupted_code(exc)) from None
-    over_seeds = None
-    if extra_seeds is not None:
-        from modarb.studies.sweep_seeds import claims_over_sweep_seeds
-
-        try:
-            over_seeds = claims_over_sweep_seeds(out, extra_seeds, workers, lines)
-        except ValueError as exc:
-            lines.close()
-            fail(str(exc))
     lines.close()
     from modarb.analysis.overview import ablation_rows, published_rows
     from modarb.analysis.report import format_headline
@@ -234,18 +241,14 @@ def reproduce(
         typer.echo("")
         typer.echo("Today's rules as the text reads (modarb's training):")
         typer.echo(format_headline(result.standard_headline))
-    if over_seeds is not None:
-        import pyarrow.csv as pacsv
-
-        table = pacsv.read_csv(over_seeds.with_suffix(".csv"))
+    if result.over_seeds.get("rows"):
         typer.echo("")
         typer.echo("The claims over sweep seeds (combined: all seeds' maps together):")
-        rows = [
-            [str(v) if c != "claim" else str(v).split(")")[0] + ")" for c, v in r.items()]
-            for r in table.to_pylist()
-        ]
-        typer.echo(plain_table(table.column_names, rows))
-        typer.echo(f"claims over seeds: {over_seeds} and {over_seeds.with_suffix('.html')}")
+        header = result.over_seeds["header"]
+        rows = [[r[0], r[1].split(")")[0] + ")", *r[2:]] for r in result.over_seeds["rows"]]
+        typer.echo(plain_table(header, rows))
+        md = result.out_dir / "claims_over_seeds.md"
+        typer.echo(f"claims over seeds: {md} and {md.with_suffix('.html')}")
 
 
 _GAP = OptimalGapConfig()

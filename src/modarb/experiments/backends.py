@@ -175,7 +175,7 @@ PARENT_POLL_SECONDS = 0.5
 
 def exit_with_parent(parent: int) -> None:
     """Make this worker process exit once process ``parent`` (its driver) is gone (also
-    used by the analyses' worker of :mod:`modarb.studies.jobs`).
+    used by the worker of :mod:`modarb.studies.steps`).
 
     On Linux the kernel sends SIGTERM at the driver's death (``PR_SET_PDEATHSIG``), which
     also stops a worker inside compiled code; everywhere a daemon thread sees the worker

@@ -46,6 +46,7 @@ import pyarrow as pa
 
 from modarb._atomic import atomic_write
 from modarb._version import __version__
+from modarb.studies.steps import Ref, Step, StepRunner, import_modules
 
 Progress = Callable[[str], None]
 
@@ -81,6 +82,8 @@ class ReproduceResult:
     claims: dict[str, list[tuple[str, str, str]]] = field(default_factory=dict)
     """Per run ('original', 'original, published reward', 'standard'): (key, title, verdict)."""
     voting: list[dict[str, Any]] = field(default_factory=list)
+    over_seeds: dict[str, Any] = field(default_factory=dict)
+    """The claims over sweep seeds: ``header`` and ``rows`` (empty with one sweep seed)."""
 
 
 def train_set(
@@ -218,7 +221,11 @@ REPRODUCE_LOCK = ".reproduce.lock"
 before it trains or writes anything)."""
 
 
-def parse_seeds(text: str | int | Sequence[int], name: str = "train_seeds") -> tuple[int, ...]:
+def parse_seeds(
+    text: str | int | Sequence[int],
+    name: str = "train_seeds",
+    each: str = "trains a module set and plays a sweep",
+) -> tuple[int, ...]:
     """Training seeds from ``"0:5"`` (0, 1, 2, 3, 4: start and end, the end left out, as a
     Python range), ``"0,3,7"``, ``"4"`` or a sequence of integers; ``ValueError`` naming
     ``name`` unless they are distinct integers >= 0, at least one.
@@ -241,7 +248,7 @@ def parse_seeds(text: str | int | Sequence[int], name: str = "train_seeds") -> t
                 if int(b) - int(a) > MAX_TRAIN_SEEDS:
                     raise ValueError(
                         f"{name}: {t!r} is {int(b) - int(a):,} seeds, more than "
-                        f"{MAX_TRAIN_SEEDS} (each trains a module set and plays a sweep)"
+                        f"{MAX_TRAIN_SEEDS} (each {each})"
                     )
                 seeds = tuple(range(int(a), int(b)))
             else:
@@ -259,8 +266,7 @@ def parse_seeds(text: str | int | Sequence[int], name: str = "train_seeds") -> t
         raise ValueError(f"{allowed}, got {text!r}")
     if len(seeds) > MAX_TRAIN_SEEDS:
         raise ValueError(
-            f"{name}: {len(seeds):,} seeds, more than {MAX_TRAIN_SEEDS} (each trains a module "
-            f"set and plays a sweep)"
+            f"{name}: {len(seeds):,} seeds, more than {MAX_TRAIN_SEEDS} (each {each})"
         )
     if max(seeds) > MAX_SEED - 16:  # each set's classes train on seed + class index
         raise ValueError(f"{name} must be below 2**63 - 16, got {max(seeds)}")
@@ -349,11 +355,6 @@ def _up_to_date(found: tuple[dict[str, Any], list[Path]] | None, stamp: str) -> 
     )
 
 
-def _analysed(run_dir: Path, extra: dict[str, Any], seed_runs) -> bool:
-    """True when ``run_dir``'s summary, figures and report are up to date (no baselines)."""
-    return _up_to_date(_last_analysis(run_dir), _analysis_stamp(run_dir, extra, (), seed_runs))
-
-
 ANALYSIS_MODULES = [
     "modarb.analysis.figures",
     "modarb.analysis.report",
@@ -363,19 +364,8 @@ ANALYSIS_MODULES = [
     "modarb.analysis.overview",
     "scipy.stats",
 ]
-"""What the analyses import (matplotlib, scipy): the analyses' worker and the main process
-load them before the first sweep."""
-
-
-def _analyses_worker(say: Progress):
-    """The analyses' worker (:func:`modarb.studies.jobs.start`), its first job importing
-    :data:`ANALYSIS_MODULES`; ``None`` on one core."""
-    from modarb.studies import jobs
-
-    worker = jobs.start(say)
-    if worker is not None:
-        worker.submit({"kind": "import", "modules": ANALYSIS_MODULES})
-    return worker
+"""What the analyses import (matplotlib, scipy): the worker and this process load them
+before the first sweep."""
 
 
 ANALYSIS_STAMP = "analysis.stamp"
@@ -502,13 +492,11 @@ def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
 
 
 def _trained_original(
-    out: Path, seeds: Sequence[int], maps: int, config_kw, say: Progress, pretrained=None
+    out: Path, seeds: Sequence[int], config, say: Progress
 ) -> list[tuple[str, Path]]:
-    """Modules trained by modarb under the original procedure, one folder per training seed,
-    played under the original rules; returns ``(label, run folder)`` of each.
-    ``pretrained``: as :func:`_modules`."""
-    from modarb.domain.config import WorldConfig
-    from modarb.experiments import SweepConfig
+    """Modules trained by modarb under the original procedure, one folder per training seed
+    (trained here unless found), played with ``config`` (the original rules); returns
+    ``(label, run folder)`` of each."""
     from modarb.modules import load_modules
 
     runs = []
@@ -518,18 +506,10 @@ def _trained_original(
         path = folder / "modules.npz"
         if path.exists():
             modules = load_modules(path)
-            if str(path) not in (pretrained or {}):
-                say(f"trained: reusing {path}")
         else:
             modules, seconds = train_set("original", k)
             modules.save(path)
             say(f"trained: seed {k} trained in {seconds:.1f} s into {path}")
-        config = SweepConfig(
-            arbitrators=("combination", "selection"),
-            maps=maps,
-            world=WorldConfig(rules="original"),
-            **config_kw,
-        )
         _sweep(config, modules, folder / "run", path, say, f"trained seed {k}")
         runs.append((f"trained by modarb, seed {k}", folder / "run"))
     return runs
@@ -592,328 +572,508 @@ def _json_value(x: Any) -> Any:
     raise TypeError(f"not a record value: {type(x).__name__}")
 
 
+@dataclass(frozen=True)
+class ReproduceConfig:
+    """What :func:`reproduce` runs: every option, checked when made (``ValueError`` naming
+    the field) so that nothing is trained or written for a bad one.
+
+    One option per kind of seed: ``train_seeds`` (:func:`parse_seeds`) seed every module set
+    modarb trains, one run under the original procedure each (``trained/seed-K/``) and one
+    standard run each, the first in ``standard/`` (the headline) and the rest in
+    ``standard/seed-K/``, all folded into the standard report's aggregate statistics;
+    ``sweep_seeds`` seed the sweeps' maps and predator moves: the first plays every run,
+    each further one plays the original and standard runs again
+    (``LABEL/sweep-seeds/seed-S/``) so that each claim's verdict is stated per seed, on
+    all seeds together, and marked when it is seed-sensitive.
+    """
+
+    out_dir: Path = Path("runs/reproduce")
+    maps: int = 300
+    """Random maps per setting (thesis: 300)."""
+    workers: int | None = None
+    """Local worker processes of the sweeps (default 1: the engine uses every core)."""
+    train_seeds: tuple[int, ...] = (0, 1, 2)
+    sweep_seeds: tuple[int, ...] = (0, 1, 2, 3)
+    p_obstacle: Any = None
+    """Override of the p_obstacle grid (grid text or values), for quick checks."""
+    p_chase: Any = None
+    """Override of the p_chase grid on the thesis's axis (the original runs play it minus
+    0.5, the chase probability their loop ran)."""
+    baselines: tuple[Path, ...] = ()
+    """``modarb baseline`` folders, evaluated on the standard run's maps."""
+    ablation_maps: int = 1000
+    """Maps per ablation cell (0: no ablation)."""
+    standard: bool = True
+    """Play today's rules as the text reads (``standard/``)."""
+    trained: bool = True
+    """Play modules trained by modarb under the original procedure (``trained/``)."""
+
+    def __post_init__(self) -> None:
+        from modarb.domain.config import check_int
+        from modarb.experiments.ablation import MAX_ABLATION_MAPS
+
+        set_ = object.__setattr__
+        set_(self, "out_dir", Path(self.out_dir))
+        set_(self, "train_seeds", parse_seeds(self.train_seeds, "train_seeds"))
+        set_(self, "sweep_seeds", parse_seeds(self.sweep_seeds, "sweep_seeds", "plays two sweeps"))
+        set_(self, "baselines", tuple(Path(b) for b in self.baselines))
+        check_int(self.ablation_maps, "ablation_maps", 0, MAX_ABLATION_MAPS)
+        for name in ("standard", "trained"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name} must be true or false, got {getattr(self, name)!r}")
+        self.sweeps()  # ValueError for maps, grids, workers
+
+    @property
+    def seed(self) -> int:
+        """The sweep seed of every run (the first of ``sweep_seeds``)."""
+        return self.sweep_seeds[0]
+
+    def original_grids(self) -> dict[str, Any]:
+        """The original runs' grids: the chase probability their loop ran."""
+        from modarb.domain.config import ORIGINAL_P_CHASE, THESIS_AXIS_OFFSET
+
+        grids: dict[str, Any] = {"p_chase": ORIGINAL_P_CHASE}
+        if self.p_obstacle is not None:
+            grids["p_obstacle"] = self.p_obstacle
+        if self.p_chase is not None:
+            grids["p_chase"] = _thesis_grid(self.p_chase, -THESIS_AXIS_OFFSET)
+        return grids
+
+    def sweeps(self) -> tuple[Any, Any]:
+        """The original and the standard run's :class:`~modarb.experiments.SweepConfig`."""
+        from modarb.domain.config import WorldConfig
+        from modarb.experiments import SweepConfig
+
+        common = {"maps": self.maps, "workers": self.workers, "seed": self.seed}
+        std_grids = {
+            k: v for k, v in (("p_obstacle", self.p_obstacle), ("p_chase", self.p_chase))
+            if v is not None
+        }  # fmt: skip
+        original = SweepConfig(
+            world=WorldConfig(rules="original"), **self.original_grids(), **common
+        )
+        return original, SweepConfig(**std_grids, **common)
+
+
+ENGINE_STEP = "compile engine"
+"""The step that compiles the engine (in the worker, while this process trains)."""
+
+
+def _compile_engine(arbitrator: str, rules: str, *, say: Progress) -> float:
+    """Compile the engine into numba's on-disk cache (the sweeps load it from there)."""
+    from modarb.domain.config import WorldConfig
+    from modarb.engine import warm_up
+    from modarb.modules.original import import_original
+
+    seconds = warm_up(import_original(), arbitrator, WorldConfig(rules=rules))
+    say(f"engine: ready in {seconds:.1f} s")
+    return seconds
+
+
+def _compile_here(training: bool, *, say: Progress) -> None:
+    """The leaves this process's sweeps call (:func:`~modarb.engine.rollout.compile_leaves`)
+    and, when it trains, the trainer, so that the training seconds are training's."""
+    from modarb.engine.rollout import compile_leaves
+
+    compile_leaves()  # the worker reaches them later and loads them from the cache
+    if training:
+        from modarb.modules import train_modules
+
+        train_modules(size=3, episodes=1)
+
+
+def _train_into(path: Path, procedure: str, seed: int, *, say: Progress) -> float:
+    """Train a module set into ``path``; returns its training seconds."""
+    modules, seconds = train_set(procedure, seed)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    modules.save(path)
+    say(f"modules: {procedure} seed {seed} trained in {seconds:.2f} s into {path}")
+    return seconds
+
+
+def _standard_modules(path: Path, run_dir: Path, seed: int, trained: float | None, *, say):
+    """The standard set of ``seed``: ``(ModuleSet, reused, training seconds)``; ``trained``
+    is the seconds of a training step of this run (None: none)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return _modules(path, run_dir, say, seed, None if trained is None else {str(path): trained})
+
+
+def _sweep_step(config, modules, run_dir: Path, modules_path: Path, label: str, *, say) -> float:
+    modules = modules[0] if isinstance(modules, tuple) else modules
+    run_dir.parent.mkdir(parents=True, exist_ok=True)
+    return _sweep(config, modules, run_dir, modules_path, say, label)
+
+
+def _facts(std_modules, seeds: tuple[int, ...], *, say: Progress) -> dict[str, Any]:
+    """What the standard report's Setup says of its modules."""
+    return {"modules": _trained_text(std_modules[0]), "training seeds": ", ".join(map(str, seeds))}
+
+
+def _analyse_step(run_dir: Path, extra, label: str, seed_runs, baselines=(), *, say) -> dict:
+    """A run's summary, figures and report, and the claims checked on it."""
+    summary, figures, report, joint = _analyse(
+        run_dir, extra, say, label, tuple(baselines), list(seed_runs)
+    )
+    result = {"summary": summary, "figures": figures, "report": report, "claims": _claims(run_dir)}
+    if joint is not None:
+        result["headline_trials"] = joint.combined.trials
+    return result
+
+
+def _sweep_trained(out: Path, seed: int, config, *, say: Progress) -> tuple[str, Path]:
+    """The run of the modules trained under the original procedure with ``seed``."""
+    return _trained_original(out, (seed,), config, say)[0]
+
+
+def plan(config: ReproduceConfig) -> list[Step]:
+    """The steps of a reproduction (see the module docstring): train, sweep, analyse,
+    overview. Reads what ``config.out_dir`` already holds (a module set found is not
+    trained again)."""
+    from modarb.studies.sweep_seeds import sweep_at_seed
+
+    out = config.out_dir
+    orig_config, std_config = config.sweeps()
+    orig_path, orig_run = out / "original" / "modules.npz", out / "original" / "run"
+    std_sets = _standard_sets(config)
+    trained_seeds = config.train_seeds if config.trained else ()
+    to_train = [(p, "standard", k) for p, _, k in std_sets if not p.exists()]
+    to_train += [
+        (p, "original", k)
+        for k in trained_seeds
+        if not (p := out / "trained" / f"seed-{k}" / "modules.npz").exists()
+    ]
+    rel = lambda p: Path(p).relative_to(out).as_posix()  # noqa: E731
+    steps = [
+        Step(ENGINE_STEP, _compile_engine, (orig_config.arbitrators[0], "original"), pool=True,
+             outputs=("numba's cache",)),
+        Step("compile here", _compile_here, (bool(to_train),)),
+    ]  # fmt: skip
+    for path, procedure, k in to_train:
+        steps.append(
+            Step(f"train {procedure} seed {k}", _train_into, (path, procedure, k),
+                 outputs=(rel(path),), stamp=f"{rel(path)} (its checksum and training options)")
+        )  # fmt: skip
+    steps += [
+        Step("import analyses", import_modules, (ANALYSIS_MODULES, True), pool=True,
+             after=(ENGINE_STEP,)),
+        Step("import analyses here", import_modules, (ANALYSIS_MODULES, False)),
+        Step("original modules", _original_modules_step, (orig_path,), outputs=(rel(orig_path),)),
+        Step("sweep original", _sweep_step,
+             (orig_config, Ref("original modules"), orig_run, orig_path, "original"),
+             after=(ENGINE_STEP,), inputs=(rel(orig_path),), outputs=(rel(orig_run),),
+             stamp=f"{rel(orig_run)}/manifest.json"),
+        Step("analyse original", _analyse_step,
+             (orig_run, ORIGINAL_FACTS, "original", ()), pool=True,
+             after=("import analyses",), inputs=(rel(orig_run),),
+             outputs=(f"{rel(orig_run)}/summary.*, figures/, report.*",),
+             stamp=f"{rel(orig_run)}/{ANALYSIS_STAMP}"),
+    ]  # fmt: skip
+    trained_step = {str(p): f"train standard seed {k}" for p, pr, k in to_train if pr == "standard"}
+    std_sweeps = []
+    for i, (path, run_dir, k) in enumerate(std_sets):
+        suffix = "" if i == 0 else f" seed {k}"
+        made = Ref(trained_step[str(path)]) if str(path) in trained_step else None
+        steps.append(
+            Step(f"standard modules{suffix}", _standard_modules, (path, run_dir, k, made),
+                 outputs=(rel(path),), stamp=f"{rel(path)} (its checksum and training options)")
+        )  # fmt: skip
+        if config.standard:
+            std_sweeps.append(f"sweep standard{suffix}")
+            steps.append(
+                Step(std_sweeps[-1], _sweep_step,
+                     (std_config, Ref(f"standard modules{suffix}"), run_dir, path,
+                      f"standard{suffix}"),
+                     after=(ENGINE_STEP,), inputs=(rel(path),), outputs=(rel(run_dir),),
+                     stamp=f"{rel(run_dir)}/manifest.json")
+            )  # fmt: skip
+    std_run = std_sets[0][1]
+    if config.standard:
+        seed_runs = tuple(r for _, r, _ in std_sets[1:])
+        pool = not config.baselines  # (with baselines, the analysis joins them here)
+        steps += [
+            Step("standard facts", _facts, (Ref("standard modules"), config.train_seeds)),
+            Step("analyse standard", _analyse_step,
+                 (std_run, Ref("standard facts"), "standard", seed_runs, config.baselines),
+                 pool=pool, after=tuple(std_sweeps) + (("import analyses",) if pool else ()),
+                 inputs=(rel(std_run), *map(rel, seed_runs), *map(str, config.baselines)),
+                 outputs=(f"{rel(std_run)}/summary.*, figures/, report.*",),
+                 stamp=f"{rel(std_run)}/{ANALYSIS_STAMP}"),
+        ]  # fmt: skip
+    names = {s.name for s in steps}
+    for k in trained_seeds:
+        folder = out / "trained" / f"seed-{k}"
+        trained_config = _trained_config(config)
+        steps.append(
+            Step(f"sweep trained seed {k}", _sweep_trained, (out, k, trained_config),
+                 after=(ENGINE_STEP, *(n for n in (f"train original seed {k}",) if n in names)), inputs=(rel(folder / "modules.npz"),),
+                 outputs=(rel(folder / "run"),), stamp=f"{rel(folder / 'run')}/manifest.json")
+        )  # fmt: skip
+    labels = ("original", "standard") if config.standard else ("original",)
+    seed_sweeps = []
+    for s in config.sweep_seeds[1:]:
+        for label in labels:
+            seed_sweeps.append(f"sweep {label}, sweep seed {s}")
+            folder = f"{label}/sweep-seeds/seed-{s}/run"
+            steps.append(
+                Step(seed_sweeps[-1], sweep_at_seed, (out, label, s, config.workers),
+                     after=(f"sweep {label}",), inputs=(f"{label}/modules.npz",),
+                     outputs=(folder,), stamp=f"{folder}/manifest.json")
+            )  # fmt: skip
+    steps.append(
+        Step("overview", _overview_step,
+             (config, Ref("original modules"), Ref("standard modules"), Peek()),
+             after=tuple(s.name for s in steps if s.name.startswith("sweep ")),
+             inputs=("every run above",),
+             outputs=("report.md", "report.html", "voting.csv", "ablation.csv",
+                      "claims_over_seeds.*", "trained/seed-K/run/summary.*"),
+             stamp=OVERVIEW_STAMP)
+    )  # fmt: skip
+    return steps
+
+
+ORIGINAL_FACTS = {"modules": "the original Q tables (imported)"}
+"""What the original report's Setup says of its modules."""
+
+
+def _original_modules_step(path: Path, *, say: Progress):
+    return _original_modules(path, say)
+
+
+def _standard_sets(config: ReproduceConfig) -> list[tuple[Path, Path, int]]:
+    """``(modules file, run folder, training seed)`` of every standard set: the first in
+    ``standard/``, the others (when the standard runs are played) in ``standard/seed-K/``."""
+    out = config.out_dir
+    seeds = config.train_seeds
+    sets = [(out / "standard" / "modules.npz", out / "standard" / "run", seeds[0])]
+    if config.standard:
+        for k in seeds[1:]:
+            folder = out / "standard" / f"seed-{k}"
+            sets.append((folder / "modules.npz", folder / "run", k))
+    return sets
+
+
+def _trained_config(config: ReproduceConfig):
+    """The sweep of the modules trained under the original procedure."""
+    from modarb.domain.config import WorldConfig
+    from modarb.experiments import SweepConfig
+
+    return SweepConfig(
+        arbitrators=("combination", "selection"),
+        maps=config.maps,
+        world=WorldConfig(rules="original"),
+        workers=config.workers,
+        seed=config.seed,
+        **config.original_grids(),
+    )
+
+
+class Peek:
+    """An argument of the overview: the results of the analyses' steps, read without
+    waiting (claims not checked yet are tested here, rather than wait for the worker's
+    figures); :func:`reproduce` sets it to the runner."""
+
+    def __init__(self) -> None:
+        self.runner: Any = None
+
+    def found(self, name: str) -> Any:
+        """Step ``name``'s result when it has ended, else None."""
+        if self.runner is not None and self.runner.ready(name):
+            return self.runner.result(name)
+        return None
+
+    def claims(self, name: str, run_dir: Path) -> dict[str, list[tuple[str, str, str]]]:
+        found = self.found(name)
+        if isinstance(found, dict) and isinstance(found.get("claims"), dict):
+            return dict(found["claims"])
+        return _claims(run_dir)
+
+
+def _overview_step(config: ReproduceConfig, original, std_modules, peek: Peek, *, say):
+    """The overview: published counts, voting, ablation (which differences explain the
+    gap), claims and claims over sweep seeds, written into ``OUT/report.*``; its records
+    come back from ``reproduce.stamp`` when nothing it reads changed."""
+    from modarb.analysis.overview import write_overview
+    from modarb.analysis.run import load_run
+    from modarb.analysis.summary import headline, write_summary
+    from modarb.experiments.storage import sha256_file
+    from modarb.studies.sweep_seeds import over_seeds_table, seed_run_dir, write_over_seeds
+
+    out = config.out_dir
+    modules = std_modules[0]
+    orig_run = out / "original" / "run"
+    std_sets = _standard_sets(config)
+    std_run = std_sets[0][1]
+    trained = [
+        (f"trained by modarb, seed {k}", out / "trained" / f"seed-{k}" / "run")
+        for k in (config.train_seeds if config.trained else ())
+    ]
+    seed_runs = [r for _, r, _ in std_sets[1:]]
+    labels = ("original", "standard") if config.standard else ("original",)
+    over_runs = [
+        seed_run_dir(out, label, s) for s in config.sweep_seeds[1:] for label in labels
+    ]
+    runs = {"original": orig_run, **({"standard": std_run} if config.standard else {})}
+    summarised = [r for _, r in trained] + seed_runs  # summaries only (`modarb plot` draws)
+    stamp = _overview_stamp(
+        {
+            "runs": {
+                **{str(p.relative_to(out)): p for p in (orig_run, *summarised, *over_runs)},
+                **({"standard": std_run} if config.standard else {}),
+                **{f"baseline {i}": Path(b) for i, b in enumerate(config.baselines)},
+            },
+            "modules": [original.checksum, modules.checksum],
+            "ablation_maps": config.ablation_maps,
+            "seed": config.seed,
+            "sweep_seeds": list(config.sweep_seeds),
+            "standard": config.standard,
+        }
+    )
+    records = _reused_overview(out, stamp, say)
+    if records is not None:
+        say("overview: counts, voting, ablation, claims and report are up to date")
+        return {**records, "report": out / "report.md"}
+    written = [Path(write_summary(r)).relative_to(out) for r in summarised]  # (and .csv)
+    published = _published_counts(orig_run, "original tables")
+    for label, run_dir in trained:
+        published += _published_counts(run_dir, label)
+    voting = _voting(orig_run, original, say)
+    _write_csv(out / "voting.csv", voting)
+    ablation: list[dict[str, Any]] = []
+    if config.ablation_maps:
+        from modarb.experiments.ablation import run_ablation
+
+        maps = config.ablation_maps
+        say(f"ablation: each original rule switched back alone, {maps} maps a cell")
+        ablation = run_ablation(original, modules, maps=maps, seed=config.seed, progress=say)
+        _write_csv(out / "ablation.csv", ablation)
+    claims = peek.claims("analyse original", orig_run)
+    if config.standard:
+        claims.update(peek.claims("analyse standard", std_run))
+    over_seeds: dict[str, Any] = {}
+    files: list[Path] = []
+    if len(config.sweep_seeds) > 1:
+        say(f"claims over sweep seeds {', '.join(map(str, config.sweep_seeds))}")
+        header, rows = over_seeds_table(out, config.sweep_seeds)
+        md = write_over_seeds(out, config.sweep_seeds, header, rows)
+        over_seeds = {"header": header, "rows": rows}
+        files += [md.relative_to(out), *(md.with_suffix(x).relative_to(out) for x in (".html", ".csv"))]
+    headlines = {"original": headline(load_run(orig_run).trials)}
+    if config.standard:
+        joint = (peek.found("analyse standard") or {}).get("headline_trials")  # baselines
+        headlines["standard"] = headline(joint if joint is not None else load_run(std_run).trials)
+    # The overview only links the runs' reports: written while the worker may still be
+    # drawing them (the runner waits for the analyses after this step).
+    report = write_overview(
+        out,
+        headlines=headlines,
+        published=published,
+        ablation=ablation,
+        claims=claims,
+        voting=voting,
+        runs=runs,
+        over_seeds=over_seeds,
+    )
+    files += [Path(report).relative_to(out), Path(report).with_suffix(".html").relative_to(out)]
+    files += written + [w.with_suffix(".csv") for w in written]
+    tables = (("voting.csv", voting), ("ablation.csv", ablation))
+    files += [Path(n) for n, rows in tables if rows]
+    kept = {
+        "published": published,
+        "voting": voting,
+        "ablation": ablation,
+        "claims": claims,
+        "over_seeds": over_seeds,
+    }
+    body = {
+        "stamp": stamp,
+        "files": {f.as_posix(): sha256_file(out / f) for f in files},
+        "records": kept,
+        "records_sha256": _records_sha(json.loads(json.dumps(kept, default=_json_value))),
+    }
+    text = json.dumps(body, indent=1, default=_json_value)
+    atomic_write(out / OVERVIEW_STAMP, lambda fh: fh.write(text.encode()))
+    return {**kept, "report": report}
+
+
 def reproduce(
-    out_dir: str | os.PathLike[str] = "runs/reproduce",
-    maps: int = 300,
-    workers: int | None = None,
-    seed: int = 0,
+    config: ReproduceConfig | str | os.PathLike[str] | None = None,
     progress: Progress | None = None,
-    p_obstacle: Any = None,
-    p_chase: Any = None,
-    train_seed: int | None = None,
-    baselines: Sequence[str | os.PathLike[str]] = (),
-    ablation_maps: int = 1000,
-    trained_seeds: Sequence[int] | None = None,
-    standard: bool = True,
-    train_seeds: str | Sequence[int] = (0, 1, 2),
+    **options: Any,
 ) -> ReproduceResult:
     """Reproduce the thesis as it was run, then as its text reads (see the module docstring).
 
-    ``maps`` is the number of random maps per setting (thesis: 300), ``workers`` the local
-    worker processes, ``seed`` the sweeps' root seed. ``p_obstacle`` / ``p_chase`` override the
-    grids (``p_chase`` on the thesis's axis; the original runs play it minus 0.5), for quick
-    checks. ``train_seeds`` (:func:`parse_seeds`) are the seeds of every module set modarb
-    trains: one run under the original procedure each (``trained/seed-K/``), and one
-    standard run each, the first in ``standard/`` (the headline) and the rest in
-    ``standard/seed-K/``, all folded into the standard report's aggregate statistics. The
-    older options still work and take precedence for their part: ``train_seed`` alone seeds
-    the standard run (one training seed), ``trained_seeds`` the runs under the original
-    procedure (empty: none). ``ablation_maps`` maps per ablation
-    cell (0: no ablation). ``baselines`` (``modarb baseline`` folders) are evaluated on the
-    standard run's maps. Raises ``ValueError`` for bad options, files that fail their
-    checksum, or folders that hold other runs.
+    ``config`` is a :class:`ReproduceConfig`, or the output folder with the config's other
+    fields as keyword ``options`` (``reproduce("runs/r", maps=100)``). Runs :func:`plan`'s
+    steps: on two cores or more the engine compiles in a worker process while this one
+    trains every module set, and the same worker then analyses each finished run while the
+    next sweeps play here (:mod:`modarb.studies.steps`). Raises ``ValueError`` for bad
+    options, files that fail their checksum, or folders that hold other runs, before any
+    work.
     """
-    from modarb.domain.config import ORIGINAL_P_CHASE, THESIS_AXIS_OFFSET, WorldConfig, check_int
-    from modarb.experiments import SweepConfig
-    from modarb.experiments.ablation import MAX_ABLATION_MAPS
     from modarb.experiments.storage import take_lock
 
+    if not isinstance(config, ReproduceConfig):
+        if config is not None:
+            options["out_dir"] = config
+        config = ReproduceConfig(**options)
+    elif options:
+        raise ValueError("reproduce: give a ReproduceConfig or options, not both")
     say = progress or (lambda _msg: None)
-    seeds = parse_seeds(train_seeds)
-    std_seeds = seeds if train_seed is None else parse_seeds(train_seed, "train_seed")
-    orig_seeds = seeds if trained_seeds is None else tuple(trained_seeds)
-    orig_grids: dict[str, Any] = {"p_chase": ORIGINAL_P_CHASE}
-    std_grids: dict[str, Any] = {}
-    if p_obstacle is not None:
-        orig_grids["p_obstacle"] = std_grids["p_obstacle"] = p_obstacle
-    if p_chase is not None:
-        std_grids["p_chase"] = p_chase
-        orig_grids["p_chase"] = _thesis_grid(p_chase, -THESIS_AXIS_OFFSET)
-    common = {"workers": workers, "seed": seed}
-    orig_config = SweepConfig(
-        maps=maps, world=WorldConfig(rules="original"), **orig_grids, **common
-    )
-    std_config = SweepConfig(maps=maps, **std_grids, **common)
-    check_int(ablation_maps, "ablation_maps", 0, MAX_ABLATION_MAPS)
-    if len(orig_seeds) > MAX_TRAIN_SEEDS:
-        raise ValueError(
-            f"trained_seeds: {len(orig_seeds):,} runs, more than {MAX_TRAIN_SEEDS} (each "
-            f"trains a module set and plays a sweep)"
-        )
-    out = Path(out_dir)
+    out = config.out_dir
     if out.exists() and not out.is_dir():
         raise ValueError(f"out: {out} exists and is not a folder")
     out.mkdir(parents=True, exist_ok=True)
     # Locked before anything is trained or written: a second reproduction into this folder
     # is refused here, not after it has trained and rewritten module files.
     lock = take_lock(out, REPRODUCE_LOCK, "reproduce")
-
-    # On two cores or more, a worker process compiles the engine (one core's work) while
-    # this one trains every module set modarb needs; once either is done, a second worker
-    # imports the analyses' libraries on the core that would otherwise wait for the other,
-    # then analyses each finished run while the next sweeps play (see modarb.studies.jobs).
-    from modarb.studies import jobs
-
-    orig_path = out / "original" / "modules.npz"
-    orig_run = out / "original" / "run"
-    std_path = out / "standard" / "modules.npz"
-    std_run = out / "standard" / "run"
-    std_sets = [(std_path, std_run, std_seeds[0])]
-    if standard:
-        for k in std_seeds[1:]:
-            folder = out / "standard" / f"seed-{k}"
-            std_sets.append((folder / "modules.npz", folder / "run", k))
+    runner = None
     try:
-        for path, run_dir, k in std_sets:
+        for path, run_dir, k in _standard_sets(config):
             _reusable(path, run_dir, k, lambda _msg: None)  # a refusal comes before any work
-    except BaseException:
-        lock.close()
-        raise
-    to_train = [(p, "standard", k) for p, _, k in std_sets if not p.exists()]
-    to_train += [
-        (p, "original", k)
-        for k in orig_seeds
-        if not (p := out / "trained" / f"seed-{k}" / "modules.npz").exists()
-    ]
-    try:
-        compiler = jobs.start(say)
-    except BaseException:
-        lock.close()
-        raise
-    worker: jobs.Background | None = None  # the analyses' (see above)
-    queued: dict[str, tuple[jobs.Background, int]] = {}  # job -> its worker and number there
-
-    def done(name: str) -> tuple[bool, Any]:
-        if name not in queued:
-            return False, None
-        background, k = queued[name]
-        return background.result(k)
-
-    def claims_of(name: str, run_dir: Path) -> dict[str, list[tuple[str, str, str]]]:
-        """The claims checked on a run: those the worker returned with its analysis when
-        that is done, else tested here (rather than wait for the worker)."""
-        if name in queued and queued[name][0].ready(queued[name][1]):
-            ok, result = done(name)
-            if ok and isinstance(result, dict) and isinstance(result.get("claims"), dict):
-                return {k: [tuple(c) for c in v] for k, v in result["claims"].items()}
-        return _claims(run_dir)
-
-    def finish() -> tuple[Path, list[Path]]:
-        """The analyses the worker ran, found complete (or done here if it failed);
-        returns the original run's summary and figures."""
-        quiet = lambda _msg: None  # noqa: E731
-        orig_say = quiet if done("original")[0] else say
-        summary, figures, _, _ = _analyse(orig_run, orig_extra, orig_say, "original")
-        if "standard" in queued:
-            std_say = quiet if done("standard")[0] else say
-            _analyse(std_run, std_extra, std_say, "standard", (), seed_runs)
-        return summary, figures
-
-    try:
-        pretrained: dict[str, float] = {}
-        if compiler is not None:
-            engine = {
-                "kind": "engine",
-                "arbitrator": orig_config.arbitrators[0],
-                "rules": "original",
-            }
-            queued["engine"] = (compiler, compiler.submit(engine))
-            compiler.close()  # its one job: it ends once the engine is in numba's cache
+        steps = plan(config)
+        peek = next(a for s in steps for a in s.args if isinstance(a, Peek))
+        runner = StepRunner(say, worker=(os.cpu_count() or 1) >= 2)
+        peek.runner = runner
+        if runner.has_worker:
             say("engine: compiling (or loading from numba's cache) in a worker process")
-            from modarb.engine.rollout import compile_leaves
-
-            compile_leaves()  # the worker reaches them later and loads them from the cache
-            if to_train:
-                from modarb.modules import train_modules
-
-                train_modules(size=3, episodes=1)  # compiles the trainer: the seconds below
-            for path, procedure, k in to_train:  # are training's
-                modules_k, pretrained[str(path)] = train_set(procedure, k)
-                path.parent.mkdir(parents=True, exist_ok=True)
-                modules_k.save(path)
-                seconds = pretrained[str(path)]
-                say(f"modules: {procedure} seed {k} trained in {seconds:.2f} s into {path}")
-                if worker is None and compiler.ready(queued["engine"][1]):
-                    worker = _analyses_worker(say)  # on the core the engine's worker freed
-            for name in ANALYSIS_MODULES:  # needed later; loaded while the engine compiles
-                importlib.import_module(name)
-            if worker is None:  # (not before: a third process would slow the engine's compile)
-                worker = _analyses_worker(say)
-            ok, compiled = done("engine")  # compiled into the cache: the sweep loads it
-            if ok:
-                say(f"engine: ready in {compiled:.1f} s in the worker")
-
-        from modarb.analysis.overview import write_overview  # (matplotlib: after the
-        from modarb.analysis.run import load_run  # worker has started)
+        results = runner.run(steps)
+    finally:
+        if runner is not None:
+            runner.close()
+        lock.close()
+    modules, reused, train_seconds = results["standard modules"]
+    analysed = results["analyse original"]
+    overview = results["overview"]
+    std_run = out / "standard" / "run"
+    std_headline = None
+    if config.standard:
+        from modarb.analysis.run import load_run
         from modarb.analysis.summary import headline
 
-        # 1. The thesis as it was run.
-        original = _original_modules(orig_path, say)
-        seconds = _sweep(orig_config, original, orig_run, orig_path, say, "original")
-        orig_extra = {"modules": "the original Q tables (imported)"}
-        orig_job = {"run_dir": str(orig_run), "extra": orig_extra, "label": "original"}
-        if worker is not None and not _analysed(orig_run, orig_extra, []):
-            job = {"kind": "analyse", **orig_job, "seed_runs": []}
-            queued["original"] = (worker, worker.submit(job))
+        found = results["analyse standard"].get("headline_trials")
+        std_headline = headline(found if found is not None else load_run(std_run).trials)
+    from modarb.analysis.run import load_run
+    from modarb.analysis.summary import headline
 
-        # 2. Today's rules as the text reads.
-        modules, reused, train_seconds = _modules(std_path, std_run, say, std_seeds[0], pretrained)
-        std_headline = None
-        seed_runs: list[Path] = []
-        if standard:
-            seconds += _sweep(std_config, modules, std_run, std_path, say, "standard")
-            for path, run_dir, k in std_sets[1:]:
-                path.parent.mkdir(parents=True, exist_ok=True)
-                mods_k, _, _ = _modules(path, run_dir, say, k, pretrained)
-                seconds += _sweep(std_config, mods_k, run_dir, path, say, f"standard seed {k}")
-                seed_runs.append(run_dir)
-            std_extra = {
-                "modules": _trained_text(modules),
-                "training seeds": ", ".join(map(str, std_seeds)),
-            }
-            if (
-                worker is not None
-                and not baselines
-                and not _analysed(std_run, std_extra, seed_runs)
-            ):
-                # (with baselines, the analysis joins them here)
-                std_job = {"run_dir": str(std_run), "extra": std_extra, "label": "standard"}
-                seeds_job = {"seed_runs": [str(r) for r in seed_runs]}
-                job = {"kind": "analyse", **std_job, **seeds_job}
-                queued["standard"] = (worker, worker.submit(job))
-            joint = None
-            if "standard" not in queued:
-                _, _, _, joint = _analyse(std_run, std_extra, say, "standard", baselines, seed_runs)
-            std_headline = headline(
-                joint.combined.trials if joint is not None else load_run(std_run).trials
-            )
-
-        if worker is not None:
-            worker.close()  # no more jobs
-
-        # 3. Modules trained by modarb under the original procedure.
-        orig_kw = {**orig_grids, **common}
-        trained = _trained_original(out, orig_seeds, maps, orig_kw, say, pretrained)
-
-        headlines = {"original": headline(load_run(orig_run).trials)}
-        if std_headline is not None:
-            headlines["standard"] = std_headline
-        runs = {"original": orig_run, **({"standard": std_run} if standard else {})}
-
-        # 4. The overview: published counts, voting, ablation (which differences explain the
-        # gap), claims; reused when nothing it reads changed.
-        summarised = [r for _, r in trained] + seed_runs  # summaries only (`modarb plot` draws)
-        stamp = _overview_stamp(
-            {
-                "runs": {
-                    **{str(p.relative_to(out)): p for p in (orig_run, *summarised)},
-                    **({"standard": std_run} if standard else {}),
-                    **{f"baseline {i}": Path(b) for i, b in enumerate(baselines)},
-                },
-                "modules": [original.checksum, modules.checksum],
-                "ablation_maps": ablation_maps,
-                "seed": seed,
-                "standard": standard,
-            }
-        )
-        records = _reused_overview(out, stamp, say)
-        if records is not None:
-            summary, figures = finish()
-            say("overview: counts, voting, ablation, claims and report are up to date")
-            published, voting = records["published"], records["voting"]
-            ablation, claims = records["ablation"], records["claims"]
-            report = out / "report.md"
-        else:
-            from modarb.analysis.summary import write_summary
-
-            written = [
-                Path(write_summary(r)).relative_to(out) for r in summarised
-            ]  # (and summary.csv beside each)
-            published = _published_counts(orig_run, "original tables")
-            for label, run_dir in trained:
-                published += _published_counts(run_dir, label)
-            voting = _voting(orig_run, original, say)
-            _write_csv(out / "voting.csv", voting)
-            ablation: list[dict[str, Any]] = []
-            if ablation_maps:
-                from modarb.experiments.ablation import run_ablation
-
-                say(
-                    f"ablation: each original rule switched back alone, {ablation_maps} maps a cell"
-                )
-                ablation = run_ablation(
-                    original, modules, maps=ablation_maps, seed=seed, progress=say
-                )
-                _write_csv(out / "ablation.csv", ablation)
-            claims = claims_of("original", orig_run)
-            if standard:
-                claims.update(claims_of("standard", std_run))
-            # The overview only links the runs' reports: written while the worker may still
-            # be drawing them, then the analyses are waited for.
-            report = write_overview(
-                out,
-                headlines=headlines,
-                published=published,
-                ablation=ablation,
-                claims=claims,
-                voting=voting,
-                runs=runs,
-            )
-            summary, figures = finish()
-            files = [
-                Path(report).relative_to(out),
-                Path(report).with_suffix(".html").relative_to(out),
-            ]
-            files += written + [w.with_suffix(".csv") for w in written]
-            tables = (("voting.csv", voting), ("ablation.csv", ablation))
-            files += [Path(n) for n, rows in tables if rows]
-            from modarb.experiments.storage import sha256_file
-
-            kept = {
-                "published": published,
-                "voting": voting,
-                "ablation": ablation,
-                "claims": claims,
-            }
-            body = {
-                "stamp": stamp,
-                "files": {f.as_posix(): sha256_file(out / f) for f in files},
-                "records": kept,
-                "records_sha256": _records_sha(json.loads(json.dumps(kept, default=_json_value))),
-            }
-            text = json.dumps(body, indent=1, default=_json_value)
-            atomic_write(out / OVERVIEW_STAMP, lambda fh: fh.write(text.encode()))
-    finally:
-        for background in (compiler, worker):
-            if background is not None:
-                background.stop()
-        lock.close()
+    report = Path(overview["report"])
     return ReproduceResult(
         out_dir=out,
-        modules_path=orig_path,
+        modules_path=out / "original" / "modules.npz",
         modules_reused=reused,
         train_seconds=train_seconds,
-        run_dir=orig_run,
-        sweep_seconds=seconds,
-        summary=summary,
-        figures=figures,
+        run_dir=out / "original" / "run",
+        sweep_seconds=sum(v for k, v in results.items() if k.startswith("sweep ") and
+                          isinstance(v, float)),
+        summary=analysed["summary"],
+        figures=analysed["figures"],
         report=report,
         report_html=report.with_suffix(".html"),
-        headline=headlines["original"],
-        standard_run_dir=std_run if standard else None,
+        headline=headline(load_run(out / "original" / "run").trials),
+        standard_run_dir=std_run if config.standard else None,
         standard_headline=std_headline,
-        published=published,
-        ablation=ablation,
-        claims=claims,
-        voting=voting,
-    )
+        published=overview["published"],
+        ablation=overview["ablation"],
+        claims=overview["claims"],
+        voting=overview["voting"],
+        over_seeds=overview.get("over_seeds") or {},
+    )  # fmt: skip
