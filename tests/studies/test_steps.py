@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import signal
 import subprocess
 import sys
 
@@ -26,6 +27,12 @@ def _plus(a: int, b: int, *, say) -> int:
 def _only_here(value: int, *, say) -> int:
     if multiprocessing.parent_process() is not None:
         raise RuntimeError("refused in the worker")
+    return value
+
+
+def _dies_in_the_worker(value: int, *, say) -> int:
+    if multiprocessing.parent_process() is not None:
+        os.kill(os.getpid(), signal.SIGKILL)
     return value
 
 
@@ -67,6 +74,17 @@ def test_a_step_failed_in_the_worker_is_run_again_here():
         assert results["x"] == 7 and not runner.in_worker("x")
         with pytest.raises(ValueError, match="the real error"):  # raised here, in the caller
             runner.run([Step("y", _never, pool=True)])
+    finally:
+        runner.close()
+
+
+def test_a_step_whose_worker_died_is_run_here():
+    runner = StepRunner(lambda _m: None, worker=True)
+    try:
+        steps = [Step("x", _dies_in_the_worker, (5,), pool=True),
+                 Step("y", _plus, (Ref("x"), 1), pool=True)]  # fmt: skip
+        assert runner.run(steps) == {"x": 5, "y": 6}  # both here: the pool is broken
+        assert not runner.in_worker("x")
     finally:
         runner.close()
 

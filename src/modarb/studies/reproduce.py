@@ -1,6 +1,9 @@
 """Reproduce the thesis end to end: the experiment as it was run, then as its text reads.
 
-:func:`reproduce` is what ``modarb reproduce`` runs. Its output folder holds::
+:func:`reproduce` is what ``modarb reproduce`` runs: a :class:`ReproduceConfig` and the
+steps :func:`plan` makes of it (train, sweep, analyse, overview; each with what it reads and
+writes and the file that records what its outputs were made from), run by
+:class:`modarb.studies.steps.StepRunner`. Its output folder holds::
 
     DIR/
       original/              the thesis as it was run (the default, and the headline)
@@ -8,6 +11,7 @@
         run/                 original rules, chase probability 0:0.5:0.05 (the thesis's
                              0.5 .. 1.0), combination, selection and voting (greedy)
           summary.*, figures/*.png, report.md, report.html (with the published comparison)
+        sweep-seeds/seed-S/run/  the same sweep with each further sweep seed S
       trained/seed-K/        modules trained by modarb under the original procedure, played
                              under the original rules (combination, selection): trials and
                              summary (``modarb plot`` draws their figures and report)
@@ -16,9 +20,14 @@
                              standard rules); its report's aggregate statistics fold in
         seed-K/              the same sweep with modules of each further training seed K
           modules.npz, run/  (trials and summary)
-      ablation.csv           each original rule switched back to the text alone (paired)
+        sweep-seeds/seed-S/run/  the same sweep with each further sweep seed S
+      ablation.csv           each original rule switched back to the text alone, and the
+                             original run with the predator's table before its hand edit
+                             (paired)
       voting.csv             greedy against softmax voting on the original run's maps
-      report.md, report.html the overview: published comparisons, ablation, claims
+      claims_over_seeds.*    each claim's verdict per sweep seed, combined, seed-sensitive
+      report.md, report.html the overview: published comparisons, ablation, claims (over
+                             the sweep seeds too)
 
 Every part is reused when it is complete and matches: a sweep, a run's summary, figures and
 report when nothing they read has changed (``analysis.stamp``: the run's manifest, the
@@ -896,6 +905,7 @@ def _overview_step(config: ReproduceConfig, original, std_modules, peek: Peek, *
     from modarb.analysis.run import load_run
     from modarb.analysis.summary import headline, write_summary
     from modarb.experiments.storage import sha256_file
+    from modarb.modules.original import import_original
     from modarb.studies.sweep_seeds import over_seeds_table, seed_run_dir, write_over_seeds
 
     out = config.out_dir
@@ -913,6 +923,7 @@ def _overview_step(config: ReproduceConfig, original, std_modules, peek: Peek, *
         seed_run_dir(out, label, s) for s in config.sweep_seeds[1:] for label in labels
     ]
     runs = {"original": orig_run, **({"standard": std_run} if config.standard else {})}
+    unedited = import_original(predator_table="copy")  # the ablation's unedited Q3
     summarised = [r for _, r in trained] + seed_runs  # summaries only (`modarb plot` draws)
     stamp = _overview_stamp(
         {
@@ -921,7 +932,7 @@ def _overview_step(config: ReproduceConfig, original, std_modules, peek: Peek, *
                 **({"standard": std_run} if config.standard else {}),
                 **{f"baseline {i}": Path(b) for i, b in enumerate(config.baselines)},
             },
-            "modules": [original.checksum, modules.checksum],
+            "modules": [original.checksum, modules.checksum, unedited.checksum],
             "ablation_maps": config.ablation_maps,
             "seed": config.seed,
             "sweep_seeds": list(config.sweep_seeds),
@@ -944,7 +955,9 @@ def _overview_step(config: ReproduceConfig, original, std_modules, peek: Peek, *
 
         maps = config.ablation_maps
         say(f"ablation: each original rule switched back alone, {maps} maps a cell")
-        ablation = run_ablation(original, modules, maps=maps, seed=config.seed, progress=say)
+        ablation = run_ablation(
+            original, modules, maps=maps, seed=config.seed, progress=say, unedited=unedited
+        )
         _write_csv(out / "ablation.csv", ablation)
     claims = peek.claims("analyse original", orig_run)
     if config.standard:

@@ -102,6 +102,9 @@ def _listed(names: Sequence[str], most: int = 3) -> str:
     return ", ".join(names) or "-"
 
 
+WAIT_POLL_SECONDS = 2.0
+"""How often a wait for a worker's step checks that the worker is still alive."""
+
 _QUEUE: Any = None
 """In a worker: the queue its progress goes to (set by :func:`_start_worker`)."""
 
@@ -194,13 +197,29 @@ class StepRunner:
         future = self._futures.get(name)
         if future is not None:
             try:
-                self.results[name] = future.result()
+                self.results[name] = self._wait(future)
                 return self.results[name]
             except Exception:  # run again here: it finds what the worker finished
                 pass
         step = self._steps[name]
         self.results[name] = step.fn(*self._args(step), say=self._say)
         return self.results[name]
+
+    def _wait(self, future: Future) -> Any:
+        """``future``'s result; ``RuntimeError`` when the worker is gone without it (the
+        pool notices a dead worker itself; this check makes sure no wait outlives it)."""
+        from concurrent.futures import TimeoutError as Pending
+
+        while True:
+            try:
+                return future.result(timeout=WAIT_POLL_SECONDS)
+            except Pending:
+                pool = self._pool
+                alive = pool is not None and any(
+                    p.is_alive() for p in getattr(pool, "_processes", {}).values()
+                )
+                if not alive and not future.done():
+                    raise RuntimeError("the worker process is gone") from None
 
     def run(self, steps: Sequence[Step]) -> dict[str, Any]:
         """Run ``steps`` (:func:`check_plan` first): here-steps in order in this process,
