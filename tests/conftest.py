@@ -30,6 +30,19 @@ def modules9_w(modules9):
     return learn_w(modules9, InTaskConfig(episodes=300, seed=0)).modules
 
 
+@pytest.fixture
+def human_frames_without_the_wait(monkeypatch):
+    """The env's 'human' frames drawn as ever, without the wait of ``plt.pause``.
+
+    ``plt.pause(1 / render_fps)`` draws the window, then runs the canvas's event loop for the
+    interval; under the tests' non-interactive backend (Agg) that loop only sleeps. Gymnasium's
+    ``check_env`` makes one 'human' env per call and draws it twice: 0.5 s of sleep a call.
+    """
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    monkeypatch.setattr(FigureCanvasBase, "start_event_loop", lambda self, timeout=0: None)
+
+
 CHROMIUM_FLAGS = [
     "--headless",
     "--no-sandbox",

@@ -39,6 +39,7 @@ def site(tmp_path_factory):
     return out, done.returncode, done.stdout + done.stderr
 
 
+@pytest.mark.slow  # mkdocs builds the whole site: an end-to-end run
 def test_mkdocs_builds_strict_with_no_warning(site):
     out, code, log = site
     assert code == 0, log
@@ -55,6 +56,7 @@ _LOADS = re.compile(
 ``url(...)`` or ``@import`` (links in the text, ``<a href>``, load nothing)."""
 
 
+@pytest.mark.slow
 def test_the_site_loads_nothing_from_the_internet(site):
     """Offline: no page, style sheet or inline style loads an external address (no web
     fonts: ``theme.font: false``)."""
@@ -69,6 +71,7 @@ def test_the_site_loads_nothing_from_the_internet(site):
     assert _LOADS.search('<link rel="stylesheet" href="https://fonts.googleapis.com/css">')
 
 
+@pytest.mark.slow
 def test_the_api_reference_is_built_from_the_docstrings(site):
     out, _, _ = site
     api = (out / "api" / "index.html").read_text(encoding="utf-8")
@@ -81,6 +84,7 @@ def test_the_api_reference_is_built_from_the_docstrings(site):
     )
 
 
+@pytest.mark.slow
 def test_every_docs_page_is_in_the_site(site):
     out, _, _ = site
     for page in sorted((ROOT / "docs").glob("*.md")):
@@ -88,6 +92,7 @@ def test_every_docs_page_is_in_the_site(site):
     assert (out / "changelog" / "index.html").is_file()
 
 
+@pytest.mark.slow
 def test_the_home_page_is_the_readme_with_working_links(site):
     out, _, _ = site
     home = (out / "index.html").read_text(encoding="utf-8")

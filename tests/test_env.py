@@ -333,7 +333,7 @@ def test_invariants_hold_on_every_step(seed, size, p_obstacle, p_chase, max_step
 
 
 @pytest.mark.parametrize("render_mode", [None, "ansi", "rgb_array", "human"])
-def test_check_env_passes_with_warnings_as_errors(render_mode):
+def test_check_env_passes_with_warnings_as_errors(render_mode, human_frames_without_the_wait):
     env = gym.make("modarb/PredatorPrize-v0", size=5, render_mode=render_mode)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
@@ -353,7 +353,9 @@ def test_render_modes():
     assert env.render() is None
 
 
-def test_human_mode_draws_every_reset_and_step_in_one_window_and_close_closes_it():
+def test_human_mode_draws_every_reset_and_step_in_one_window_and_close_closes_it(
+    human_frames_without_the_wait,
+):
     import matplotlib.pyplot as plt
 
     env = gym.make(ENV_ID, size=5, render_mode="human")

@@ -17,7 +17,7 @@ DOC = Path(__file__).parents[1] / "docs" / "domain.md"
 
 
 @pytest.mark.parametrize("env_id", sorted(VARIANTS))
-def test_every_variant_passes_check_env(env_id):
+def test_every_variant_passes_check_env(env_id, human_frames_without_the_wait):
     env = gym.make(env_id)
     kwargs = VARIANTS[env_id]
     cfg = env.unwrapped.config

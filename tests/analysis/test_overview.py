@@ -2,6 +2,7 @@
 its Figure 8; pages show no literal Markdown marks."""
 
 import re
+import shutil
 from html.parser import HTMLParser
 
 from modarb.analysis.document import Gallery, Para, to_html, to_markdown
@@ -25,11 +26,12 @@ class _Links(HTMLParser):
 
 
 def test_overview_links_each_run_report_behind_its_figure(tmp_path):
-    runs = {}
-    for name in ("original", "standard"):
-        run = write_run(tmp_path / name / "run", synthetic_trials(maps=4))
-        write_report(run)
-        runs[name] = run
+    # One run's report is written; the second run is a copy of it (the overview reads only
+    # what write_report wrote, so a second report would check nothing more).
+    first = write_run(tmp_path / "original" / "run", synthetic_trials(maps=4))
+    write_report(first)
+    runs = {"original": first, "standard": tmp_path / "standard" / "run"}
+    shutil.copytree(first, runs["standard"])
     md_path = write_overview(tmp_path, {}, [], [], {}, [], runs)
     page = md_path.with_suffix(".html").read_text()
     found = _Links()

@@ -216,29 +216,32 @@ def test_growing_the_slot_room_mid_run_does_not_change_results(modules9, monkeyp
 
 
 def test_thread_count_does_not_change_results(tmp_path):
+    # One process started with a pool of 3 threads plays the same trials on 1, 2 and 3 of them
+    # (numba.set_num_threads); 3 does not divide the 400 trials.
     code = textwrap.dedent("""
         import sys, numpy as np, numba
         from modarb.modules import train_modules
         from modarb.engine import run_trials
-        numba.set_num_threads(int(sys.argv[2]))
         ms = train_modules(size=9, episodes=3)
         out = {}
-        for arb in ("combination", "selection", "voting"):
-            r = run_trials(ms, arb, np.arange(400), np.linspace(0, .5, 400), 0.75)
-            out[arb + "_cum"] = r.cum_reward
-            out[arb + "_steps"] = r.steps
+        for threads in (1, 2, 3):
+            numba.set_num_threads(threads)
+            for arb in ("combination", "selection", "voting"):
+                r = run_trials(ms, arb, np.arange(400), np.linspace(0, .5, 400), 0.75)
+                out[f"{threads}_{arb}_cum"] = r.cum_reward
+                out[f"{threads}_{arb}_steps"] = r.steps
         np.savez(sys.argv[1], **out)
     """)
-    results = []
-    env = dict(os.environ, NUMBA_NUM_THREADS="3")  # 3 does not divide the 400 trials
-    for threads in (1, 2, 3):
-        path = tmp_path / f"t{threads}.npz"
-        subprocess.run([sys.executable, "-c", code, str(path), str(threads)], check=True, env=env)
-        with np.load(path) as z:
-            results.append({k: z[k] for k in z.files})
-    for k in results[0]:
-        for other in results[1:]:
-            np.testing.assert_array_equal(results[0][k], other[k])
+    env = dict(os.environ, NUMBA_NUM_THREADS="3")
+    path = tmp_path / "threads.npz"
+    subprocess.run([sys.executable, "-c", code, str(path)], check=True, env=env)
+    with np.load(path) as z:
+        results = {k: z[k] for k in z.files}
+    assert len(results) == 3 * 3 * 2
+    for k, one in results.items():
+        if k.startswith("1_"):
+            for threads in (2, 3):
+                np.testing.assert_array_equal(results[f"{threads}{k[1:]}"], one)
 
 
 def test_results_have_sensible_metrics(modules9):

@@ -8,6 +8,9 @@ from modarb.experiments import load_manifest, load_trials, run_sweep
 
 ray = pytest.importorskip("ray")
 
+# Starting a local Ray instance alone takes several seconds: the whole file is a slow run.
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture(scope="module")
 def local_ray():
@@ -18,7 +21,6 @@ def local_ray():
     ray.shutdown()
 
 
-@pytest.mark.slow
 def test_ray_gives_bit_for_bit_the_local_table(local_ray, tiny, modules9, tmp_path):
     local = load_trials(run_sweep(tiny, modules9, tmp_path / "local"))
     cfg = dataclasses.replace(tiny, backend="ray")

@@ -155,7 +155,9 @@ def test_every_bad_file_is_one_line_naming_it_and_exit_2(
     assert n > 0 and not (tmp_path / "r").exists()
 
 
-@pytest.mark.parametrize("extra", [["--model", "distance"], ["--fit-gamma"],
+# --fit-gamma alone is a slow run; the fast loop fits the discounts with the distance model.
+@pytest.mark.parametrize("extra", [["--model", "distance"],
+                                   pytest.param(["--fit-gamma"], marks=pytest.mark.slow),
                                    ["--fit-gamma", "--model", "distance"]])  # fmt: skip
 def test_irl_other_models_run_and_compare_nothing_with_the_recorded_weights(
     extra, planted_demos, modules5_file, tmp_path

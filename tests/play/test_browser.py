@@ -4,6 +4,7 @@ actions), the advice shows explain's numbers, a closed page loses only its episo
 
 Needs Playwright and Debian's Chromium (the ``chromium_browser`` fixture of
 tests/conftest.py): a skip without them, a failure under ``MODARB_REQUIRE_BROWSER=1`` (CI).
+The fast loop drives the page with the keys (the first test); the others are slow runs.
 """
 
 import gymnasium as gym
@@ -98,6 +99,7 @@ def test_keys_move_the_agent_and_page_server_and_env_agree(served):
     assert not pg.errors
 
 
+@pytest.mark.slow
 def test_the_advice_shows_explains_numbers_and_g_hands_one_step(served):
     pg, run, path = served
     press(pg, ["ArrowDown"])
@@ -144,6 +146,7 @@ def test_the_advice_shows_explains_numbers_and_g_hands_one_step(served):
     assert not pg.errors
 
 
+@pytest.mark.slow
 def test_a_finished_episode_is_scored_recorded_and_survives_a_page_closed_mid_episode(served):
     pg, run, path = served
     session = run.server.session
@@ -237,6 +240,7 @@ def test_the_command_serves_three_maps_played_with_the_arrow_keys_and_the_file_v
         assert ep.settings.seed == e and list(ep.action) == actions
 
 
+@pytest.mark.slow
 def test_the_games_keys_work_while_the_drop_down_has_the_focus(served):
     pg, run, _ = served
     pg.focus("#arbitrator")
@@ -257,6 +261,7 @@ def test_the_games_keys_work_while_the_drop_down_has_the_focus(served):
     assert not pg.errors
 
 
+@pytest.mark.slow
 def test_the_address_opened_again_continues_the_episode(served, chromium_browser):
     pg, run, _ = served
     actions = press(pg, ["ArrowRight", "ArrowDown"])

@@ -3,7 +3,7 @@
 Needs the ``playwright`` package and a Chromium binary (the ``chromium_browser`` fixture of
 tests/conftest.py: Debian's ``chromium``; Playwright's own browser download is not used).
 Without them the test skips with the reason, unless ``MODARB_REQUIRE_BROWSER=1`` (set by
-CI), where it fails.
+CI), where it fails. The fast loop moves the slider (the first test); the others are slow runs.
 """
 
 import io
@@ -81,6 +81,7 @@ def test_slider_moves_the_step_and_the_highlight_follows_explain(page, episode, 
     assert not pg.errors
 
 
+@pytest.mark.slow
 def test_play_advances_and_pause_stops(page, episode):
     pg = page
     pg.locator("#step").fill("2")
@@ -101,6 +102,7 @@ def test_play_advances_and_pause_stops(page, episode):
     assert not pg.errors
 
 
+@pytest.mark.slow
 def test_hidden_rows_are_the_instances_without_a_preference(page, episode):
     pg = page
     pg.locator("#step").fill("0")
@@ -115,6 +117,7 @@ def test_hidden_rows_are_the_instances_without_a_preference(page, episode):
     pg.uncheck("#showall")
 
 
+@pytest.mark.slow
 def test_a_label_that_opens_a_comment_and_a_script_leaves_the_page_working(
     episode, tmp_path, chromium_browser
 ):
