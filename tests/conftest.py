@@ -1,12 +1,15 @@
 """Shared fixtures: trained module sets, trained once per test session, and a headless
-Chromium for the pages' browser tests."""
+Chromium for the pages' browser tests; the check that a whole run (the fast loop or the full
+one) imported every module of modarb."""
 
 import os
 import shutil
+import sys
 from pathlib import Path
 
 import pytest
 
+import modarb
 from modarb.modules import train_modules
 
 
@@ -113,3 +116,83 @@ def pytest_runtest_makereport(item, call):
     """A test skipped for a missing extra while it runs (importorskip in the test)."""
     outcome = yield
     _fail_missing_extra(outcome.get_result())
+
+
+# -- Every module of modarb is imported by a whole run ----------------------------------------
+
+TESTS = Path(__file__).resolve().parent
+NOT_IMPORTED_BY_TESTS = {"modarb.__main__"}
+"""``python -m modarb``: the CLI's tests run it as a child process, whose imports are its own."""
+
+
+def modarb_modules() -> set[str]:
+    """The dotted name of every module of the installed modarb (packages by their name)."""
+    root = Path(modarb.__file__).resolve().parent
+    names = set()
+    for path in root.rglob("*.py"):
+        parts = ("modarb", *path.relative_to(root).with_suffix("").parts)
+        names.add(".".join(parts[:-1] if parts[-1] == "__init__" else parts))
+    return names
+
+
+def _imported_modarb_modules() -> set[str]:
+    return {n for n in sys.modules if n == "modarb" or n.startswith("modarb.")}
+
+
+def _is_whole_run(config) -> bool:
+    """The run is the whole suite or the whole fast loop: no file or test named, no -k, no
+    deselection or last-failed selection, and ``-m`` absent or exactly ``not slow``."""
+    whole = config.args_source == pytest.Config.ArgsSource.TESTPATHS or [
+        Path(a).resolve() for a in config.args
+    ] == [TESTS]
+    o = config.option
+    return (
+        whole
+        and o.markexpr in ("", "not slow")
+        and not o.keyword
+        and not o.deselect
+        and not o.ignore
+        and not o.ignore_glob
+        and not getattr(o, "lf", False)  # the cache plugin's options, absent without it
+        and not getattr(o, "stepwise", False)
+        and not o.collectonly
+        and not o.maxfail
+    )
+
+
+_worker_modules: set[str] = set()
+_never_imported: list[str] = []
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_testnodedown(node, error):
+    """pytest-xdist: a worker's imported modules reach the controller."""
+    _worker_modules.update(getattr(node, "workeroutput", {}).get("modarb_modules", ()))
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_sessionfinish(session, exitstatus):
+    """After a whole run whose tests all passed, every module of modarb but
+    :data:`NOT_IMPORTED_BY_TESTS` must have been imported by it (in this process or, with
+    pytest-xdist, in one of its workers); else the run fails, naming the modules."""
+    config = session.config
+    if hasattr(config, "workeroutput"):  # an xdist worker: the controller checks
+        config.workeroutput["modarb_modules"] = sorted(_imported_modarb_modules())
+        return
+    if exitstatus != pytest.ExitCode.OK or not _is_whole_run(config):
+        return
+    imported = _imported_modarb_modules() | _worker_modules
+    _never_imported[:] = sorted(modarb_modules() - NOT_IMPORTED_BY_TESTS - imported)
+    if _never_imported:
+        session.exitstatus = pytest.ExitCode.TESTS_FAILED
+
+
+def pytest_terminal_summary(terminalreporter):
+    if _never_imported:
+        terminalreporter.section("modules no test imported", red=True)
+        names = ", ".join(_never_imported)
+        terminalreporter.line(
+            f"this whole run imported no module {names}: give each a test that runs in the "
+            "fast loop (docs/contributing.md)",
+            red=True,
+        )

@@ -3,7 +3,6 @@ together, seed-sensitive claims flagged (modarb.analysis.seeds, modarb.studies.s
 
 import numpy as np
 import pyarrow.csv as pacsv
-import pytest
 from typer.testing import CliRunner
 
 from modarb.analysis.claims import check_claims
@@ -42,7 +41,6 @@ def test_a_claim_that_flips_with_the_seed_is_flagged_and_combined_on_all_maps():
     assert not any(v.seed_sensitive for v in same)
 
 
-@pytest.mark.slow
 def test_claims_over_sweep_seeds_of_a_small_reproduction(tmp_path, modules5):
     """A reproduction folder with a small standard run: seed 1 is swept beside it (resumable:
     a second call sweeps nothing), and the table holds each claim per seed and combined."""
