@@ -39,17 +39,13 @@ def test_a_deeply_nested_manifest_is_one_line_for_report_and_resume(tmp_path):
 
 
 def test_deeply_nested_stamps_are_computed_again(tmp_path):
-    from modarb.studies.reproduce import (
-        ANALYSIS_STAMP,
-        OVERVIEW_STAMP,
-        _last_analysis,
-        _reused_overview,
-    )
+    from modarb.studies.analyse_run import ANALYSIS_STAMP, last_analysis
+    from modarb.studies.overview_records import OVERVIEW_STAMP, reused_overview
 
     (tmp_path / ANALYSIS_STAMP).write_text(DEEP_JSON)
-    assert _last_analysis(tmp_path) is None
+    assert last_analysis(tmp_path) is None
     (tmp_path / OVERVIEW_STAMP).write_text(DEEP_JSON)
-    assert _reused_overview(tmp_path, "any", print) is None
+    assert reused_overview(tmp_path, "any", print) is None
 
 
 def test_a_deeply_nested_model_sidecar_is_refused_in_one_line(tmp_path):

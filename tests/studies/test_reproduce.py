@@ -353,7 +353,8 @@ def test_the_command_refuses_the_options_it_replaced_in_one_line(tmp_path):
 def test_the_plan_lists_every_step_and_runs_nothing(tmp_path):
     out = tmp_path / "o"
     result = runner.invoke(
-        app, ["reproduce", "--out", str(out), "--plan", "--train-seeds", "0:2", "--sweep-seeds", "5,6"]
+        app,
+        ["reproduce", "--out", str(out), "--plan", "--train-seeds", "0:2", "--sweep-seeds", "5,6"],
     )
     assert result.exit_code == 0, result.output
     names = [line.split("  ")[0] for line in result.stdout.splitlines()[2:]]

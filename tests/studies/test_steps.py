@@ -105,7 +105,10 @@ def test_a_plan_is_refused_when_a_step_comes_after_one_not_listed_before_it():
         check_plan([Step("a", _plus, (1, 1)), Step("a", _plus, (1, 1))])
     rows = describe([Step("a", _plus, (1, 1), pool=True, outputs=("x.csv",), stamp="x.stamp"),
                      Step("b", _plus, (Ref("a"), 1), after=("a",))])  # fmt: skip
-    assert rows == [["a", "worker", "-", "-", "x.csv", "x.stamp"], ["b", "here", "a", "-", "-", "-"]]
+    assert rows == [
+        ["a", "worker", "-", "-", "x.csv", "x.stamp"],
+        ["b", "here", "a", "-", "-", "-"],
+    ]
 
 
 def test_a_worker_whose_caller_is_gone_runs_nothing():
@@ -174,7 +177,7 @@ def test_the_engine_step_compiles_into_the_cache_this_process_loads(tmp_path, mo
 @pytest.mark.slow
 def test_an_analysis_in_the_worker_returns_the_claims_checked_here(tmp_path):
     from analysis.helpers import synthetic_trials, write_run  # tests/analysis (on sys.path)
-    from modarb.studies.reproduce import _analyse_step, _claims
+    from modarb.studies.analyse_run import analyse_step, claims_of
 
     skill = {"combination": 0.1, "voting": 0.0, "selection": -0.1}
     trials = synthetic_trials(("combination", "voting", "selection"), maps=30, skill=skill)
@@ -182,12 +185,12 @@ def test_an_analysis_in_the_worker_returns_the_claims_checked_here(tmp_path):
     said: list[str] = []
     runner = StepRunner(said.append, worker=True)
     try:
-        step = Step("analyse", _analyse_step, (run, {}, "x", ()), pool=True)
+        step = Step("analyse", analyse_step, (run, {}, "x", ()), pool=True)
         result = runner.run([step])["analyse"]
         assert runner.in_worker("analyse")
     finally:
         runner.close()
     assert (run / "report.md").is_file() and result["report"] == run / "report.md"
     assert "x: summary, figures and report" in said
-    here = _claims(run)
+    here = claims_of(run)
     assert here and all(here.values()) and result["claims"] == here

@@ -121,8 +121,7 @@ def reproduce(
         bool,
         typer.Option(
             "--skip-trained",
-            help="Leave out the runs of modules trained under the original procedure "
-            "(trained/).",
+            help="Leave out the runs of modules trained under the original procedure (trained/).",
         ),
     ] = False,
     show_plan: Annotated[

@@ -39,9 +39,6 @@ resumes.
 
 from __future__ import annotations
 
-import csv
-import hashlib
-import importlib
 import json
 import os
 import time
@@ -50,11 +47,20 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pyarrow as pa
 
 from modarb._atomic import atomic_write
-from modarb._version import __version__
+from modarb.studies.analyse_run import ANALYSIS_MODULES, ANALYSIS_STAMP, analyse_step, claims_of
+from modarb.studies.overview_records import (
+    OVERVIEW_STAMP,
+    json_value,
+    overview_stamp,
+    published_counts,
+    records_sha,
+    reused_overview,
+    voting_replay,
+    write_csv,
+)
 from modarb.studies.steps import Ref, Step, StepRunner, import_modules
 
 Progress = Callable[[str], None]
@@ -274,230 +280,10 @@ def parse_seeds(
     if not seeds or min(seeds) < 0 or len(set(seeds)) != len(seeds):
         raise ValueError(f"{allowed}, got {text!r}")
     if len(seeds) > MAX_TRAIN_SEEDS:
-        raise ValueError(
-            f"{name}: {len(seeds):,} seeds, more than {MAX_TRAIN_SEEDS} (each {each})"
-        )
+        raise ValueError(f"{name}: {len(seeds):,} seeds, more than {MAX_TRAIN_SEEDS} (each {each})")
     if max(seeds) > MAX_SEED - 16:  # each set's classes train on seed + class index
         raise ValueError(f"{name} must be below 2**63 - 16, got {max(seeds)}")
     return seeds
-
-
-def _analyse(
-    run_dir: Path, extra: dict[str, Any], say: Progress, label: str, baselines=(), seed_runs=()
-):
-    from modarb.analysis.figures import draw_all, draw_run
-    from modarb.analysis.report import write_report
-    from modarb.analysis.run import load_run
-    from modarb.analysis.summary import write_summary
-    from modarb.studies.cost import module_cost
-
-    joint = None
-    if baselines:
-        from modarb.analysis.joint import join_baselines
-
-        joint = join_baselines(load_run(run_dir), list(baselines))
-        say(f"baselines: {', '.join(b.name for b in joint.baselines)} played this sweep's maps")
-    stamp = _analysis_stamp(run_dir, extra, baselines, seed_runs)
-    figures_stamp = _analysis_stamp(run_dir, None, baselines, seed_runs)
-    found = _last_analysis(run_dir)
-    if _up_to_date(found, stamp):
-        say(f"{label}: summary, figures and report are up to date (nothing they read changed)")
-        figures = [f for f in found[1] if f.suffix == ".png"]
-        return run_dir / "summary.parquet", figures, run_dir / "report.md", joint
-    draw = True
-    if found is not None:
-        last, files = found
-        try:
-            pictures = [run_dir / f for f in last["pictures"]]
-            if last["figures_stamp"] == figures_stamp and all(
-                f.is_file() for f in files + pictures
-            ):
-                draw = False  # only the caller's facts changed: the summary and figures stand
-        except (KeyError, TypeError):
-            pass  # not one of ours: analyse
-    if draw:
-        say(f"{label}: summary, figures and report")
-        summary = write_summary(run_dir, baselines)
-        figures = draw_run(joint.combined) if joint is not None else draw_all(run_dir)
-    else:
-        say(f"{label}: summary and figures are up to date; report")
-        summary = run_dir / "summary.parquet"
-        figures = [f for f in files if f.suffix == ".png"]
-    cost = module_cost(joint.sweep) if joint is not None else None
-    report = write_report(
-        run_dir,
-        extra=extra,
-        baselines=baselines,
-        redraw=False,
-        seed_runs=seed_runs,
-        draw=draw,
-        cost=cost,
-    )
-    written = [summary, report, report.with_suffix(".html"), *figures]
-    body = {
-        "stamp": stamp,
-        "figures_stamp": figures_stamp,
-        "files": [Path(f).relative_to(run_dir).as_posix() for f in written],
-        "pictures": sorted(
-            f.relative_to(run_dir).as_posix() for f in run_dir.glob("figures/*.png")
-        ),
-    }
-    atomic_write(run_dir / ANALYSIS_STAMP, lambda fh: fh.write(json.dumps(body, indent=1).encode()))
-    return summary, figures, report, joint
-
-
-def _last_analysis(run_dir: Path) -> tuple[dict[str, Any], list[Path]] | None:
-    """The record of ``run_dir``'s last analysis (``analysis.stamp``) and the files it
-    wrote, or None when there is no stamp or not one of ours."""
-    try:
-        last = json.loads((run_dir / ANALYSIS_STAMP).read_text())
-        return last, [run_dir / f for f in last["files"]]
-    except (OSError, ValueError, KeyError, TypeError, RecursionError):
-        return None  # no stamp, or not one of ours (a nested one too): analyse again
-
-
-def _up_to_date(found: tuple[dict[str, Any], list[Path]] | None, stamp: str) -> bool:
-    """Whether the last analysis (:func:`_last_analysis`) was made from ``stamp`` and its
-    files are all there."""
-    return (
-        found is not None and found[0].get("stamp") == stamp and all(f.is_file() for f in found[1])
-    )
-
-
-ANALYSIS_MODULES = [
-    "modarb.analysis.figures",
-    "modarb.analysis.report",
-    "modarb.analysis.published",
-    "modarb.analysis.published_report",
-    "modarb.analysis.claims",
-    "modarb.analysis.overview",
-    "scipy.stats",
-]
-"""What the analyses import (matplotlib, scipy): the worker and this process load them
-before the first sweep."""
-
-
-ANALYSIS_STAMP = "analysis.stamp"
-"""File in a run folder holding :func:`_analysis_stamp` of its last analysis."""
-
-
-def _manifest_sha(folder: str | os.PathLike[str]) -> str:
-    """SHA-256 of a run folder's ``manifest.json`` (which lists its chunks' SHA-256), or ""
-    when it has none."""
-    path = Path(folder) / "manifest.json"
-    return hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else ""
-
-
-def _analysis_stamp(run_dir: Path, extra: dict[str, Any] | None, baselines, seed_runs) -> str:
-    """What a run's summary, figures and report are a function of: the run's manifest (its
-    chunks' SHA-256), those of the seed runs and baselines folded in, the caller's facts and
-    the code of modarb that reads them. A rerun whose stamp matches leaves them as they are;
-    one whose stamp without the facts (``extra=None``: what the summary and figures read)
-    matches rewrites the report only."""
-    from modarb._jitcache import COMPILED_PACKAGES, source_fingerprint
-
-    parts = {
-        "run": _manifest_sha(run_dir),
-        "seed_runs": [_manifest_sha(p) for p in seed_runs],
-        "baselines": [_manifest_sha(p) for p in baselines],
-        "extra": extra,
-        "version": __version__,
-        "code": source_fingerprint("analysis", "studies", *COMPILED_PACKAGES),
-    }
-    return hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()
-
-
-def _published_counts(run_dir: Path, label: str) -> list[dict[str, Any]]:
-    from modarb.analysis.published import compare_all
-    from modarb.analysis.run import load_run
-    from modarb.analysis.summary import summarize
-
-    out = []
-    for c in compare_all(summarize(load_run(run_dir).trials)):
-        out.append(
-            {
-                "modules": label,
-                "arbitrator": c.arbitrator,
-                "settings": c.n_settings,
-                "differ": c.n_differ,
-                "differ_holm": c.n_differ_holm,
-                "expected": c.expected_by_chance,
-            }
-        )
-    return out
-
-
-def _claims(run_dir: Path) -> dict[str, list[tuple[str, str, str]]]:
-    from modarb.analysis.claims import check_claims
-    from modarb.analysis.report import on_thesis_axis, rules_of, with_published_reward
-    from modarb.analysis.run import load_run
-
-    run = on_thesis_axis(load_run(run_dir))
-    out = {rules_of(run): [(c.key, c.title, c.verdict) for c in check_claims(run.trials)]}
-    if rules_of(run) == "original":
-        pub = check_claims(with_published_reward(run.trials))
-        out["original, published reward"] = [(c.key, c.title, c.verdict) for c in pub]
-    return out
-
-
-def _voting(run_dir: Path, modules, say: Progress) -> list[dict[str, Any]]:
-    """Greedy voting (the original profile's default), softmax voting (tau 1, what the
-    original config.py sets) and combination on the original run's own maps: success per
-    task band on the thesis's axis."""
-    from modarb.analysis.claims import difficulty_bands
-    from modarb.analysis.metrics import arbitrator_codes, distinct_settings
-    from modarb.analysis.run import load_run
-    from modarb.domain.config import THESIS_AXIS_OFFSET
-    from modarb.engine import run_trials
-
-    trials = load_run(run_dir).trials
-    names, codes = arbitrator_codes(trials)
-    if not {"voting", "combination"} <= set(names):
-        return []
-    col = {c: trials.column(c).to_numpy(zero_copy_only=False) for c in trials.column_names}
-    v = codes == names.index("voting")
-    is_comb = codes == names.index("combination")
-    soft = run_trials(
-        modules, "voting", col["seed"][v], col["p_obstacle"][v], col["p_chase"][v],
-        rules="original", tau=1.0,
-    )  # fmt: skip
-    say("voting: softmax voting (tau 1) replayed on the original run's maps")
-    pc_thesis = np.round(col["p_chase"] + THESIS_AXIS_OFFSET, 9)
-    pairs, of_trial = distinct_settings(col["p_obstacle"], pc_thesis)
-    settings = [(float(a), float(b)) for a, b in pairs.tolist()]
-    bands, _ = difficulty_bands(set(settings))
-    rows = []
-    for band, members in bands.items():
-        member = set(members)
-        mask = np.isin(of_trial, [k for k, s in enumerate(settings) if s in member])
-        row: dict[str, Any] = {"band": band, "settings": len(members)}
-        for name, sel, succ in (
-            ("combination", mask & is_comb, col["success"]),
-            ("voting (greedy)", mask & v, col["success"]),
-        ):
-            row[name] = float(np.mean(succ[sel])) if sel.any() else float("nan")
-        sm = mask[v]
-        row["voting (softmax)"] = float(np.mean(soft.success[sm])) if sm.any() else float("nan")
-        row["trials"] = int(sm.sum())
-        rows.append(row)
-    return rows
-
-
-def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
-
-    if not rows:
-        return
-
-    def write(fh) -> None:
-        import io
-
-        text = io.StringIO()
-        w = csv.DictWriter(text, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-        fh.write(text.getvalue().encode())
-
-    atomic_write(path, write)
 
 
 def _trained_original(
@@ -522,63 +308,6 @@ def _trained_original(
         _sweep(config, modules, folder / "run", path, say, f"trained seed {k}")
         runs.append((f"trained by modarb, seed {k}", folder / "run"))
     return runs
-
-
-OVERVIEW_STAMP = "reproduce.stamp"
-"""File in the output folder holding the overview's stamp and records (:func:`_overview`)."""
-
-
-def _overview_stamp(parts: dict[str, Any]) -> str:
-    """What the overview is a function of: the manifests of every run it reads, the module
-    sets the ablation and voting replay play, the options, modarb's version and code."""
-    from modarb._jitcache import COMPILED_PACKAGES, source_fingerprint
-
-    body = {
-        **{k: v for k, v in parts.items() if k != "runs"},
-        "runs": {k: _manifest_sha(v) for k, v in parts["runs"].items()},
-        "version": __version__,
-        "code": source_fingerprint("analysis", "studies", "experiments", *COMPILED_PACKAGES),
-    }
-    return hashlib.sha256(json.dumps(body, sort_keys=True, default=str).encode()).hexdigest()
-
-
-def _records_sha(records: Any) -> str:
-    """SHA-256 of the overview's records as JSON (sorted keys): what reproduce.stamp
-    records beside them, so that records edited since are not trusted."""
-    text = json.dumps(records, sort_keys=True, default=_json_value)
-    return hashlib.sha256(text.encode()).hexdigest()
-
-
-def _reused_overview(out: Path, stamp: str, say: Progress) -> dict[str, Any] | None:
-    """The records of the last overview when its stamp is ``stamp``, its records are the
-    ones it wrote (their digest) and its files are all there as it wrote them (each file's
-    digest), else None: then the overview is computed again."""
-    from modarb.experiments.storage import sha256_file
-
-    try:
-        last = json.loads((out / OVERVIEW_STAMP).read_text())
-        if last["stamp"] != stamp:
-            return None
-        files, records = last["files"], last["records"]
-        if not isinstance(files, dict):
-            return None  # a stamp of an earlier version, without digests
-        changed = [
-            f for f, d in files.items() if not (out / f).is_file() or sha256_file(out / f) != d
-        ]
-        if changed or _records_sha(records) != last["records_sha256"]:
-            what = ", ".join(changed) if changed else f"the records in {OVERVIEW_STAMP}"
-            say(f"overview: {what} changed since it was written; computing it again")
-            return None
-        records["claims"] = {k: [tuple(c) for c in v] for k, v in records["claims"].items()}
-        return records
-    except (OSError, ValueError, KeyError, TypeError, AttributeError, RecursionError):
-        return None  # no stamp, or not one of ours: compute
-
-
-def _json_value(x: Any) -> Any:
-    if isinstance(x, np.generic):
-        return x.item()
-    raise TypeError(f"not a record value: {type(x).__name__}")
 
 
 @dataclass(frozen=True)
@@ -718,17 +447,6 @@ def _facts(std_modules, seeds: tuple[int, ...], *, say: Progress) -> dict[str, A
     return {"modules": _trained_text(std_modules[0]), "training seeds": ", ".join(map(str, seeds))}
 
 
-def _analyse_step(run_dir: Path, extra, label: str, seed_runs, baselines=(), *, say) -> dict:
-    """A run's summary, figures and report, and the claims checked on it."""
-    summary, figures, report, joint = _analyse(
-        run_dir, extra, say, label, tuple(baselines), list(seed_runs)
-    )
-    result = {"summary": summary, "figures": figures, "report": report, "claims": _claims(run_dir)}
-    if joint is not None:
-        result["headline_trials"] = joint.combined.trials
-    return result
-
-
 def _sweep_trained(out: Path, seed: int, config, *, say: Progress) -> tuple[str, Path]:
     """The run of the modules trained under the original procedure with ``seed``."""
     return _trained_original(out, (seed,), config, say)[0]
@@ -771,7 +489,7 @@ def plan(config: ReproduceConfig) -> list[Step]:
              (orig_config, Ref("original modules"), orig_run, orig_path, "original"),
              after=(ENGINE_STEP,), inputs=(rel(orig_path),), outputs=(rel(orig_run),),
              stamp=f"{rel(orig_run)}/manifest.json"),
-        Step("analyse original", _analyse_step,
+        Step("analyse original", analyse_step,
              (orig_run, ORIGINAL_FACTS, "original", ()), pool=True,
              after=("import analyses",), inputs=(rel(orig_run),),
              outputs=(f"{rel(orig_run)}/summary.*, figures/, report.*",),
@@ -801,7 +519,7 @@ def plan(config: ReproduceConfig) -> list[Step]:
         pool = not config.baselines  # (with baselines, the analysis joins them here)
         steps += [
             Step("standard facts", _facts, (Ref("standard modules"), config.train_seeds)),
-            Step("analyse standard", _analyse_step,
+            Step("analyse standard", analyse_step,
                  (std_run, Ref("standard facts"), "standard", seed_runs, config.baselines),
                  pool=pool, after=tuple(std_sweeps) + (("import analyses",) if pool else ()),
                  inputs=(rel(std_run), *map(rel, seed_runs), *map(str, config.baselines)),
@@ -814,8 +532,9 @@ def plan(config: ReproduceConfig) -> list[Step]:
         trained_config = _trained_config(config)
         steps.append(
             Step(f"sweep trained seed {k}", _sweep_trained, (out, k, trained_config),
-                 after=(ENGINE_STEP, *(n for n in (f"train original seed {k}",) if n in names)), inputs=(rel(folder / "modules.npz"),),
-                 outputs=(rel(folder / "run"),), stamp=f"{rel(folder / 'run')}/manifest.json")
+                 after=(ENGINE_STEP, *({f"train original seed {k}"} & names)),
+                 inputs=(rel(folder / "modules.npz"),), outputs=(rel(folder / "run"),),
+                 stamp=f"{rel(folder / 'run')}/manifest.json")
         )  # fmt: skip
     labels = ("original", "standard") if config.standard else ("original",)
     seed_sweeps = []
@@ -894,7 +613,7 @@ class Peek:
         found = self.found(name)
         if isinstance(found, dict) and isinstance(found.get("claims"), dict):
             return dict(found["claims"])
-        return _claims(run_dir)
+        return claims_of(run_dir)
 
 
 def _overview_step(config: ReproduceConfig, original, std_modules, peek: Peek, *, say):
@@ -919,13 +638,11 @@ def _overview_step(config: ReproduceConfig, original, std_modules, peek: Peek, *
     ]
     seed_runs = [r for _, r, _ in std_sets[1:]]
     labels = ("original", "standard") if config.standard else ("original",)
-    over_runs = [
-        seed_run_dir(out, label, s) for s in config.sweep_seeds[1:] for label in labels
-    ]
+    over_runs = [seed_run_dir(out, label, s) for s in config.sweep_seeds[1:] for label in labels]
     runs = {"original": orig_run, **({"standard": std_run} if config.standard else {})}
     unedited = import_original(predator_table="copy")  # the ablation's unedited Q3
     summarised = [r for _, r in trained] + seed_runs  # summaries only (`modarb plot` draws)
-    stamp = _overview_stamp(
+    stamp = overview_stamp(
         {
             "runs": {
                 **{str(p.relative_to(out)): p for p in (orig_run, *summarised, *over_runs)},
@@ -939,16 +656,16 @@ def _overview_step(config: ReproduceConfig, original, std_modules, peek: Peek, *
             "standard": config.standard,
         }
     )
-    records = _reused_overview(out, stamp, say)
+    records = reused_overview(out, stamp, say)
     if records is not None:
         say("overview: counts, voting, ablation, claims and report are up to date")
         return {**records, "report": out / "report.md"}
     written = [Path(write_summary(r)).relative_to(out) for r in summarised]  # (and .csv)
-    published = _published_counts(orig_run, "original tables")
+    published = published_counts(orig_run, "original tables")
     for label, run_dir in trained:
-        published += _published_counts(run_dir, label)
-    voting = _voting(orig_run, original, say)
-    _write_csv(out / "voting.csv", voting)
+        published += published_counts(run_dir, label)
+    voting = voting_replay(orig_run, original, say)
+    write_csv(out / "voting.csv", voting)
     ablation: list[dict[str, Any]] = []
     if config.ablation_maps:
         from modarb.experiments.ablation import run_ablation
@@ -958,7 +675,7 @@ def _overview_step(config: ReproduceConfig, original, std_modules, peek: Peek, *
         ablation = run_ablation(
             original, modules, maps=maps, seed=config.seed, progress=say, unedited=unedited
         )
-        _write_csv(out / "ablation.csv", ablation)
+        write_csv(out / "ablation.csv", ablation)
     claims = peek.claims("analyse original", orig_run)
     if config.standard:
         claims.update(peek.claims("analyse standard", std_run))
@@ -969,7 +686,10 @@ def _overview_step(config: ReproduceConfig, original, std_modules, peek: Peek, *
         header, rows = over_seeds_table(out, config.sweep_seeds)
         md = write_over_seeds(out, config.sweep_seeds, header, rows)
         over_seeds = {"header": header, "rows": rows}
-        files += [md.relative_to(out), *(md.with_suffix(x).relative_to(out) for x in (".html", ".csv"))]
+        files += [
+            md.relative_to(out),
+            *(md.with_suffix(x).relative_to(out) for x in (".html", ".csv")),
+        ]
     headlines = {"original": headline(load_run(orig_run).trials)}
     if config.standard:
         joint = (peek.found("analyse standard") or {}).get("headline_trials")  # baselines
@@ -1001,9 +721,9 @@ def _overview_step(config: ReproduceConfig, original, std_modules, peek: Peek, *
         "stamp": stamp,
         "files": {f.as_posix(): sha256_file(out / f) for f in files},
         "records": kept,
-        "records_sha256": _records_sha(json.loads(json.dumps(kept, default=_json_value))),
+        "records_sha256": records_sha(json.loads(json.dumps(kept, default=json_value))),
     }
-    text = json.dumps(body, indent=1, default=_json_value)
+    text = json.dumps(body, indent=1, default=json_value)
     atomic_write(out / OVERVIEW_STAMP, lambda fh: fh.write(text.encode()))
     return {**kept, "report": report}
 
@@ -1054,7 +774,7 @@ def reproduce(
         if runner is not None:
             runner.close()
         lock.close()
-    modules, reused, train_seconds = results["standard modules"]
+    _, reused, train_seconds = results["standard modules"]
     analysed = results["analyse original"]
     overview = results["overview"]
     std_run = out / "standard" / "run"

@@ -267,12 +267,12 @@ class StepRunner:
 
 def import_modules(names: Sequence[str], freeze: bool = True, *, say: Progress) -> None:
     """A step that imports ``names`` (so later steps in the same process find them loaded),
-    then, when ``freeze``, moves every object alive now out of the garbage collector's sight (``gc.freeze``:
-    the libraries imported, numba's compiled functions) and makes full collections a tenth
-    as frequent (``gc.set_threshold(700, 10, 100)``). A full collection traverses every
-    object of the process: the analyses' worker made eight of them over matplotlib's,
-    scipy's and arrow's objects, 1.7-1.9 s of its 18-22 CPU-s, 0.25 s after, for about
-    100 MB more at its peak. Meant for the worker (the caller's process is left as it is):
+    then, when ``freeze``, moves every object alive now out of the garbage collector's sight
+    (``gc.freeze``: the libraries imported, numba's compiled functions) and makes full
+    collections a tenth as frequent (``gc.set_threshold(700, 10, 100)``). A full collection
+    traverses every object of the process: the analyses' worker made eight of them over
+    matplotlib's, scipy's and arrow's objects, 1.7-1.9 s of its 18-22 CPU-s, 0.25 s after,
+    for about 100 MB more at its peak. Meant for the worker (the caller's process is left as it is):
     nothing frozen is ever collected, which costs nothing for objects that live until the
     process ends."""
     import gc

@@ -85,9 +85,7 @@ def over_seeds_table(
     for label in RUNS:
         if not (out / label / "run" / "config.toml").is_file():
             continue
-        by_seed = {
-            s: on_thesis_axis(load_run(seed_run_dir(out, label, s))).trials for s in seeds
-        }
+        by_seed = {s: on_thesis_axis(load_run(seed_run_dir(out, label, s))).trials for s in seeds}
         rows += seed_rows(label, claims_over_seeds(by_seed))
     header = ["run", "claim", *(f"seed {s}" for s in seeds), "combined", "seed-sensitive"]
     return header, rows
