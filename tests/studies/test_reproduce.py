@@ -252,6 +252,7 @@ def test_the_worker_process_changes_no_file(tmp_path, monkeypatch):
     monkeypatch.setattr(os, "cpu_count", lambda: 2)
     a = reproduce(tmp_path / "a", progress=lines.append, **opts)
     assert any("in a worker process" in line for line in lines)
+    assert not any("in the worker process (" in line for line in lines), lines  # none failed
     monkeypatch.setattr(os, "cpu_count", lambda: 1)
     lines.clear()
     b = reproduce(tmp_path / "b", progress=lines.append, **opts)
@@ -366,3 +367,18 @@ def test_the_plan_lists_every_step_and_runs_nothing(tmp_path):
     assert "sweep original, sweep seed 5" not in names  # seed 5 plays every run itself
     assert names[-1] == "overview"
     assert not out.exists()
+
+
+def test_every_analysis_comes_after_the_sweeps_it_reads(tmp_path):
+    """A run is analysed once its sweep and those folded into it are stored (in the worker,
+    an analysis started earlier would find the run incomplete)."""
+    from modarb.studies.reproduce import ReproduceConfig, plan
+
+    steps = {s.name: s for s in plan(ReproduceConfig(tmp_path / "o", train_seeds="0:3"))}
+    assert set(steps["analyse original"].needs()) >= {"sweep original", "import analyses"}
+    assert set(steps["analyse standard"].needs()) >= {
+        "sweep standard", "sweep standard seed 1", "sweep standard seed 2", "standard facts"
+    }  # fmt: skip
+    overview = set(steps["overview"].needs())
+    assert {n for n in steps if n.startswith("sweep ")} <= overview
+    assert not (tmp_path / "o").exists()  # a plan writes nothing

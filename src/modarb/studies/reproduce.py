@@ -491,7 +491,7 @@ def plan(config: ReproduceConfig) -> list[Step]:
              stamp=f"{rel(orig_run)}/manifest.json"),
         Step("analyse original", analyse_step,
              (orig_run, ORIGINAL_FACTS, "original", ()), pool=True,
-             after=("import analyses",), inputs=(rel(orig_run),),
+             after=("sweep original", "import analyses"), inputs=(rel(orig_run),),
              outputs=(f"{rel(orig_run)}/summary.*, figures/, report.*",),
              stamp=f"{rel(orig_run)}/{ANALYSIS_STAMP}"),
     ]  # fmt: skip

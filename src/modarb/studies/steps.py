@@ -199,8 +199,10 @@ class StepRunner:
             try:
                 self.results[name] = self._wait(future)
                 return self.results[name]
-            except Exception:  # run again here: it finds what the worker finished
-                pass
+            except Exception as exc:  # run again here: it finds what the worker finished
+                why = str(exc).splitlines()[0] if str(exc) else ""
+                self._say(f"{name}: {type(exc).__name__} in the worker process ({why}); "
+                          "running it here")  # fmt: skip
         step = self._steps[name]
         self.results[name] = step.fn(*self._args(step), say=self._say)
         return self.results[name]
