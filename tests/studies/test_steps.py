@@ -36,6 +36,12 @@ def _dies_in_the_worker(value: int, *, say) -> int:
     return value
 
 
+def _sleeps(seconds: float, *, say) -> None:
+    import time
+
+    time.sleep(seconds)
+
+
 def _never(*, say) -> None:
     raise ValueError("the real error")
 
@@ -87,6 +93,19 @@ def test_a_step_whose_worker_died_is_run_here():
         assert not runner.in_worker("x")
     finally:
         runner.close()
+
+
+def test_an_error_here_stops_the_step_running_in_the_worker():
+    import time
+
+    runner = StepRunner(lambda _m: None, worker=True)
+    steps = [Step("long", _sleeps, (120,), pool=True), Step("here", _never)]
+    with pytest.raises(ValueError, match="the real error"):
+        runner.run(steps)
+    processes = list(runner._pool._processes.values())
+    t0 = time.monotonic()
+    runner.close()  # the sleeping worker is ended, not waited for
+    assert time.monotonic() - t0 < 30 and not any(p.is_alive() for p in processes)
 
 
 def test_close_ends_the_worker():

@@ -173,6 +173,40 @@ PARENT_POLL_SECONDS = 0.5
 """How often a local worker checks that its driver is still alive."""
 
 
+def stop_pool(pool: ProcessPoolExecutor) -> None:
+    """Stop a process pool now: queued tasks are dropped, running workers ended (SIGTERM,
+    then SIGKILL), and the pool's management thread let finish, so that neither this call
+    nor the interpreter's exit waits for a worker stopped in the middle of a message."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    # shutdown(wait=False) forgets the pool's management thread and its result queue,
+    # so hold them here.
+    manager = getattr(pool, "_executor_manager_thread", None)
+    results = getattr(pool, "_result_queue", None)
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        if p.is_alive():
+            p.terminate()
+    for p in procs:
+        p.join(timeout=5)
+        if p.is_alive():
+            p.kill()
+            p.join(timeout=5)
+    # A worker stopped while it sent a result leaves half a message in the result pipe,
+    # and the management thread waits for the rest for ever: this process holds the
+    # pipe's write end too, so no end of file comes, and the interpreter's exit hook
+    # joins that thread without a timeout. With every worker gone, close this end: the
+    # thread reads the end of file, marks the pool broken and returns.
+    writer = getattr(results, "_writer", None)
+    if writer is not None and not any(p.is_alive() for p in procs):
+        with contextlib.suppress(OSError):
+            writer.close()
+    # Let the management thread see the stopped workers and finish now; left running,
+    # it races the interpreter's exit hook over the pool's wake-up pipe (an "Exception
+    # ignored ... Bad file descriptor" traceback at exit).
+    if manager is not None:
+        manager.join(timeout=10)
+
+
 def exit_with_parent(parent: int) -> None:
     """Make this worker process exit once process ``parent`` (its driver) is gone (also
     used by the worker of :mod:`modarb.studies.steps`).
@@ -299,34 +333,7 @@ class LocalBackend:
             return
         # Interrupted or failed: drop queued chunks and stop running ones now, rather
         # than wait for them (their results would be thrown away).
-        procs = list((getattr(pool, "_processes", None) or {}).values())
-        # shutdown(wait=False) forgets the pool's management thread and its result queue,
-        # so hold them here.
-        manager = getattr(pool, "_executor_manager_thread", None)
-        results = getattr(pool, "_result_queue", None)
-        pool.shutdown(wait=False, cancel_futures=True)
-        for p in procs:
-            if p.is_alive():
-                p.terminate()
-        for p in procs:
-            p.join(timeout=5)
-            if p.is_alive():
-                p.kill()
-                p.join(timeout=5)
-        # A worker stopped while it sent a result leaves half a message in the result pipe,
-        # and the management thread waits for the rest for ever: this process holds the
-        # pipe's write end too, so no end of file comes, and the interpreter's exit hook
-        # joins that thread without a timeout. With every worker gone, close this end: the
-        # thread reads the end of file, marks the pool broken and returns.
-        writer = getattr(results, "_writer", None)
-        if writer is not None and not any(p.is_alive() for p in procs):
-            with contextlib.suppress(OSError):
-                writer.close()
-        # Let the management thread see the stopped workers and finish now; left running,
-        # it races the interpreter's exit hook over the pool's wake-up pipe (an "Exception
-        # ignored ... Bad file descriptor" traceback at exit).
-        if manager is not None:
-            manager.join(timeout=10)
+        stop_pool(pool)
 
     def run(self, tasks: Iterable[ChunkTask]) -> Iterator[ChunkResult]:
         if self._pool is None:

@@ -255,13 +255,12 @@ class StepRunner:
         if self._pool is None:
             return
         pool, self._pool = self._pool, None
-        processes = list(getattr(pool, "_processes", {}).values())
-        pool.shutdown(wait=False, cancel_futures=True)
-        for p in processes:
-            if p.is_alive():
-                p.terminate()
-        for p in processes:
-            p.join(timeout=10)
+        if all(f.done() for f in self._futures.values()):
+            pool.shutdown(wait=True)  # the worker is idle: it ends on its own
+        else:
+            from modarb.experiments.backends import stop_pool
+
+            stop_pool(pool)
         self._queue.put(None)
         if self._listener is not None:
             self._listener.join(timeout=5)
