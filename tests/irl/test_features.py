@@ -79,3 +79,20 @@ def test_the_discount_derivative_and_the_trained_tables(modules9):
         used = np.abs(trained).sum(axis=1) > 0
         r = np.corrcoef(exact[used].ravel(), trained[used].ravel())[0, 1]
         assert r > 0.85, (cls.name, r)
+
+
+def test_the_module_mdp_takes_the_capture_rule_its_set_trained_under():
+    """A swap of cells is a capture under the standard rules, not under the original ones
+    (captures on the same cell only): the predator's MDP, as its set's training defined it,
+    pays the capture for stepping into a chasing predator next to the agent only under the
+    first."""
+    from modarb.modules import THESIS_CLASSES, TrainConfig, train_modules
+    from modarb.modules.relstate import state_index
+
+    q = {}
+    for rules in ("standard", "original"):
+        modules = train_modules(THESIS_CLASSES, TrainConfig(size=5, episodes=1, rules=rules))
+        q[rules], _ = solve(build_mdp(modules, "predator"), 0.0)
+    right, beside = 3, state_index(0, 1, 5)  # the predator one cell to the right
+    assert q["standard"][beside, right] == -100.0
+    assert q["original"][beside, right] > -100.0

@@ -34,7 +34,6 @@ import scipy.sparse as sp
 from scipy.sparse.linalg import spsolve
 
 from modarb.domain.rules import (
-    CAPTURE_SWAP,
     N_ACTIONS,
     N_PREDATOR_ACTIONS,
     meets,
@@ -83,6 +82,7 @@ def build_mdp(modules: ModuleSet, name: str) -> ModuleMDP:
     R = np.zeros((S, N_ACTIONS))
     count = np.zeros(S)
     probs = np.zeros(N_PREDATOR_ACTIONS)
+    rule = modules.config.params(cls.p_chase).capture  # the capture rule it trained under
     capture = cls.contact == "capture"
     chase = cls.motion == "chase"
     for ar, ac, orow, ocol in placements.tolist():
@@ -100,7 +100,7 @@ def build_mdp(modules: ModuleSet, name: str) -> ModuleMDP:
         for a in range(N_ACTIONS):
             nar, nac = move(ar, ac, a, m)
             for (nor, noc), pb in moves:
-                contact = meets(capture, ar, ac, nar, nac, orow, ocol, nor, noc, CAPTURE_SWAP)
+                contact = meets(capture, ar, ac, nar, nac, orow, ocol, nor, noc, rule)
                 if contact:
                     R[s, a] += pb * cls.reward
                     if cls.terminal:
