@@ -201,6 +201,12 @@ def reproduce(
         )
         raise typer.Exit(code=interrupted_code(exc)) from None
     lines.close()
+    _print_reproduction(result)
+
+
+def _print_reproduction(result) -> None:
+    """What ``modarb reproduce`` prints when it is done (stdout): where everything is, the
+    headlines, the published counts, the ablation and the claims."""
     from modarb.analysis.overview import ablation_rows, published_rows
     from modarb.analysis.report import format_headline
 
