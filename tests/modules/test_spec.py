@@ -79,6 +79,8 @@ CLASS = '[[class]]\nname = "p"\nreward = 1.0\ngamma = 0.5\n'
             "vision of module class 'p' must be an integer >= 1 for procedure 'original'",
         ),
         ("[[class]\n", "not valid TOML"),
+        (CLASS.replace("gamma = 0.5\n", ""), "[[class]] 1: needs gamma (required: name, reward,"),
+        ('[[class]]\nname = "x"\n', "[[class]] 1: needs reward, gamma (required: name, reward, g"),
     ],
 )
 def test_a_bad_spec_is_one_line_naming_the_field(tmp_path, text, said):

@@ -119,6 +119,17 @@ def _build(cls: type, table: dict[str, Any], where: str, renamed: dict[str, str]
         raise ValueError(
             f"{where}: unknown field(s) {', '.join(unknown)}; allowed: {', '.join(known)}"
         )
+    required = [
+        key
+        for key, f in known.items()
+        if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+    ]
+    missing = [key for key in required if key not in table]
+    if missing:
+        raise ValueError(
+            f"{where}: needs {', '.join(missing)} (required: {', '.join(required)}; the other "
+            "fields take their defaults)"
+        )
     kwargs = {}
     for key, value in table.items():
         f = known[key]
