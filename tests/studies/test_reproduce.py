@@ -348,6 +348,10 @@ def test_the_command_refuses_the_options_it_replaced_in_one_line(tmp_path):
         "error: trained_seeds: --trained-seeds was replaced by --train-seeds (the same seeds "
         "for every module set) and --skip-trained (no runs under the original procedure)"
     )
+    result = runner.invoke(
+        app, ["reproduce", "--out", str(tmp_path / "o"), "--trained-seeds", "0:2"]
+    )
+    assert result.exit_code == 2 and "--trained-seeds was replaced by" in result.stderr
     assert not (tmp_path / "o").exists()
 
 
@@ -358,7 +362,11 @@ def test_the_plan_lists_every_step_and_runs_nothing(tmp_path):
         ["reproduce", "--out", str(out), "--plan", "--train-seeds", "0:2", "--sweep-seeds", "5,6"],
     )
     assert result.exit_code == 0, result.output
-    names = [line.split("  ")[0] for line in result.stdout.splitlines()[2:]]
+    import re
+
+    names = [
+        m.group(1) for m in re.finditer(r"^ *\d+\. (.+?)(?: \[worker\])?$", result.stdout, re.M)
+    ]
     assert names[:2] == ["compile engine", "compile here"]
     for name in ("train standard seed 1", "train original seed 0", "sweep original",
                  "analyse original", "sweep standard seed 1", "sweep trained seed 1",

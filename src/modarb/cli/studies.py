@@ -84,10 +84,10 @@ def reproduce(
         typer.Option("--seed", hidden=True, help="Replaced by --sweep-seeds S (one sweep seed)."),
     ] = None,
     train_seed: Annotated[
-        int | None, typer.Option("--train-seed", hidden=True, help="Replaced by --train-seeds.")
+        str | None, typer.Option("--train-seed", hidden=True, help="Replaced by --train-seeds.")
     ] = None,
     trained_seeds: Annotated[
-        int | None,
+        str | None,
         typer.Option("--trained-seeds", hidden=True, help="Replaced by --train-seeds."),
     ] = None,
     p_obstacle: Annotated[
@@ -184,9 +184,7 @@ def reproduce(
             trained=not skip_trained,
         )
         if show_plan:
-            typer.echo(plain_table(
-                ["step", "runs", "after", "reads", "writes", "stamp"], describe(plan(config))
-            ))  # fmt: skip
+            _print_plan(describe(plan(config)))
             return
         result = run_reproduction(config, progress=lines)
     except ValueError as exc:
@@ -202,6 +200,21 @@ def reproduce(
         raise typer.Exit(code=interrupted_code(exc)) from None
     lines.close()
     _print_reproduction(result)
+
+
+def _print_plan(rows: list[list[str]]) -> None:
+    """``modarb reproduce --plan``: one block per step, in the order they run."""
+    typer.echo(
+        "Steps, in order ('worker': in the worker process beside the main one; a module "
+        "set already in the folder is not trained again, and a step whose stamp "
+        "matches keeps its outputs):"
+    )
+    for k, (name, where, after, reads, writes, stamp) in enumerate(rows, 1):
+        typer.echo(f"{k:3d}. {name}" + (" [worker]" if where == "worker" else ""))
+        for label, value in (("after", after), ("reads", reads), ("writes", writes),
+                             ("stamp", stamp)):  # fmt: skip
+            if value != "-":
+                typer.echo(f"       {label + ':':8}{value}")
 
 
 def _print_reproduction(result) -> None:

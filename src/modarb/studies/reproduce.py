@@ -251,7 +251,7 @@ def parse_seeds(
     from modarb.domain.rng import MAX_SEED
 
     allowed = (
-        f"{name} must be distinct integers >= 0 as 'START:END' (END left out), 'A,B,...' or 'N'"
+        f"{name} must be distinct integers >= 0 as 'START:END' (END excluded), 'A,B,...' or 'N'"
     )
     if isinstance(text, int) and not isinstance(text, bool):
         seeds: tuple[int, ...] = (text,)

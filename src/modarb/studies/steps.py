@@ -96,9 +96,9 @@ def describe(steps: Sequence[Step]) -> list[list[str]]:
     ]
 
 
-def _listed(names: Sequence[str], most: int = 3) -> str:
+def _listed(names: Sequence[str], most: int = 4) -> str:
     if len(names) > most:
-        return f"{', '.join(names[: most - 1])} and {len(names) - most + 1} more"
+        return f"{', '.join(names[: most - 1])} and {len(names) - most + 1} more steps"
     return ", ".join(names) or "-"
 
 
