@@ -301,6 +301,10 @@ def wlearn(
     _write_curves(intask_curve(res, "w-learning"), out, "W-learning: the task while W is learned")
 
 
+REFINABLE = ", ".join(a for a in registered_arbitrators().split(", ") if a != "w-learning")
+"""The arbitrators ``modarb refine`` can refine under (every registered one but w-learning)."""
+
+
 @app.command(rich_help_panel=PANEL)
 def refine(
     modules: Annotated[Path, typer.Argument(help="Modules file from 'modarb train'.")],
@@ -309,7 +313,7 @@ def refine(
         typer.Option(
             "--arbitrator",
             help=f"Arbitrator whose actions the updates follow: one of "
-            f"{registered_arbitrators()} (not w-learning).",
+            f"{REFINABLE} (w-learning's W was learned on the unrefined tables).",
         ),
     ] = "combination",
     out: Annotated[Path, typer.Option("--out", help="Refined modules file to write.")] = Path(
@@ -335,8 +339,8 @@ def refine(
     config = intask_config(episodes, alpha, max_steps, p_obstacle, p_chase, seed)
     try:
         get_arbitrator(arbitrator)
-    except ValueError as exc:
-        fail(f"--arbitrator: {exc}")
+    except ValueError:
+        fail(f"--arbitrator: must be one of {REFINABLE}; got {arbitrator!r}")
     ms = load_modules_or_fail(modules)
     config = intask_world(config, ms, max_steps)
     check_writable(out)

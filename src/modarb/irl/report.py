@@ -56,7 +56,7 @@ def recovery_table(result: FitResult) -> list[str]:
     recorded value and whether the profile interval holds it."""
     rows = [
         "| parameter | recorded | estimate | s.e. | 95 % Wald | 95 % profile | 95 % bootstrap "
-        "| covered |",
+        "| profile covers recorded |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for p in result.parameters:
