@@ -90,12 +90,12 @@ def test_cli_records_appends_and_refuses(modules9, tmp_path):
     assert [s.seed for s in demos.settings] == list(range(30))
     again = runner.invoke(app, [*base, "--episodes", "5"])
     assert again.exit_code == 2 and "pass --append" in again.output
-    res = runner.invoke(app, [*base, "--episodes", "5", "--seed", "30", "--append",
-                              "--arbitrator", "voting"])  # fmt: skip
+    res = runner.invoke(app, [*base, "--episodes", "5", "--append", "--arbitrator", "voting"])
     assert res.exit_code == 0, res.output
     demos = load_demos(out)
     assert demos.n_episodes == 35 and verify(demos) == len(demos)
     assert demos.settings[34].policy == "voting"
+    assert [s.seed for s in demos.settings] == list(range(35))  # episode k plays seed 0 + k
     for args, message in [
         (["--class-weights", "prize=x"], "--class-weights"),
         (["--class-weights", "food=1"], "not a module class"),
@@ -106,6 +106,44 @@ def test_cli_records_appends_and_refuses(modules9, tmp_path):
         res = runner.invoke(app, ["demos", "--modules", mods, "--out", str(tmp_path / "x.parquet"), *args])
         assert res.exit_code == 2 and message in res.output, (args, res.output)
         assert not (tmp_path / "x.parquet").exists()
+
+
+def test_cli_append_continues_the_seeds_as_one_recording(modules9, tmp_path):
+    mods = str(modules9.save(tmp_path / "m.npz"))
+    base = ["demos", "--modules", mods, "--episodes", "5"]
+    whole, parts = tmp_path / "whole.parquet", tmp_path / "parts.parquet"
+    assert runner.invoke(app, ["demos", "--modules", mods, "--episodes", "10", "--out",
+                               str(whole)]).exit_code == 0  # fmt: skip
+    assert runner.invoke(app, [*base, "--out", str(parts)]).exit_code == 0
+    res = runner.invoke(app, [*base, "--out", str(parts), "--append"])
+    assert res.exit_code == 0, res.output
+    assert "(10 episodes," in res.output
+    a, b = load_demos(whole), load_demos(parts)
+    assert [s.seed for s in b.settings] == list(range(10))
+    assert a.table.equals(b.table)
+    # A --seed that would play the file's episodes again is refused in one line.
+    late = tmp_path / "late.parquet"
+    assert runner.invoke(app, [*base, "--seed", "5", "--out", str(late)]).exit_code == 0
+    res = runner.invoke(app, [*base, "--out", str(late), "--append"])
+    assert res.exit_code == 2, res.output
+    assert "episode 0 already plays seed 5" in res.output and len(res.output.splitlines()) == 1
+    assert load_demos(late).n_episodes == 5
+    # Another policy on those seeds is a new episode, not a repeat.
+    res = runner.invoke(app, [*base, "--out", str(late), "--append", "--arbitrator", "voting"])
+    assert res.exit_code == 0, res.output
+    assert [s.seed for s in load_demos(late).settings] == [5, 6, 7, 8, 9] * 2
+
+
+def test_cli_names_the_baseline_option_in_its_errors(tmp_path):
+    (tmp_path / "ppo").mkdir()
+    args = ["demos", "--baseline", str(tmp_path / "ppo"), "--episodes", "5", "--out",
+            str(tmp_path / "ppo.parquet")]  # fmt: skip
+    res = runner.invoke(app, args)
+    assert res.exit_code == 2
+    assert res.output.startswith("error: --baseline: '")
+    assert "not a baseline run folder" in res.output
+    res = runner.invoke(app, [*args, "--baseline-policy", "best"])
+    assert res.exit_code == 2 and res.output.startswith("error: --baseline-policy must be one of")
 
 
 def test_cli_records_a_python_plugin_through_the_env(modules9, tmp_path):

@@ -91,7 +91,10 @@ def demos(
     baseline_policy: Annotated[
         str, typer.Option("--baseline-policy", help="greedy or sample (PPO's distribution).")
     ] = "greedy",
-    append: Annotated[bool, typer.Option("--append", help="Add to an existing file.")] = False,
+    append: Annotated[
+        bool,
+        typer.Option("--append", help="Add to an existing file (its episode k still plays SEED + k)."),
+    ] = False,
     overwrite: Annotated[
         bool, typer.Option("--overwrite", help="Replace an existing file.")
     ] = False,
@@ -147,9 +150,7 @@ def demos(
         ms = None
         act = None
         if baseline is not None:
-            from modarb.baselines.deep import baseline_policy as load_policy
-
-            act = load_policy(baseline, baseline_policy, size=world.size)
+            act = _load_baseline(baseline, baseline_policy, world.size)
         if baseline is None:
             if modules is not None:
                 from modarb.modules import load_modules
@@ -167,20 +168,28 @@ def demos(
                 arb.tau(tau)
         writer = DemoWriter(out, flush_seconds=0.0, overwrite=overwrite)
     except (ValueError, DemosError, ImportError) as exc:
-        message = str(exc)
-        if not message.startswith(str(out)):
-            head, _, rest = message.partition(" ")
-            message = f"--{head.replace('_', '-')} {rest}"
-        fail(message)
+        fail(_option_message(str(exc), out))
+    # Episode k of the file plays seed SEED + k, appended ones too (numbered after the old).
+    first = seed + writer.existing
+    try:
+        if first + episodes - 1 > MAX_SEED:
+            raise ValueError(
+                f"seed + episodes - 1 must be at most 2**63 - 1 (appended episodes continue "
+                f"at seed {seed} + {writer.existing}), got seed {seed}"
+            )
+        _refuse_repeats(writer, out, world, fixed, first, episodes, arb, act, tau, weights, ms)
+    except ValueError as exc:
+        writer.close()
+        fail(_option_message(str(exc), out))
     t0 = time.perf_counter()
     try:
         with writer:
             if baseline is not None:
-                _record_baseline(writer, act, world, text, seed, episodes)
+                _record_baseline(writer, act, world, text, first, episodes)
             elif _engine_can_play(arb, ms):
-                _record_engine(writer, ms, arb.name, world, fixed, seed, episodes, tau, weights)
+                _record_engine(writer, ms, arb.name, world, fixed, first, episodes, tau, weights)
             else:
-                _record_agent(writer, ms, arb, world, text, seed, episodes, tau, weights)
+                _record_agent(writer, ms, arb, world, text, first, episodes, tau, weights)
     except KeyboardInterrupt:
         typer.echo(
             f"interrupted: {writer.written - writer.existing} finished episodes are in {out}",
@@ -199,6 +208,69 @@ def demos(
         f"episodes, {summary['decisions']:,} decisions in the file; success "
         f"{summary['success']}, captured {summary['captured']}, truncated {summary['truncated']})"
     )
+
+
+OPTIONS = frozenset(
+    "out episodes seed modules arbitrator class_weights tau size p_obstacle p_chase max_steps "
+    "layout rules plugin baseline baseline_policy append overwrite".split()
+)
+"""The options of ``modarb demos``: an error whose first word is one names it as ``--NAME``."""
+
+
+def _option_message(message: str, out: Path) -> str:
+    """``message`` with its first word as the option it names (``p_chase must ...`` ->
+    ``--p-chase must ...``); a message that names no option (the file's, a plugin's) as is."""
+    head, _, rest = message.partition(" ")
+    name = head.rstrip(":").replace("-", "_")
+    if message.startswith(str(out)) or name not in OPTIONS:
+        return message
+    return f"--{head.replace('_', '-')} {rest}"
+
+
+def _load_baseline(folder: Path, policy: str, size: int):
+    """The baseline's ``(name, act)``; its errors name ``--baseline`` or ``--baseline-policy``."""
+    from modarb.baselines.deep import baseline_policy as load_policy
+
+    try:
+        return load_policy(folder, policy, size=size)
+    except ValueError as exc:
+        message = str(exc)
+        head, _, rest = message.partition(" ")
+        if head == "policy":
+            raise ValueError(f"baseline_policy {rest}") from None
+        if head.replace("-", "_") in OPTIONS:
+            raise
+        raise ValueError(f"baseline: {message}") from None
+
+
+def _refuse_repeats(writer, out, world, fixed, first, episodes, arb, act, tau, weights, ms) -> None:
+    """Refuse to append an episode the file already holds: the same seed played by the same
+    policy in the same world (an arbitrator's and a baseline's episode is a function of
+    them). Only a ``--seed`` other than the first recording's can lead there."""
+    if not writer.existing_settings:
+        return
+    from modarb.demos.format import EpisodeSettings
+
+    if act is not None:
+        new = EpisodeSettings("baseline", act[0], first, world, agent_seed=first,
+                              layout=None if fixed is None else fixed.to_text())  # fmt: skip
+    else:
+        new = EpisodeSettings(
+            "arbitrator" if arb.builtin else "plugin", arb.name, first, world, agent_seed=first,
+            layout=None if fixed is None else fixed.to_text(), tau=arb.tau(tau),
+            class_weights={k: float(v) for k, v in weights.items()} if weights else None,
+            modules=ms.checksum,
+        )  # fmt: skip
+    same = {k: v for k, v in new.row().items() if k not in ("seed", "agent_seed")}
+    for k, old in enumerate(writer.existing_settings):
+        if first <= old.seed < first + episodes:
+            row = old.row()
+            if all(row[key] == value for key, value in same.items()):
+                raise ValueError(
+                    f"{out}: episode {k} already plays seed {old.seed} with these settings; "
+                    f"appended episodes play seed --seed + their number ({first}.."
+                    f"{first + episodes - 1}), so append with the --seed of the first recording"
+                )
 
 
 def _engine_can_play(arb, ms) -> bool:

@@ -771,6 +771,8 @@ class DemoWriter:
         self._lock = lock
         self._tables: list[pa.Table] = []
         self.existing = 0
+        self.existing_settings: tuple[EpisodeSettings, ...] = ()
+        """The settings of the episodes already in the file (appended to), in order."""
         if self.path.exists() and not overwrite:
             try:
                 old = load_demos(self.path)
@@ -779,6 +781,7 @@ class DemoWriter:
                 raise
             self._tables.append(old.table)
             self.existing = old.n_episodes
+            self.existing_settings = old.settings
         self.n_episodes = self.existing
         self.written = self.existing
         self._last = time.monotonic()
