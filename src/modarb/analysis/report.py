@@ -337,6 +337,18 @@ def with_published_reward(trials: pa.Table) -> pa.Table:
     return derived(trials, "published reward", replace)
 
 
+def _one_seed_note(run: Run) -> str:
+    """What the claims' verdicts rest on: the maps of the run's one sweep seed."""
+    config = run.manifest.get("config")
+    seed = config.get("seed") if isinstance(config, dict) else None
+    which = f"its sweep seed {seed}" if isinstance(seed, int) else "its one sweep seed"
+    return (
+        f"These verdicts rest on the maps and predator moves this run drew from {which}, and a "
+        "verdict can change with the seed: `modarb reproduce` states each claim per sweep "
+        "seed and on all of them together (claims_over_seeds.md in its folder)."
+    )
+
+
 def _claims(run: Run) -> list:
     claims = check_claims(run.trials)
     region, how = corner_region(settings_of(run.trials))
@@ -351,7 +363,8 @@ def _claims(run: Run) -> list:
             "the arbitrator is best, against half. Tests are two-sided at alpha "
             f"{ALPHA:g}. "
             + band_description(run.trials)
-            + f" Claim (c)'s region: {how} ({len(region)} settings)."
+            + f" Claim (c)'s region: {how} ({len(region)} settings). "
+            + _one_seed_note(run)
         ),
         doc.Table(["claim", "verdict"], [[f"({c.key}) {c.title}", c.verdict] for c in claims]),
     ]

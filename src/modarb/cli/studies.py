@@ -140,8 +140,10 @@ def reproduce(
     by setting with the published tables; modules trained by modarb under the original
     procedure and today's rules as the text reads (modarb's own training), each with the
     training seeds of --train-seeds (0:3); an ablation of each original rule; and the claims
-    under both rule sets. Writes OUT/ (original/, trained/, standard/, ablation.csv,
-    voting.csv, report.md and report.html); an existing folder is reused or resumed.
+    under both rule sets, each stated per sweep seed of --sweep-seeds (0:4) and on all of them
+    together. Writes OUT/ (original/, trained/, standard/, each with sweep-seeds/ where it has
+    more seeds; ablation.csv, voting.csv, claims_over_seeds.*, report.md and report.html); an
+    existing folder is reused or resumed.
 
     **Examples**
 
