@@ -239,6 +239,13 @@ def test_rerun_rewrites_only_what_its_facts_changed(tmp_path):
     reproduce(out, progress=lines.append, **opts)
     assert any(line.startswith("ablation:") for line in lines)
     assert (out / "ablation.csv").is_file() and (out / "report.md").read_bytes() == overview
+    # Another sweep seed changes the overview (its claims over seeds) but not what the
+    # ablation and the voting replay read: both are kept.
+    lines.clear()
+    again = reproduce(out, progress=lines.append, **{**opts, "sweep_seeds": (0, 1)})
+    assert "ablation: kept (its modules, maps, seed and code are as before)" in lines
+    assert not any(line.startswith(("ablation: each", "voting:")) for line in lines), lines
+    assert repr(again.ablation) == repr(first.ablation) and again.over_seeds["rows"]
 
 
 @pytest.mark.slow

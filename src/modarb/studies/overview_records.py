@@ -119,6 +119,40 @@ def overview_stamp(parts: dict[str, Any]) -> str:
     return hashlib.sha256(json.dumps(body, sort_keys=True, default=str).encode()).hexdigest()
 
 
+def part_stamp(parts: dict[str, Any], runs: dict[str, Any] | None = None) -> str:
+    """What one part of the overview (the ablation, the voting replay) is a function of:
+    ``parts`` (module checksums, options), the manifests of ``runs`` and modarb's code."""
+    from modarb._jitcache import COMPILED_PACKAGES, source_fingerprint
+
+    body = {
+        **parts,
+        "runs": {k: manifest_sha(v) for k, v in (runs or {}).items()},
+        "version": __version__,
+        "code": source_fingerprint("studies", "experiments", *COMPILED_PACKAGES),
+    }
+    return hashlib.sha256(json.dumps(body, sort_keys=True, default=str).encode()).hexdigest()
+
+
+def kept_part(out: Path, name: str, stamp: str) -> list[dict[str, Any]] | None:
+    """The records of part ``name`` (``"ablation"``, ``"voting"``) of the last overview when
+    that part was made from ``stamp`` and its records and its file (``NAME.csv``) are as the
+    last overview wrote them; else None (the part is computed again). An overview that
+    changed only elsewhere (another sweep seed, say) keeps the part."""
+    from modarb.experiments.storage import sha256_file
+
+    try:
+        last = json.loads((out / OVERVIEW_STAMP).read_text())
+        if last["parts"][name] != stamp or records_sha(last["records"]) != last["records_sha256"]:
+            return None
+        rows = last["records"][name]
+        digest = last["files"].get(f"{name}.csv")
+        if rows and (digest is None or sha256_file(out / f"{name}.csv") != digest):
+            return None
+        return rows if isinstance(rows, list) else None
+    except (OSError, ValueError, KeyError, TypeError, AttributeError, RecursionError):
+        return None  # no stamp, one without parts, or not one of ours
+
+
 def records_sha(records: Any) -> str:
     """SHA-256 of the overview's records as JSON (sorted keys): what reproduce.stamp
     records beside them, so that records edited since are not trusted."""

@@ -54,7 +54,9 @@ from modarb.studies.analyse_run import ANALYSIS_MODULES, ANALYSIS_STAMP, analyse
 from modarb.studies.overview_records import (
     OVERVIEW_STAMP,
     json_value,
+    kept_part,
     overview_stamp,
+    part_stamp,
     published_counts,
     records_sha,
     reused_overview,
@@ -664,18 +666,35 @@ def _overview_step(config: ReproduceConfig, original, std_modules, peek: Peek, *
     published = published_counts(orig_run, "original tables")
     for label, run_dir in trained:
         published += published_counts(run_dir, label)
-    voting = voting_replay(orig_run, original, say)
-    write_csv(out / "voting.csv", voting)
+    parts = {
+        "voting": part_stamp({"modules": original.checksum}, {"original": orig_run}),
+        "ablation": part_stamp(
+            {
+                "modules": [original.checksum, modules.checksum, unedited.checksum],
+                "maps": config.ablation_maps,
+                "seed": config.seed,
+            }
+        ),
+    }
+    voting = kept_part(out, "voting", parts["voting"])
+    if voting is None:
+        voting = voting_replay(orig_run, original, say)
+        write_csv(out / "voting.csv", voting)
     ablation: list[dict[str, Any]] = []
     if config.ablation_maps:
         from modarb.experiments.ablation import run_ablation
 
+        found = kept_part(out, "ablation", parts["ablation"])
         maps = config.ablation_maps
-        say(f"ablation: each original rule switched back alone, {maps} maps a cell")
-        ablation = run_ablation(
-            original, modules, maps=maps, seed=config.seed, progress=say, unedited=unedited
-        )
-        write_csv(out / "ablation.csv", ablation)
+        if found is not None:
+            ablation = found
+            say("ablation: kept (its modules, maps, seed and code are as before)")
+        else:
+            say(f"ablation: each original rule switched back alone, {maps} maps a cell")
+            ablation = run_ablation(
+                original, modules, maps=maps, seed=config.seed, progress=say, unedited=unedited
+            )
+            write_csv(out / "ablation.csv", ablation)
     claims = peek.claims("analyse original", orig_run)
     if config.standard:
         claims.update(peek.claims("analyse standard", std_run))
@@ -719,6 +738,7 @@ def _overview_step(config: ReproduceConfig, original, std_modules, peek: Peek, *
     }
     body = {
         "stamp": stamp,
+        "parts": parts,
         "files": {f.as_posix(): sha256_file(out / f) for f in files},
         "records": kept,
         "records_sha256": records_sha(json.loads(json.dumps(kept, default=json_value))),
