@@ -374,6 +374,37 @@ def test_report_of_other_runs_has_none(reports):
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("arbitrators", [("combination", "selection"), ("selection",)])
+def test_an_original_run_that_is_no_thesis_run_is_compared_with_the_published(
+    tmp_path, arbitrators
+):
+    """Modules trained under the original procedure, played under the original rules by
+    combination and selection only (as ``modarb reproduce``'s trained runs): the published
+    section and its figures, under the comparison's title and without the thesis's claims."""
+    from modarb.analysis.report import COMPARISON_TITLE, has_published_section, is_thesis_run
+    from modarb.analysis.run import load_run
+
+    trials = synthetic_trials(arbitrators=arbitrators, p_obstacle=(0.0, 0.5),
+                              p_chase=(0.0, 0.5), maps=10, rules="original")  # fmt: skip
+    folder = write_run(tmp_path / "run", trials)
+    manifest = json.loads((folder / "manifest.json").read_text())
+    manifest["config"]["rules"] = "original"
+    (folder / "manifest.json").write_text(json.dumps(manifest))
+    run = load_run(folder)
+    assert has_published_section(run) and not is_thesis_run(run)
+    md = write_report(folder).read_text()
+    assert md.startswith(f"# {COMPARISON_TITLE}: run\n")
+    assert "no number or claim of the thesis is tested here" in md
+    assert "## Beside the published tables of the original experiment" in md
+    assert "### Module Selection, setting by setting" in md
+    assert ("### Module Combination, setting by setting" in md) == ("combination" in arbitrators)
+    assert "The thesis's claims, tested" not in md
+    assert "The thesis's numbers beside ours" not in md
+    assert (folder / "figures" / "published_differences.png").is_file()
+    assert (folder / "figures" / "published_fig8_success.png").is_file()
+
+
+@pytest.mark.slow
 def test_fisher_equals_scipy_to_the_bit():
     """modarb's Fisher test runs scipy's steps on scipy's hypergeometric kernels: the same
     p-values as scipy.stats.fisher_exact, exactly, over small, large, extreme and balanced

@@ -313,10 +313,20 @@ def _values(run: Run, summary: pa.Table) -> list:
     return blocks
 
 
+def has_published_section(run: Run) -> bool:
+    """Whether ``run``'s report compares it with the published result tables of the
+    original experiment: it was played under the original rules and holds Module Combination
+    or Module Selection, the arbitrators with a published table. A thesis run or not (the
+    thesis's title, numbers and claims stay for :func:`is_thesis_run`)."""
+    from modarb.analysis.published import PUBLISHED
+
+    return rules_of(run) == "original" and any(a in run.arbitrators for a in PUBLISHED)
+
+
 def _published(run: Run, summary: pa.Table, out_dir: Path | None, draw: bool = True) -> list:
-    """For a run under the original rules: the comparison with the published result tables
-    (:mod:`modarb.analysis.published`); nothing for any other run."""
-    if rules_of(run) != "original":
+    """For a run of :func:`has_published_section`: the comparison with the published result
+    tables (:mod:`modarb.analysis.published`); nothing for any other run."""
+    if not has_published_section(run):
         return []
     from modarb.analysis.published_report import published_section
     from modarb.analysis.summary import summarize_by_difficulty
@@ -878,6 +888,15 @@ def _blocks(
             "experiment (its three arbitrators at a setting it quotes, with modules of its "
             "three classes), so no number or claim of the thesis is tested here."
         )
+        if has_published_section(run):
+            from modarb.analysis.published import PUBLISHED
+
+            compared = " and ".join(display_name(a) for a in PUBLISHED if a in run.arbitrators)
+            intro += (
+                f" It was played under the original rules: {compared} "
+                f"{'are' if ' and ' in compared else 'is'} compared with the published tables "
+                "of the original experiment."
+            )
     thesis_blocks: list = []
     if thesis:
         thesis_run = on_thesis_axis(run)
@@ -901,7 +920,7 @@ def _blocks(
         ),
         doc.Table(header, rows),
         *differences_section(run, ref),
-        *thesis_blocks,
+        *(thesis_blocks if thesis else _published(run, summary, out_dir, draw)),
         *(_baselines_section(joint, cost) if joint is not None else []),
         *aggregate_section(run, seed_runs, out_dir, draw=draw),
         *_figures(
