@@ -277,3 +277,51 @@ def test_reading_a_config_file_in_python_imports_no_plugin(tmp_path, marker_plug
     cfg = SweepConfig.from_toml(conf, import_plugins=True, log=lines.append)
     assert cfg.plugins == (str(marker_plugin),) and len(lines) == 1
     assert marker_plugin.with_suffix(".ran").exists()
+
+
+def test_a_runs_config_runs_its_plugin_from_any_folder(
+    modules_file, tmp_path, forget_plugin, monkeypatch
+):
+    """A sweep made with ``--plugin least_worst.py`` in the plugin's folder records the
+    file's absolute path in config.toml, so that the config runs again from elsewhere."""
+    monkeypatch.chdir(PLUGIN.parent)
+    first = tmp_path / "runs" / "bold"
+    args = ["--modules", modules_file, *TINY, "--arbitrators", "least-worst"]
+    made = sweep(*args, "--plugin", PLUGIN.name, "--out", first)
+    assert made.exit_code == 0, made.output
+    assert f'plugins = ["{PLUGIN}"]' in (first / "config.toml").read_text()
+    monkeypatch.chdir(tmp_path)
+    again = sweep("--config", Path("runs/bold/config.toml"), "--modules", modules_file,
+                  "--out", Path("runs/again2"), "--import-config-plugins")  # fmt: skip
+    assert again.exit_code == 0, again.output
+    assert load_trials(tmp_path / "runs" / "again2").equals(load_trials(first))
+    # --plugin replaces the file's list: an entry that is found nowhere is not looked for.
+    conf = tmp_path / "lost.toml"
+    conf.write_text('arbitrators = ["least-worst"]\nplugins = ["gone.py"]\n')
+    res = sweep(*args, "--config", conf, "--plugin", PLUGIN, "--out", tmp_path / "r3")
+    assert res.exit_code == 0, res.output
+
+
+def test_a_config_files_relative_plugin_is_read_from_its_folder(
+    tmp_path, marker_plugin, monkeypatch
+):
+    sub = tmp_path / "sub"
+    sub.mkdir()
+    (tmp_path / "elsewhere").mkdir()
+    conf = sub / "config.toml"
+    conf.write_text(f'arbitrators = ["voting"]\nplugins = ["../{marker_plugin.name}"]\n')
+    monkeypatch.chdir(tmp_path / "elsewhere")
+    cfg = SweepConfig.from_toml(conf, import_plugins=True)
+    assert cfg.plugins == (str(marker_plugin.resolve()),)
+    assert marker_plugin.with_suffix(".ran").exists()
+    # A file written before configs recorded absolute paths: the current folder's, as meant.
+    conf.write_text(f'arbitrators = ["voting"]\nplugins = ["{marker_plugin.name}"]\n')
+    monkeypatch.chdir(tmp_path)
+    assert SweepConfig.from_toml(conf).plugins == (str(marker_plugin.resolve()),)
+    # Found in neither place: one line naming both, and how to name it.
+    monkeypatch.chdir(tmp_path / "elsewhere")
+    with pytest.raises(ValueError) as err:
+        SweepConfig.from_toml(conf, import_plugins=True)
+    text = str(err.value)
+    assert "\n" not in text and f"no file {marker_plugin.name!r} beside the config file" in text
+    assert "or in the current folder" in text and "--plugin PATH" in text

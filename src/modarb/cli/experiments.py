@@ -184,10 +184,11 @@ def sweep(
     try:
         if import_config_plugins and config is None:
             raise ValueError("--import-config-plugins imports the plugins of --config; give one")
+        named = None
         if plugin is not None:
-            load_sweep_plugins(plugin, say)  # named by the user: imported, each file named
+            named = load_sweep_plugins(plugin, say)  # named by the user: imported, each named
         base = (
-            SweepConfig.from_toml(config, import_config_plugins, say)
+            SweepConfig.from_toml(config, import_config_plugins, say, plugins=named)
             if config is not None
             else SweepConfig()
         )

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import os
 import tomllib
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, fields
@@ -194,16 +195,44 @@ def _plugin_specs(value: Any) -> tuple[str, ...]:
     return specs
 
 
+def _absolute_files(specs: tuple[str, ...]) -> tuple[str, ...]:
+    """``specs`` with each ``.py`` file as its absolute path (module names as they are), so
+    that a config written from them means the same files from any folder."""
+    return tuple(str(Path(s.strip()).resolve()) if s.strip().endswith(".py") else s for s in specs)
+
+
+def _files_beside(specs: tuple[str, ...], folder: Path) -> tuple[str, ...]:
+    """A config file's plugins, each relative ``.py`` path read from the file's ``folder``;
+    one that is not there but is in the current folder (as files written before run configs
+    recorded absolute paths meant it) from there. Absolute paths and module names as they
+    are; a file found in neither place is a ``ValueError`` naming both."""
+    out = []
+    for s in specs:
+        path = Path(s.strip()) if isinstance(s, str) else None
+        if path is None or not s.strip().endswith(".py") or path.is_absolute():
+            out.append(s)
+            continue
+        beside = folder / path
+        if not beside.is_file() and not path.is_file():
+            raise ValueError(
+                f"plugins: no file {s!r} beside the config file (in {str(folder)!r}) or in the "
+                f"current folder; name the plugin with --plugin PATH (in Python, plugins=)"
+            )
+        out.append(str((beside if beside.is_file() else path).resolve()))
+    return tuple(out)
+
+
 def load_sweep_plugins(value: Any, log: Callable[[str], None] | None = None) -> tuple[str, ...]:
     """Import the plugins ``value`` names (a comma list or a sequence, as
     :attr:`SweepConfig.plugins`), ``log`` receiving a line naming each first; returns them
-    as a tuple, or ``ValueError`` starting ``plugins:``."""
+    as a tuple, each ``.py`` file as its absolute path, or ``ValueError`` starting
+    ``plugins:``."""
     specs = _plugin_specs(value)
     try:
         load_plugins(specs, log)
     except ValueError as exc:
         raise ValueError(f"plugins: {str(exc).removeprefix('plugin: ')}") from None
-    return specs
+    return _absolute_files(specs)
 
 
 def _file_plugins(
@@ -344,8 +373,9 @@ class SweepConfig:
     (default 3300 = 11 settings x 300 maps, 33 chunks for the thesis sweep)."""
     plugins: tuple[str, ...] = ()
     """Plugins imported before the arbitrators are checked, comma-separated: module names
-    ('mypkg.arbs') or .py files that register arbitrators (docs/arbitrators.md). Those a
-    config file lists are imported only on request: named again here, or import_plugins."""
+    ('mypkg.arbs') or .py files that register arbitrators (docs/arbitrators.md), kept as
+    absolute paths. Those a config file lists are imported only on request: named again
+    here, or import_plugins; a relative path there is read from the file's folder."""
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -459,16 +489,26 @@ class SweepConfig:
         where: str = "config",
         import_plugins: bool = False,
         log: Callable[[str], None] | None = None,
+        folder: str | os.PathLike[str] | None = None,
+        plugins: Sequence[str] | None = None,
     ) -> SweepConfig:
         """A config from a mapping of field names, the world's in a ``world`` table or (the
         earlier, flat form) at the top level; unknown names are an error naming them.
 
         Its ``plugins`` are imported only with ``import_plugins`` (``log`` receives a line
         naming each before it is imported); otherwise one not imported already is a
-        ``ValueError``: reading a config never runs code."""
+        ``ValueError``: reading a config never runs code. With ``folder`` (the config
+        file's), a relative ``.py`` path among them is read from there. ``plugins`` given
+        (named by the user, imported already) replace the file's, which are then neither
+        imported nor looked for."""
         if not isinstance(data, Mapping):
             raise ValueError(f"{where}: expected a table of sweep fields")
         try:
+            if plugins is not None:
+                data = {**data, "plugins": tuple(plugins)}
+            elif folder is not None and "plugins" in data:
+                plugins = _files_beside(_plugin_specs(data["plugins"]), Path(folder))
+                data = {**data, "plugins": plugins}
             _file_plugins(data, import_plugins, log)
             return cls._build(data)
         except ValueError as exc:
@@ -481,12 +521,14 @@ class SweepConfig:
         path: str | Path,
         import_plugins: bool = False,
         log: Callable[[str], None] | None = None,
+        plugins: Sequence[str] | None = None,
     ) -> SweepConfig:
         """Read a TOML file whose top-level keys are field names (missing ones default), the
         world's in a ``[world]`` table or, as earlier files wrote them, at the top level.
 
         Grids may be text (``p_obstacle = "0:0.5:0.05"``) or arrays of numbers. The file's
-        ``plugins`` are imported only with ``import_plugins`` (:meth:`from_dict`).
+        ``plugins`` are imported only with ``import_plugins``, a relative ``.py`` path read
+        from the file's folder; ``plugins`` given replace them (:meth:`from_dict`).
         """
         p = Path(path)
         where = f"config file {str(p)!r}"
@@ -498,7 +540,7 @@ class SweepConfig:
             raise ValueError(f"{where}: not valid TOML ({exc})") from None
         except RecursionError:
             raise ValueError(f"{where}: nested too deeply to be a sweep config") from None
-        return cls.from_dict(data, where, import_plugins, log)
+        return cls.from_dict(data, where, import_plugins, log, folder=p.parent, plugins=plugins)
 
 
 def _toml_value(v: Any) -> str:
