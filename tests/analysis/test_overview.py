@@ -7,9 +7,6 @@ from html.parser import HTMLParser
 
 from modarb.analysis.document import Gallery, Para, to_html, to_markdown
 from modarb.analysis.overview import write_overview
-from modarb.analysis.report import write_report
-
-from .helpers import synthetic_trials, write_run
 
 
 class _Links(HTMLParser):
@@ -25,13 +22,12 @@ class _Links(HTMLParser):
             self.images.append(a["src"])
 
 
-def test_overview_links_each_run_report_behind_its_figure(tmp_path):
-    # One run's report is written; the second run is a copy of it (the overview reads only
+def test_overview_links_each_run_report_behind_its_figure(tmp_path, report):
+    # Both runs are copies of the report tests' run with its report (the overview reads only
     # what write_report wrote, so a second report would check nothing more).
-    first = write_run(tmp_path / "original" / "run", synthetic_trials(maps=4))
-    write_report(first)
-    runs = {"original": first, "standard": tmp_path / "standard" / "run"}
-    shutil.copytree(first, runs["standard"])
+    runs = {name: tmp_path / name / "run" for name in ("original", "standard")}
+    for run in runs.values():
+        shutil.copytree(report[0], run)
     md_path = write_overview(tmp_path, {}, [], [], {}, [], runs)
     page = md_path.with_suffix(".html").read_text()
     found = _Links()

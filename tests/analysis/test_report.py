@@ -22,20 +22,6 @@ class _Images(HTMLParser):
             self.sources.append(dict(attrs)["src"])
 
 
-@pytest.fixture(scope="module")
-def report(tmp_path_factory, request):
-    trials = synthetic_trials(
-        arbitrators=("combination", "selection", "voting"),
-        maps=30,
-        skill={"combination": 0.05, "selection": -0.1},
-    )
-    run = write_run(tmp_path_factory.mktemp("r") / "run", trials)
-    path = write_report(
-        run, extra={"training time (s)": 1.25, "modules options": {"lam": 0.8, "episodes": 10}}
-    )
-    return run, path.read_text(), (run / "report.html").read_text()
-
-
 def test_report_files(report):
     run, _, _ = report
     assert (run / "report.md").is_file() and (run / "report.html").is_file()

@@ -149,8 +149,23 @@ def _scipy_wilcoxon(d: np.ndarray) -> tuple[float, float]:
     return float(res.statistic), float(res.pvalue)
 
 
-@pytest.mark.parametrize("n", [1, 2, 5, 13, 14, 30, 49, 50, 51, 80, 300, 2000])
-@pytest.mark.parametrize("kind", ["untied", "ties", "rewards"])
+def _wilcoxon_cases():
+    """(n, kind) for every kind and size; with ties, n = 13 and 14 (the two sides of the
+    enumeration's limit, where scipy's permutation test, the reference, is slow) are slow
+    runs: the fast loop has the enumeration at n = 5 and the approximation at n = 30."""
+    return [
+        pytest.param(
+            n,
+            kind,
+            marks=pytest.mark.slow if kind != "untied" and n in (13, 14) else (),
+            id=f"{kind}-{n}",
+        )
+        for kind in ("untied", "ties", "rewards")
+        for n in (1, 2, 5, 13, 14, 30, 49, 50, 51, 80, 300, 2000)
+    ]
+
+
+@pytest.mark.parametrize(("n", "kind"), _wilcoxon_cases())
 def test_wilcoxon_matches_scipy(n, kind):
     # Every branch (exact null, enumeration with ties, normal approximation with ties) on
     # samples like the report's: untied floats, small integers with many ties and zeros, and

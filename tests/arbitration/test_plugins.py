@@ -241,6 +241,7 @@ def test_report_names_and_colours_a_registered_arbitrator():
     assert colour("square-vote", order) == "#2ca02c"
 
 
+@pytest.mark.slow  # compiles the docs' plugin again each run (its file is new each time)
 def test_the_docs_example_arbitrator_runs_as_written(modules9, tmp_path, monkeypatch, capsys):
     """docs/arbitrators.md's plugin file and its use, run as written (under another name, so
     as not to clash with the test plugin), give least_worst.py's trials."""
