@@ -14,8 +14,8 @@ ROOT = Path(__file__).resolve().parents[1]
 EXTRAS = ("material", "mkdocs", "mkdocstrings", "stable_baselines3", "tensorboard", "torch")
 """Top-level packages of the extras the test extra does not install (pyproject.toml): the
 baselines (Stable-Baselines3, PyTorch, TensorBoard) and the docs (mkdocs and its plugins).
-The test extra's own (pytest, hypothesis, ray, video, pandas, playwright, pygame) are what
-running the tests means."""
+The test extra's own (pytest, pytest-xdist, hypothesis, ray, video, pandas, playwright,
+pygame) are what running the tests means."""
 HIDE = f"""
 import importlib.abc
 import sys
