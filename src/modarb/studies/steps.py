@@ -10,9 +10,10 @@ each one core's work, done while the caller sweeps). Pool steps run in list orde
 submitted once the here-steps it comes after are done; an argument :class:`Ref` is replaced
 by the result of the step it names.
 
-Progress: every step function is called with a keyword ``say``; in the pool it puts the
-message on a queue that a thread of the caller hands to the caller's ``say``, so lines from
-both processes reach one terminal.
+Progress: every step function is called with a keyword ``say``; in the pool it writes the
+message to a pipe that a thread of the caller reads and hands to the caller's ``say``, so
+lines from both processes reach one terminal, each before the result of the step that said
+it.
 
 A pool step that fails (its exception, or a worker that died) is run again here when its
 result is wanted: every step writes atomically and reuses complete outputs, so the second
@@ -105,22 +106,26 @@ def _listed(names: Sequence[str], most: int = 4) -> str:
 WAIT_POLL_SECONDS = 2.0
 """How often a wait for a worker's step checks that the worker is still alive."""
 
-_QUEUE: Any = None
-"""In a worker: the queue its progress goes to (set by :func:`_start_worker`)."""
+_PROGRESS: Any = None
+"""In a worker: the write end of the pipe its progress goes to (set by
+:func:`_start_worker`)."""
 
 
-def _start_worker(parent: int, queue: Any) -> None:
+def _start_worker(parent: int, progress: Any) -> None:
     from modarb.experiments.backends import exit_with_parent
 
     exit_with_parent(parent)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the caller's to handle
     sys.stdout = sys.stderr  # a library's prints stay off the caller's standard output
-    global _QUEUE
-    _QUEUE = queue
+    global _PROGRESS
+    _PROGRESS = progress
 
 
 def _say_in_worker(message: str) -> None:
-    _QUEUE.put(str(message))
+    # Written at once, by this thread (no queue's feeder thread, no lock shared with the
+    # caller): a line said before a step returns is in the pipe before its result, and a
+    # worker stopped in the middle of a line leaves nothing the caller waits on.
+    _PROGRESS.send(str(message))
 
 
 def _call_in_worker(fn: Callable[..., Any], args: tuple[Any, ...]) -> Any:
@@ -134,16 +139,18 @@ class StepRunner:
     def __init__(self, say: Progress, worker: bool) -> None:
         self._say = say
         self._pool: ProcessPoolExecutor | None = None
-        self._queue: Any = None
+        self._reader: Any = None
+        self._writer: Any = None
+        self._stop = threading.Event()
         self._listener: threading.Thread | None = None
         if worker:
             ctx = multiprocessing.get_context("spawn")
-            self._queue = ctx.Queue()
+            self._reader, self._writer = ctx.Pipe(duplex=False)
             self._pool = ProcessPoolExecutor(
                 max_workers=1,
                 mp_context=ctx,
                 initializer=_start_worker,
-                initargs=(os.getpid(), self._queue),
+                initargs=(os.getpid(), self._writer),
             )
             self._listener = threading.Thread(target=self._relay, daemon=True)
             self._listener.start()
@@ -156,14 +163,20 @@ class StepRunner:
         return self._pool is not None
 
     def _relay(self) -> None:
-        while True:
-            message = self._queue.get()
-            if message is None:
-                return
-            try:
-                self._say(message)
-            except Exception:  # a failing progress callback must not stop the relay
-                pass
+        """Hand the worker's lines to ``say`` until :meth:`close`, then those left."""
+        try:
+            while True:
+                if not self._reader.poll(0.1):
+                    if self._stop.is_set():
+                        return  # stopped, and every line written is read
+                    continue
+                message = self._reader.recv()
+                try:
+                    self._say(message)
+                except Exception:  # a failing progress callback must not stop the relay
+                    pass
+        except (EOFError, OSError):
+            return  # the pipe is closed (a worker ended in the middle of a line)
 
     def _args(self, step: Step) -> tuple[Any, ...]:
         return tuple(self.result(a.step) if isinstance(a, Ref) else a for a in step.args)
@@ -261,9 +274,11 @@ class StepRunner:
             from modarb.experiments.backends import stop_pool
 
             stop_pool(pool)
-        self._queue.put(None)
+        self._writer.close()  # the worker is gone: a line it left half written ends here
+        self._stop.set()
         if self._listener is not None:
             self._listener.join(timeout=5)
+        self._reader.close()
 
 
 def import_modules(names: Sequence[str], freeze: bool = True, *, say: Progress) -> None:
