@@ -279,6 +279,7 @@ def test_reading_a_config_file_in_python_imports_no_plugin(tmp_path, marker_plug
     assert marker_plugin.with_suffix(".ran").exists()
 
 
+@pytest.mark.slow  # two sweeps through the CLI, ~3 CPU-s; the config-folder test below is fast
 def test_a_runs_config_runs_its_plugin_from_any_folder(
     modules_file, tmp_path, forget_plugin, monkeypatch
 ):
