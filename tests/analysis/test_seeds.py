@@ -71,6 +71,20 @@ def test_claims_over_sweep_seeds_of_a_small_reproduction(tmp_path, modules5):
     claims_over_sweep_seeds(out, [0, 1], progress=said.append)
     assert not any("trials into" in line for line in said)  # nothing swept again
     assert load_run(other).trials.num_rows == cfg.n_trials
+    # Each run's verdicts are kept beside it, and trusted only while its manifest and
+    # modarb's code are what they were made from.
+    import json
+
+    from modarb.studies.sweep_seeds import CLAIMS_FILE, run_verdicts
+
+    kept = json.loads((other / CLAIMS_FILE).read_text())
+    assert kept["verdicts"] == {v.key: v.per_seed[1] for v in claims_over_seeds(by_seed)}
+    assert run_verdicts(other) == kept["verdicts"]  # read back
+    (other / CLAIMS_FILE).write_text(
+        json.dumps({**kept, "verdicts": {**kept["verdicts"], "a": "x"}})
+    )
+    assert run_verdicts(other) == kept["verdicts"]  # an edited verdict is checked again
+    assert json.loads((other / CLAIMS_FILE).read_text()) == kept
 
 
 def test_reproduce_refuses_bad_sweep_seeds_before_running(tmp_path):

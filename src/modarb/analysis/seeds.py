@@ -59,15 +59,23 @@ def pooled_trials(by_seed: Mapping[int, pa.Table]) -> pa.Table:
     return pa.concat_tables(out)
 
 
-def claims_over_seeds(by_seed: Mapping[int, pa.Table]) -> list[SeedVerdicts]:
+def claims_over_seeds(
+    by_seed: Mapping[int, pa.Table], per_seed: Mapping[int, Mapping[str, str]] | None = None
+) -> list[SeedVerdicts]:
     """Claims (a)-(e) on each sweep seed's trials (on the thesis's axis already, e.g.
-    :func:`~modarb.analysis.run.on_thesis_axis`) and on all of them together."""
-    per_seed = {seed: {c.key: c.verdict for c in check_claims(t)} for seed, t in by_seed.items()}
+    :func:`~modarb.analysis.run.on_thesis_axis`) and on all of them together.
+    ``per_seed``: verdicts already checked on some seeds' trials (seed -> claim key ->
+    verdict), which are not checked again."""
+    known = dict(per_seed or {})
+    verdicts = {
+        seed: dict(known[seed]) if seed in known else {c.key: c.verdict for c in check_claims(t)}
+        for seed, t in by_seed.items()
+    }
     return [
         SeedVerdicts(
             key=c.key,
             title=c.title,
-            per_seed={seed: verdicts[c.key] for seed, verdicts in per_seed.items()},
+            per_seed={seed: v[c.key] for seed, v in verdicts.items()},
             combined=c.verdict,
         )
         for c in check_claims(pooled_trials(by_seed))

@@ -458,7 +458,7 @@ def plan(config: ReproduceConfig) -> list[Step]:
     """The steps of a reproduction (see the module docstring): train, sweep, analyse,
     overview. Reads what ``config.out_dir`` already holds (a module set found is not
     trained again)."""
-    from modarb.studies.sweep_seeds import sweep_at_seed
+    from modarb.studies.sweep_seeds import CLAIMS_FILE, claims_at_seed, sweep_at_seed
 
     out = config.out_dir
     orig_config, std_config = config.sweeps()
@@ -539,20 +539,33 @@ def plan(config: ReproduceConfig) -> list[Step]:
                  stamp=f"{rel(folder / 'run')}/manifest.json")
         )  # fmt: skip
     labels = ("original", "standard") if config.standard else ("original",)
-    seed_sweeps = []
-    for s in config.sweep_seeds[1:]:
+    checked = []  # the claims at each sweep seed, checked in the worker as its sweeps end
+    for i, s in enumerate(config.sweep_seeds if len(config.sweep_seeds) > 1 else ()):
+        sweeps = []
         for label in labels:
-            seed_sweeps.append(f"sweep {label}, sweep seed {s}")
+            if i == 0:
+                sweeps.append(f"sweep {label}")
+                continue
+            sweeps.append(f"sweep {label}, sweep seed {s}")
             folder = f"{label}/sweep-seeds/seed-{s}/run"
             steps.append(
-                Step(seed_sweeps[-1], sweep_at_seed, (out, label, s, config.workers),
+                Step(sweeps[-1], sweep_at_seed, (out, label, s, config.workers),
                      after=(f"sweep {label}",), inputs=(f"{label}/modules.npz",),
                      outputs=(folder,), stamp=f"{folder}/manifest.json")
             )  # fmt: skip
+        checked.append(f"claims at sweep seed {s}")
+        steps.append(
+            Step(checked[-1], claims_at_seed, (out, labels, s), pool=True,
+                 after=(*sweeps, "import analyses"),
+                 inputs=tuple(f"{b}/run" if i == 0 else f"{b}/sweep-seeds/seed-{s}/run"
+                              for b in labels),
+                 outputs=(f"{CLAIMS_FILE} of each run at seed {s}",),
+                 stamp=f"{CLAIMS_FILE} (the run's manifest, modarb's code)")
+        )  # fmt: skip
     steps.append(
         Step("overview", _overview_step,
              (config, Ref("original modules"), Ref("standard modules"), Peek()),
-             after=tuple(s.name for s in steps if s.name.startswith("sweep ")),
+             after=tuple(s.name for s in steps if s.name.startswith("sweep ")) + tuple(checked),
              inputs=("every run above",),
              outputs=("report.md", "report.html", "voting.csv", "ablation.csv",
                       "claims_over_seeds.*", "trained/seed-K/run/summary.*"),

@@ -72,6 +72,58 @@ def sweep_at_seed(
     return time.perf_counter() - t0
 
 
+CLAIMS_FILE = "claims.json"
+"""File in a run folder holding the claims' verdicts on its trials (:func:`run_verdicts`)."""
+
+
+def run_verdicts(run_dir: str | os.PathLike[str]) -> dict[str, str]:
+    """The thesis's claims' verdicts on one run's trials (on the thesis's axis): claim key
+    -> verdict. Kept in ``RUN/claims.json`` with a stamp of what they were made from (the
+    run's manifest, modarb's code) and of the verdicts themselves, and read from there while
+    the stamp holds (an edited verdict does not), so that each seed's verdicts are checked
+    once, as soon as its sweep is stored."""
+    import hashlib
+    import json
+
+    from modarb._atomic import atomic_write
+    from modarb._jitcache import source_fingerprint
+    from modarb._version import __version__
+    from modarb.analysis.claims import check_claims
+    from modarb.analysis.run import load_run, on_thesis_axis
+    from modarb.studies.analyse_run import manifest_sha
+
+    run_dir = Path(run_dir)
+    made_of = {"run": manifest_sha(run_dir), "code": source_fingerprint("analysis"),
+               "version": __version__}  # fmt: skip
+
+    def stamp_of(verdicts: dict[str, str]) -> str:  # what they were made from, and they
+        body = json.dumps({**made_of, "verdicts": verdicts}, sort_keys=True)
+        return hashlib.sha256(body.encode()).hexdigest()
+
+    try:
+        body = json.loads((run_dir / CLAIMS_FILE).read_text())
+        if body["stamp"] == stamp_of(body["verdicts"]) and all(
+            isinstance(v, str) for v in body["verdicts"].values()
+        ):
+            return dict(body["verdicts"])
+    except (OSError, ValueError, KeyError, TypeError, AttributeError, RecursionError):
+        pass  # none yet, stale, edited, or not one of ours: check them
+    trials = on_thesis_axis(load_run(run_dir)).trials
+    verdicts = {c.key: c.verdict for c in check_claims(trials)}
+    text = json.dumps({"stamp": stamp_of(verdicts), "verdicts": verdicts}, indent=1)
+    atomic_write(run_dir / CLAIMS_FILE, lambda fh: fh.write(text.encode()))
+    return verdicts
+
+
+def claims_at_seed(
+    out: str | os.PathLike[str], labels: Sequence[str], seed: int, *, say: Progress
+) -> None:
+    """A step: the claims' verdicts on each of ``labels``' runs at sweep seed ``seed``
+    (:func:`run_verdicts`), checked once that seed's sweeps are stored."""
+    for label in labels:
+        run_verdicts(seed_run_dir(out, label, seed))
+
+
 def over_seeds_table(
     out: str | os.PathLike[str], seeds: Sequence[int]
 ) -> tuple[list[str], list[list[str]]]:
@@ -85,8 +137,10 @@ def over_seeds_table(
     for label in RUNS:
         if not (out / label / "run" / "config.toml").is_file():
             continue
-        by_seed = {s: on_thesis_axis(load_run(seed_run_dir(out, label, s))).trials for s in seeds}
-        rows += seed_rows(label, claims_over_seeds(by_seed))
+        runs = {s: seed_run_dir(out, label, s) for s in seeds}
+        per_seed = {s: run_verdicts(r) for s, r in runs.items()}
+        by_seed = {s: on_thesis_axis(load_run(r)).trials for s, r in runs.items()}
+        rows += seed_rows(label, claims_over_seeds(by_seed, per_seed))
     header = ["run", "claim", *(f"seed {s}" for s in seeds), "combined", "seed-sensitive"]
     return header, rows
 
@@ -152,9 +206,12 @@ def claims_over_sweep_seeds(
 
 
 __all__ = [
+    "CLAIMS_FILE",
     "RUNS",
+    "claims_at_seed",
     "claims_over_sweep_seeds",
     "over_seeds_table",
+    "run_verdicts",
     "seed_run_dir",
     "sweep_at_seed",
     "write_over_seeds",
