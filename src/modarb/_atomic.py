@@ -1,6 +1,7 @@
 """Atomic file writes: a reader sees the old file or the whole new one, never half of it.
 And bounded reads: a file is read only up to a size its reader expects. And the two other
-helpers of files: an exclusive lock against a second writer, and a file's digest."""
+helpers of files: an exclusive lock against a second writer, and a file's digest; and rows
+written atomically as CSV."""
 
 from __future__ import annotations
 
@@ -43,6 +44,25 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[BinaryIO], objec
             raise OSError(exc.errno, exc.strerror, str(path)) from exc
         raise
     return path
+
+
+def atomic_write_rows(path: str | os.PathLike[str], rows: list[dict[str, object]]) -> None:
+    """Write ``rows`` (dicts with the first row's keys) to ``path`` as CSV with a header,
+    atomically (:func:`atomic_write`); nothing is written when there are no rows."""
+    if not rows:
+        return
+
+    def write(fh: BinaryIO) -> None:
+        import csv
+        import io
+
+        text = io.StringIO()
+        w = csv.DictWriter(text, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+        fh.write(text.getvalue().encode())
+
+    atomic_write(path, write)
 
 
 def read_limited(path: str | os.PathLike[str], limit: int, what: str) -> bytes:

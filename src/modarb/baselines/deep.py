@@ -29,7 +29,6 @@ Stable-Baselines3 and PyTorch are imported on first use (the ``modarb[baselines]
 
 from __future__ import annotations
 
-import csv
 import json
 import os
 import platform
@@ -44,7 +43,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from modarb._atomic import atomic_write
+from modarb._atomic import atomic_write, atomic_write_rows
 from modarb._version import __version__
 from modarb.baselines.encoding import egocentric, make_env
 from modarb.baselines.trust import check_trusted, write_sidecar
@@ -471,19 +470,7 @@ def _callback(
 
 
 def _write_progress(out: Path, rows: list[dict[str, Any]]) -> None:
-    if not rows:
-        return
-
-    def write(fh) -> None:
-        import io
-
-        buf = io.StringIO()
-        w = csv.DictWriter(buf, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-        fh.write(buf.getvalue().encode())
-
-    atomic_write(out / PROGRESS, write)
+    atomic_write_rows(out / PROGRESS, rows)
 
 
 def train_baseline(

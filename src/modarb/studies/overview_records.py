@@ -5,7 +5,6 @@ they read changed.
 
 from __future__ import annotations
 
-import csv
 import hashlib
 import json
 from collections.abc import Callable
@@ -14,7 +13,6 @@ from typing import Any
 
 import numpy as np
 
-from modarb._atomic import atomic_write
 from modarb._version import __version__
 from modarb.studies.analyse_run import manifest_sha
 
@@ -84,25 +82,9 @@ def voting_replay(run_dir: Path, modules, say: Progress) -> list[dict[str, Any]]
     return rows
 
 
-def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
-
-    if not rows:
-        return
-
-    def write(fh) -> None:
-        import io
-
-        text = io.StringIO()
-        w = csv.DictWriter(text, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-        fh.write(text.getvalue().encode())
-
-    atomic_write(path, write)
-
-
 OVERVIEW_STAMP = "reproduce.stamp"
-"""File in the output folder holding the overview's stamp and records (:func:`_overview`)."""
+"""File in the output folder holding the overview's stamp and records (:func:`overview_stamp`,
+:func:`reused_overview`)."""
 
 
 def overview_stamp(parts: dict[str, Any]) -> str:

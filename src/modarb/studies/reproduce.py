@@ -49,7 +49,7 @@ from typing import Any
 
 import pyarrow as pa
 
-from modarb._atomic import atomic_write
+from modarb._atomic import atomic_write, atomic_write_rows
 from modarb.studies.analyse_run import ANALYSIS_MODULES, ANALYSIS_STAMP, analyse_step, claims_of
 from modarb.studies.overview_records import (
     OVERVIEW_STAMP,
@@ -61,7 +61,6 @@ from modarb.studies.overview_records import (
     records_sha,
     reused_overview,
     voting_replay,
-    write_csv,
 )
 from modarb.studies.steps import Ref, Step, StepRunner, import_modules
 
@@ -671,10 +670,14 @@ def _overview_step(config: ReproduceConfig, original, std_modules, peek: Peek, *
             "standard": config.standard,
         }
     )
+    headlines = {"original": headline(load_run(orig_run).trials)}
+    if config.standard:
+        joint = (peek.found("analyse standard") or {}).get("headline_trials")  # baselines
+        headlines["standard"] = headline(joint if joint is not None else load_run(std_run).trials)
     records = reused_overview(out, stamp, say)
     if records is not None:
         say("overview: counts, voting, ablation, claims and report are up to date")
-        return {**records, "report": out / "report.md"}
+        return {**records, "report": out / "report.md", "headlines": headlines}
     written = [Path(write_summary(r)).relative_to(out) for r in summarised]  # (and .csv)
     published = published_counts(orig_run, "original tables")
     for label, run_dir in trained:
@@ -692,7 +695,7 @@ def _overview_step(config: ReproduceConfig, original, std_modules, peek: Peek, *
     voting = kept_part(out, "voting", parts["voting"])
     if voting is None:
         voting = voting_replay(orig_run, original, say)
-        write_csv(out / "voting.csv", voting)
+        atomic_write_rows(out / "voting.csv", voting)
     ablation: list[dict[str, Any]] = []
     if config.ablation_maps:
         from modarb.experiments.ablation import run_ablation
@@ -707,7 +710,7 @@ def _overview_step(config: ReproduceConfig, original, std_modules, peek: Peek, *
             ablation = run_ablation(
                 original, modules, maps=maps, seed=config.seed, progress=say, unedited=unedited
             )
-            write_csv(out / "ablation.csv", ablation)
+            atomic_write_rows(out / "ablation.csv", ablation)
     claims = peek.claims("analyse original", orig_run)
     if config.standard:
         claims.update(peek.claims("analyse standard", std_run))
@@ -722,10 +725,6 @@ def _overview_step(config: ReproduceConfig, original, std_modules, peek: Peek, *
             md.relative_to(out),
             *(md.with_suffix(x).relative_to(out) for x in (".html", ".csv")),
         ]
-    headlines = {"original": headline(load_run(orig_run).trials)}
-    if config.standard:
-        joint = (peek.found("analyse standard") or {}).get("headline_trials")  # baselines
-        headlines["standard"] = headline(joint if joint is not None else load_run(std_run).trials)
     # The overview only links the runs' reports: written while the worker may still be
     # drawing them (the runner waits for the analyses after this step).
     report = write_overview(
@@ -758,7 +757,7 @@ def _overview_step(config: ReproduceConfig, original, std_modules, peek: Peek, *
     }
     text = json.dumps(body, indent=1, default=json_value)
     atomic_write(out / OVERVIEW_STAMP, lambda fh: fh.write(text.encode()))
-    return {**kept, "report": report}
+    return {**kept, "report": report, "headlines": headlines}
 
 
 def reproduce(
@@ -811,16 +810,6 @@ def reproduce(
     analysed = results["analyse original"]
     overview = results["overview"]
     std_run = out / "standard" / "run"
-    std_headline = None
-    if config.standard:
-        from modarb.analysis.run import load_run
-        from modarb.analysis.summary import headline
-
-        found = results["analyse standard"].get("headline_trials")
-        std_headline = headline(found if found is not None else load_run(std_run).trials)
-    from modarb.analysis.run import load_run
-    from modarb.analysis.summary import headline
-
     report = Path(overview["report"])
     return ReproduceResult(
         out_dir=out,
@@ -834,9 +823,9 @@ def reproduce(
         figures=analysed["figures"],
         report=report,
         report_html=report.with_suffix(".html"),
-        headline=headline(load_run(out / "original" / "run").trials),
+        headline=overview["headlines"]["original"],
         standard_run_dir=std_run if config.standard else None,
-        standard_headline=std_headline,
+        standard_headline=overview["headlines"].get("standard"),
         published=overview["published"],
         ablation=overview["ablation"],
         claims=overview["claims"],
